@@ -1,0 +1,69 @@
+"""`snorkel-hil` command line: a thin shell that dispatches to subcommand modules.
+
+Each subcommand lives in its own module exposing ``add_arguments(parser)`` and
+``run(args) -> int``; they are imported lazily so that `snorkel-hil paper`
+does not pay for Zenoh, Textual or Rerun.  Catch-all error handling lives here
+only (style.md #7): one line on stderr and exit code 2, traceback with --debug.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import Sequence
+
+# name -> (module, one-line help).  Add one line per subcommand.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "run": ("hil.commands.run", "run one scenario and print its metrics"),
+    "paper": ("hil.commands.paper", "reproduce the paper's Section 5 (five experiments x four controllers)"),
+    "perf": ("hil.commands.perf", "benchmarks (suites: core, can, link, tui, log)"),
+}
+
+
+class UserError(Exception):
+    """An error caused by the user's input (config, arguments, files): shown as one line."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="snorkel-hil", description=__doc__.splitlines()[0])
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module, help_) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_)
+        p.set_defaults(_module=module)
+        # Arguments are added lazily only for the chosen command (see main).
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    # Find the command first so only its module is imported.
+    debug = "--debug" in argv
+    cmd = next((a for a in argv if a in COMMANDS), None)
+    if cmd is None:
+        parser.print_help()
+        return 0 if not argv or argv[0] in ("-h", "--help") else 2
+    module = importlib.import_module(COMMANDS[cmd][0])
+    sub = argparse.ArgumentParser(prog=f"snorkel-hil {cmd}", description=COMMANDS[cmd][1])
+    sub.add_argument("--debug", action="store_true", help="show tracebacks")
+    module.add_arguments(sub)
+    i = argv.index(cmd)
+    args = sub.parse_args(argv[:i] + argv[i + 1 :])
+    args.debug = args.debug or debug
+    try:
+        return int(module.run(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+    except Exception as err:  # process edge: one line, non-zero exit
+        if args.debug:
+            raise
+        from hil.errors import SnorkelError
+
+        kind = "error" if isinstance(err, SnorkelError) else f"internal error ({type(err).__name__})"
+        print(f"snorkel-hil {cmd}: {kind}: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
