@@ -1,0 +1,527 @@
+"""Fast, strict CAN codec built once from the Snorkel DBC (configs/can/snorkel.dbc).
+
+The DBC is the only place where frame ids, node ids, cycle times and scale
+factors live.  It is parsed with cantools once; for every message a pair of
+encode/decode functions is then generated around one precompiled
+``struct.Struct`` (all signals are little-endian and byte aligned, which the
+loader checks), so a frame costs a few microseconds instead of cantools'
+~30 us.  The arithmetic is the same as cantools' conversions (``round`` of
+``(value - offset) / scale`` on encode, ``raw * scale + offset`` on decode,
+the same range tolerance of ``|scale| * 1e-6``) so both give identical bytes
+and values; ``tests/test_can_codec.py`` checks this with hypothesis.
+
+Decoding is strict where cantools' ``db.decode_message`` is lenient: an unknown
+id, a DLC that differs from the DBC length (longer or shorter) or a raw value
+outside the signal's [minimum, maximum] raises :class:`FrameError` with
+``.kind`` in ``{"unknown_id", "bad_dlc", "out_of_range"}``.
+"""
+from __future__ import annotations
+
+import math
+import struct
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from hil.errors import ConfigError, FrameError as _BaseFrameError
+
+__all__ = [
+    "CanCodec",
+    "FrameError",
+    "BadFrameCounter",
+    "FRAME_ERROR_KINDS",
+    "frame_bits",
+    "bus_load_percent",
+    "default_dbc_path",
+]
+
+FRAME_ERROR_KINDS = ("unknown_id", "bad_dlc", "out_of_range")
+
+
+class FrameError(_BaseFrameError):
+    """A frame that cannot be encoded or decoded strictly; ``.kind`` says why.
+
+    ``kind`` is one of :data:`FRAME_ERROR_KINDS` for decode errors and
+    ``"out_of_range"`` / ``"missing_signal"`` / ``"unknown_message"`` for encode errors.
+    """
+
+    def __init__(self, message: str, kind: str, frame_id: int | None = None) -> None:
+        super().__init__(message)
+        self.kind = kind
+        self.frame_id = frame_id
+
+
+def default_dbc_path() -> Path:
+    """The packaged DBC: ``configs/can/snorkel.dbc`` next to the ``configs`` package."""
+    import configs
+
+    return Path(configs.__file__).resolve().parent / "can" / "snorkel.dbc"
+
+
+# --------------------------------------------------------------------------- load
+
+
+@dataclass(frozen=True)
+class _SignalSpec:
+    name: str
+    start: int  # byte offset
+    fmt: str  # struct code
+    scale: float
+    offset: float
+    minimum: float  # physical, as in the DBC (after tolerance: see lo/hi)
+    maximum: float
+    raw_lo: int  # smallest raw value encode can produce (= decode's accepted minimum)
+    raw_hi: int
+    kind: str  # "identity" | "int" | "linear" (cantools' conversion classes)
+    choices: Mapping[str, int]
+
+
+_FMT = {(8, False): "B", (8, True): "b", (16, False): "H", (16, True): "h", (32, False): "I", (32, True): "i"}
+
+
+@dataclass(frozen=True)
+class _MessageSpec:
+    name: str
+    frame_id: int
+    length: int
+    senders: tuple[str, ...]
+    cycle_time_s: float | None
+    signals: tuple[_SignalSpec, ...]
+    struct: struct.Struct
+    encode: Callable[[Mapping[str, Any]], bytes]
+    decode: Callable[[bytes], dict[str, float]]
+
+
+def _is_integer(x: float) -> bool:
+    return float(x).is_integer()
+
+
+def _signal_spec(path: Path, message: Any, signal: Any) -> _SignalSpec:
+    where = f"{path}: message {message.name} signal {signal.name}"
+    if signal.byte_order != "little_endian" or signal.start % 8 or (signal.length, signal.is_signed) not in _FMT:
+        raise ConfigError(
+            f"{where}: expected a little-endian, byte-aligned 8/16/32-bit integer signal, "
+            f"got start={signal.start} length={signal.length} byte_order={signal.byte_order}"
+        )
+    if signal.is_float or signal.is_multiplexer or signal.multiplexer_ids:
+        raise ConfigError(f"{where}: float and multiplexed signals are not supported")
+    if signal.minimum is None or signal.maximum is None:
+        raise ConfigError(f"{where}: expected [minimum|maximum] to be set, got [{signal.minimum}|{signal.maximum}]")
+    scale, offset = signal.conversion.scale, signal.conversion.offset
+    if scale <= 0:
+        raise ConfigError(f"{where}: expected a positive scale, got {scale}")
+    if scale == 1 and offset == 0:
+        kind = "identity"
+    elif _is_integer(scale) and _is_integer(offset):
+        kind = "int"
+        scale, offset = int(scale), int(offset)
+    else:
+        kind = "linear"
+    tol = abs(scale) * 1e-6  # cantools' range tolerance on encode
+    bits_lo = -(1 << (signal.length - 1)) if signal.is_signed else 0
+    bits_hi = (1 << (signal.length - 1)) - 1 if signal.is_signed else (1 << signal.length) - 1
+    raw_lo = round((signal.minimum - tol - offset) / scale)
+    raw_hi = round((signal.maximum + tol - offset) / scale)
+    if raw_lo < bits_lo or raw_hi > bits_hi:
+        raise ConfigError(
+            f"{where}: [{signal.minimum}|{signal.maximum}] needs raw {raw_lo}..{raw_hi}, "
+            f"which does not fit in {signal.length} bits ({bits_lo}..{bits_hi})"
+        )
+    choices = {}
+    if signal.conversion.choices:
+        choices = {str(v): int(k) for k, v in signal.conversion.choices.items()}
+    return _SignalSpec(
+        name=signal.name,
+        start=signal.start // 8,
+        fmt=_FMT[(signal.length, signal.is_signed)],
+        scale=scale,
+        offset=offset,
+        minimum=float(signal.minimum),
+        maximum=float(signal.maximum),
+        raw_lo=raw_lo,
+        raw_hi=raw_hi,
+        kind=kind,
+        choices=choices,
+    )
+
+
+def _struct_for(path: Path, name: str, length: int, signals: list[_SignalSpec]) -> struct.Struct:
+    fmt, pos = "<", 0
+    for s in sorted(signals, key=lambda s: s.start):
+        if s.start < pos:
+            raise ConfigError(f"{path}: message {name}: signal {s.name} overlaps the previous one")
+        fmt += "x" * (s.start - pos) + s.fmt
+        pos = s.start + struct.calcsize("<" + s.fmt)
+    if pos > length:
+        raise ConfigError(f"{path}: message {name}: signals need {pos} bytes, DLC is {length}")
+    fmt += "x" * (length - pos)
+    return struct.Struct(fmt)
+
+
+def _generate(spec_name: str, frame_id: int, length: int, signals: list[_SignalSpec], st: struct.Struct,
+              fail_encode: Callable[..., Any], fail_decode: Callable[..., Any]) -> tuple[Callable, Callable]:
+    """Generate straight-line encode/decode functions for one message (no loops, no lookups)."""
+    order = sorted(signals, key=lambda s: s.start)
+    ns: dict[str, Any] = {"pack": st.pack, "unpack": st.unpack, "fail_e": fail_encode, "fail_d": fail_decode,
+                          "_round": round, "_len": len, "_str": str}
+    enc = ["def encode(s):"]
+    packed = []
+    for i, s in enumerate(order):
+        ns[f"lo{i}"] = s.minimum - abs(s.scale) * 1e-6
+        ns[f"hi{i}"] = s.maximum + abs(s.scale) * 1e-6
+        ns[f"sc{i}"], ns[f"of{i}"] = s.scale, s.offset
+        enc.append(f"    v{i} = s[{s.name!r}]")
+        if s.choices:
+            ns[f"ch{i}"] = dict(s.choices)
+            enc.append(f"    if v{i}.__class__ is not int and v{i}.__class__ is not float: v{i} = ch{i}[_str(v{i})]")
+        enc.append(f"    if not (lo{i} <= v{i} <= hi{i}): fail_e({i}, v{i})")
+        if s.kind == "identity":
+            packed.append(f"_round(v{i})")
+        elif s.kind == "int":
+            # cantools' LinearIntegerConversion: exact quotient when it divides, else true division
+            enc.append(f"    q{i}, r{i} = divmod(v{i} - of{i}, sc{i})")
+            enc.append(f"    r{i} = q{i} if r{i} == 0 else (v{i} - of{i}) / sc{i}")
+            packed.append(f"_round(r{i})")
+        else:
+            packed.append(f"_round((v{i} - of{i}) / sc{i})")
+    enc.append(f"    return pack({', '.join(packed)})")
+
+    dec = ["def decode(d):", f"    if _len(d) != {length}: fail_d('bad_dlc', d)",
+           f"    {', '.join(f'r{i}' for i in range(len(order)))}{',' if len(order) == 1 else ''} = unpack(d)"]
+    out = []
+    for i, s in enumerate(order):
+        dec.append(f"    if not ({s.raw_lo} <= r{i} <= {s.raw_hi}): fail_d('out_of_range', d, {i}, r{i})")
+        if s.kind == "identity":
+            out.append(f"{s.name!r}: r{i}")
+        elif s.kind == "int":
+            out.append(f"{s.name!r}: r{i} * {s.scale!r} + {s.offset!r}")
+        else:
+            out.append(f"{s.name!r}: r{i} * sc{i} + of{i}")
+    dec.append(f"    return {{{', '.join(out)}}}")
+    src = "\n".join(enc) + "\n\n" + "\n".join(dec) + "\n"
+    exec(compile(src, f"<can_codec {spec_name}>", "exec"), ns)  # noqa: S102 - generated from the DBC
+    return ns["encode"], ns["decode"]
+
+
+# --------------------------------------------------------------------------- codec
+
+
+class CanCodec:
+    """Encode/decode Snorkel frames against the DBC; every id, rate and scale comes from it.
+
+    Args:
+        dbc_path: a DBC file; default the packaged ``configs/can/snorkel.dbc``.
+
+    Raises:
+        ConfigError: the DBC is missing, unparsable or uses a layout the fast path
+            does not support (the message names the file, message and signal).
+    """
+
+    def __init__(self, dbc_path: str | Path | None = None) -> None:
+        import cantools
+
+        self.path = Path(dbc_path) if dbc_path is not None else default_dbc_path()
+        try:
+            self.db = cantools.database.load_file(str(self.path), strict=True)
+        except FileNotFoundError as err:
+            raise ConfigError(f"{self.path}: CAN database not found") from err
+        except Exception as err:  # cantools raises several parse error types
+            raise ConfigError(f"{self.path}: could not parse CAN database: {err}") from err
+        attrs = self.db.dbc.attributes if self.db.dbc else {}
+        self.bitrate = int(attrs["Baudrate"].value) if "Baudrate" in attrs else 500_000
+        self.udp_group = str(attrs["SnorkelUdpGroup"].value) if "SnorkelUdpGroup" in attrs else "239.74.163.2"
+
+        self._nodes: dict[str, tuple[int, float]] = {}
+        for node in self.db.nodes:
+            na = node.dbc.attributes if node.dbc else {}
+            if "NodeId" not in na:
+                raise ConfigError(f"{self.path}: node {node.name}: expected a NodeId attribute (BA_ \"NodeId\" BU_ ...)")
+            period_ms = na["HeartbeatPeriodMs"].value if "HeartbeatPeriodMs" in na else None
+            if not period_ms:
+                raise ConfigError(f"{self.path}: node {node.name}: expected a HeartbeatPeriodMs attribute > 0")
+            self._nodes[node.name] = (int(na["NodeId"].value), float(period_ms) / 1000.0)
+
+        self._by_name: dict[str, _MessageSpec] = {}
+        self._by_id: dict[int, _MessageSpec] = {}
+        self._enc: dict[str, Callable[[Mapping[str, Any]], bytes]] = {}
+        self._dec: dict[int, tuple[str, Callable[[bytes], dict[str, float]]]] = {}
+        for m in self.db.messages:
+            if m.is_extended_frame or m.is_fd:
+                raise ConfigError(f"{self.path}: message {m.name}: only CAN 2.0A standard frames are supported")
+            sigs = [_signal_spec(self.path, m, s) for s in m.signals]
+            st = _struct_for(self.path, m.name, m.length, sigs)
+            order = sorted(sigs, key=lambda s: s.start)
+            enc, dec = _generate(m.name, m.frame_id, m.length, sigs, st,
+                                 self._encode_failer(m.name, order), self._decode_failer(m.name, m.frame_id, m.length, order))
+            cyc = m.cycle_time
+            spec = _MessageSpec(m.name, m.frame_id, m.length, tuple(m.senders), cyc / 1000.0 if cyc else None,
+                                tuple(order), st, enc, dec)
+            self._by_name[m.name] = spec
+            self._by_id[m.frame_id] = spec
+            self._enc[m.name] = enc
+            self._dec[m.frame_id] = (m.name, dec)
+        self._check_canopen_ids()
+
+    # -- failure paths (kept out of the generated fast path) ---------------
+
+    @staticmethod
+    def _encode_failer(name: str, order: list[_SignalSpec]) -> Callable[[int, Any], None]:
+        def fail(i: int, value: Any) -> None:
+            s = order[i]
+            what = "NaN" if isinstance(value, float) and math.isnan(value) else repr(value)
+            raise FrameError(
+                f"cannot encode {name}.{s.name}: expected a value in [{s.minimum}, {s.maximum}], got {what}",
+                "out_of_range",
+            )
+
+        return fail
+
+    @staticmethod
+    def _decode_failer(name: str, frame_id: int, length: int, order: list[_SignalSpec]) -> Callable[..., None]:
+        def fail(kind: str, data: bytes, i: int = -1, raw: int = 0) -> None:
+            if kind == "bad_dlc":
+                raise FrameError(
+                    f"frame 0x{frame_id:03X} ({name}): expected DLC {length}, got {len(data)}", kind, frame_id
+                )
+            s = order[i]
+            phys = raw * s.scale + s.offset
+            raise FrameError(
+                f"frame 0x{frame_id:03X} ({name}): signal {s.name} raw {raw} ({phys:g}) outside "
+                f"[{s.minimum}, {s.maximum}] (raw {s.raw_lo}..{s.raw_hi})",
+                kind,
+                frame_id,
+            )
+
+        return fail
+
+    def _check_canopen_ids(self) -> None:
+        """The CANopen scheme of the DBC: HEARTBEAT_<NODE> = 0x700+id, EMCY_<NODE> = 0x080+id."""
+        for node, (nid, _) in self._nodes.items():
+            for prefix, base in (("HEARTBEAT_", 0x700), ("EMCY_", 0x080)):
+                spec = self._by_name.get(prefix + node.upper())
+                if spec is not None and spec.frame_id != base + nid:
+                    raise ConfigError(
+                        f"{self.path}: {spec.name}: expected id 0x{base + nid:03X} (0x{base:03X} + NodeId {nid}), "
+                        f"got 0x{spec.frame_id:03X}"
+                    )
+
+    # -- lookups -----------------------------------------------------------
+
+    def _spec(self, message_name: str) -> _MessageSpec:
+        try:
+            return self._by_name[message_name]
+        except KeyError:
+            raise FrameError(
+                f"expected a message name in {sorted(self._by_name)}, but got {message_name!r}", "unknown_message"
+            ) from None
+
+    def frame_id(self, message_name: str) -> int:
+        """CAN id of a message."""
+        return self._spec(message_name).frame_id
+
+    def message_name(self, frame_id: int) -> str:
+        """Message name of a CAN id; FrameError(kind="unknown_id") when the DBC has none."""
+        try:
+            return self._by_id[frame_id].name
+        except KeyError:
+            raise FrameError(f"unknown frame id 0x{frame_id:03X}", "unknown_id", frame_id) from None
+
+    def message_names(self) -> list[str]:
+        return list(self._by_name)
+
+    def length(self, message_name: str) -> int:
+        """DLC of a message in bytes."""
+        return self._spec(message_name).length
+
+    def signal_names(self, message_name: str) -> list[str]:
+        return [s.name for s in self._spec(message_name).signals]
+
+    def signal_range(self, message_name: str, signal_name: str) -> tuple[float, float]:
+        """Physical [minimum, maximum] of a signal."""
+        for s in self._spec(message_name).signals:
+            if s.name == signal_name:
+                return s.minimum, s.maximum
+        raise FrameError(f"{message_name}: expected a signal in {self.signal_names(message_name)}, got {signal_name!r}",
+                         "missing_signal")
+
+    def signal_scale(self, message_name: str, signal_name: str) -> float:
+        """Quantum (scale factor) of a signal, physical units per raw count."""
+        for s in self._spec(message_name).signals:
+            if s.name == signal_name:
+                return float(s.scale)
+        raise FrameError(f"{message_name}: expected a signal in {self.signal_names(message_name)}, got {signal_name!r}",
+                         "missing_signal")
+
+    def choices(self, message_name: str, signal_name: str) -> dict[int, str]:
+        """Value table of a signal (raw -> name), e.g. the heartbeat state."""
+        for s in self._spec(message_name).signals:
+            if s.name == signal_name:
+                return {v: k for k, v in s.choices.items()}
+        return {}
+
+    def node_id(self, node_name: str) -> int:
+        """CANopen node id of a board (DBC node attribute NodeId)."""
+        try:
+            return self._nodes[node_name][0]
+        except KeyError:
+            raise ConfigError(f"{self.path}: expected a node name in {sorted(self._nodes)}, but got {node_name!r}") from None
+
+    def node_names(self) -> list[str]:
+        return list(self._nodes)
+
+    def heartbeat_period_s(self, node_name: str) -> float:
+        """Heartbeat period of a node in seconds (DBC node attribute HeartbeatPeriodMs)."""
+        self.node_id(node_name)
+        return self._nodes[node_name][1]
+
+    def cycle_time_s(self, message_name: str) -> float | None:
+        """Cycle time in seconds (GenMsgCycleTime), None for event-driven frames (EMCY)."""
+        return self._spec(message_name).cycle_time_s
+
+    def messages_sent_by(self, node_name: str) -> list[str]:
+        """Names of the messages a node transmits, in DBC order."""
+        self.node_id(node_name)
+        return [m.name for m in self._by_name.values() if node_name in m.senders]
+
+    def frame_ids_sent_by(self, node_name: str) -> frozenset[int]:
+        """Ids a node transmits: what a udp handle of that node drops when it hears itself."""
+        return frozenset(self._by_name[n].frame_id for n in self.messages_sent_by(node_name))
+
+    # -- encode / decode -----------------------------------------------------
+
+    def encode(self, message_name: str, signals: Mapping[str, Any]) -> bytes:
+        """Physical values -> frame payload (rounded to the nearest raw count, as cantools).
+
+        Raises:
+            FrameError: unknown message, missing signal, or a value that is NaN,
+                infinite or outside the signal's [minimum, maximum].
+        """
+        try:
+            return self._enc[message_name](signals)
+        except KeyError as err:
+            if message_name not in self._enc:
+                self._spec(message_name)
+            raise FrameError(
+                f"cannot encode {message_name}: missing signal {err.args[0]!r} "
+                f"(expected {self.signal_names(message_name)})",
+                "missing_signal",
+            ) from None
+        except (TypeError, OverflowError, struct.error) as err:
+            raise FrameError(f"cannot encode {message_name}: {err}", "out_of_range") from err
+
+    def decode(self, frame_id: int, data: bytes) -> tuple[str, dict[str, float]]:
+        """Frame -> (message name, physical values), strictly.
+
+        Raises:
+            FrameError: ``.kind`` "unknown_id", "bad_dlc" (longer or shorter than the
+                DBC length) or "out_of_range" (raw value outside [minimum, maximum]).
+        """
+        try:
+            name, dec = self._dec[frame_id]
+        except KeyError:
+            raise FrameError(
+                f"unknown frame id 0x{frame_id:03X} ({len(data)} bytes)" if isinstance(frame_id, int)
+                else f"unknown frame id {frame_id!r}", "unknown_id", frame_id if isinstance(frame_id, int) else None
+            ) from None
+        return name, dec(data)
+
+    def quantise(self, message_name: str, signals: Mapping[str, Any]) -> dict[str, float]:
+        """The board's quantisation: ``decode(encode(...))`` values for one message."""
+        spec = self._spec(message_name)
+        return spec.decode(self.encode(message_name, signals))
+
+    # -- bus load -------------------------------------------------------------
+
+    def nominal_rates_per_s(self) -> dict[int, float]:
+        """Frames per second per id from the DBC cycle times (event frames count 0)."""
+        return {m.frame_id: (1.0 / m.cycle_time_s if m.cycle_time_s else 0.0) for m in self._by_name.values()}
+
+    def bus_load_percent(self, rates_per_s: Mapping[int | str, float] | None = None,
+                         bitrate: int | None = None, worst_case_stuffing: bool = True) -> float:
+        """Bus load (%): see the module function :func:`bus_load_percent`; default the DBC's rates."""
+        return bus_load_percent(self.nominal_rates_per_s() if rates_per_s is None else rates_per_s,
+                                bitrate, codec=self, worst_case_stuffing=worst_case_stuffing)
+
+
+# --------------------------------------------------------------------------- bus load
+
+
+def frame_bits(dlc: int, worst_case_stuffing: bool = True) -> int:
+    """Bits on the wire for one CAN 2.0A (11-bit id) data frame with ``dlc`` bytes.
+
+    Unstuffed: SOF 1 + id 11 + RTR 1 + IDE 1 + r0 1 + DLC 4 + data 8n + CRC 15
+    + CRC delimiter 1 + ACK 2 + EOF 7 + intermission 3 = 47 + 8n.  Stuffing
+    applies to the 34 + 8n bits from SOF to the end of the CRC; the worst case
+    is floor((34 + 8n - 1) / 4) stuff bits (Davis, Burns, Bril, Lukkien 2007),
+    giving 135 bits for 8 bytes.
+    """
+    if not 0 <= dlc <= 8:
+        raise FrameError(f"expected a CAN 2.0 DLC in 0..8, got {dlc}", "bad_dlc")
+    bits = 47 + 8 * dlc
+    if worst_case_stuffing:
+        bits += (34 + 8 * dlc - 1) // 4
+    return bits
+
+
+def bus_load_percent(frames_per_s: Mapping[int | str, float], bitrate: int | None = None, *,
+                     codec: CanCodec | None = None, worst_case_stuffing: bool = True) -> float:
+    """Bus load in percent of ``bitrate`` for the given frame rates.
+
+    Args:
+        frames_per_s: frame id or message name -> frames per second; each frame's
+            size comes from its DBC length through :func:`frame_bits` (CAN 2.0A,
+            worst-case stuffing unless told otherwise).  An id the DBC does not
+            know counts as an 8-byte frame (the worst case).
+        bitrate: bit/s; default the DBC's ``Baudrate`` attribute (500 kbit/s).
+        codec: the codec whose DBC gives the lengths; default the packaged DBC.
+    """
+    codec = codec or _default_codec()
+    bitrate = codec.bitrate if bitrate is None else bitrate
+    if bitrate <= 0:
+        raise ConfigError(f"bitrate: expected > 0 bit/s, got {bitrate}")
+    total = 0.0
+    for key, rate in frames_per_s.items():
+        if isinstance(key, str):
+            dlc = codec.length(key)
+        else:
+            spec = codec._by_id.get(key)
+            dlc = spec.length if spec is not None else 8
+        total += float(rate) * frame_bits(dlc, worst_case_stuffing)
+    return 100.0 * total / bitrate
+
+
+_DEFAULT: CanCodec | None = None
+
+
+def _default_codec() -> CanCodec:
+    global _DEFAULT
+    if _DEFAULT is None:
+        _DEFAULT = CanCodec()
+    return _DEFAULT
+
+
+# --------------------------------------------------------------------------- counters
+
+
+class BadFrameCounter:
+    """Counts dropped frames per :class:`FrameError` kind (and any other kind given)."""
+
+    def __init__(self) -> None:
+        self.counts: dict[str, int] = dict.fromkeys(FRAME_ERROR_KINDS, 0)
+
+    def count(self, err_or_kind: FrameError | str) -> None:
+        kind = err_or_kind if isinstance(err_or_kind, str) else getattr(err_or_kind, "kind", "other")
+        self.counts[kind] = self.counts.get(kind, 0) + 1
+
+    add = count
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+    def as_dict(self) -> dict[str, int]:
+        return dict(self.counts)
+
+    def __repr__(self) -> str:
+        return f"BadFrameCounter({self.counts}, total={self.total})"
