@@ -159,6 +159,13 @@ def _struct_for(path: Path, name: str, length: int, signals: list[_SignalSpec]) 
     return struct.Struct(fmt)
 
 
+def _raw_expr(s: _SignalSpec, i: int) -> str:
+    """Source of cantools' physical -> raw conversion for signal ``i`` (value in ``v{i}``)."""
+    if s.kind == "identity":
+        return f"_round(v{i})"
+    return f"_round((v{i} - of{i}) / sc{i})"
+
+
 def _generate(spec_name: str, frame_id: int, length: int, signals: list[_SignalSpec], st: struct.Struct,
               fail_encode: Callable[..., Any], fail_decode: Callable[..., Any]) -> tuple[Callable, Callable]:
     """Generate straight-line encode/decode functions for one message (no loops, no lookups)."""
@@ -175,7 +182,13 @@ def _generate(spec_name: str, frame_id: int, length: int, signals: list[_SignalS
         if s.choices:
             ns[f"ch{i}"] = dict(s.choices)
             enc.append(f"    if v{i}.__class__ is not int and v{i}.__class__ is not float: v{i} = ch{i}[_str(v{i})]")
-        enc.append(f"    if not (lo{i} <= v{i} <= hi{i}): fail_e({i}, v{i})")
+        if s.choices:
+            # cantools skips the range check when the raw value is in the value table
+            ns[f"chv{i}"] = frozenset(s.choices.values())
+            enc.append(f"    if not (lo{i} <= v{i} <= hi{i}) and not (v{i} == v{i} and -1e300 < v{i} < 1e300 "
+                       f"and {_raw_expr(s, i)} in chv{i}): fail_e({i}, v{i})")
+        else:
+            enc.append(f"    if not (lo{i} <= v{i} <= hi{i}): fail_e({i}, v{i})")
         if s.kind == "identity":
             packed.append(f"_round(v{i})")
         elif s.kind == "int":
