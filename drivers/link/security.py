@@ -1,0 +1,142 @@
+"""Bench secrets: a CA, the vehicle's TLS certificate, and random usrpwd passwords.
+
+Generated on first use into a git-ignored folder (``secrets/`` at the repo
+root by default, or any path given) and reused afterwards; nothing here is
+ever committed.  Files (all mode 0600 in a 0700 folder):
+
+- ``ca.pem`` / ``ca.key``: the bench CA (the key is kept only to re-issue).
+- ``vehicle.pem`` / ``vehicle.key``: the vehicle's listening certificate, for
+  ``localhost`` and ``127.0.0.1`` (plus any extra names asked for).
+- ``passwords.json``: ``{user: password}`` for vehicle, station and viewer.
+- ``usrpwd.txt``: ``user:password`` lines, Zenoh's usrpwd dictionary file.
+"""
+from __future__ import annotations
+
+import datetime as dt
+import ipaddress
+import json
+import os
+import secrets as pysecrets
+from dataclasses import dataclass
+from pathlib import Path
+
+from cryptography import x509
+from cryptography.hazmat.primitives import hashes, serialization
+from cryptography.hazmat.primitives.asymmetric import ec
+from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
+
+from drivers.link.config import LinkSecurity, Role
+from hil.errors import ConfigError
+
+DEFAULT_DIR = Path(__file__).resolve().parents[2] / "secrets"
+USERS: tuple[str, ...] = ("vehicle", "station", "viewer")
+VALID_DAYS = 365
+
+
+@dataclass(frozen=True)
+class BenchSecrets:
+    """Paths and passwords of one secrets folder."""
+
+    folder: Path
+    ca_cert: Path
+    vehicle_cert: Path
+    vehicle_key: Path
+    dictionary_file: Path
+    passwords: dict[str, str]
+
+    def for_role(self, role: Role, user: str | None = None, password: str | None = None) -> LinkSecurity:
+        """The LinkSecurity of ``role`` (user defaults to the role's name)."""
+        user = user or role
+        if password is None:
+            try:
+                password = self.passwords[user]
+            except KeyError:
+                raise ConfigError(
+                    f"{self.folder / 'passwords.json'}: expected a password for user {user!r}, "
+                    f"found users {sorted(self.passwords)}"
+                ) from None
+        if role == "vehicle":
+            return LinkSecurity(
+                user=user, password=password, ca_cert=self.ca_cert, cert=self.vehicle_cert,
+                key=self.vehicle_key, dictionary_file=self.dictionary_file,
+            )
+        return LinkSecurity(user=user, password=password, ca_cert=self.ca_cert, dictionary_file=self.dictionary_file)
+
+
+def ensure_bench_secrets(folder: Path | str | None = None, extra_names: tuple[str, ...] = ()) -> BenchSecrets:
+    """Load the secrets in ``folder``, generating whatever is missing."""
+    folder = Path(folder) if folder is not None else DEFAULT_DIR
+    folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+    ca_cert, ca_key_path = folder / "ca.pem", folder / "ca.key"
+    veh_cert, veh_key = folder / "vehicle.pem", folder / "vehicle.key"
+    if not (ca_cert.exists() and ca_key_path.exists()):
+        key = ec.generate_private_key(ec.SECP256R1())
+        name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "snorkel-hil bench CA")])
+        cert = (
+            _builder(name, name, key.public_key())
+            .add_extension(x509.BasicConstraints(ca=True, path_length=0), critical=True)
+            .add_extension(x509.KeyUsage(False, False, False, False, False, True, True, False, False), critical=True)
+            .sign(key, hashes.SHA256())
+        )
+        _write(ca_key_path, _key_pem(key))
+        _write(ca_cert, cert.public_bytes(serialization.Encoding.PEM))
+        for stale in (veh_cert, veh_key):
+            stale.unlink(missing_ok=True)
+    if not (veh_cert.exists() and veh_key.exists()):
+        ca_key = serialization.load_pem_private_key(ca_key_path.read_bytes(), password=None)
+        ca = x509.load_pem_x509_certificate(ca_cert.read_bytes())
+        key = ec.generate_private_key(ec.SECP256R1())
+        alt: list[x509.GeneralName] = [x509.DNSName("localhost"), x509.IPAddress(ipaddress.ip_address("127.0.0.1"))]
+        for n in extra_names:
+            try:
+                alt.append(x509.IPAddress(ipaddress.ip_address(n)))
+            except ValueError:
+                alt.append(x509.DNSName(n))
+        cert = (
+            _builder(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "vehicle")]), ca.subject, key.public_key())
+            .add_extension(x509.SubjectAlternativeName(alt), critical=False)
+            .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
+            .add_extension(x509.ExtendedKeyUsage([ExtendedKeyUsageOID.SERVER_AUTH, ExtendedKeyUsageOID.CLIENT_AUTH]), critical=False)
+            .sign(ca_key, hashes.SHA256())  # type: ignore[arg-type]
+        )
+        _write(veh_key, _key_pem(key))
+        _write(veh_cert, cert.public_bytes(serialization.Encoding.PEM))
+    pw_path = folder / "passwords.json"
+    passwords: dict[str, str] = {}
+    if pw_path.exists():
+        try:
+            passwords = json.loads(pw_path.read_text())
+        except json.JSONDecodeError as err:
+            raise ConfigError(f"{pw_path}: expected a JSON object of user: password, but it is not JSON ({err})") from err
+    if any(u not in passwords for u in USERS):
+        for u in USERS:
+            passwords.setdefault(u, pysecrets.token_urlsafe(18))
+        _write(pw_path, json.dumps(passwords, indent=1).encode())
+    dictionary = folder / "usrpwd.txt"
+    _write(dictionary, "".join(f"{u}:{p}\n" for u, p in passwords.items()).encode())
+    return BenchSecrets(folder, ca_cert, veh_cert, veh_key, dictionary, passwords)
+
+
+def _builder(subject: x509.Name, issuer: x509.Name, public_key: ec.EllipticCurvePublicKey) -> x509.CertificateBuilder:
+    now = dt.datetime.now(dt.timezone.utc)
+    return (
+        x509.CertificateBuilder()
+        .subject_name(subject)
+        .issuer_name(issuer)
+        .public_key(public_key)
+        .serial_number(x509.random_serial_number())
+        .not_valid_before(now - dt.timedelta(minutes=5))
+        .not_valid_after(now + dt.timedelta(days=VALID_DAYS))
+    )
+
+
+def _key_pem(key: ec.EllipticCurvePrivateKey) -> bytes:
+    return key.private_bytes(
+        serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8, serialization.NoEncryption()
+    )
+
+
+def _write(path: Path, data: bytes) -> None:
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "wb") as f:
+        f.write(data)
