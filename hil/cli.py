@@ -17,6 +17,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("hil.commands.run", "run one scenario and print its metrics"),
     "paper": ("hil.commands.paper", "reproduce the paper's Section 5 (five experiments x four controllers)"),
     "perf": ("hil.commands.perf", "benchmarks (suites: core, can, link, tui, log)"),
+    "tether": ("hil.commands.tether", "tether emulator between station and vehicle (latency, loss, cuts)"),
     "log": ("hil.commands.log", "inspect, check, recover, merge and export MCAP run logs"),
 }
 

@@ -1,0 +1,64 @@
+"""`snorkel-hil tether`: run the tether emulator between a station and a vehicle.
+
+    snorkel-hil tether --listen tcp/127.0.0.1:7448 --forward tcp/127.0.0.1:7447 \
+        [--latency-ms 100 --jitter-ms 10 --bandwidth-kbit-s 1000 --loss 0.05] \
+        [--control 7449] [--schedule 5:cut,8:restore]
+
+The station connects to --listen, the tether connects on to the vehicle's
+--forward.  With --control PORT a line-based socket on 127.0.0.1:PORT takes
+`cut`, `cut reset`, `restore`, `set key=value ...`, `stats` and `quit`.
+"""
+from __future__ import annotations
+
+import argparse
+import threading
+
+from hil.errors import ConfigError
+from hil.tether import ControlServer, Impairment, Tether
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--listen", required=True, help="locator the station connects to, e.g. tcp/127.0.0.1:7448")
+    parser.add_argument("--forward", required=True, help="the vehicle's locator, e.g. tcp/127.0.0.1:7447")
+    parser.add_argument("--latency-ms", type=float, default=0.0)
+    parser.add_argument("--jitter-ms", type=float, default=0.0)
+    parser.add_argument("--bandwidth-kbit-s", type=float, default=None)
+    parser.add_argument("--loss", type=float, default=0.0,
+                        help="UDP: datagram loss probability; TCP: probability that a chunk stalls for --stall-ms")
+    parser.add_argument("--stall-ms", type=float, default=200.0)
+    parser.add_argument("--reset-rate-hz", type=float, default=0.0, help="TCP: random connection resets per second")
+    parser.add_argument("--control", type=int, default=None, metavar="PORT", help="control socket on 127.0.0.1:PORT")
+    parser.add_argument("--schedule", default="", help="comma list of T_S:ACTION (cut | cut reset | restore)")
+    parser.add_argument("--seed", type=int, default=None)
+
+
+def parse_schedule(text: str) -> list[tuple[float, str]]:
+    out: list[tuple[float, str]] = []
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        t, sep, action = item.partition(":")
+        try:
+            t_s = float(t)
+        except ValueError:
+            t_s = -1.0
+        if not sep or t_s < 0 or action not in ("cut", "cut reset", "restore"):
+            raise ConfigError(f"--schedule: expected T_S:cut|cut reset|restore, but got {item!r}")
+        out.append((t_s, action))
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    imp = Impairment(
+        latency_ms=args.latency_ms, jitter_ms=args.jitter_ms, bandwidth_kbit_s=args.bandwidth_kbit_s,
+        loss=args.loss, stall_ms=args.stall_ms, reset_rate_hz=args.reset_rate_hz,
+    )
+    quit_ = threading.Event()
+    with Tether(args.listen, args.forward, imp, seed=args.seed, schedule=parse_schedule(args.schedule)) as tether:
+        line = f"tether: {tether.endpoint} -> {tether.forward}"
+        if args.control is not None:
+            ctl = ControlServer(tether, port=args.control)
+            ctl.on_quit = quit_.set
+            line += f", control 127.0.0.1:{ctl.start()}"
+        print(line, flush=True)
+        while not quit_.wait(0.2):
+            tether.check()
+    return 0
