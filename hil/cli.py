@@ -18,6 +18,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "paper": ("hil.commands.paper", "reproduce the paper's Section 5 (five experiments x four controllers)"),
     "perf": ("hil.commands.perf", "benchmarks (suites: core, can, link, tui, log)"),
     "tether": ("hil.commands.tether", "tether emulator between station and vehicle (latency, loss, cuts)"),
+    "candump": ("hil.commands.candump", "print the frames on the CAN bus (decoded with the DBC on --decode)"),
     "log": ("hil.commands.log", "inspect, check, recover, merge and export MCAP run logs"),
 }
 

@@ -1,0 +1,283 @@
+"""Bus factory: SocketCAN vcan0 where the kernel has it, python-can udp_multicast otherwise.
+
+Transports (``kind``):
+
+- ``vcan``: SocketCAN ``vcan0`` (``scripts/vcan-up`` creates it);
+- ``socketcan``: a real SocketCAN interface (default ``can0``);
+- ``udp``: python-can ``udp_multicast`` on the group from the DBC
+  (``BA_ "SnorkelUdpGroup"``) and a UDP port unique to the run (two udp buses
+  on one port see each other whatever their groups; :func:`free_udp_port`);
+- ``auto``: ``vcan`` when ``vcan0`` exists in this network namespace and
+  ``socket.AF_CAN`` exists, else ``udp``.
+
+A udp bus is only opened inside a private network namespace
+(:func:`drivers.netns.in_private_netns`) unless the caller passes
+``allow_lan=True``: the multicast route of this host goes out through eth0.
+
+Own frames: udp_multicast delivers every frame to every socket in the group,
+including the one that sent it (python-can cannot turn this off).  A
+:class:`BusHandle` built with ``own_ids`` (e.g. ``codec.frame_ids_sent_by(node)``)
+drops received frames whose id is one it sends itself; :class:`OwnIdFilter`
+is the same rule as a callable for code that reads a raw bus.
+"""
+from __future__ import annotations
+
+import os
+import re
+import socket
+import time
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import can
+
+from drivers import netns
+from hil.errors import SnorkelError
+
+__all__ = [
+    "BUS_KINDS",
+    "DEFAULT_UDP_GROUP",
+    "BusReceiveError",
+    "BusHandle",
+    "OwnIdFilter",
+    "bus_transport_name",
+    "default_bus_kind",
+    "free_udp_port",
+    "open_bus",
+    "resolve_kind",
+    "udp_group",
+    "vcan_available",
+]
+
+BUS_KINDS = ("auto", "vcan", "udp", "socketcan")
+DEFAULT_UDP_GROUP = "239.74.163.2"  # python-can's IPv4 default; the DBC's value wins
+ENV_BUS = "SNORKEL_BUS"
+ENV_PORT = "SNORKEL_UDP_PORT"
+
+
+class BusReceiveError(SnorkelError):
+    """Receiving failed (python-can error or OSError); the handle has been reopened."""
+
+
+def default_bus_kind() -> str:
+    """``$SNORKEL_BUS`` (CI sets ``vcan``) or ``auto``."""
+    kind = os.environ.get(ENV_BUS, "auto") or "auto"
+    if kind not in BUS_KINDS:
+        raise SnorkelError(f"{ENV_BUS}: expected one of {list(BUS_KINDS)}, got {kind!r}")
+    return kind
+
+
+def vcan_available(channel: str = "vcan0") -> bool:
+    """SocketCAN ``channel`` is usable here: ``socket.AF_CAN`` exists and the interface is
+    in this process's network namespace (/proc/self/net/dev; /sys/class/net/<if> as well
+    when sysfs belongs to this namespace)."""
+    if not hasattr(socket, "AF_CAN"):
+        return False
+    try:
+        return channel in netns.interfaces()
+    except OSError:
+        return Path("/sys/class/net", channel).exists()
+
+
+def resolve_kind(kind: str, channel: str | None = None) -> str:
+    """``auto`` -> ``vcan`` or ``udp``; other kinds unchanged (validated)."""
+    if kind not in BUS_KINDS:
+        raise SnorkelError(f"bus kind: expected one of {list(BUS_KINDS)}, got {kind!r}")
+    if kind == "auto":
+        return "vcan" if vcan_available(channel or "vcan0") else "udp"
+    return kind
+
+
+def free_udp_port() -> int:
+    """A UDP port nobody on this host has bound right now (the kernel's ephemeral choice)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("", 0))
+        return int(s.getsockname()[1])
+
+
+_GROUP_RE = re.compile(r'^BA_\s+"SnorkelUdpGroup"\s+"([^"]+)"\s*;', re.M)
+
+
+def udp_group(dbc_path: str | Path | None = None) -> str:
+    """The udp_multicast group of the DBC (database attribute SnorkelUdpGroup), read without cantools."""
+    from drivers.can_codec import default_dbc_path
+
+    try:
+        m = _GROUP_RE.search(Path(dbc_path or default_dbc_path()).read_text())
+    except OSError:
+        m = None
+    return m.group(1) if m else DEFAULT_UDP_GROUP
+
+
+def _refuse_lan() -> SnorkelError:
+    vcan = "no vcan0 here" if not vcan_available() else "vcan0 exists: use --bus vcan"
+    return SnorkelError(
+        "refusing to open a udp_multicast CAN bus outside a private network namespace: its multicast "
+        f"route would leave this machine ({vcan}). Either create SocketCAN vcan0 (`sudo scripts/vcan-up`, "
+        "needs the vcan kernel module) and use --bus vcan, or run the command with --bus udp as root so it "
+        "re-executes itself in a private namespace (unshare --net, lo only, 224.0.0.0/4 -> lo), or under "
+        "`--netns NAME`; pass allow_lan=True only if you really want frames on the LAN"
+    )
+
+
+def open_bus(kind: str = "auto", channel: str | None = None, port: int | None = None,
+             receive_own_messages: bool = False, *, allow_lan: bool = False,
+             dbc_path: str | Path | None = None, **kwargs: Any) -> can.BusABC:
+    """Open a CAN bus of ``kind`` (see the module docstring).
+
+    Args:
+        kind: ``auto`` | ``vcan`` | ``udp`` | ``socketcan``.
+        channel: interface (``vcan0``, ``can0``) or, for udp, the multicast group
+            (default the DBC's SnorkelUdpGroup).
+        port: udp port, unique to the run (default ``$SNORKEL_UDP_PORT``).
+        receive_own_messages: SocketCAN only; udp always delivers own frames (filter
+            them with :class:`BusHandle` / :class:`OwnIdFilter`).
+        allow_lan: open a udp bus even outside a private network namespace.
+
+    Raises:
+        SnorkelError: unknown kind, udp outside a private namespace, no port, or the
+            bus could not be opened (the python-can error is chained).
+    """
+    kind = resolve_kind(kind, channel if kind in ("auto", "vcan") else None)
+    try:
+        if kind in ("vcan", "socketcan"):
+            ch = channel or ("vcan0" if kind == "vcan" else "can0")
+            if not hasattr(socket, "AF_CAN"):
+                raise SnorkelError(f"cannot open SocketCAN {ch}: this Python/kernel has no socket.AF_CAN; "
+                                   "use --bus udp")
+            return can.Bus(interface="socketcan", channel=ch, receive_own_messages=receive_own_messages, **kwargs)
+        if not allow_lan and not netns.in_private_netns():
+            raise _refuse_lan()
+        if port is None:
+            env = os.environ.get(ENV_PORT)
+            if not env:
+                raise SnorkelError(f"udp bus: expected a port (unique to the run: --port N or ${ENV_PORT}), got none")
+            try:
+                port = int(env)
+            except ValueError:
+                raise SnorkelError(f"{ENV_PORT}: expected an integer port 1..65535, got {env!r}") from None
+        if not 0 < int(port) < 65536:
+            raise SnorkelError(f"udp bus: expected a port in 1..65535, got {port}")
+        group = channel or udp_group(dbc_path)
+        return can.Bus(interface="udp_multicast", channel=group, port=int(port), **kwargs)
+    except SnorkelError:
+        raise
+    except (can.CanError, OSError, ValueError, ImportError) as err:
+        raise SnorkelError(f"cannot open {kind} CAN bus (channel={channel}, port={port}): {err}") from err
+
+
+def bus_transport_name(bus: Any) -> str:
+    """``vcan`` / ``udp`` / ``socketcan`` for a bus (or :class:`BusHandle`); else the python-can interface name."""
+    if isinstance(bus, BusHandle):
+        bus = bus.bus
+    cls = type(bus).__name__
+    if cls == "UdpMulticastBus":
+        return "udp"
+    if cls == "SocketcanBus":
+        ch = getattr(bus, "channel", None) or getattr(bus, "channel_info", "")
+        return "vcan" if "vcan" in str(ch) else "socketcan"
+    return cls.removesuffix("Bus").lower() or "unknown"
+
+
+class OwnIdFilter:
+    """``keep(msg)`` is False for frames whose id this process sends itself."""
+
+    def __init__(self, own_ids: Iterable[int] = ()) -> None:
+        self.own_ids: set[int] = set(own_ids)
+        self.dropped = 0
+
+    def add(self, ids: Iterable[int]) -> None:
+        self.own_ids.update(ids)
+
+    def keep(self, msg: can.Message) -> bool:
+        if msg.arbitration_id in self.own_ids:
+            self.dropped += 1
+            return False
+        return True
+
+    __call__ = keep
+
+
+class BusHandle:
+    """A bus plus the rules this bench needs around it: own-id filter, reopen, counters.
+
+    ``recv`` drops frames whose id is in ``own_ids`` (every transport: on udp the
+    sender hears itself, on vcan other handles of the same process do), and on a
+    python-can or OS receive error counts it, reopens the bus and raises
+    :class:`BusReceiveError` so the caller's supervisor sees it (nothing is
+    swallowed).  ``reopen()`` can also be called directly, e.g. when the bus went
+    silent.
+    """
+
+    def __init__(self, kind: str = "auto", channel: str | None = None, port: int | None = None, *,
+                 own_ids: Iterable[int] = (), allow_lan: bool = False, receive_own_messages: bool = False,
+                 dbc_path: str | Path | None = None) -> None:
+        self.kind = resolve_kind(kind, channel if kind in ("auto", "vcan") else None)
+        self.channel, self.port = channel, port
+        self._open_kwargs = dict(receive_own_messages=receive_own_messages, allow_lan=allow_lan, dbc_path=dbc_path)
+        self.filter = OwnIdFilter(own_ids)
+        self.receive_errors = 0
+        self.reopens = 0
+        self.sent = 0
+        self.received = 0
+        self.bus: can.BusABC = open_bus(self.kind, channel, port, **self._open_kwargs)
+
+    @property
+    def transport(self) -> str:
+        return bus_transport_name(self.bus)
+
+    @property
+    def own_dropped(self) -> int:
+        return self.filter.dropped
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self.bus.send(msg, timeout)
+        self.sent += 1
+
+    def send_frame(self, frame_id: int, data: bytes, timeout: float | None = None) -> None:
+        """Send a standard (11-bit) data frame."""
+        self.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False, is_fd=False), timeout)
+
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        """Next frame not sent by this process's own ids, or None after ``timeout`` seconds."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            left = None if deadline is None else max(0.0, deadline - time.monotonic())
+            try:
+                msg = self.bus.recv(left)
+            except (can.CanError, OSError) as err:
+                self.receive_errors += 1
+                self.reopen()
+                raise BusReceiveError(
+                    f"receive error on {self.kind} bus (error {self.receive_errors}): {err}; bus reopened"
+                ) from err
+            if msg is None:
+                return None
+            if self.filter.keep(msg):
+                self.received += 1
+                return msg
+            if deadline is not None and time.monotonic() >= deadline:
+                return None
+
+    def reopen(self) -> None:
+        """Shut the bus down and open it again with the same parameters."""
+        try:
+            self.bus.shutdown()
+        except Exception:  # noqa: BLE001 - the old handle is being discarded anyway
+            pass
+        self.bus = open_bus(self.kind, self.channel, self.port, **self._open_kwargs)
+        self.reopens += 1
+
+    def shutdown(self) -> None:
+        self.bus.shutdown()
+
+    def __enter__(self) -> BusHandle:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.shutdown()
+
+    def stats(self) -> dict[str, int]:
+        return {"sent": self.sent, "received": self.received, "own_dropped": self.own_dropped,
+                "receive_errors": self.receive_errors, "reopens": self.reopens}
