@@ -79,8 +79,7 @@ def test_export_round_trip(log: Path, tmp_path: Path, fmt: str) -> None:
         assert m.arbitration_id == f.arbitration_id
         assert m.is_extended_id == f.is_extended_id
         assert bytes(m.data) == f.data and m.dlc == len(f.data)
-        if fmt != "log":  # canutils .log has no direction column in python-can's writer
-            assert m.is_rx == (f.direction == "rx")
+        assert m.is_rx == (f.direction == "rx")
         # ASC stores times relative to its start; compare offsets from the first frame
         assert abs((m.timestamp - t_first) - (f.stamp_ns - frames[0].stamp_ns) / 1e9) < 2e-5
     if fmt in ("blf", "log"):  # absolute time kept
