@@ -1,0 +1,99 @@
+"""The vehicle's kinematic controller: sensor values in, thruster setpoints out (no I/O).
+
+This is what runs on the vehicle's CPU, in-process, in lockstep and in real time alike. It knows
+the nominal model and the thruster limits, never the plant. Per DOF (Section 4.2):
+    surge:  v = DVL surge,        x = Euler integral of v (Section 5.1)
+    heave:  x = pressure depth,   v = the pressure node's heave velocity
+    yaw:    v = gyro yaw rate,    x = HMR3000 heading unwrapped (position references)
+                                      or Euler integral of the gyro (velocity references)
+Fuzzy inputs xi = (DVL surge, DVL sway, heave velocity, gyro yaw rate).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from hil.config import DOFS, ControllersConfig, NominalModel, ReferenceSpec
+from hil.controllers import DofOutput
+from hil.controllers.context import ControllerContext
+from hil.dof import DofChannel
+from hil.plant import wrap_angle
+from hil.reference import ReferencePoint
+from hil.thrusters import Allocation
+
+
+@dataclass(slots=True)
+class SensorValues:
+    """Latest decoded sensor readings (SI, body frame; heading in [0, 2pi))."""
+
+    yaw_rate_rad_s: float = 0.0
+    heading_rad: float = 0.0
+    depth_m: float = 0.0
+    heave_velocity_m_s: float = 0.0
+    surge_m_s: float = 0.0
+    sway_m_s: float = 0.0
+    dvl_heave_m_s: float = 0.0
+
+
+@dataclass(slots=True)
+class ControlStep:
+    """Everything the vehicle decided at one control instant (for telemetry and metrics)."""
+
+    t_s: float
+    setpoints_N: tuple[float, float, float, float]     # after limits: what goes on the bus
+    demand_N: tuple[float, float, float, float]        # before limits
+    tau_si: dict[str, float] = field(default_factory=dict)
+    outputs: dict[str, DofOutput] = field(default_factory=dict)
+    refs: dict[str, ReferencePoint] = field(default_factory=dict)
+    positions: dict[str, float] = field(default_factory=dict)
+    velocities: dict[str, float] = field(default_factory=dict)
+
+
+class Autopilot:
+    def __init__(self, cfg: ControllersConfig, nominal: NominalModel, allocation: Allocation,
+                 controllers: dict[str, str], references: dict[str, ReferenceSpec],
+                 initial: SensorValues):
+        self.cfg = cfg
+        self.alloc = allocation
+        self.dt = cfg.control_period_s
+        ctx = ControllerContext(cfg, nominal, allocation.lever_arm_m)
+        self._heading_unwrapped = initial.heading_rad
+        self._heading_last = initial.heading_rad
+        self._integrated = {"surge": 0.0, "yaw": 0.0}
+        init_pos = {"surge": 0.0, "heave": initial.depth_m,
+                    "yaw": initial.heading_rad if references["yaw"].kind == "position" else 0.0}
+        self.channels = {d: DofChannel(d, ctx, controllers[d], references[d], init_pos[d], angular=(d == "yaw"))
+                         for d in DOFS}
+
+    def _measure(self, s: SensorValues) -> tuple[dict[str, float], dict[str, float]]:
+        dt = self.dt
+        self._heading_unwrapped += wrap_angle(s.heading_rad - self._heading_last)
+        self._heading_last = s.heading_rad
+        self._integrated["surge"] += dt * s.surge_m_s
+        self._integrated["yaw"] += dt * s.yaw_rate_rad_s
+        yaw_x = self._heading_unwrapped if self.channels["yaw"].position_from_heading else self._integrated["yaw"]
+        pos = {"surge": self._integrated["surge"], "heave": s.depth_m, "yaw": yaw_x}
+        vel = {"surge": s.surge_m_s, "heave": s.heave_velocity_m_s, "yaw": s.yaw_rate_rad_s}
+        return pos, vel
+
+    def step(self, t_s: float, s: SensorValues) -> ControlStep:
+        pos, vel = self._measure(s)
+        xi = (s.surge_m_s, s.sway_m_s, s.heave_velocity_m_s, s.yaw_rate_rad_s)
+        tmax = self.alloc.thrust_max_N
+        d = self.alloc.lever_arm_m
+        tau: dict[str, float] = {}
+        outs: dict[str, DofOutput] = {}
+        refs: dict[str, ReferencePoint] = {}
+        # heave has its own pair; surge first, yaw gets the horizontal headroom left by surge
+        limits = {"heave": 2.0 * tmax, "surge": 2.0 * tmax}
+        for dof in ("heave", "surge", "yaw"):
+            if dof == "yaw":
+                half_u = min(abs(tau["surge"]) * 0.5, tmax)
+                limits["yaw"] = 2.0 * d * (tmax - half_u)
+            tau[dof], outs[dof], refs[dof] = self.channels[dof].update(t_s, pos[dof], vel[dof], xi, limits[dof])
+        demand = self.alloc.allocate(tau["surge"], tau["heave"], tau["yaw"])
+        setpoints = self.alloc.limit(demand)
+        return ControlStep(t_s, setpoints, demand, tau, outs, refs, pos, vel)
+
+    def select(self, dof: str, controller: str) -> None:
+        self.channels[dof].select(controller)

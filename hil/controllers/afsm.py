@@ -1,0 +1,54 @@
+"""Adaptive fuzzy sliding-mode controller (Section 3.3): eq. 7 with f_hat and g_hat from the
+fuzzy estimators of eq. 10-11, adapted on line by eq. 12a-c (Tables 7-9).
+
+theta_f starts at zero; theta_g at Table 9's theoretical value. For yaw the estimator's input is
+the differential thruster force (Table 9: 0.0177 = 0.19 m / 10.84 kg m^2), so this law outputs
+that force and declares the lever arm as `si_per_unit` (docs/paper-readings.md).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hil.adaptation import step_theta_f, step_theta_g
+from hil.controllers.base import DofController, DofOutput, DofSample, sat
+from hil.controllers.context import ControllerContext
+from hil.fuzzy import basis_for
+
+
+class AfsmController(DofController):
+    name = "afsm"
+
+    def __init__(self, dof: str, ctx: ControllerContext):
+        cfg = ctx.cfg
+        sg, ad = cfg.sliding[dof], cfg.adaptation[dof]
+        self.dof = dof
+        self.lam, self.eta, self.B = sg.lam, sg.eta, sg.B
+        self.r1, self.r2, self.m_f, self.m_g, self.eps = ad.r1, ad.r2, ad.M_f, ad.M_g, ad.eps
+        self.basis_f = basis_for(cfg, dof, "f")
+        self.basis_g = basis_for(cfg, dof, "g")
+        self.theta_f = np.zeros(self.basis_f.n_rules)                 # Table 9: void initial f_hat
+        self.theta_g = np.full(self.basis_g.n_rules, ad.theta_g0)     # Table 9: theoretical g
+        self.si_per_unit = ctx.lever_arm_m if dof == "yaw" else 1.0
+
+    def law(self, x: DofSample, s: float) -> tuple[float, float, float, np.ndarray, np.ndarray]:
+        """eq. 7 with the fuzzy estimates; returns (tau, f_hat, g_hat, zeta_f, zeta_g)."""
+        zf = self.basis_f.zeta(x.xi)
+        zg = self.basis_g.zeta(x.xi)
+        f_hat = float(self.theta_f @ zf)     # eq. 11
+        g_hat = float(self.theta_g @ zg)     # eq. 11, >= eps > 0 by the projection
+        tau = (-f_hat + x.a_d - self.lam * x.de - self.eta * sat(self.B * s)) / g_hat   # eq. 7
+        return tau, f_hat, g_hat, zf, zg
+
+    def adapt(self, s: float, tau: float, zf: np.ndarray, zg: np.ndarray, dt: float) -> None:
+        self.theta_f = step_theta_f(self.theta_f, s, zf, self.r1, self.m_f, dt)                   # 12a
+        self.theta_g = step_theta_g(self.theta_g, s, zg, tau, self.r2, self.m_g, self.eps, dt)    # 12b-c
+
+    def update(self, x: DofSample) -> DofOutput:
+        s = x.de + self.lam * x.e
+        tau, f_hat, g_hat, zf, zg = self.law(x, s)
+        self.adapt(s, tau, zf, zg, x.dt_s)
+        return DofOutput(tau=tau, s=s, f_hat=f_hat, g_hat=g_hat,
+                         theta_f_norm=math.sqrt(float(self.theta_f @ self.theta_f)),
+                         theta_g_norm=math.sqrt(float(self.theta_g @ self.theta_g)))

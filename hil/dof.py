@@ -1,0 +1,79 @@
+"""One DOF of the vehicle's kinematic controller: reference model, controllers, bumpless switch.
+
+Controllers are kept per name for the whole run, so an AFSM's estimator survives being switched
+away and back. Bumpless transfer (Astrom & Hagglund, "Advanced PID Control", 2006, sec. 3.5):
+at a switch the difference between the old and the new law's demand is carried as an offset
+that decays with `bumpless_time_constant_s`, so the thrust demand is continuous.
+"""
+from __future__ import annotations
+
+import math
+
+from hil.config import ReferenceSpec
+from hil.controllers import DofOutput, DofSample, make
+from hil.controllers.base import DofController
+from hil.controllers.context import ControllerContext
+from hil.plant import wrap_angle
+from hil.reference import ReferenceGenerator, ReferencePoint
+
+
+class DofChannel:
+    def __init__(self, dof: str, ctx: ControllerContext, controller: str, spec: ReferenceSpec,
+                 initial_position: float, angular: bool):
+        self.dof = dof
+        self.ctx = ctx
+        self.dt = ctx.cfg.control_period_s
+        self.angular = angular
+        self.controllers: dict[str, DofController] = {}
+        self.active = controller
+        self._get(controller)
+        self.reference = ReferenceGenerator(spec, ctx.cfg.reference_model[f"{dof}_time_constant_s"], self.dt,
+                                            initial_position)
+        self.bump_offset_si = 0.0
+        self._bump_decay = math.exp(-self.dt / ctx.cfg.bumpless_time_constant_s)
+        self._pending_switch: str | None = None
+        self.last_tau_si = 0.0
+        self.last_output = DofOutput(tau=0.0)
+        self.last_ref = ReferencePoint(initial_position, 0.0, 0.0, initial_position)
+
+    def _get(self, name: str) -> DofController:
+        if name not in self.controllers:
+            self.controllers[name] = make(name, self.dof, ctx=self.ctx)
+        return self.controllers[name]
+
+    def select(self, name: str) -> None:
+        """Switch law at the next control instant (validated here: unknown names raise)."""
+        self._get(name)
+        self._pending_switch = name
+
+    def set_reference(self, spec: ReferenceSpec) -> None:
+        self.reference.replace(spec)
+
+    @property
+    def position_from_heading(self) -> bool:
+        return self.angular and self.reference.spec.kind == "position"
+
+    def update(self, t_s: float, position: float, velocity: float, xi: tuple[float, float, float, float],
+               tau_max_si: float) -> tuple[float, DofOutput, ReferencePoint]:
+        """Demand (N or N m, before allocation limits) at control instant t_s."""
+        ref = self.reference.step(t_s)
+        e = position - ref.x_d
+        if self.position_from_heading:
+            e = wrap_angle(e)
+        sample = DofSample(e=e, de=velocity - ref.v_d, a_d=ref.a_d, xi=xi, tau_max_si=tau_max_si, dt_s=self.dt)
+        if self._pending_switch is not None and self._pending_switch != self.active:
+            new = self.controllers[self._pending_switch]
+            new.on_activate()
+            self.active = self._pending_switch
+            out = new.update(sample)
+            self.bump_offset_si = self.last_tau_si - out.tau * new.si_per_unit
+        else:
+            ctrl = self.controllers[self.active]
+            out = ctrl.update(sample)
+            self.bump_offset_si *= self._bump_decay
+        self._pending_switch = None
+        tau_si = out.tau * self.controllers[self.active].si_per_unit + self.bump_offset_si
+        self.last_tau_si = tau_si
+        self.last_output = out
+        self.last_ref = ref
+        return tau_si, out, ref

@@ -1,0 +1,35 @@
+"""The paper's error norms (Section 5) from a run's record, after the adaptation window.
+
+    position_error = mean |x_d - x|,  velocity_error = mean |v_d - v|     (plus RMS of each)
+    effort = mean |thrust setpoint after limits| of one thruster of the DOF (N)
+    saturated_fraction = fraction of control periods with a thruster of the DOF at its limit
+By default x, v are the plant's true state; with measured=True the vehicle's sensor signals.
+Pure: arrays in, numbers out.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from hil.thrusters import DOF_THRUSTERS
+
+
+def dof_metrics(t_s: np.ndarray, x_d: np.ndarray, v_d: np.ndarray, x: np.ndarray, v: np.ndarray,
+                setpoints_N: np.ndarray, thrust_max_N: float, dof: str, window_s: float,
+                angular_position: bool = False) -> dict[str, float]:
+    """Metrics of one DOF. setpoints_N: (n, 4) limited setpoints; arrays sampled per control period."""
+    m = t_s >= window_s - 1e-9
+    ep = x_d[m] - x[m]
+    if angular_position:
+        ep = (ep + np.pi) % (2 * np.pi) - np.pi
+    ev = v_d[m] - v[m]
+    i0, i1 = DOF_THRUSTERS[dof]
+    sp = setpoints_N[m]
+    sat = (np.abs(sp[:, i0]) >= thrust_max_N - 1e-6) | (np.abs(sp[:, i1]) >= thrust_max_N - 1e-6)
+    return {
+        "position_error": float(np.mean(np.abs(ep))),
+        "velocity_error": float(np.mean(np.abs(ev))),
+        "effort": float(np.mean(np.abs(sp[:, i0]))),
+        "saturated_fraction": float(np.mean(sat)),
+        "position_error_rms": float(np.sqrt(np.mean(ep**2))),
+        "velocity_error_rms": float(np.sqrt(np.mean(ev**2))),
+    }

@@ -1,0 +1,83 @@
+"""Reference shapes (Table 10) and the reference model of Table 5.
+
+Reference model: first-order Butterworth low-pass, discretised with Euler at the control
+period as the paper integrates (Section 3 notes):  y_k = y_{k-1} + (dt / T) (r_k - y_{k-1}).
+Position references: the filter gives x_d; backward differences give v_d and a_d.
+Velocity references: the filter gives v_d, a backward difference a_d, and x_d is the Euler
+integral of v_d (Section 5.1).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from hil.config import ReferenceSpec
+
+
+def shape_value(spec: ReferenceSpec, t_s: float) -> float:
+    """Raw (unfiltered) reference at time t (SI)."""
+    t = t_s - spec.start_s
+    a, off, f = spec.amplitude, spec.offset, spec.frequency_hz
+    if spec.shape == "constant" or t < 0.0:
+        return off
+    if spec.shape == "step":
+        return off + a
+    if spec.shape == "ramp":
+        return off + a * t            # amplitude per second
+    phase = math.fmod(f * t, 1.0)
+    if spec.shape == "square":
+        return off + (a if phase < 0.5 else -a)
+    if spec.shape == "triangle":      # starts at offset rising, peaks +a at 1/4 period
+        tri = 4.0 * phase if phase < 0.25 else (2.0 - 4.0 * phase if phase < 0.75 else 4.0 * phase - 4.0)
+        return off + a * tri
+    if spec.shape == "sine":
+        return off + a * math.sin(2.0 * math.pi * phase)
+    raise ValueError(f"unknown reference shape '{spec.shape}'")
+
+
+@dataclass
+class ReferencePoint:
+    x_d: float
+    v_d: float
+    a_d: float
+    raw: float
+
+
+class ReferenceGenerator:
+    """One DOF's reference model state (Table 5). Call `step(t)` once per control period."""
+
+    def __init__(self, spec: ReferenceSpec, time_constant_s: float, dt_s: float, initial_position: float):
+        self.spec = spec
+        self.alpha = min(dt_s / time_constant_s, 1.0)
+        self.dt = dt_s
+        self.x_d = initial_position
+        self.v_d = 0.0
+        self.a_d = 0.0
+        self._y = initial_position if spec.kind == "position" else 0.0
+        self._started = False
+
+    def replace(self, spec: ReferenceSpec) -> None:
+        """New shape from now on; filter states carried over (no step in x_d)."""
+        if spec.kind != self.spec.kind:
+            self._y = self.x_d if spec.kind == "position" else self.v_d
+        self.spec = spec
+
+    def step(self, t_s: float) -> ReferencePoint:
+        r = shape_value(self.spec, t_s)
+        if not self._started:
+            self._started = True
+            if self.spec.kind == "velocity":
+                self._y = 0.0
+        y_prev = self._y
+        self._y = y_prev + self.alpha * (r - y_prev)
+        dt = self.dt
+        if self.spec.kind == "position":
+            v_new = (self._y - self.x_d) / dt       # backward difference
+            self.a_d = (v_new - self.v_d) / dt
+            self.v_d = v_new
+            self.x_d = self._y
+        else:
+            self.a_d = (self._y - self.v_d) / dt
+            self.v_d = self._y
+            self.x_d += dt * self.v_d               # Euler integral (Section 5.1)
+        return ReferencePoint(self.x_d, self.v_d, self.a_d, r)

@@ -1,0 +1,148 @@
+"""Build a run from a scenario (configs) and run it in-process: same world, same autopilot, same
+DBC encode/decode and sample instants as over the bus, only without the bus (issue 3 parity)."""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+from drivers.can_codec import CanCodec
+from hil import config as C
+from hil.autopilot import Autopilot
+from hil.record import RunRecord
+from hil.thrusters import NAMES, Allocation
+from hil.vehicle_inputs import VehicleInputs
+from hil.world import World
+
+SETPOINT_MESSAGES = tuple(f"THR_SETPOINT_{n.upper()}" for n in NAMES)
+
+
+def parse_controllers(spec: str | None) -> dict[str, str]:
+    """'afsm' sets all three DOFs; 'yaw=afsm,heave=pi' sets some (others PI)."""
+    from hil.controllers import NAMES as CTRL
+
+    out = {d: "pi" for d in C.DOFS}
+    if not spec:
+        return out
+    if "=" not in spec:
+        if spec not in CTRL:
+            raise C.ConfigError(f"--controller: unknown controller '{spec}' (expected one of {', '.join(CTRL)})")
+        return {d: spec for d in C.DOFS}
+    for part in spec.split(","):
+        dof, _, name = part.partition("=")
+        dof, name = dof.strip(), name.strip()
+        if dof not in C.DOFS:
+            raise C.ConfigError(f"--controller: unknown DOF '{dof}' in '{part}' (expected {', '.join(C.DOFS)})")
+        if name not in CTRL:
+            raise C.ConfigError(f"--controller: unknown controller '{name}' in '{part}' (expected one of {', '.join(CTRL)})")
+        out[dof] = name
+    return out
+
+
+@dataclass
+class Bench:
+    """Everything a run is made of, loaded and validated once."""
+
+    scenario: C.Scenario
+    truth: C.TruthProfile
+    vehicle: C.VehicleConfig
+    thrusters: C.ThrustersConfig
+    sensors: C.SensorsConfig
+    ctrl: C.ControllersConfig
+    controllers: dict[str, str]
+    seed: int
+
+    @staticmethod
+    def load(scenario: str | C.Scenario, controllers: str | dict[str, str] | None = None, plant: str | None = None,
+             seed: int | None = None) -> "Bench":
+        sc = scenario if isinstance(scenario, C.Scenario) else C.load_scenario(scenario)
+        ctl = controllers if isinstance(controllers, dict) else parse_controllers(controllers)
+        return Bench(sc, C.load_plant(plant or sc.plant), C.load_vehicle(), C.load_thrusters(), C.load_sensors(),
+                     C.load_controllers(), ctl, sc.seed if seed is None else seed)
+
+    def references(self) -> dict[str, C.ReferenceSpec]:
+        return {d: self.scenario.reference_for(d) for d in C.DOFS}
+
+    def make_world(self, codec: CanCodec) -> World:
+        return World(self.scenario, self.truth, self.vehicle, self.thrusters, self.sensors, codec,
+                     self.ctrl.control_period_s, self.seed)
+
+    def make_autopilot(self, inputs: VehicleInputs) -> Autopilot:
+        return Autopilot(self.ctrl, self.vehicle.nominal, Allocation.from_config(self.thrusters), self.controllers,
+                         self.references(), inputs.sensors)
+
+    def make_record(self) -> RunRecord:
+        return RunRecord(self.scenario, self.thrusters.thrust_max_N, {d: r.kind for d, r in self.references().items()})
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.scenario.duration_s / self.ctrl.control_period_s))
+
+
+def run_inproc(bench: Bench, codec: CanCodec | None = None, on_step=None) -> tuple[RunRecord, dict]:
+    """Run the scenario with world and vehicle in this process, frames through the DBC codec."""
+    t0 = time.perf_counter()
+    codec = codec or CanCodec()
+    world = bench.make_world(codec)
+    inputs = VehicleInputs()
+    enc, dec = codec.encode, codec.decode
+    fid = {m: codec.frame_id(m) for m in codec.message_names()}
+    sp_ids = [fid[m] for m in SETPOINT_MESSAGES]
+    frames_n = 0
+
+    def deliver(frames, t_s):
+        nonlocal frames_n
+        for name, sig in frames:
+            n, s = dec(fid[name], enc(name, sig))
+            inputs.ingest(n, s, t_s)
+        frames_n += len(frames)
+
+    deliver(world.start(), 0.0)
+    pilot = bench.make_autopilot(inputs)
+    record = bench.make_record()
+    period = bench.ctrl.control_period_s
+    for k in range(bench.n_steps):
+        t = k * period
+        cs = pilot.step(t, inputs.sensors)
+        record.add(world.truth(), cs)
+        applied = {}
+        for i, (msg, thrust) in enumerate(zip(SETPOINT_MESSAGES, cs.setpoints_N)):
+            _, sig = dec(sp_ids[i], enc(msg, {"thrust_setpoint_N": thrust, "step": k & 0xFFFF}))
+            applied[i] = sig["thrust_setpoint_N"]
+        frames_n += 4
+        world.apply_setpoints(applied, t)
+        if on_step is not None:
+            on_step(k, world, cs)
+        deliver(world.advance(), t + period)
+    wall = time.perf_counter() - t0
+    return record, {"transport": "inproc", "wall_s": wall, "bus_frames": frames_n}
+
+
+def result_json(bench: Bench, record: RunRecord, info: dict, measured: bool = False) -> dict:
+    ctl = bench.controllers
+    name = ctl[bench.scenario.test_dof] if len(set(ctl.values())) > 1 else ctl["yaw"]
+    out = {
+        "scenario": bench.scenario.name,
+        "controller": name,
+        "controllers": dict(ctl),
+        "transport": info["transport"],
+        "seed": bench.seed,
+        "plant": bench.truth.name,
+        "sim_s": bench.n_steps * bench.ctrl.control_period_s,
+        "wall_s": info["wall_s"],
+        "dofs": record.metrics(measured=measured),
+    }
+    if info["transport"] != "inproc":
+        out["bus_frames"] = info["bus_frames"]
+    return out
+
+
+def run_scenario(scenario: str, controllers: str | dict | None = None, plant: str | None = None,
+                 seed: int | None = None, measured: bool = False) -> dict:
+    bench = Bench.load(scenario, controllers, plant, seed)
+    record, info = run_inproc(bench)
+    return result_json(bench, record, info, measured)
+
+
+def _finite(d: dict) -> bool:
+    return all(math.isfinite(v) for m in d["dofs"].values() for v in m.values())

@@ -1,0 +1,59 @@
+"""Vehicle side of the CAN data: decoded frames -> latest sensor values, thruster status and
+per-node heartbeat bookkeeping. No I/O: the transport hands in decoded frames with a time."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from hil.autopilot import SensorValues
+
+SENSOR_MESSAGES = {"GYRO_RATES": "gyro", "HMR3000_ATTITUDE": "hmr3000", "PRESSURE_DEPTH": "pressure",
+                   "DVL_VELOCITY": "dvl"}
+THRUSTER_STATUS = {"THR_STATUS_PORT": 0, "THR_STATUS_STBD": 1, "THR_STATUS_VFWD": 2, "THR_STATUS_VAFT": 3}
+
+
+@dataclass
+class ThrusterStatus:
+    prop_speed_rad_s: float = 0.0
+    prop_speed_setpoint_rad_s: float = 0.0
+    current_A: float = 0.0
+    fault_bits: int = 0
+
+
+@dataclass
+class VehicleInputs:
+    sensors: SensorValues = field(default_factory=SensorValues)
+    thrusters: list[ThrusterStatus] = field(default_factory=lambda: [ThrusterStatus() for _ in range(4)])
+    last_data_s: dict[str, float] = field(default_factory=dict)        # node -> time of last data frame
+    last_heartbeat_s: dict[str, float] = field(default_factory=dict)   # node -> time of last heartbeat
+    nmt_state: dict[str, int] = field(default_factory=dict)
+    frames_rx: int = 0
+
+    def ingest(self, name: str, sig: dict[str, float], t_s: float) -> None:
+        """Apply one decoded frame received at t_s."""
+        self.frames_rx += 1
+        s = self.sensors
+        if name == "GYRO_RATES":
+            s.yaw_rate_rad_s = sig["yaw_rate_rad_s"]
+        elif name == "HMR3000_ATTITUDE":
+            s.heading_rad = sig["heading_rad"]
+        elif name == "PRESSURE_DEPTH":
+            s.depth_m = sig["depth_m"]
+            s.heave_velocity_m_s = sig["heave_velocity_m_s"]
+        elif name == "DVL_VELOCITY":
+            s.surge_m_s, s.sway_m_s, s.dvl_heave_m_s = sig["surge_m_s"], sig["sway_m_s"], sig["heave_m_s"]
+        elif name in THRUSTER_STATUS:
+            th = self.thrusters[THRUSTER_STATUS[name]]
+            th.prop_speed_rad_s = sig["prop_speed_rad_s"]
+            th.prop_speed_setpoint_rad_s = sig["prop_speed_setpoint_rad_s"]
+            th.current_A = sig["current_A"]
+            th.fault_bits = int(sig["fault_bits"])
+            self.last_data_s[f"thruster_{name[len('THR_STATUS_'):].lower()}"] = t_s
+            return
+        elif name.startswith("HEARTBEAT_"):
+            node = name[len("HEARTBEAT_"):].lower()
+            self.last_heartbeat_s[node] = t_s
+            self.nmt_state[node] = int(sig["state"])
+            return
+        else:
+            return
+        self.last_data_s[SENSOR_MESSAGES[name]] = t_s

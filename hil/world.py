@@ -1,0 +1,160 @@
+"""The world: the truth. Plant + emulated HCS12 nodes, advanced one control period at a time.
+
+Per control step k -> k+1 (lockstep and in-process alike):
+  1. thruster nodes take the setpoints the vehicle sent for step k and hold speed setpoints;
+  2. the plant is integrated at its own fixed step (default 10 ms) to t_{k+1}; sensor nodes
+     sample whenever their DBC cycle time falls due inside the period (HMR3000 at 50 ms);
+  3. the frames sampled up to t_{k+1} (and due heartbeats) are returned for the bus.
+No I/O here: the transport encodes, sends and receives.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from drivers.can_codec import CanCodec
+from drivers.nodes import Frame, SensorNode, ThrusterNode
+from hil import plant as P
+from hil.config import Scenario, SensorsConfig, ThrustersConfig, TruthProfile, VehicleConfig
+from hil.sensors import DvlModel, GyroModel, HmrModel, Noise, PressureModel
+from hil.thrusters import NAMES, Allocation
+
+THRUSTER_NODES = tuple(f"thruster_{n}" for n in NAMES)
+SENSOR_NODES = ("gyro", "hmr3000", "pressure", "dvl")
+
+
+@dataclass(frozen=True, slots=True)
+class TruthSample:
+    """True state at a control instant (float64, simulated time)."""
+
+    step: int
+    t_s: float
+    state: P.PlantState
+    thrust_N: tuple[float, float, float, float]
+    omega_cmd: tuple[float, float, float, float]
+    contact: P.Contact
+    surge_distance_m: float
+
+
+class World:
+    def __init__(self, scenario: Scenario, truth: TruthProfile, vehicle: VehicleConfig, thrusters: ThrustersConfig,
+                 sensors: SensorsConfig, codec: CanCodec, control_period_s: float, seed: int,
+                 plant_dt_s: float = 0.01):
+        self.codec = codec
+        self.period = control_period_s
+        self.n_sub = max(1, round(control_period_s / plant_dt_s))
+        self.dt = control_period_s / self.n_sub
+        self.params = P.PlantParams.build(vehicle, truth, thrusters, scenario.conditions)
+        self.alloc = Allocation.from_config(thrusters)
+        self.state = P.PlantState(depth=scenario.initial_depth_m, psi=math.radians(scenario.initial_heading_deg))
+        self.contact = P.Contact()
+        self.step_index = 0
+        self.surge_distance_m = 0.0
+        seeds = np.random.SeedSequence(seed).spawn(8)
+        per = {n: codec.cycle_time_s(codec.messages_sent_by(n)[0]) for n in SENSOR_NODES}
+        self.gyro = GyroModel(sensors, Noise(seeds[0]), per["gyro"])
+        self.hmr = HmrModel(sensors, Noise(seeds[1]))
+        qd = lambda d: codec.quantise("PRESSURE_DEPTH", {"depth_m": d, "heave_velocity_m_s": 0.0, "step": 0})["depth_m"]
+        self.pressure = PressureModel(sensors, Noise(seeds[2]), per["pressure"], qd,
+                                      scenario.conditions.depth_noise_scale, scenario.initial_depth_m)
+        self.dvl = DvlModel(sensors, Noise(seeds[3]))
+        hb = codec.heartbeat_period_s
+        s = lambda: self.state
+        self.sensor_nodes = {
+            "gyro": SensorNode("gyro", "HEARTBEAT_GYRO", hb("gyro"), self._read_gyro, Noise(seeds[4])),
+            "hmr3000": SensorNode("hmr3000", "HEARTBEAT_HMR3000", hb("hmr3000"), self._read_hmr, Noise(seeds[5])),
+            "pressure": SensorNode("pressure", "HEARTBEAT_PRESSURE", hb("pressure"), self._read_pressure, Noise(seeds[6])),
+            "dvl": SensorNode("dvl", "HEARTBEAT_DVL", hb("dvl"), self._read_dvl, Noise(seeds[7])),
+        }
+        self._period_sub = {n: max(1, round(per[n] / self.dt)) for n in SENSOR_NODES}
+        v_bus = thrusters.model.bus_voltage_V
+        npw = thrusters.limits.thrust_per_watt_N_per_W
+        current = lambda t: min(abs(t) / npw / v_bus, 12.75)
+        self.thruster_nodes = [
+            ThrusterNode(node, f"HEARTBEAT_{node.upper()}", hb(node), f"THR_STATUS_{n.upper()}",
+                         self.alloc.speed_setpoint, thrusters.model.setpoint_timeout_s, current)
+            for node, n in zip(THRUSTER_NODES, NAMES)
+        ]
+        self.omega_cmd = (0.0, 0.0, 0.0, 0.0)
+        self.thrust_N = (0.0, 0.0, 0.0, 0.0)
+        del s
+
+    # -- sensor reads (physical values; the codec quantises) --------------------------------
+    def _read_gyro(self) -> dict[str, dict[str, float]]:
+        roll, pitch, yaw = self.gyro.read((0.0, 0.0, self.state.r))
+        return {"GYRO_RATES": {"roll_rate_rad_s": roll, "pitch_rate_rad_s": pitch, "yaw_rate_rad_s": yaw}}
+
+    def _read_hmr(self) -> dict[str, dict[str, float]]:
+        h, p, r = self.hmr.read(self.state.psi)
+        return {"HMR3000_ATTITUDE": {"heading_rad": h, "pitch_rad": p, "roll_rad": r}}
+
+    def _read_pressure(self) -> dict[str, dict[str, float]]:
+        d, v = self.pressure.read(self.state.depth)
+        return {"PRESSURE_DEPTH": {"depth_m": d, "heave_velocity_m_s": v}}
+
+    def _read_dvl(self) -> dict[str, dict[str, float]]:
+        u, v, w = self.dvl.read(self.state.u, self.state.v, self.state.w)
+        return {"DVL_VELOCITY": {"surge_m_s": u, "sway_m_s": v, "heave_m_s": w}}
+
+    # -- stepping -----------------------------------------------------------------------------
+    @property
+    def t_s(self) -> float:
+        return self.step_index * self.period
+
+    def truth(self) -> TruthSample:
+        return TruthSample(self.step_index, self.t_s, self.state, self.thrust_N, self.omega_cmd, self.contact,
+                           self.surge_distance_m)
+
+    def _sample_all(self, t_s: float, sub_total: int) -> list[Frame]:
+        frames: list[Frame] = []
+        step = self.step_index
+        for name, node in self.sensor_nodes.items():
+            if sub_total % self._period_sub[name] == 0:
+                frames += node.sample(t_s, step)
+        return frames
+
+    def _periodic(self, t_s: float) -> list[Frame]:
+        """Thruster status and heartbeats, at the control instant."""
+        frames: list[Frame] = []
+        for i, node in enumerate(self.thruster_nodes):
+            frames += node.status(t_s, self.step_index, self.state.omega[i], self.omega_cmd[i], self.thrust_N[i])
+        for node in (*self.sensor_nodes.values(), *self.thruster_nodes):
+            frames += node.heartbeat(t_s)
+        return frames
+
+    def start(self) -> list[Frame]:
+        """Frames of step 0 (t = 0), before any setpoint."""
+        return self._sample_all(0.0, 0) + self._periodic(0.0)
+
+    def apply_setpoints(self, setpoints_N: dict[int, float], t_s: float) -> None:
+        """Setpoints (N) by thruster index that arrived for the current step."""
+        for i, thrust in setpoints_N.items():
+            self.thruster_nodes[i].on_setpoint(thrust, t_s)
+
+    def advance(self) -> list[Frame]:
+        """Integrate one control period and return the frames sampled during it (step k+1)."""
+        t0 = self.t_s
+        om = self.state.omega
+        self.omega_cmd = tuple(n.speed_command(t0, om[i]) for i, n in enumerate(self.thruster_nodes))  # type: ignore[assignment]
+        frames: list[Frame] = []
+        base = self.step_index * self.n_sub
+        p, st, dt = self.params, self.state, self.dt
+        contact_any = [False, False, False]
+        for j in range(1, self.n_sub + 1):
+            st, c = P.step(p, st, self.omega_cmd, dt)
+            self.surge_distance_m += dt * st.u
+            contact_any = [a or b for a, b in zip(contact_any, c)]
+            self.state = st
+            if j < self.n_sub:
+                sub_total = base + j
+                if any(sub_total % k == 0 for k in self._period_sub.values()):
+                    frames += self._sample_all(t0 + j * dt, sub_total)
+        self.contact = P.Contact(*contact_any)
+        self.step_index += 1
+        u, w, r = st.u, st.w, st.r
+        self.thrust_N = P.body_forces(p, u, w, r, st.omega)[3]  # type: ignore[assignment]
+        frames += self._sample_all(self.t_s, base + self.n_sub)
+        frames += self._periodic(self.t_s)
+        return frames
