@@ -366,8 +366,9 @@ class RecorderQueue:
     ``put`` serializes the message in the caller's thread (so the caller may
     reuse it) and never waits: when the queue is full the message is dropped
     and counted in ``dropped_queue_full``.  Safe to call from several threads.
-    Failures (of the recorder or of the thread itself) go once to the
-    recorder's ``on_error``; ``error`` holds the first.
+    Failures go once to the recorder's ``on_error``: the recorder's write
+    error, and the first item it rejected (e.g. a second type on a topic;
+    later ones are counted in ``rejected``); ``error`` holds them.
     """
 
     def __init__(self, recorder: Recorder, maxsize: int = 100_000, poll_s: float = 0.005) -> None:
@@ -377,6 +378,7 @@ class RecorderQueue:
         self._items: collections.deque[tuple[Any, ...]] = collections.deque()
         self._drop_lock = threading.Lock()
         self.dropped_queue_full = 0
+        self.rejected = 0  # items the recorder refused (programming errors), reported once
         self.thread_error: LogError | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="mcap-recorder", daemon=True)
@@ -388,8 +390,8 @@ class RecorderQueue:
 
     @property
     def dropped(self) -> int:
-        """Messages not recorded: queue full plus recorder failed."""
-        return self.dropped_queue_full + self.recorder.dropped
+        """Messages not recorded: queue full, rejected, or recorder failed."""
+        return self.dropped_queue_full + self.rejected + self.recorder.dropped
 
     def __len__(self) -> int:
         return len(self._items)
@@ -415,25 +417,30 @@ class RecorderQueue:
     def _run(self) -> None:
         rec = self.recorder
         items = self._items
-        try:
-            while True:
-                while items:
-                    item = items.popleft()
+        while True:
+            while items:
+                item = items.popleft()
+                try:
                     if item[0] == 0:
                         rec.write_serialized(*item[1:])
                     elif item[0] == 1:
                         rec.add_metadata(item[1], item[2])
                     else:
                         rec.add_attachment(item[1], item[2], item[3])
-                rec.tick()
-                if self._stop.is_set() and not items:
-                    break
-                time.sleep(self._poll_s)
-        except Exception as err:  # surface to the supervisor, never die silently
-            self.thread_error = LogError(f"recorder thread for {rec.name} crashed: {type(err).__name__}: {err}")
-            self.thread_error.__cause__ = err
-            if rec.on_error is not None:
-                rec.on_error(self.thread_error)
+                except Exception as err:  # a bad item (wrong type on a topic...): report once, go on
+                    self.rejected += 1
+                    if self.thread_error is None:
+                        self.thread_error = LogError(
+                            f"recorder for {rec.name} rejected an item: {type(err).__name__}: {err} "
+                            "(further rejections are only counted)"
+                        )
+                        self.thread_error.__cause__ = err
+                        if rec.on_error is not None:
+                            rec.on_error(self.thread_error)
+            rec.tick()
+            if self._stop.is_set() and not items:
+                break
+            time.sleep(self._poll_s)
 
     def close(self, timeout_s: float | None = 30.0) -> None:
         """Drain the queue, then close the recorder."""

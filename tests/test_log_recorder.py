@@ -208,3 +208,18 @@ def test_bench_recorder_meets_target() -> None:
     assert set(r) >= {"recorder_msgs_per_s", "mcap_raw_msgs_per_s"}
     assert 60 <= r["message_bytes"] <= 140
     assert r["recorder_msgs_per_s"] >= 20_000, r
+
+
+def test_queue_reports_a_rejected_item_once_and_keeps_recording(tmp_path) -> None:
+    from google.protobuf.timestamp_pb2 import Timestamp
+
+    errors: list[LogError] = []
+    path = tmp_path / "r.mcap"
+    q = RecorderQueue(Recorder(path, on_error=errors.append))
+    q.put("a", _sample(0), T0)
+    q.put("a", Timestamp(seconds=1), T0 + 1)
+    q.put("a", Timestamp(seconds=2), T0 + 2)
+    q.put("a", _sample(1), T0 + 3)
+    q.close()
+    assert len(errors) == 1 and "rejected" in str(errors[0]) and q.rejected == 2
+    assert [m.message.seq for m in logread.iter_messages(path)] == [0, 1]
