@@ -126,6 +126,7 @@ class Tether:
         self._server: asyncio.base_events.Server | None = None
         self._udp: _UdpRelay | None = None
         self._tasks: set[asyncio.Task[Any]] = set()
+        self._servers: list[asyncio.base_events.Server] = []  # control servers, closed on stop
 
     # ----------------------------------------------------------------- lifecycle
     def start(self) -> "Tether":
@@ -253,8 +254,9 @@ class Tether:
             self._spawn(self._run_schedule())
 
     async def _stop(self) -> None:
-        if self._server is not None:
-            self._server.close()
+        for server in [self._server, *self._servers]:
+            if server is not None:
+                server.close()
         for pair in list(self._pairs):
             pair.close()
         if self._udp is not None:
@@ -505,6 +507,7 @@ class ControlServer:
     def start(self) -> int:
         async def start() -> int:
             self._server = await asyncio.start_server(self._client, self.host, self.port)
+            self.tether._servers.append(self._server)
             return self._server.sockets[0].getsockname()[1]
 
         self.port = self.tether._call(start())

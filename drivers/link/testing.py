@@ -1,0 +1,81 @@
+"""Helpers for tests and perf runs: ephemeral ports, unique vehicle ids, a vehicle+tether+station rig."""
+from __future__ import annotations
+
+import socket
+import time
+import uuid
+from contextlib import ExitStack
+from dataclasses import dataclass, field
+from typing import Callable
+
+import zenoh
+
+from drivers.link.config import LinkConfig, LinkSecurity, open_session
+from hil.tether import Impairment, Tether
+
+
+def free_port(kind: int = socket.SOCK_STREAM) -> int:
+    """An ephemeral loopback port free right now (there is a small race; Zenoh needs a number)."""
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def unique_vehicle_id(prefix: str = "t") -> str:
+    return f"{prefix}-{uuid.uuid4().hex[:12]}"
+
+
+def wait_for(predicate: Callable[[], bool], timeout_s: float, period_s: float = 0.01) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(period_s)
+    return predicate()
+
+
+@dataclass
+class LinkRig:
+    """A vehicle session joined to station sessions only through a Tether; closes all it opened."""
+
+    proto: str = "tcp"
+    impairment: Impairment = field(default_factory=Impairment)
+    vehicle_security: LinkSecurity | None = None
+    vehicle_id: str = field(default_factory=unique_vehicle_id)
+    lease_ms: int = 500
+
+    def __post_init__(self) -> None:
+        self._stack = ExitStack()
+        kind = socket.SOCK_DGRAM if self.proto == "udp" else socket.SOCK_STREAM
+        self.vehicle_endpoint = f"{self.proto}/127.0.0.1:{free_port(kind)}"
+        self.vehicle: zenoh.Session | None = None
+        self.tether: Tether | None = None
+
+    def __enter__(self) -> "LinkRig":
+        try:
+            self.vehicle = self.open("vehicle", listen=(self.vehicle_endpoint,), security=self.vehicle_security)
+            self.tether = Tether(f"{self.proto}/127.0.0.1:0", self.vehicle_endpoint, self.impairment, seed=1)
+            self._stack.enter_context(self.tether)
+        except BaseException:
+            self._stack.close()
+            raise
+        return self
+
+    def open(self, role: str, *, listen: tuple[str, ...] = (), connect: tuple[str, ...] | None = None,
+             security: LinkSecurity | None = None) -> zenoh.Session:
+        """Open a session (default: a connecting one through the tether), closed with the rig."""
+        if connect is None:
+            connect = () if listen else (self.tether_endpoint,)
+        lc = LinkConfig(role, self.vehicle_id, listen=listen, connect=connect,  # type: ignore[arg-type]
+                        lease_ms=self.lease_ms, security=security)
+        session = open_session(lc)
+        self._stack.callback(session.close)
+        return session
+
+    @property
+    def tether_endpoint(self) -> str:
+        assert self.tether is not None
+        return self.tether.endpoint
+
+    def __exit__(self, *_exc: object) -> None:
+        self._stack.close()
