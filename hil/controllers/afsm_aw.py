@@ -12,7 +12,10 @@ M. Sharma, W. Dong, "Command filtered backstepping", IEEE TAC 54(6), 2009):
    offset (delta_x, delta_v) on the reference obeys
        delta_v' = nu_h - 2 k delta_v - k^2 delta_x,   delta_x' = delta_v,   k = eta_D B
    (critically damped return at the boundary-layer rate eta_D B of Table 6, so no new constant),
-   and the controller tracks x_d + delta_x, v_d + delta_v, a_d + delta_v'.
+   and the controller tracks x_d + delta_x, v_d + delta_v with feedforward a_d - 2 k delta_v - k^2 delta_x.
+   The hedge term nu_h itself is not fed forward: with it, the discrete loop tau_k -> nu_h ->
+   tau_{k+1} has an eigenvalue of -1 and the demand chatters bang-bang between the limits
+   (the algebraic loop of PCH, here resolved by leaving nu_h to the states).
 3. Adaptation (eq. 12a-c) runs on the sliding surface of the hedged errors and with the applied
    (saturated) tau, so saturation does not drive theta_f and theta_g.
 Same constants as `afsm` (Tables 5-9); no knowledge of the scenario.
@@ -33,26 +36,25 @@ class AfsmAwController(AfsmController):
         self.k_hedge = self.eta * self.B
         self.delta_x = 0.0
         self.delta_v = 0.0
-        self.delta_a = 0.0
 
     def on_activate(self) -> None:
-        self.delta_x = self.delta_v = self.delta_a = 0.0
+        self.delta_x = self.delta_v = 0.0
 
     def update(self, x: DofSample) -> DofOutput:
         # errors against the hedged reference (x_d + delta_x, v_d + delta_v, a_d + delta_a)
         e = x.e - self.delta_x
         de = x.de - self.delta_v
-        hedged = DofSample(e=e, de=de, a_d=x.a_d + self.delta_a, xi=x.xi, tau_max_si=x.tau_max_si, dt_s=x.dt_s)
+        k = self.k_hedge
+        pull = -2.0 * k * self.delta_v - k * k * self.delta_x
+        hedged = DofSample(e=e, de=de, a_d=x.a_d + pull, xi=x.xi, tau_max_si=x.tau_max_si, dt_s=x.dt_s)
         s = de + self.lam * e
         tau, f_hat, g_hat, zf, zg = self.law(hedged, s)
         tau_max = x.tau_max_si / self.si_per_unit
         tau_sat = sat(tau / tau_max) * tau_max if tau_max > 0.0 else 0.0
         self.adapt(s, tau_sat, zf, zg, x.dt_s)
         # hedge dynamics (semi-implicit Euler at the control period)
-        k = self.k_hedge
         nu_h = g_hat * (tau_sat - tau)
-        self.delta_a = nu_h - 2.0 * k * self.delta_v - k * k * self.delta_x
-        self.delta_v += x.dt_s * self.delta_a
+        self.delta_v += x.dt_s * (nu_h + pull)
         self.delta_x += x.dt_s * self.delta_v
         return DofOutput(tau=tau_sat, s=s, f_hat=f_hat, g_hat=g_hat,
                          theta_f_norm=math.sqrt(float(self.theta_f @ self.theta_f)),
