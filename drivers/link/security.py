@@ -60,7 +60,8 @@ class BenchSecrets:
                 user=user, password=password, ca_cert=self.ca_cert, cert=self.vehicle_cert,
                 key=self.vehicle_key, dictionary_file=self.dictionary_file,
             )
-        return LinkSecurity(user=user, password=password, ca_cert=self.ca_cert, dictionary_file=self.dictionary_file)
+        # connecting roles get their own credentials only, never the dictionary of all passwords
+        return LinkSecurity(user=user, password=password, ca_cert=self.ca_cert)
 
 
 def ensure_bench_secrets(folder: Path | str | None = None, extra_names: tuple[str, ...] = ()) -> BenchSecrets:
