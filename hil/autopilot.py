@@ -17,7 +17,7 @@ from hil.config import DOFS, ControllersConfig, NominalModel, ReferenceSpec
 from hil.controllers import DofOutput
 from hil.controllers.context import ControllerContext
 from hil.dof import DofChannel
-from hil.plant import wrap_angle
+from hil.angles import wrap_angle
 from hil.reference import ReferencePoint
 from hil.thrusters import Allocation
 

@@ -13,7 +13,7 @@ from hil.config import ReferenceSpec
 from hil.controllers import DofOutput, DofSample, make
 from hil.controllers.base import DofController
 from hil.controllers.context import ControllerContext
-from hil.plant import wrap_angle
+from hil.angles import wrap_angle
 from hil.reference import ReferenceGenerator, ReferencePoint
 
 

@@ -15,18 +15,11 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+from hil.angles import wrap_angle
 from hil.config import Conditions, ThrustersConfig, TruthProfile, VehicleConfig
 
 TANK_RADIUS_M = 0.9   # 1.8 m diameter test tank
 TANK_DEPTH_M = 2.0    # 2 m deep
-
-
-def wrap_angle(a: float) -> float:
-    """Wrap an angle to (-pi, pi] (rad)."""
-    a = math.fmod(a + math.pi, 2.0 * math.pi)
-    if a <= 0.0:
-        a += 2.0 * math.pi
-    return a - math.pi
 
 
 class PlantState(NamedTuple):

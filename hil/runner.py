@@ -11,6 +11,7 @@ from hil import config as C
 from hil.autopilot import Autopilot
 from hil.record import RunRecord
 from hil.thrusters import NAMES, Allocation
+from hil.vehicle import VehicleSoftware
 from hil.vehicle_inputs import VehicleInputs
 from hil.world import World
 
@@ -57,8 +58,11 @@ class Bench:
              seed: int | None = None) -> "Bench":
         sc = scenario if isinstance(scenario, C.Scenario) else C.load_scenario(scenario)
         ctl = controllers if isinstance(controllers, dict) else parse_controllers(controllers)
-        return Bench(sc, C.load_plant(plant or sc.plant), C.load_vehicle(), C.load_thrusters(), C.load_sensors(),
-                     C.load_controllers(), ctl, sc.seed if seed is None else seed)
+        b = Bench(sc, C.load_plant(plant or sc.plant), C.load_vehicle(), C.load_thrusters(), C.load_sensors(),
+                  C.load_controllers(), ctl, sc.seed if seed is None else seed)
+        b.scenario_path = None if isinstance(scenario, C.Scenario) else C.resolve("scenarios", scenario)
+        b.plant_ref = plant
+        return b
 
     def references(self) -> dict[str, C.ReferenceSpec]:
         return {d: self.scenario.reference_for(d) for d in C.DOFS}
@@ -70,6 +74,10 @@ class Bench:
     def make_autopilot(self, inputs: VehicleInputs) -> Autopilot:
         return Autopilot(self.ctrl, self.vehicle.nominal, Allocation.from_config(self.thrusters), self.controllers,
                          self.references(), inputs.sensors)
+
+    def make_vehicle(self, inputs: VehicleInputs, codec: CanCodec) -> VehicleSoftware:
+        periods = {n: codec.heartbeat_period_s(n) for n in codec.node_names()}
+        return VehicleSoftware(inputs, self.make_autopilot(inputs), periods)
 
     def make_record(self) -> RunRecord:
         return RunRecord(self.scenario, self.thrusters.thrust_max_N, {d: r.kind for d, r in self.references().items()})
@@ -98,12 +106,12 @@ def run_inproc(bench: Bench, codec: CanCodec | None = None, on_step=None) -> tup
         frames_n += len(frames)
 
     deliver(world.start(), 0.0)
-    pilot = bench.make_autopilot(inputs)
+    vehicle = bench.make_vehicle(inputs, codec)
     record = bench.make_record()
     period = bench.ctrl.control_period_s
     for k in range(bench.n_steps):
         t = k * period
-        cs = pilot.step(t, inputs.sensors)
+        cs = vehicle.step(t).step
         record.add(world.truth(), cs)
         applied = {}
         for i, (msg, thrust) in enumerate(zip(SETPOINT_MESSAGES, cs.setpoints_N)):

@@ -27,11 +27,23 @@ class VehicleInputs:
     last_heartbeat_s: dict[str, float] = field(default_factory=dict)   # node -> time of last heartbeat
     nmt_state: dict[str, int] = field(default_factory=dict)
     frames_rx: int = 0
+    _last_step: dict[str, int] = field(default_factory=dict)
+
+    def _newer(self, name: str, sig: dict[str, float]) -> bool:
+        """Frames of one message may arrive out of order (several sockets): keep the newest step."""
+        step = int(sig.get("step", 0))
+        last = self._last_step.get(name)
+        if last is not None and ((step - last) & 0xFFFF) >= 0x8000:
+            return False
+        self._last_step[name] = step
+        return True
 
     def ingest(self, name: str, sig: dict[str, float], t_s: float) -> None:
         """Apply one decoded frame received at t_s."""
         self.frames_rx += 1
         s = self.sensors
+        if "step" in sig and not name.startswith("THR_SETPOINT") and not self._newer(name, sig):
+            return
         if name == "GYRO_RATES":
             s.yaw_rate_rad_s = sig["yaw_rate_rad_s"]
         elif name == "HMR3000_ATTITUDE":

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from hil.commands.common import add_run_arguments, metrics_table
 
@@ -23,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         from hil.transport.bus_run import run_over_bus
 
-        record, info = run_over_bus(bench, args.transport, args.bus, argv=None)
+        record, info = run_over_bus(bench, args.transport, args.bus, argv=sys.argv[1:])
     result = result_json(bench, record, info, measured=args.measured)
     print(json.dumps(result, indent=2) if args.json else metrics_table(result))
     return 0

@@ -1,0 +1,84 @@
+"""`snorkel-hil world` and `snorkel-hil vehicle`: the two sides of the CAN bus as OS processes."""
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+
+from hil.commands.common import add_run_arguments
+
+
+def add_process_arguments(p: argparse.ArgumentParser) -> None:
+    add_run_arguments(p)
+    p.add_argument("--bus", choices=("auto", "vcan", "udp", "socketcan"), default="auto")
+    p.add_argument("--channel", default=None, help="vcan0 / can0, or the udp multicast group")
+    p.add_argument("--port", type=int, default=None, help="udp port unique to the run")
+    p.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep")
+    p.add_argument("--record", default=None, metavar="NPZ", help="write this side's per-step record here")
+    p.add_argument("--stats", default=None, metavar="JSON", help="write counters here at exit")
+    p.add_argument("--timeout", type=float, default=5.0, help="lockstep timeout (s)")
+    p.add_argument("--allow-lan", action="store_true", help="allow a udp bus outside a private namespace")
+
+
+class _Stop:
+    def __init__(self) -> None:
+        self.flag = False
+        for s in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(s, self._set)
+
+    def _set(self, *_a) -> None:
+        self.flag = True
+
+    def __call__(self) -> bool:
+        return self.flag
+
+
+def open_port(args, node: str):
+    from drivers import netns
+    from drivers.bus import BusHandle, resolve_kind
+    from drivers.can_codec import CanCodec
+    from hil.transport.frames import FramePort
+
+    codec = CanCodec()
+    kind = resolve_kind(args.bus, args.channel)
+    if kind == "udp" and not args.allow_lan:
+        netns.enter_private_netns_or_reexec(sys.argv[1:])
+    own = codec.frame_ids_sent_by(node) if node != "world" else frozenset().union(
+        *(codec.frame_ids_sent_by(n) for n in codec.node_names() if n != "vehicle"))
+    handle = BusHandle(kind, args.channel, args.port, own_ids=own, allow_lan=args.allow_lan)
+    return FramePort(handle, codec), handle
+
+
+def run_side(args, side: str) -> int:
+    from hil.runner import Bench
+    from hil.record import RunRecord
+
+    stop = _Stop()
+    bench = Bench.load(args.scenario, args.controller, args.plant, args.seed)
+    port, handle = open_port(args, "world" if side == "world" else "vehicle")
+    try:
+        if side == "world":
+            from hil.transport.world_loop import run_world
+
+            record, stats = run_world(bench, port, args.clock, args.timeout, stop)
+            cols = record.truth_cols
+        else:
+            from hil.transport.vehicle_loop import run_vehicle
+
+            record, stats = run_vehicle(bench, port, args.clock, bench.n_steps, stop=stop)
+            cols = record.control_cols
+        stats["transport"] = handle.transport
+        stats["bus"] = handle.stats()
+    finally:
+        handle.shutdown()
+    if args.record:
+        RunRecord.save_cols(args.record, cols)
+    if args.stats:
+        with open(args.stats, "w") as f:
+            json.dump(stats, f)
+    return 0
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_process_arguments(p)

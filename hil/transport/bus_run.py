@@ -1,0 +1,92 @@
+"""`run --transport lockstep|realtime`: start `snorkel-hil world` and `snorkel-hil vehicle` as OS
+processes on one bus, wait for them, join their records and compute the same metrics."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from drivers import netns
+from drivers.bus import free_udp_port, resolve_kind
+from hil.errors import SnorkelError
+
+
+def snorkel_command() -> list[str]:
+    """The `snorkel-hil` entry point next to this interpreter (so `ps` shows the command)."""
+    exe = Path(sys.executable).parent / "snorkel-hil"
+    if exe.exists():
+        return [str(exe)]
+    found = shutil.which("snorkel-hil")
+    return [found] if found else [sys.executable, "-m", "hil.cli"]
+
+
+def bench_args(bench) -> list[str]:
+    sc = bench.scenario
+    args = [sc.name if not getattr(bench, "scenario_path", None) else str(bench.scenario_path)]
+    args += ["--controller", ",".join(f"{d}={c}" for d, c in bench.controllers.items()), "--seed", str(bench.seed)]
+    args += ["--plant", bench.plant_ref] if getattr(bench, "plant_ref", None) else []
+    return args
+
+
+def run_over_bus(bench, transport: str, bus: str = "auto", argv: list[str] | None = None,
+                 timeout_s: float = 5.0, extra_world: list[str] | None = None, keep: list | None = None):
+    """Returns (RunRecord, info) like run_inproc. For a udp bus the calling process must be in a
+    private network namespace; the CLI re-executes itself into one first."""
+    kind = resolve_kind(bus)
+    if kind == "udp" and not netns.in_private_netns():
+        if argv is not None:
+            netns.enter_private_netns_or_reexec(argv)
+        raise SnorkelError("udp bus outside a private network namespace: run as root via the CLI "
+                           "(it re-executes into `unshare --net`), or use vcan")
+    t0 = time.perf_counter()
+    port = free_udp_port() if kind == "udp" else None
+    tmp = Path(tempfile.mkdtemp(prefix="snorkel-run-"))
+    common = bench_args(bench) + ["--bus", kind, "--clock", transport, "--timeout", str(timeout_s)]
+    if port:
+        common += ["--port", str(port)]
+    cmd = snorkel_command()
+    procs = {}
+    try:
+        for side in ("vehicle", "world"):
+            extra = extra_world if side == "world" and extra_world else []
+            procs[side] = subprocess.Popen(cmd + [side] + common + extra + ["--record", str(tmp / f"{side}.npz"),
+                                                                            "--stats", str(tmp / f"{side}.json")],
+                                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        if keep is not None:
+            keep.extend(procs.values())
+        limit = bench.scenario.duration_s * (1.5 if transport == "realtime" else 1.0) + 60
+        errs = {}
+        for side, p in procs.items():
+            try:
+                _, err = p.communicate(timeout=limit)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                _, err = p.communicate()
+            errs[side] = err.strip()
+        bad = {s: (p.returncode, errs[s]) for s, p in procs.items() if p.returncode != 0}
+        if bad:
+            raise SnorkelError("bus run failed: " + "; ".join(f"{s} exited {rc}: {e.splitlines()[-1] if e else ''}"
+                                                             for s, (rc, e) in bad.items()))
+        record = bench.make_record()
+        record.load_half(tmp / "world.npz", "truth")
+        record.load_half(tmp / "vehicle.npz", "control")
+        stats = {s: json.loads((tmp / f"{s}.json").read_text()) for s in procs}
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.terminate()
+                try:
+                    p.wait(5)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+        shutil.rmtree(tmp, ignore_errors=True)
+    wall = time.perf_counter() - t0
+    info = {"transport": f"{transport}-{kind}", "wall_s": wall,
+            "bus_frames": stats["world"]["sent"] + stats["vehicle"]["sent"], "stats": stats,
+            "processes": [{"name": s, "pid": p.pid, "exit_code": p.returncode} for s, p in procs.items()]}
+    return record, info

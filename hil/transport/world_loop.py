@@ -1,0 +1,63 @@
+"""The world process's loop (plant + all emulated nodes) on a CAN bus, lockstep or real time."""
+from __future__ import annotations
+
+import time
+
+from hil.errors import LockstepTimeout
+from hil.runner import SETPOINT_MESSAGES, Bench
+from hil.transport.frames import FramePort
+
+SP_INDEX = {m: i for i, m in enumerate(SETPOINT_MESSAGES)}
+
+
+def wait_for_vehicle(port: FramePort, timeout_s: float) -> None:
+    """CANopen boot-up: wait for the vehicle's heartbeat before the first SYNC."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        got = port.recv(0.05)
+        if got and got[0] == "HEARTBEAT_VEHICLE":
+            return
+    raise LockstepTimeout(f"no HEARTBEAT_VEHICLE within {timeout_s:.1f} s: is `snorkel-hil vehicle` on this bus?")
+
+
+def run_world(bench: Bench, port: FramePort, clock: str, timeout_s: float = 5.0, stop=lambda: False):
+    """Run the scenario; returns (RunRecord with the truth half, stats dict)."""
+    codec = port.codec
+    world = bench.make_world(codec)
+    record = bench.make_record()
+    period = bench.ctrl.control_period_s
+    period_ms = int(round(period * 1000))
+    wait_for_vehicle(port, max(timeout_s, 10.0))
+    frames = world.start()
+    t_start = time.monotonic()
+    for k in range(bench.n_steps):
+        if stop():
+            break
+        for name, sig in frames:
+            port.send(name, sig)
+        port.send("SYNC", {"step": k, "frames_in_step": len(frames), "period_ms": period_ms})
+        record.add_truth(world.truth())
+        if clock == "lockstep":
+            got: dict[int, float] = {}
+            deadline = time.monotonic() + timeout_s
+            while len(got) < 4:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise LockstepTimeout(f"lockstep: step {k}: {len(got)} of 4 thruster setpoints arrived within "
+                                          f"{timeout_s:.1f} s (vehicle process stopped or bus lost)")
+                r = port.recv(left)
+                if r and r[0] in SP_INDEX and int(r[1]["step"]) == (k & 0xFFFF):
+                    got[SP_INDEX[r[0]]] = r[1]["thrust_setpoint_N"]
+            world.apply_setpoints(got, k * period)
+        else:
+            # real time: apply whatever setpoints arrive until the next period is due
+            due = t_start + (k + 1) * period
+            while True:
+                left = due - time.monotonic()
+                if left <= 0:
+                    break
+                r = port.recv(left)
+                if r and r[0] in SP_INDEX:
+                    world.apply_setpoints({SP_INDEX[r[0]]: r[1]["thrust_setpoint_N"]}, world.t_s)
+        frames = world.advance()
+    return record, {"sent": port.sent, "received": port.received, "bad_frames": port.bad.as_dict()}

@@ -1,0 +1,56 @@
+"""The vehicle's software as one object: CAN inputs -> node health -> autopilot -> setpoints.
+
+Runs identically in-process, in lockstep and in real time; the caller supplies decoded frames,
+the clock (simulated in lockstep, wall in real time) and sends the setpoints. Never imports
+the plant (tests/test_bus_*.py checks the import graph).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from hil.autopilot import Autopilot, ControlStep
+from hil.health import SENSOR_NODES, THRUSTER_NODES, HealthConfig, SafeState, node_state, safe_action
+from hil.vehicle_inputs import VehicleInputs
+
+
+@dataclass
+class VehicleOutput:
+    step: ControlStep
+    setpoints_N: tuple[float, float, float, float]
+    safe: SafeState
+    node_states: dict[str, str]
+
+
+class VehicleSoftware:
+    def __init__(self, inputs: VehicleInputs, pilot: Autopilot, periods_s: dict[str, float],
+                 health: HealthConfig = HealthConfig()):
+        self.inputs = inputs
+        self.pilot = pilot
+        self.periods = periods_s
+        self.health = health
+        self.safe = SafeState()
+
+    def node_states(self, now_s: float) -> dict[str, str]:
+        inp = self.inputs
+        out = {}
+        for n in (*SENSOR_NODES, *THRUSTER_NODES):
+            last = max((x for x in (inp.last_data_s.get(n), inp.last_heartbeat_s.get(n)) if x is not None),
+                       default=None)
+            faulted = False
+            if n.startswith("thruster_"):
+                faulted = bool(inp.thrusters[THRUSTER_NODES.index(n)].fault_bits & 0b1011)
+            out[n] = node_state(now_s, last, self.periods.get(n, 0.1), faulted, self.health)
+        return out
+
+    def step(self, t_s: float, health_now_s: float | None = None) -> VehicleOutput:
+        """Control at scenario time t_s; node ages judged at health_now_s (default t_s)."""
+        states = self.node_states(t_s if health_now_s is None else health_now_s)
+        self.safe = safe_action(states)
+        cs = self.pilot.step(t_s, self.inputs.sensors)
+        sp = cs.setpoints_N
+        if self.safe.horizontal == "zero":
+            sp = (0.0, 0.0, sp[2], sp[3])
+        if self.safe.vertical == "zero":
+            sp = (sp[0], sp[1], 0.0, 0.0)
+        cs.setpoints_N = sp
+        return VehicleOutput(cs, sp, self.safe, states)
