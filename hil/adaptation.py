@@ -27,49 +27,94 @@ def project_f(theta: np.ndarray, m_f: float) -> np.ndarray:
     return _project_ball(theta, m_f)
 
 
+def _project_g(theta: np.ndarray, m_g: float, eps: float) -> tuple[np.ndarray, float]:
+    """project_g, also returning the squared norm of the result (bit-equal to t @ t)."""
+    t = theta if min(theta.tolist()) > eps else np.maximum(theta, eps)
+    m2 = m_g * m_g
+    for _ in range(t.size):
+        n2 = float(t.dot(t))
+        if n2 <= m2:
+            return t, n2
+        free = t > eps
+        clipped = t.size - int(free.sum())
+        rest = m2 - clipped * eps * eps
+        tf = t[free]
+        scale = math.sqrt(max(rest, 0.0) / float(tf.dot(tf)))
+        t = t.copy()
+        t[free] = np.maximum(tf * scale, eps)
+    return t, float(t.dot(t))
+
+
 def project_g(theta: np.ndarray, m_g: float, eps: float) -> np.ndarray:
     """Euclidean projection onto {|theta| <= M_g} intersected with {theta_j >= eps}.
 
     Clip to eps, then scale the free elements onto the sphere; repeat while scaling pushes a
     free element below eps (at most n rounds). Needs M_g^2 >= n eps^2 (Table 7: 2 g0 vs g0/2).
     """
-    t = np.maximum(theta, eps)
-    m2 = m_g * m_g
-    for _ in range(t.size):
-        n2 = float(t @ t)
-        if n2 <= m2:
-            return t
-        free = t > eps
-        clipped = t.size - int(free.sum())
-        rest = m2 - clipped * eps * eps
-        tf = t[free]
-        scale = math.sqrt(max(rest, 0.0) / float(tf @ tf))
-        t = t.copy()
-        t[free] = np.maximum(tf * scale, eps)
-    return t
+    return _project_g(theta, m_g, eps)[0]
 
 
-def _tangential(theta: np.ndarray, rate: np.ndarray, m: float) -> np.ndarray:
-    """Apply the projection operator P{.} when on (or beyond) the sphere and moving outward."""
-    n2 = float(theta @ theta)
+def _tangential(theta: np.ndarray, rate: np.ndarray, m: float, n2: float) -> np.ndarray:
+    """Apply the projection operator P{.} when on (or beyond) the sphere and moving outward.
+
+    n2: |theta|^2, as float(theta @ theta) (passed in so a caller can carry it between steps).
+    """
     if n2 >= m * m * (1.0 - 1e-12):
-        outward = float(theta @ rate)
+        outward = float(theta.dot(rate))
         if outward > 0.0:
             return rate - theta * (outward / n2)
     return rate
 
 
+def advance_f(theta_f: np.ndarray, n2: float, s: float, zeta: np.ndarray, r1: float, m_f: float,
+              dt: float) -> tuple[np.ndarray, float]:
+    """step_theta_f given n2 = |theta_f|^2; returns (new theta_f, its |.|^2) for the next step.
+
+    Same arithmetic as step_theta_f operation for operation (bit-identical results); only the
+    squared norm is carried instead of recomputed, which saves a dot product per step.
+    """
+    rate = _tangential(theta_f, (r1 * s) * zeta, m_f, n2)
+    t = theta_f + dt * rate
+    n2 = float(t.dot(t))
+    n = math.sqrt(n2)
+    if n > m_f:
+        t = t * (m_f / n)
+        n2 = float(t.dot(t))
+    return t, n2
+
+
+def advance_g(theta_g: np.ndarray, n2: float, s: float, zeta: np.ndarray, tau: float, r2: float, m_g: float,
+              eps: float, dt: float) -> tuple[np.ndarray, float]:
+    """step_theta_g given n2 = |theta_g|^2; returns (new theta_g, its |.|^2) (bit-identical).
+
+    theta_g has a handful of elements (3 in Table 7), so the element-wise arithmetic runs on
+    Python floats (same IEEE operations as numpy's, element by element) and numpy only for the
+    dot products (whose summation order, OpenBLAS's, must stay the same).
+    """
+    tl = theta_g.tolist()
+    c = r2 * s * tau
+    rate = [c * z for z in zeta.tolist()]
+    if n2 >= m_g * m_g * (1.0 - 1e-12):                         # P{.} of _tangential
+        outward = float(theta_g.dot(np.fromiter(rate, float, len(rate))))
+        if outward > 0.0:
+            q = outward / n2
+            rate = [r - t * q for r, t in zip(rate, tl)]
+    if any(t <= eps for t in tl):                               # eq. 12c: at eps, only upward
+        rate = [0.0 if (t <= eps and r < 0.0) else r for t, r in zip(tl, rate)]
+    new = [eps if v < eps else v for v in (t + dt * r for t, r in zip(tl, rate))]   # np.maximum(., eps)
+    arr = np.fromiter(new, float, len(new))
+    n2 = float(arr.dot(arr))
+    if n2 <= m_g * m_g:
+        return arr, n2
+    return _project_g(arr, m_g, eps)
+
+
 def step_theta_f(theta_f: np.ndarray, s: float, zeta: np.ndarray, r1: float, m_f: float, dt: float) -> np.ndarray:
     """One Euler step of eq. 12a followed by projection onto |theta_f| <= M_f."""
-    rate = _tangential(theta_f, (r1 * s) * zeta, m_f)
-    return project_f(theta_f + dt * rate, m_f)
+    return advance_f(theta_f, float(theta_f @ theta_f), s, zeta, r1, m_f, dt)[0]
 
 
 def step_theta_g(theta_g: np.ndarray, s: float, zeta: np.ndarray, tau: float, r2: float, m_g: float,
                  eps: float, dt: float) -> np.ndarray:
     """One Euler step of eq. 12b-c followed by projection onto the admissible set."""
-    rate = _tangential(theta_g, (r2 * s * tau) * zeta, m_g)
-    at_floor = theta_g <= eps
-    if at_floor.any():
-        rate = np.where(at_floor & (rate < 0.0), 0.0, rate)   # eq. 12c: at eps, only upward
-    return project_g(theta_g + dt * rate, m_g, eps)
+    return advance_g(theta_g, float(theta_g @ theta_g), s, zeta, tau, r2, m_g, eps, dt)[0]

@@ -42,17 +42,37 @@ class FuzzyBasis:
         self.variables = tuple(s.variable for s in sets)
         self.n_rules = int(np.prod([len(s.centres) for s in sets]))
         self._index = tuple(VARIABLES.index(v) for v in self.variables)
+        # (input index, lo, hi, -1/(2 sigma^2), centres) per set, for the hot path of zeta
+        self._fast = tuple((i, s.centres[0], s.centres[-1], -0.5 / (s.sigma * s.sigma), s.centres)
+                           for s, i in zip(sets, self._index))
 
     def zeta(self, xi: tuple[float, ...]) -> np.ndarray:
-        """Normalised firing strengths (sum 1) for xi = (u m/s, v m/s, w m/s, r rad/s)."""
-        mus = [s.memberships(xi[i]) for s, i in zip(self.sets, self._index)]
-        if len(mus) == 1:
-            z = np.array(mus[0])
-        else:
-            z = np.array(mus[0])
-            for m in mus[1:]:
-                z = np.multiply.outer(z, m).ravel()
-        return z / z.sum()
+        """Normalised firing strengths (sum 1) for xi = (u m/s, v m/s, w m/s, r rad/s).
+
+        Same arithmetic as the straightforward version (memberships, outer products in C order,
+        numpy's sum, one division per rule), so the results are bit-identical; it only avoids
+        numpy calls on tiny arrays: products and small sums in Python, one array at the end.
+        """
+        exp = math.exp
+        z: list[float] | None = None
+        for i, lo, hi, k, centres in self._fast:
+            x = xi[i]
+            x = lo if x < lo else (hi if x > hi else x)
+            mu = [exp(k * (x - c) * (x - c)) for c in centres]
+            z = mu if z is None else [a * b for a in z for b in mu]
+        assert z is not None
+        n = len(z)
+        if n < 8:
+            # numpy's sum of fewer than 8 float64 is the plain left-to-right sum
+            total = 0.0
+            for a in z:
+                total += a
+            return np.fromiter([a / total for a in z], float, n)
+        arr = np.fromiter(z, float, n)
+        return arr / _add_reduce(arr)
+
+
+_add_reduce = np.add.reduce
 
 
 def gaussian_set(name: str, spec: MembershipSet) -> GaussianSet:

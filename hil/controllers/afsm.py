@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from hil.adaptation import step_theta_f, step_theta_g
+from hil.adaptation import advance_f, advance_g
 from hil.controllers.base import DofController, DofOutput, DofSample, sat
 from hil.controllers.context import ControllerContext
 from hil.fuzzy import basis_for
@@ -31,24 +31,39 @@ class AfsmController(DofController):
         self.theta_f = np.zeros(self.basis_f.n_rules)                 # Table 9: void initial f_hat
         self.theta_g = np.full(self.basis_g.n_rules, ad.theta_g0)     # Table 9: theoretical g
         self.si_per_unit = ctx.lever_arm_m if dof == "yaw" else 1.0
+        # squared norms of theta carried between steps (theta arrays are never mutated in place,
+        # only replaced; a replaced array is noticed by identity and its norm recomputed)
+        self._tf_seen: np.ndarray | None = None
+        self._tg_seen: np.ndarray | None = None
+        self._n2_f = self._n2_g = 0.0
 
     def law(self, x: DofSample, s: float) -> tuple[float, float, float, np.ndarray, np.ndarray]:
         """eq. 7 with the fuzzy estimates; returns (tau, f_hat, g_hat, zeta_f, zeta_g)."""
         zf = self.basis_f.zeta(x.xi)
         zg = self.basis_g.zeta(x.xi)
-        f_hat = float(self.theta_f @ zf)     # eq. 11
-        g_hat = float(self.theta_g @ zg)     # eq. 11, >= eps > 0 by the projection
+        f_hat = float(self.theta_f.dot(zf))     # eq. 11
+        g_hat = float(self.theta_g.dot(zg))     # eq. 11, >= eps > 0 by the projection
         tau = (-f_hat + x.a_d - self.lam * x.de - self.eta * sat(self.B * s)) / g_hat   # eq. 7
         return tau, f_hat, g_hat, zf, zg
 
+    def _norms2(self) -> tuple[float, float]:
+        """|theta_f|^2, |theta_g|^2, carried from the last adapt unless theta was replaced."""
+        tf, tg = self.theta_f, self.theta_g
+        if tf is not self._tf_seen:
+            self._tf_seen, self._n2_f = tf, float(tf.dot(tf))
+        if tg is not self._tg_seen:
+            self._tg_seen, self._n2_g = tg, float(tg.dot(tg))
+        return self._n2_f, self._n2_g
+
     def adapt(self, s: float, tau: float, zf: np.ndarray, zg: np.ndarray, dt: float) -> None:
-        self.theta_f = step_theta_f(self.theta_f, s, zf, self.r1, self.m_f, dt)                   # 12a
-        self.theta_g = step_theta_g(self.theta_g, s, zg, tau, self.r2, self.m_g, self.eps, dt)    # 12b-c
+        n2f, n2g = self._norms2()
+        self.theta_f, self._n2_f = advance_f(self.theta_f, n2f, s, zf, self.r1, self.m_f, dt)             # 12a
+        self.theta_g, self._n2_g = advance_g(self.theta_g, n2g, s, zg, tau, self.r2, self.m_g, self.eps, dt)  # 12b-c
+        self._tf_seen, self._tg_seen = self.theta_f, self.theta_g
 
     def update(self, x: DofSample) -> DofOutput:
         s = x.de + self.lam * x.e
         tau, f_hat, g_hat, zf, zg = self.law(x, s)
         self.adapt(s, tau, zf, zg, x.dt_s)
         return DofOutput(tau=tau, s=s, f_hat=f_hat, g_hat=g_hat,
-                         theta_f_norm=math.sqrt(float(self.theta_f @ self.theta_f)),
-                         theta_g_norm=math.sqrt(float(self.theta_g @ self.theta_g)))
+                         theta_f_norm=math.sqrt(self._n2_f), theta_g_norm=math.sqrt(self._n2_g))
