@@ -296,6 +296,37 @@ class Conditions(Frozen):
     current_m_s: tuple[Finite, Finite, Finite] | None = None
 
 
+FAULT_NODES = ("thruster_port", "thruster_stbd", "thruster_vfwd", "thruster_vaft", "gyro", "hmr3000", "pressure",
+               "dvl")
+
+
+class FaultSpec(Frozen):
+    """One injected node fault (issue 3; hil/faults.py applies them at control instants).
+
+    `kind` is one of drivers.nodes.FAULT_KINDS; `value` is the kind's parameter (noise std and
+    bias in the signal's own unit, delay in s); the fault ends after `duration_s` (None: never)."""
+
+    at_s: Annotated[float, Field(ge=0, allow_inf_nan=False)]
+    node: Literal[FAULT_NODES]  # type: ignore[valid-type]
+    kind: str
+    value: Finite = 0.0
+    duration_s: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = None
+
+    @model_validator(mode="after")
+    def _kind(self) -> "FaultSpec":
+        from drivers.nodes import FAULT_KINDS
+
+        if self.kind not in FAULT_KINDS:
+            raise ValueError(f"unknown fault kind '{self.kind}' (expected one of {', '.join(FAULT_KINDS)})")
+        if self.kind.startswith("prop_") and not self.node.startswith("thruster_"):
+            raise ValueError(f"fault kind '{self.kind}' is for thruster nodes, got node '{self.node}'")
+        if self.kind == "clear" and self.duration_s is not None:
+            raise ValueError("fault kind 'clear' takes no duration_s")
+        if self.kind in ("noise", "delay") and self.value <= 0:
+            raise ValueError(f"fault kind '{self.kind}' needs value > 0, got {self.value}")
+        return self
+
+
 class Scenario(Frozen):
     name: str
     description: str = ""
@@ -308,6 +339,7 @@ class Scenario(Frozen):
     initial_heading_deg: Finite = 0.0
     reference: dict[Dof, ReferenceSpec]
     conditions: Conditions = Conditions()
+    faults: tuple[FaultSpec, ...] = ()
 
     @field_validator("reference", mode="before")
     @classmethod

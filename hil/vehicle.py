@@ -21,14 +21,32 @@ class VehicleOutput:
     node_states: dict[str, str]
 
 
+MODES = ("disarmed", "armed", "failsafe")
+FAILSAFE_ACTIONS = ("hold_depth", "zero_thrust", "surface")
+
+
 class VehicleSoftware:
+    """Mode machine (docs/link.md): disarmed -> all setpoints zero; armed -> control; failsafe ->
+    `failsafe_action` (hold_depth: zero horizontal thrust, keep depth control; zero_thrust;
+    surface: zero horizontal thrust, depth reference to the surface) until the operator re-arms."""
+
     def __init__(self, inputs: VehicleInputs, pilot: Autopilot, periods_s: dict[str, float],
-                 health: HealthConfig = HealthConfig()):
+                 health: HealthConfig = HealthConfig(), mode: str = "armed", failsafe_action: str = "hold_depth"):
+        if failsafe_action not in FAILSAFE_ACTIONS:
+            raise ValueError(f"failsafe_action must be one of {FAILSAFE_ACTIONS}, got {failsafe_action!r}")
         self.inputs = inputs
         self.pilot = pilot
         self.periods = periods_s
         self.health = health
         self.safe = SafeState()
+        self.mode = mode
+        self.mode_reason = "start"
+        self.failsafe_action = failsafe_action
+
+    def set_mode(self, mode: str, reason: str) -> None:
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        self.mode, self.mode_reason = mode, reason
 
     def node_states(self, now_s: float) -> dict[str, str]:
         inp = self.inputs
@@ -52,5 +70,12 @@ class VehicleSoftware:
             sp = (0.0, 0.0, sp[2], sp[3])
         if self.safe.vertical == "zero":
             sp = (sp[0], sp[1], 0.0, 0.0)
+        if self.mode == "disarmed":
+            sp = (0.0, 0.0, 0.0, 0.0)
+        elif self.mode == "failsafe":
+            if self.failsafe_action == "zero_thrust":
+                sp = (0.0, 0.0, 0.0, 0.0)
+            else:
+                sp = (0.0, 0.0, sp[2], sp[3])
         cs.setpoints_N = sp
         return VehicleOutput(cs, sp, self.safe, states)

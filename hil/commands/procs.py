@@ -19,6 +19,14 @@ def add_process_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stats", default=None, metavar="JSON", help="write counters here at exit")
     p.add_argument("--timeout", type=float, default=5.0, help="lockstep timeout (s)")
     p.add_argument("--allow-lan", action="store_true", help="allow a udp bus outside a private namespace")
+    g = p.add_argument_group("Zenoh link (vehicle)")
+    g.add_argument("--vehicle-id", default=None, help="publish telemetry under snorkel/<ID>/... (enables the link)")
+    g.add_argument("--link-listen", default=None, metavar="ENDPOINT", help="e.g. tcp/127.0.0.1:7447")
+    g.add_argument("--station", action="store_true",
+                   help="a station takes part: start disarmed, failsafe on link loss (default: headless, armed)")
+    g.add_argument("--telemetry-hz", type=float, default=10.0)
+    g.add_argument("--failsafe-s", type=float, default=1.0)
+    g.add_argument("--failsafe-action", choices=("hold_depth", "zero_thrust", "surface"), default="hold_depth")
 
 
 class _Stop:
@@ -66,7 +74,21 @@ def run_side(args, side: str) -> int:
         else:
             from hil.transport.vehicle_loop import run_vehicle
 
-            record, stats = run_vehicle(bench, port, args.clock, bench.n_steps, stop=stop)
+            link = None
+            if args.vehicle_id:
+                from hil.vehicle_link import VehicleLink
+
+                link = VehicleLink(args.vehicle_id, args.link_listen or "tcp/127.0.0.1:7447", args.station,
+                                   args.telemetry_hz, bench.ctrl.control_period_s, args.failsafe_s,
+                                   scenario=bench.scenario.name, failsafe_action=args.failsafe_action)
+            try:
+                record, stats = run_vehicle(bench, port, args.clock, bench.n_steps, stop=stop, link=link)
+            finally:
+                if link is not None:
+                    stats_events = link.events
+                    link.close()
+            if link is not None:
+                stats["link_events"] = stats_events
             cols = record.control_cols
         stats["transport"] = handle.transport
         stats["bus"] = handle.stats()

@@ -34,7 +34,8 @@ def bench_args(bench) -> list[str]:
 
 
 def run_over_bus(bench, transport: str, bus: str = "auto", argv: list[str] | None = None,
-                 timeout_s: float = 5.0, extra_world: list[str] | None = None, keep: list | None = None):
+                 timeout_s: float = 5.0, extra_world: list[str] | None = None, keep: list | None = None,
+                 extra_vehicle: list[str] | None = None):
     """Returns (RunRecord, info) like run_inproc. For a udp bus the calling process must be in a
     private network namespace; the CLI re-executes itself into one first."""
     kind = resolve_kind(bus)
@@ -53,7 +54,7 @@ def run_over_bus(bench, transport: str, bus: str = "auto", argv: list[str] | Non
     procs = {}
     try:
         for side in ("vehicle", "world"):
-            extra = extra_world if side == "world" and extra_world else []
+            extra = (extra_world or []) if side == "world" else (extra_vehicle or [])
             procs[side] = subprocess.Popen(cmd + [side] + common + extra + ["--record", str(tmp / f"{side}.npz"),
                                                                             "--stats", str(tmp / f"{side}.json")],
                                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)

@@ -20,7 +20,7 @@ SETPOINTS = ("THR_SETPOINT_PORT", "THR_SETPOINT_STBD", "THR_SETPOINT_VFWD", "THR
 
 
 def run_vehicle(bench, port: FramePort, clock: str, n_steps: int, silent_s: float = 1.0, stop=lambda: False,
-                on_step=None):
+                on_step=None, link=None):
     """Returns (RunRecord with the control half, stats)."""
     codec = port.codec
     period = bench.ctrl.control_period_s
@@ -75,7 +75,13 @@ def run_vehicle(bench, port: FramePort, clock: str, n_steps: int, silent_s: floa
             complete_at = time.perf_counter()
         if vehicle is None:
             vehicle = bench.make_vehicle(inputs, codec)
-        out = vehicle.step(k * period, health_now_s=clk())
+            if link is not None:
+                link.attach(vehicle)
+        if link is not None:
+            with link.lock:
+                out = vehicle.step(k * period, health_now_s=clk())
+        else:
+            out = vehicle.step(k * period, health_now_s=clk())
         for i, m in enumerate(SETPOINTS):
             port.send(m, {"thrust_setpoint_N": out.setpoints_N[i], "step": k & 0xFFFF})
         port.send("HEARTBEAT_VEHICLE", {"state": 5.0})
@@ -83,6 +89,8 @@ def run_vehicle(bench, port: FramePort, clock: str, n_steps: int, silent_s: floa
         record.add_control(out.step)
         if on_step is not None:
             on_step(k, out)
+        if link is not None:
+            link.on_step(k, out, n_steps, k * period)
         k += 1
         need, count = None, 0
         last_step_wall = time.monotonic()

@@ -1,0 +1,105 @@
+"""Operator commands applied to the vehicle software: validate fully, then apply, or change
+nothing and say why (issue 4). Pure: no Zenoh here; drivers.link.commands calls `apply`."""
+from __future__ import annotations
+
+import math
+
+from hil.config import DOFS, UNITS, ReferenceSpec
+from hil.controllers import NAMES as CONTROLLERS
+from hil.vehicle import VehicleSoftware
+
+DEG = math.pi / 180.0
+# Table 10 presets: (dof, kind, shape, amplitude SI, offset SI, frequency Hz)
+PRESETS: dict[str, tuple[str, str, str, float, float, float]] = {
+    "yaw-rate-square": ("yaw", "velocity", "square", 10 * DEG, 0.0, 0.025),
+    "yaw-rate-triangle": ("yaw", "velocity", "triangle", 10 * DEG, 0.0, 0.025),
+    "yaw-square": ("yaw", "position", "square", 50 * DEG, 70 * DEG, 0.025),
+    "yaw-triangle": ("yaw", "position", "triangle", 50 * DEG, 70 * DEG, 0.025),
+    "depth-square": ("heave", "position", "square", 0.3, 0.7, 0.025),
+}
+SHAPES = ("square", "triangle", "sine", "step", "ramp", "constant")
+# amplitude limits per (dof, kind), SI
+LIMITS = {("yaw", "velocity"): 0.7, ("yaw", "position"): math.pi, ("heave", "position"): 0.75,
+          ("heave", "velocity"): 0.3, ("surge", "velocity"): 0.5, ("surge", "position"): 0.5}
+GAINS = {"Kp", "Ki", "lambda", "eta", "B"}
+
+
+class Rejected(Exception):
+    pass
+
+
+def _reference(dof: str, shape: str, amplitude: float, offset: float, freq: float, kind: str) -> ReferenceSpec:
+    if dof not in DOFS:
+        raise Rejected(f"unknown dof '{dof}' (expected {', '.join(DOFS)})")
+    if shape not in SHAPES:
+        raise Rejected(f"unknown shape '{shape}' (expected {', '.join(SHAPES)})")
+    for name, v in (("amplitude", amplitude), ("offset", offset), ("frequency_hz", freq)):
+        if not math.isfinite(v):
+            raise Rejected(f"{name} is not finite")
+    lim = LIMITS[(dof, kind)]
+    if abs(amplitude) > lim:
+        raise Rejected(f"{dof} {kind} amplitude {amplitude:g} outside +-{lim:g} (SI)")
+    if dof == "heave" and kind == "position" and not (0.25 <= offset - abs(amplitude) and offset + abs(amplitude) <= 1.75):
+        raise Rejected(f"depth reference {offset:g} +- {abs(amplitude):g} m leaves the tank's 0.25..1.75 m")
+    if not 0.0 <= freq <= 1.0:
+        raise Rejected(f"frequency_hz {freq:g} outside 0..1")
+    return ReferenceSpec(shape=shape, kind=kind, amplitude=amplitude, offset=offset, frequency_hz=freq)
+
+
+def apply(v: VehicleSoftware, kind: str, fields: dict) -> str:
+    """Apply one command; returns a note, raises Rejected(reason) with nothing changed."""
+    if kind == "arm":
+        if v.mode == "failsafe":
+            raise Rejected("in failsafe: re-arm (rearm) is required")
+        v.set_mode("armed", "operator arm")
+        return "armed"
+    if kind == "disarm":
+        v.set_mode("disarmed", "operator disarm")
+        return "disarmed"
+    if kind == "emergency_stop":
+        v.set_mode("disarmed", "emergency stop")
+        return "emergency stop: all thrust zero"
+    if kind == "rearm":
+        v.set_mode("armed", "operator re-arm")
+        return "re-armed"
+    if kind == "select_controller":
+        dof, ctl = fields.get("dof", ""), fields.get("controller", "")
+        if dof not in DOFS:
+            raise Rejected(f"unknown dof '{dof}' (expected {', '.join(DOFS)})")
+        if ctl not in CONTROLLERS:
+            raise Rejected(f"unknown controller '{ctl}' (expected {', '.join(CONTROLLERS)})")
+        v.pilot.select(dof, ctl)
+        return f"{dof} -> {ctl} (bumpless)"
+    if kind == "set_reference":
+        preset = fields.get("preset", "")
+        if preset:
+            if preset not in PRESETS:
+                raise Rejected(f"unknown preset '{preset}' (expected {', '.join(PRESETS)})")
+            dof, rk, shape, a, o, f = PRESETS[preset]
+            spec = _reference(dof, shape, a, o, f, rk)
+        else:
+            dof = fields.get("dof", "")
+            cur = v.pilot.channels[dof].reference.spec if dof in DOFS else None
+            rk = cur.kind if cur else "velocity"
+            spec = _reference(dof, fields.get("shape", ""), float(fields.get("amplitude", 0.0)),
+                              float(fields.get("offset", 0.0)), float(fields.get("frequency_hz", 0.0)), rk)
+        v.pilot.channels[dof].set_reference(spec)
+        return f"{dof} reference: {spec.shape} {spec.kind}"
+    if kind == "set_gain":
+        dof, name, value = fields.get("dof", ""), fields.get("name", ""), float(fields.get("value", float("nan")))
+        if dof not in DOFS:
+            raise Rejected(f"unknown dof '{dof}'")
+        if name not in GAINS:
+            raise Rejected(f"unknown gain '{name}' (expected {', '.join(sorted(GAINS))})")
+        if not (math.isfinite(value) and 0.0 < value < 1e4):
+            raise Rejected(f"gain {name}={value} outside (0, 1e4)")
+        ctl = v.pilot.channels[dof].controllers[v.pilot.channels[dof].active]
+        attr = {"Kp": "kp", "Ki": "ki", "lambda": "lam", "eta": "eta", "B": "B"}[name]
+        if not hasattr(ctl, attr):
+            raise Rejected(f"controller '{ctl.name}' of {dof} has no gain {name}")
+        setattr(ctl, attr, value)
+        return f"{dof}.{ctl.name}.{name} = {value:g}"
+    raise Rejected(f"command '{kind}' is not handled by the vehicle")
+
+
+__all__ = ["PRESETS", "Rejected", "apply", "UNITS"]
