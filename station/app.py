@@ -1,0 +1,285 @@
+"""The operator station: a Textual app over the live link (issue 5, docs/station.md).
+
+Data flow: ``LinkClient`` (its own thread, owns the Zenoh session) posts
+``TelemetryBatch`` / ``PresenceChanged`` / ``CommandDone`` ... messages; the
+handlers here feed ``VehicleModel`` and nothing else.  A timer at
+``redraw_hz`` (12 Hz default) copies the model's immutable views into the
+widgets' reactive attributes; the widgets redraw in their ``watch_`` handlers.
+So the screen shows only what the vehicle sent, at a fixed rate, whatever the
+telemetry rate.
+
+The app does not know where telemetry comes from: give it a ``LinkConfig``
+(it starts a ``LinkClient``), or nothing and feed ``app.model`` directly
+(snapshot tests), or any object with the ``LinkClient`` methods
+(``send``, ``start_recording``, ``stop_recording``, ``stop``).
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+from textual.app import App, ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.reactive import reactive
+from textual.widgets import Footer, Static
+
+from drivers import proto
+from drivers.link.config import LinkConfig
+from station.link_client import (
+    CommandDone, CommandSent, LinkClient, LinkFailed, PresenceChanged, RecordingChanged, RttMeasured,
+    TelemetryBatch,
+)
+from station.model import CONTROLLERS, DOF_UNITS, DOFS, PRESETS, VehicleModel
+from station.widgets.banner import LinkBanner
+from station.widgets.dialogs import ConfirmScreen, FaultScreen, HelpScreen, PickScreen, ReferenceScreen
+from station.widgets.dof_panel import DofPanel
+from station.widgets.event_log import EventLog
+from station.widgets.link_panel import LinkPanel
+from station.widgets.mode_panel import ModePanel
+from station.widgets.nodes import NodesTable
+from station.widgets.thrusters import ThrustersTable
+
+SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "configs" / "scenarios"
+FAULT_KINDS = ["dropout", "stuck", "bias", "noise", "thruster-fail"]
+DEFAULT_NODES = ["thruster_port", "thruster_stbd", "thruster_vfwd", "thruster_vaft", "gyro", "hmr3000",
+                 "pressure", "dvl"]
+
+HELP = """\
+# Operator station keys
+
+| key | action |
+| --- | --- |
+| **x** | **EMERGENCY STOP** (always works, no confirmation; thrust to zero, vehicle to failsafe) |
+| a / d | arm / disarm |
+| r | re-arm after failsafe (asks for confirmation) |
+| 1 2 3 | select DOF: surge / heave / yaw (the highlighted panel) |
+| c | controller of the selected DOF (PI / SM / AFSM / AFSM-AW) |
+| e | edit the reference of the selected DOF (shape, amplitude, offset, frequency) |
+| p | Table 10 preset |
+| s / o | start a scenario / stop it |
+| f | inject a fault |
+| l | start / stop recording (MCAP, station side) |
+| m | drop a marker into the log |
+| ? | this help; q quits |
+
+The screen shows the vehicle's state as last received, never what was asked:
+every command's reply (applied, or rejected with the reason) goes to the event log.
+"""
+
+
+class StationApp(App[None]):
+    """See the module docstring."""
+
+    CSS_PATH = "station.tcss"
+    TITLE = "snorkel-hil station"
+
+    BINDINGS = [
+        Binding("x", "estop", "E-STOP", priority=True),
+        Binding("a", "arm", "arm"),
+        Binding("d", "disarm", "disarm"),
+        Binding("r", "rearm", "re-arm"),
+        Binding("1", "select_dof('surge')", "surge", show=False),
+        Binding("2", "select_dof('heave')", "heave", show=False),
+        Binding("3", "select_dof('yaw')", "yaw", show=False),
+        Binding("c", "controller", "controller"),
+        Binding("e", "reference", "reference"),
+        Binding("p", "preset", "preset"),
+        Binding("s", "scenario_start", "scenario"),
+        Binding("o", "scenario_stop", "stop scen.", show=False),
+        Binding("f", "fault", "fault"),
+        Binding("l", "record", "record"),
+        Binding("m", "marker", "marker"),
+        Binding("question_mark", "help", "help"),
+        Binding("q", "quit", "quit"),
+    ]
+
+    selected_dof: reactive[str] = reactive("yaw")
+
+    def __init__(self, vehicle_id: str = "demo", *, link: LinkConfig | None = None, client: Any = None,
+                 model: VehicleModel | None = None, redraw_hz: float = 12.0, log_dir: Path | str = "logs",
+                 on_redraw: Callable[["StationApp"], None] | None = None) -> None:
+        super().__init__()
+        self.vehicle_id = vehicle_id
+        self.model = model if model is not None else VehicleModel(vehicle_id)
+        self._link_config = link
+        self.client = client
+        self.redraw_hz = redraw_hz
+        self.log_dir = log_dir
+        self.on_redraw = on_redraw
+        self.redraws = 0
+        self._markers = 0
+        if link is not None:
+            self.model.endpoint = ", ".join(link.connect)
+
+    # ---- layout --------------------------------------------------------------------------------
+
+    def compose(self) -> ComposeResult:
+        yield Static(f" snorkel-hil station   vehicle [b]{self.vehicle_id}[/b]", id="titlebar")
+        yield LinkBanner(id="banner")
+        with Horizontal(id="dofs"):
+            for dof in DOFS:
+                yield DofPanel(dof)
+        with Horizontal(id="status"):
+            yield ThrustersTable(id="thrusters")
+            yield NodesTable(id="nodes")
+            with Vertical(id="side"):
+                yield ModePanel(id="mode")
+                yield LinkPanel(id="link")
+        yield EventLog(id="events")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        self.watch_selected_dof(self.selected_dof)
+        if self.client is None and self._link_config is not None:
+            self.client = LinkClient(self._link_config, self.post_message, log_dir=self.log_dir).start()
+        self.redraw()
+        self.set_interval(1.0 / self.redraw_hz, self.redraw)
+
+    def on_unmount(self) -> None:
+        if self.client is not None:
+            self.client.stop()
+
+    def watch_selected_dof(self, dof: str) -> None:
+        for panel in self.query(DofPanel):
+            panel.set_class(panel.dof == dof, "-selected")
+
+    # ---- redraw (timer only, never per message) ----------------------------------------------
+
+    def redraw(self) -> None:
+        m = self.model
+        for panel in self.query(DofPanel):
+            panel.view = m.dof_view(panel.dof)
+        link = m.link_view()
+        self.query_one(LinkBanner).view = link
+        self.query_one(LinkPanel).view = link
+        self.query_one(ModePanel).view = m.mode_view()
+        self.query_one(ThrustersTable).rows = m.thruster_rows()
+        self.query_one(NodesTable).rows = m.node_rows()
+        self.query_one(EventLog).show(list(m.events), m.event_seq)
+        self.redraws += 1
+        if self.on_redraw is not None:
+            self.on_redraw(self)
+
+    # ---- messages from the link thread -------------------------------------------------------
+
+    def on_telemetry_batch(self, msg: TelemetryBatch) -> None:
+        for kind, pb, rx in msg.samples:
+            self.model.apply(kind, pb, rx)
+
+    def on_presence_changed(self, msg: PresenceChanged) -> None:
+        self.model.presence(msg.present)
+
+    def on_command_sent(self, msg: CommandSent) -> None:
+        self.model.command_sent(msg.summary)
+
+    def on_command_done(self, msg: CommandDone) -> None:
+        if msg.reply is None:
+            self.model.command_done(msg.summary, None, msg.error, None)
+        else:
+            self.model.command_done(msg.summary, msg.reply.applied, msg.reply.reason, msg.rtt_ms)
+
+    def on_rtt_measured(self, msg: RttMeasured) -> None:
+        self.model.set_rtt(msg.rtt_ms)
+
+    def on_recording_changed(self, msg: RecordingChanged) -> None:
+        self.model.set_recording(msg.active, msg.path, msg.error)
+
+    def on_link_failed(self, msg: LinkFailed) -> None:
+        self.model.log("error", "station", f"link failed: {msg.error}")
+
+    # ---- commands ----------------------------------------------------------------------------------
+
+    def send(self, cmd: proto.Command) -> None:
+        if self.client is None:
+            self.model.log("error", "station", f"not connected: {cmd.WhichOneof('kind')} not sent")
+            return
+        self.client.send(cmd)
+
+    def action_estop(self) -> None:
+        self.send(proto.Command(emergency_stop=proto.EmergencyStop()))
+
+    def action_arm(self) -> None:
+        self.send(proto.Command(arm=proto.Arm()))
+
+    def action_disarm(self) -> None:
+        self.send(proto.Command(disarm=proto.Disarm()))
+
+    def action_rearm(self) -> None:
+        def done(yes: bool | None) -> None:
+            if yes:
+                self.send(proto.Command(rearm=proto.Rearm()))
+            else:
+                self.model.log("info", "station", "re-arm cancelled")
+
+        self.push_screen(ConfirmScreen("Re-arm the vehicle after failsafe? Thrusters will run."), done)
+
+    def action_select_dof(self, dof: str) -> None:
+        self.selected_dof = dof
+
+    def action_controller(self) -> None:
+        dof = self.selected_dof
+
+        def done(choice: str | None) -> None:
+            if choice:
+                self.send(proto.Command(select_controller=proto.SelectController(dof=dof, controller=choice)))
+
+        current = self.model.controller_of(dof)
+        self.push_screen(PickScreen(f"Controller for {dof} (now {current})",
+                                    [(c, c.upper()) for c in CONTROLLERS], current), done)
+
+    def action_reference(self) -> None:
+        dof = self.selected_dof
+
+        def done(ref: proto.SetReference | None) -> None:
+            if ref is not None:
+                self.send(proto.Command(set_reference=ref))
+
+        self.push_screen(ReferenceScreen(dof, DOF_UNITS[dof][0]), done)
+
+    def action_preset(self) -> None:
+        def done(name: str | None) -> None:
+            if name:
+                p = PRESETS[name]
+                self.send(proto.Command(set_reference=proto.SetReference(dof=p.dof, preset=name)))
+
+        self.push_screen(PickScreen("Table 10 preset", [(p.name, f"{p.name}: {p.label}") for p in PRESETS.values()]),
+                         done)
+
+    def action_scenario_start(self) -> None:
+        names = sorted(p.stem for p in SCENARIOS_DIR.glob("*.toml"))
+
+        def done(name: str | None) -> None:
+            if name:
+                self.send(proto.Command(start_scenario=proto.StartScenario(name=name)))
+
+        self.push_screen(PickScreen("Start scenario", [(n, n) for n in names]), done)
+
+    def action_scenario_stop(self) -> None:
+        self.send(proto.Command(stop_scenario=proto.StopScenario()))
+
+    def action_fault(self) -> None:
+        nodes = [r.name for r in self.model.node_rows()] or DEFAULT_NODES
+
+        def done(fault: proto.InjectFault | None) -> None:
+            if fault is not None:
+                self.send(proto.Command(inject_fault=fault))
+
+        self.push_screen(FaultScreen(nodes, FAULT_KINDS), done)
+
+    def action_record(self) -> None:
+        if self.client is None:
+            self.model.log("error", "station", "not connected: nothing to record")
+        elif self.model.recording:
+            self.client.stop_recording()
+        else:
+            self.client.start_recording()
+
+    def action_marker(self) -> None:
+        self._markers += 1
+        text = f"marker {self._markers} at {time.strftime('%H:%M:%S', time.gmtime(self.model.wall()))}Z"
+        self.send(proto.Command(marker=proto.Marker(text=text)))
+
+    def action_help(self) -> None:
+        self.push_screen(HelpScreen(HELP))

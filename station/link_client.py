@@ -1,0 +1,308 @@
+"""The station's side of the Zenoh link, on its own thread.
+
+``LinkClient`` owns the Zenoh session: it subscribes to every vehicle->station
+telemetry key, watches the vehicle's presence token (and declares the station's
+own), sends commands with ``drivers.link.commands.CommandClient`` on a small
+worker pool (so an e-stop never waits behind a command that times out), and
+optionally records everything it receives to MCAP.
+
+It never touches widgets.  It talks to the app only through ``post`` (the
+app's thread-safe ``post_message``): telemetry is coalesced on the link thread
+and delivered as one ``TelemetryBatch`` every ``batch_period_s`` (latest sample
+per kind; every control sample, for the plots), so a 50 Hz vehicle costs the
+UI thread 20-50 messages a second whatever the number of keys.
+
+Nothing here knows whether a real vehicle or ``station.fake_vehicle`` is on the
+other end: only the keys and protobuf messages of docs/link.md matter.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from google.protobuf.message import Message as PbMessage
+from textual.message import Message
+
+from drivers import proto
+from drivers.link import keys
+from drivers.link.commands import CommandClient, command_kind, new_command_id
+from drivers.link.config import LinkConfig, open_session
+from drivers.link.presence import PresenceWatcher, declare_presence
+from drivers.link.telemetry import TelemetrySubscriber
+
+#: Keys the station subscribes to (bench-only truth and the debug CAN mirror are left out).
+TELEMETRY_KINDS: tuple[str, ...] = ("state", "control", "thrusters", "nodes", "bus", "mode", "events")
+COMMAND_TIMEOUT_S = 2.0
+MAX_CONTROL_PER_BATCH = 200
+
+
+# ---- messages posted to the app ----------------------------------------------------------------
+
+class TelemetryBatch(Message):
+    """Coalesced telemetry: ``samples`` is a list of (kind, message, monotonic receive time)."""
+
+    def __init__(self, samples: list[tuple[str, PbMessage, float]]) -> None:
+        super().__init__()
+        self.samples = samples
+
+
+class PresenceChanged(Message):
+    def __init__(self, present: bool, at_s: float) -> None:
+        super().__init__()
+        self.present = present
+        self.at_s = at_s
+
+
+class CommandSent(Message):
+    def __init__(self, cmd: proto.Command, summary: str) -> None:
+        super().__init__()
+        self.cmd = cmd
+        self.summary = summary
+
+
+class CommandDone(Message):
+    """``reply`` is None when no reply came (``error`` says why)."""
+
+    def __init__(self, cmd: proto.Command, summary: str, reply: proto.CommandReply | None,
+                 error: str, rtt_ms: float | None) -> None:
+        super().__init__()
+        self.cmd = cmd
+        self.summary = summary
+        self.reply = reply
+        self.error = error
+        self.rtt_ms = rtt_ms
+
+
+class RttMeasured(Message):
+    def __init__(self, rtt_ms: float) -> None:
+        super().__init__()
+        self.rtt_ms = rtt_ms
+
+
+class RecordingChanged(Message):
+    def __init__(self, active: bool, path: str, error: str = "") -> None:
+        super().__init__()
+        self.active = active
+        self.path = path
+        self.error = error
+
+
+class LinkFailed(Message):
+    """The link thread failed (the session could not open, or a worker raised)."""
+
+    def __init__(self, error: str) -> None:
+        super().__init__()
+        self.error = error
+
+
+def summarize(cmd: proto.Command) -> str:
+    """One line for the event log: kind and its fields."""
+    kind = command_kind(cmd)
+    sub = getattr(cmd, kind) if kind else None
+    fields = ", ".join(f"{f.name}={v:g}" if isinstance(v, float) else f"{f.name}={v}"
+                       for f, v in sub.ListFields()) if sub is not None else ""
+    return f"{kind}({fields})" if fields else kind or "?"
+
+
+@dataclass
+class _Recording:
+    path: Path
+    queue: Any  # drivers.recorder.RecorderQueue
+
+
+class LinkClient:
+    """Owns one station Zenoh session on its own thread; see the module docstring."""
+
+    def __init__(self, config: LinkConfig, post: Callable[[Message], Any], *,
+                 batch_period_s: float = 0.02, ping_period_s: float = 1.0,
+                 log_dir: Path | str = "logs") -> None:
+        self.config = config
+        self.vehicle_id = config.vehicle_id
+        self._post = post
+        self._batch_period_s = batch_period_s
+        self._ping_period_s = ping_period_s
+        self._log_dir = Path(log_dir)
+        self._lock = threading.Lock()
+        self._latest: dict[str, tuple[str, PbMessage, float]] = {}
+        self._controls: list[tuple[str, PbMessage, float]] = []
+        self._events: list[tuple[str, PbMessage, float]] = []
+        self._stop = threading.Event()
+        self._ready = threading.Event()
+        self._session: Any = None
+        self._commands: CommandClient | None = None
+        self._pool = ThreadPoolExecutor(max_workers=4, thread_name_prefix="station-cmd")
+        self._thread = threading.Thread(target=self._run, name="station-link", daemon=True)
+        self._recording: _Recording | None = None
+        self.failure: BaseException | None = None
+        self.received = 0
+
+    # ---- lifecycle -----------------------------------------------------------------------------
+
+    def start(self) -> "LinkClient":
+        self._thread.start()
+        return self
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        self._stop.set()
+        self._pool.shutdown(wait=True, cancel_futures=True)
+        if self._thread.is_alive():
+            self._thread.join(timeout_s)
+        self.stop_recording()
+
+    def wait_ready(self, timeout_s: float) -> bool:
+        return self._ready.wait(timeout_s)
+
+    def _run(self) -> None:
+        subs: list[Any] = []
+        token = watcher = None
+        try:
+            self._session = open_session(self.config)
+            self._commands = CommandClient(self._session, self.vehicle_id)
+            for kind in TELEMETRY_KINDS:
+                subs.append(TelemetrySubscriber(self._session, self.vehicle_id, kind, self._receiver(kind)))
+            token = declare_presence(self._session, self.vehicle_id, "station")
+            watcher = PresenceWatcher(self._session, self.vehicle_id, "vehicle",
+                                      lambda _k, present, at: self._post(PresenceChanged(present, at)))
+            self._ready.set()
+            next_ping = time.monotonic()
+            ping: Any = None
+            while not self._stop.wait(self._batch_period_s):
+                self._flush()
+                now = time.monotonic()
+                if now >= next_ping and (ping is None or ping.done()):
+                    next_ping = now + self._ping_period_s
+                    ping = self._pool.submit(self._ping)
+        except BaseException as err:  # surfaced to the app (the supervisor), never swallowed
+            self.failure = err
+            self._post(LinkFailed(f"{type(err).__name__}: {err}"))
+        finally:
+            self._ready.set()
+            for s in subs:
+                _quietly(s.close)
+            if watcher is not None:
+                _quietly(watcher.close)
+            if token is not None:
+                _quietly(token.undeclare)
+            if self._session is not None:
+                _quietly(self._session.close)
+
+    # ---- telemetry ---------------------------------------------------------------------------------
+
+    def _receiver(self, kind: str) -> Callable[[PbMessage], None]:
+        key = keys.key(self.vehicle_id, kind)
+
+        def on_msg(msg: PbMessage) -> None:
+            rx = time.monotonic()
+            item = (kind, msg, rx)
+            with self._lock:
+                self.received += 1
+                if kind == "control":
+                    if len(self._controls) < MAX_CONTROL_PER_BATCH:
+                        self._controls.append(item)
+                    else:
+                        self._controls[-1] = item
+                elif kind == "events":
+                    self._events.append(item)
+                else:
+                    self._latest[kind] = item
+                rec = self._recording
+            if rec is not None:
+                rec.queue.put(key, msg, time.time_ns(), getattr(msg, "stamp_ns", 0) or None)
+
+        return on_msg
+
+    def _flush(self) -> None:
+        with self._lock:
+            if not (self._latest or self._controls or self._events):
+                return
+            samples = [*self._latest.values(), *self._controls, *self._events]
+            self._latest, self._controls, self._events = {}, [], []
+        self._post(TelemetryBatch(samples))
+
+    def _ping(self) -> None:
+        """RTT from the late-joiner config query (a vehicle that does not answer just gives no RTT)."""
+        t0 = time.monotonic()
+        try:
+            for reply in self._session.get(keys.key(self.vehicle_id, "config"), timeout=0.5):
+                if reply.ok is not None:
+                    self._post(RttMeasured((time.monotonic() - t0) * 1e3))
+                    return
+        except Exception:  # noqa: BLE001 - a closing session during shutdown; the next ping retries
+            return
+
+    # ---- commands ----------------------------------------------------------------------------------
+
+    def send(self, cmd: proto.Command, timeout_s: float = COMMAND_TIMEOUT_S) -> None:
+        """Send ``cmd`` without blocking; a ``CommandSent`` then a ``CommandDone`` are posted."""
+        if not cmd.id:
+            cmd.id = new_command_id()
+        if not cmd.stamp_ns:
+            cmd.stamp_ns = time.time_ns()
+        summary = summarize(cmd)
+        self._post(CommandSent(cmd, summary))
+        self._record("station/cmd", cmd)
+        try:
+            self._pool.submit(self._send, cmd, summary, timeout_s)
+        except RuntimeError:  # pool shut down: the app is closing
+            self._post(CommandDone(cmd, summary, None, "station is shutting down", None))
+
+    def _send(self, cmd: proto.Command, summary: str, timeout_s: float) -> None:
+        t0 = time.monotonic()
+        if not self._ready.wait(timeout_s) or self._commands is None:
+            self._post(CommandDone(cmd, summary, None, "link not open", None))
+            return
+        try:
+            reply = self._commands.send(cmd, max(0.1, timeout_s - (time.monotonic() - t0)))
+        except Exception as err:  # noqa: BLE001 - LinkError or a closed session: shown as "no reply"
+            self._post(CommandDone(cmd, summary, None, str(err), None))
+            return
+        self._record("station/reply", reply)
+        self._post(CommandDone(cmd, summary, reply, reply.reason, (time.monotonic() - t0) * 1e3))
+
+    # ---- recording ---------------------------------------------------------------------------------
+
+    @property
+    def recording_path(self) -> str:
+        rec = self._recording
+        return str(rec.path) if rec is not None else ""
+
+    def start_recording(self) -> None:
+        from drivers.recorder import Recorder, RecorderQueue
+
+        if self._recording is not None:
+            return
+        path = self._log_dir / f"station-{self.vehicle_id}-{time.strftime('%Y%m%d-%H%M%S')}.mcap"
+        try:
+            self._log_dir.mkdir(parents=True, exist_ok=True)
+            rec = Recorder(path, metadata={"station": {"vehicle_id": self.vehicle_id}},
+                           on_error=lambda err: self._post(RecordingChanged(False, str(path), str(err))))
+        except Exception as err:  # noqa: BLE001 - LogError / OSError: shown, recording stays off
+            self._post(RecordingChanged(False, str(path), f"cannot record: {err}"))
+            return
+        with self._lock:
+            self._recording = _Recording(path, RecorderQueue(rec))
+        self._post(RecordingChanged(True, str(path)))
+
+    def stop_recording(self) -> None:
+        with self._lock:
+            rec, self._recording = self._recording, None
+        if rec is None:
+            return
+        rec.queue.close()
+        self._post(RecordingChanged(False, str(rec.path)))
+
+    def _record(self, topic: str, msg: PbMessage) -> None:
+        rec = self._recording
+        if rec is not None:
+            rec.queue.put(topic, msg, time.time_ns())
+
+
+def _quietly(fn: Callable[[], Any]) -> None:
+    try:
+        fn()
+    except Exception:  # noqa: BLE001 - teardown of an already closed Zenoh object
+        pass

@@ -1,0 +1,344 @@
+"""The station's view of the vehicle, built only from what the link delivered.
+
+Nothing here is ever set from what the operator asked for: the controller, the
+reference, the mode and the scenario on screen are the ones the vehicle last
+published.  A command's reply only goes to the event log (and its round-trip
+time to the link figures), so a rejected command changes nothing that did not
+change on the vehicle.
+
+``VehicleModel`` is plain Python (no Textual, no Zenoh): the app feeds it with
+``apply(kind, msg, rx_s)``, ``presence(...)`` and ``command_done(...)`` and
+reads immutable ``*View`` snapshots from it on its redraw timer; tests and the
+snapshot suite feed it directly with deterministic data.
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Callable
+
+from google.protobuf.message import Message
+
+from drivers import proto
+
+DOFS: tuple[str, ...] = ("surge", "heave", "yaw")
+CONTROLLERS: tuple[str, ...] = ("pi", "sm", "afsm", "afsm-aw")
+SHAPES: tuple[str, ...] = ("constant", "step", "square", "triangle", "sine")
+#: Units of each DOF's position / velocity as shown (SI on the link, degrees for yaw on screen).
+DOF_UNITS: dict[str, tuple[str, str]] = {"surge": ("m", "m/s"), "heave": ("m", "m/s"), "yaw": ("deg", "deg/s")}
+#: Telemetry older than this marks the link down even while the presence token is alive.
+TELEMETRY_STALE_S = 0.6
+#: Seconds of history kept per DOF for the plots.
+HISTORY_S = 30.0
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A Table 10 reference (SI: rad, rad/s, m); ``kind`` says which signal the shape drives."""
+
+    name: str
+    dof: str
+    kind: str        # "velocity" (yaw rate) or "position"
+    shape: str
+    amplitude: float
+    offset: float
+    frequency_hz: float
+    label: str
+
+
+_D = math.pi / 180.0
+#: Table 10 presets, named like the scenarios in configs/scenarios/ (the vehicle resolves the name).
+PRESETS: dict[str, Preset] = {p.name: p for p in (
+    Preset("paper-5.1-square", "yaw", "velocity", "square", 10 * _D, 0.0, 0.025, "yaw rate 10 deg/s square 0.025 Hz"),
+    Preset("paper-5.1-triangle", "yaw", "velocity", "triangle", 10 * _D, 0.0, 0.025, "yaw rate 10 deg/s triangle 0.025 Hz"),
+    Preset("paper-5.2-square", "yaw", "position", "square", 50 * _D, 70 * _D, 0.025, "yaw 50 deg, offset 70 deg, square 0.025 Hz"),
+    Preset("paper-5.2-triangle", "yaw", "position", "triangle", 50 * _D, 70 * _D, 0.025, "yaw 50 deg, offset 70 deg, triangle 0.025 Hz"),
+    Preset("paper-5.3-square", "heave", "position", "square", 0.3, 0.7, 0.025, "depth 0.3 m, offset 0.7 m, square 0.025 Hz"),
+)}
+
+
+def to_display(dof: str, value: float) -> float:
+    """SI on the link -> the unit shown (degrees for yaw)."""
+    return value / _D if dof == "yaw" else value
+
+
+def from_display(dof: str, value: float) -> float:
+    return value * _D if dof == "yaw" else value
+
+
+@dataclass(frozen=True)
+class DofView:
+    dof: str
+    controller: str = "-"
+    reference: float = math.nan
+    measured: float = math.nan
+    error: float = math.nan
+    tau_demand: float = math.nan
+    tau_applied: float = math.nan
+    saturated: bool = False
+    theta_f_norm: float = math.nan
+    g_hat: float = math.nan
+    t: tuple[float, ...] = ()
+    ref_series: tuple[float, ...] = ()
+    meas_series: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class ThrusterRow:
+    name: str
+    setpoint_rad_s: float
+    speed_rad_s: float
+    thrust_N: float
+    saturated: bool
+    fault_bits: int
+
+
+@dataclass(frozen=True)
+class NodeRow:
+    name: str
+    node_id: int
+    state: str
+    heartbeat_age_s: float
+    bad_frames: int
+
+
+@dataclass(frozen=True)
+class LinkView:
+    up: bool = False
+    ever_up: bool = False
+    present: bool = False
+    rtt_ms: float = math.nan
+    loss_fraction: float = math.nan
+    since_telemetry_s: float = math.nan
+    endpoint: str = ""
+
+
+@dataclass(frozen=True)
+class ModeView:
+    mode: str = "unknown"
+    reason: str = ""
+    scenario: str = ""
+    progress: float = 0.0
+    failsafe_action: str = ""
+    recording: bool = False
+    log_file: str = ""
+
+
+@dataclass(frozen=True)
+class EventLine:
+    wall_s: float
+    severity: str   # info | warning | error
+    source: str
+    text: str
+
+
+@dataclass
+class _Trace:
+    t: deque = field(default_factory=lambda: deque(maxlen=4096))
+    ref: deque = field(default_factory=lambda: deque(maxlen=4096))
+    meas: deque = field(default_factory=lambda: deque(maxlen=4096))
+
+
+class VehicleModel:
+    """Latest telemetry, per-DOF history, link figures and the event log.
+
+    ``clock`` (monotonic seconds) and ``wall`` (epoch seconds) are injectable so
+    that snapshot tests render the same screen every time.
+    """
+
+    def __init__(self, vehicle_id: str = "", *, history_s: float = HISTORY_S,
+                 clock: Callable[[], float] = time.monotonic, wall: Callable[[], float] = time.time,
+                 max_events: int = 500) -> None:
+        self.vehicle_id = vehicle_id
+        self.history_s = history_s
+        self.clock = clock
+        self.wall = wall
+        self.state: proto.VehicleState | None = None
+        self.control: proto.Control | None = None
+        self.thrusters: proto.Thrusters | None = None
+        self.nodes: proto.NodeHealth | None = None
+        self.bus: proto.BusStats | None = None
+        self.mode: proto.Mode | None = None
+        self.last_rx_s: float | None = None
+        self.present = False
+        self.ever_up = False
+        self.rtt_ms = math.nan
+        self.endpoint = ""
+        self.recording = False
+        self.log_file = ""
+        self.events: deque[EventLine] = deque(maxlen=max_events)
+        self.event_seq = 0             # bumps on every new event line (widgets redraw on change)
+        self._traces = {d: _Trace() for d in DOFS}
+        self._steps: deque[int] = deque(maxlen=200)
+        self._node_states: dict[str, str] = {}
+
+    # ---- input ---------------------------------------------------------------------------------
+
+    def apply(self, kind: str, msg: Message, rx_s: float | None = None) -> None:
+        """One decoded telemetry message of ``kind`` (a keys.KINDS name), received at monotonic ``rx_s``."""
+        rx = self.clock() if rx_s is None else rx_s
+        if kind == "events":
+            assert isinstance(msg, proto.Event)
+            self.log(msg.severity or "info", msg.source or "vehicle", msg.text, wall_s=msg.stamp_ns / 1e9 or None)
+            return
+        self.last_rx_s = rx if self.last_rx_s is None else max(self.last_rx_s, rx)
+        self.ever_up = True
+        if kind == "state":
+            self.state = msg  # type: ignore[assignment]
+        elif kind == "control":
+            self._apply_control(msg)  # type: ignore[arg-type]
+        elif kind == "thrusters":
+            self.thrusters = msg  # type: ignore[assignment]
+        elif kind == "nodes":
+            self._apply_nodes(msg)  # type: ignore[arg-type]
+        elif kind == "bus":
+            self.bus = msg  # type: ignore[assignment]
+        elif kind == "mode":
+            self._apply_mode(msg)  # type: ignore[arg-type]
+
+    def _apply_control(self, msg: proto.Control) -> None:
+        prev = self.control
+        self.control = msg
+        self._steps.append(int(msg.step))
+        for dc in msg.dofs:
+            tr = self._traces.get(dc.dof)
+            if tr is None:
+                continue
+            if prev is not None and msg.sim_time_s < (tr.t[-1] if tr.t else -math.inf):
+                tr.t.clear(); tr.ref.clear(); tr.meas.clear()   # vehicle restarted its clock
+            tr.t.append(msg.sim_time_s)
+            tr.ref.append(to_display(dc.dof, dc.reference_position))
+            tr.meas.append(to_display(dc.dof, dc.measured_position))
+            while tr.t and tr.t[0] < msg.sim_time_s - self.history_s:
+                tr.t.popleft(); tr.ref.popleft(); tr.meas.popleft()
+            if prev is not None:
+                old = next((o for o in prev.dofs if o.dof == dc.dof), None)
+                if old is not None and old.controller != dc.controller:
+                    self.log("info", "vehicle", f"{dc.dof}: controller {old.controller} -> {dc.controller}")
+
+    def _apply_nodes(self, msg: proto.NodeHealth) -> None:
+        self.nodes = msg
+        for n in msg.nodes:
+            before = self._node_states.get(n.name)
+            if before is not None and before != n.state and n.state in ("fault", "lost", "stale"):
+                self.log("warning" if n.state == "stale" else "error", n.name, f"node {n.name}: {before} -> {n.state}")
+            elif before is not None and before != n.state:
+                self.log("info", n.name, f"node {n.name}: {before} -> {n.state}")
+            self._node_states[n.name] = n.state
+
+    def _apply_mode(self, msg: proto.Mode) -> None:
+        prev = self.mode
+        self.mode = msg
+        if prev is None or prev.mode != msg.mode:
+            sev = "error" if msg.mode == "failsafe" else "info"
+            why = f" ({msg.reason})" if msg.reason else ""
+            self.log(sev, "vehicle", f"mode {prev.mode if prev else '?'} -> {msg.mode}{why}")
+        if prev is not None and prev.scenario != msg.scenario:
+            self.log("info", "vehicle", f"scenario {prev.scenario or '-'} -> {msg.scenario or '-'}")
+
+    def presence(self, present: bool) -> None:
+        if present != self.present:
+            self.log("info" if present else "error", "link", "vehicle present" if present else "vehicle presence lost")
+        self.present = present
+        if present:
+            self.ever_up = True
+
+    def command_sent(self, summary: str) -> None:
+        self.log("info", "station", f"-> {summary}")
+
+    def command_done(self, summary: str, applied: bool | None, reason: str, rtt_ms: float | None) -> None:
+        """A command's outcome: applied / rejected (with the vehicle's reason) / None = no reply."""
+        if rtt_ms is not None:
+            self.rtt_ms = rtt_ms
+        if applied is None:
+            self.log("error", "station", f"<- {summary}: NO REPLY ({reason})")
+        elif applied:
+            self.log("info", "vehicle", f"<- {summary}: applied" + (f" ({reason})" if reason else ""))
+        else:
+            self.log("warning", "vehicle", f"<- {summary}: REJECTED: {reason}")
+
+    def set_rtt(self, rtt_ms: float) -> None:
+        self.rtt_ms = rtt_ms
+
+    def set_recording(self, active: bool, log_file: str, error: str = "") -> None:
+        if error:
+            self.log("error", "recorder", error)
+        elif active != self.recording:
+            self.log("info", "recorder", f"recording to {log_file}" if active else f"recording stopped ({log_file})")
+        self.recording, self.log_file = active, log_file
+
+    def log(self, severity: str, source: str, text: str, wall_s: float | None = None) -> None:
+        self.events.append(EventLine(self.wall() if wall_s is None else wall_s, severity, source, text))
+        self.event_seq += 1
+
+    # ---- output --------------------------------------------------------------------------------
+
+    def since_telemetry_s(self) -> float:
+        return math.nan if self.last_rx_s is None else max(0.0, self.clock() - self.last_rx_s)
+
+    def link_up(self) -> bool:
+        age = self.since_telemetry_s()
+        return self.present and not math.isnan(age) and age <= TELEMETRY_STALE_S
+
+    def loss_fraction(self) -> float:
+        """Control samples missed, from gaps in ``Control.step`` (the smallest step increment = one sample)."""
+        s = list(self._steps)
+        if len(s) < 3:
+            return math.nan
+        deltas = [b - a for a, b in zip(s, s[1:]) if b > a]
+        if not deltas:
+            return math.nan
+        d = min(deltas)
+        expected = (s[-1] - s[0]) / d + 1
+        return max(0.0, 1.0 - len(s) / expected) if expected > 0 else math.nan
+
+    def link_view(self) -> LinkView:
+        return LinkView(up=self.link_up(), ever_up=self.ever_up, present=self.present, rtt_ms=self.rtt_ms,
+                        loss_fraction=self.loss_fraction(), since_telemetry_s=self.since_telemetry_s(),
+                        endpoint=self.endpoint)
+
+    def mode_view(self) -> ModeView:
+        m = self.mode
+        if m is None:
+            return ModeView(recording=self.recording, log_file=self.log_file)
+        return ModeView(m.mode or "unknown", m.reason, m.scenario, m.scenario_progress, m.failsafe_action,
+                        self.recording, self.log_file)
+
+    def dof_view(self, dof: str, max_points: int = 200) -> DofView:
+        c = self.control
+        dc = next((d for d in c.dofs if d.dof == dof), None) if c is not None else None
+        if dc is None:
+            return DofView(dof)
+        tr = self._traces[dof]
+        n = len(tr.t)
+        step = max(1, math.ceil(n / max_points))
+        t0 = tr.t[-1] if n else 0.0
+        idx = range(n - 1, -1, -step)
+        ts = tuple(tr.t[i] - t0 for i in reversed(idx))
+        ref = tuple(tr.ref[i] for i in reversed(idx))
+        meas = tuple(tr.meas[i] for i in reversed(idx))
+        return DofView(
+            dof, dc.controller or "-", to_display(dof, dc.reference_position), to_display(dof, dc.measured_position),
+            to_display(dof, dc.position_error), dc.tau_demand, dc.tau_applied, dc.saturated,
+            dc.theta_f_norm, dc.g_hat, ts, ref, meas,
+        )
+
+    def controller_of(self, dof: str) -> str:
+        return self.dof_view(dof, max_points=1).controller
+
+    def thruster_rows(self) -> tuple[ThrusterRow, ...]:
+        if self.thrusters is None:
+            return ()
+        return tuple(ThrusterRow(t.name, t.prop_speed_setpoint_rad_s, t.prop_speed_rad_s, t.thrust_applied_N,
+                                 t.saturated, t.fault_bits) for t in self.thrusters.thrusters)
+
+    def node_rows(self) -> tuple[NodeRow, ...]:
+        if self.nodes is None:
+            return ()
+        return tuple(NodeRow(n.name, n.node_id, n.state, n.heartbeat_age_s, n.bad_frames) for n in self.nodes.nodes)
+
+    def control_stamp_ns(self) -> int:
+        """Vehicle stamp of the control sample on screen (0 if none): the perf suite's telemetry age."""
+        return int(self.control.stamp_ns) if self.control is not None else 0

@@ -1,0 +1,64 @@
+"""One DOF: reference vs measured plot, error, thrust demand, controller and AFSM adaptation state."""
+from __future__ import annotations
+
+import math
+
+from textual.app import ComposeResult
+from textual.containers import Vertical
+from textual.reactive import reactive
+from textual.widgets import Static
+from textual_plotext import PlotextPlot
+
+from station.model import DOF_UNITS, DofView
+
+
+def fmt(v: float, spec: str = "+.3f") -> str:
+    return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, spec)
+
+
+class DofPlot(PlotextPlot):
+    """Reference and measured position over the last seconds (time relative to now)."""
+
+    view: reactive[DofView | None] = reactive(None, always_update=False)
+
+    def watch_view(self, view: DofView | None) -> None:
+        plt = self.plt
+        plt.clear_data()
+        if view is not None and view.t:
+            plt.plot(list(view.t), list(view.ref_series), label="ref", marker="braille")
+            plt.plot(list(view.t), list(view.meas_series), label="meas", marker="braille")
+        plt.xlabel("s")
+        self.refresh()
+
+
+class DofPanel(Vertical):
+    """Panel for one DOF; the app sets ``view`` on its redraw timer."""
+
+    view: reactive[DofView | None] = reactive(None)
+
+    def __init__(self, dof: str, **kwargs: object) -> None:
+        super().__init__(id=f"dof-{dof}", classes="dof-panel", **kwargs)  # type: ignore[arg-type]
+        self.dof = dof
+        self.border_title = dof.upper()
+
+    def compose(self) -> ComposeResult:
+        yield Static(id=f"dof-{self.dof}-info", classes="dof-info")
+        yield DofPlot(id=f"dof-{self.dof}-plot", classes="dof-plot")
+
+    def watch_view(self, view: DofView | None) -> None:
+        if view is None:
+            return
+        pos, _vel = DOF_UNITS[self.dof]
+        ctl = view.controller.upper()
+        self.border_subtitle = ctl
+        self.set_class(view.saturated, "-saturated")
+        spec = "+.1f" if pos == "deg" else "+.3f"
+        line1 = (f"[b]{ctl:<7}[/b] ref {fmt(view.reference, spec)}  meas {fmt(view.measured, spec)}  "
+                 f"err [b]{fmt(view.error, spec)}[/b] {pos}")
+        line2 = f"tau dem {fmt(view.tau_demand, '+.2f')}  app {fmt(view.tau_applied, '+.2f')}"
+        if view.saturated:
+            line2 += "  [reverse] SAT [/reverse]"
+        if view.controller.startswith("afsm"):
+            line2 += f"  |θf| {fmt(view.theta_f_norm, '.3f')}  ĝ {fmt(view.g_hat, '.3f')}"
+        self.query_one(".dof-info", Static).update(f"{line1}\n{line2}")
+        self.query_one(DofPlot).view = view

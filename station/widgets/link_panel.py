@@ -1,0 +1,32 @@
+"""The link: up/down, round-trip time, loss and time since the last telemetry."""
+from __future__ import annotations
+
+import math
+
+from textual.reactive import reactive
+from textual.widgets import Static
+
+from station.model import LinkView
+
+
+def _num(v: float, spec: str) -> str:
+    return "-" if math.isnan(v) else format(v, spec)
+
+
+class LinkPanel(Static):
+    view: reactive[LinkView] = reactive(LinkView())
+
+    def on_mount(self) -> None:
+        self.border_title = "Link"
+        self.watch_view(self.view)
+
+    def watch_view(self, v: LinkView) -> None:
+        self.set_class(not v.up, "-down")
+        state = "[b green]UP[/]" if v.up else "[b red]DOWN[/]"
+        loss = "-" if math.isnan(v.loss_fraction) else f"{100 * v.loss_fraction:.1f} %"
+        self.update(
+            f"{state}  presence {'yes' if v.present else 'no'}\n"
+            f"rtt {_num(v.rtt_ms, '.1f')} ms  loss {loss}\n"
+            f"last telemetry {_num(v.since_telemetry_s, '.2f')} s ago\n"
+            f"[dim]{v.endpoint}[/]"
+        )
