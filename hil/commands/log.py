@@ -1,4 +1,4 @@
-"""`snorkel-hil log info|check|recover|merge|export-can`: inspect and repair MCAP run logs."""
+"""`snorkel-hil log info|check|recover|merge|export-can|metrics`: inspect and repair MCAP run logs."""
 from __future__ import annotations
 
 import argparse
@@ -37,6 +37,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("out", type=Path, help="output file")
     p.add_argument("--format", choices=("asc", "blf", "log"), help="default: from OUT's suffix")
     p.add_argument("--topic", help="CanFrame channel to export (default: every CanFrame channel)")
+
+    p = sub.add_parser("metrics", help="recompute the run's metrics from the log (--json: as `run --json`)")
+    p.add_argument("log", type=Path, help="MCAP log")
+    p.add_argument("--json", action="store_true", help="print the same JSON object as `snorkel-hil run --json`")
+    p.add_argument("--measured", action="store_true", help="errors from the vehicle's measured signals, not the truth")
 
 
 def _t(ns: int | None) -> str:
@@ -109,5 +114,24 @@ def run(args: argparse.Namespace) -> int:
             raise LogError(f"{args.out}: cannot tell the format from the suffix; pass --format asc|blf|log")
         n = logread.export_can(args.log, fmt, args.out, topic=args.topic)
         print(f"{args.out}: {n} CAN frames ({fmt})")
+        return 0
+    if cmd == "metrics":
+        import sys
+        import warnings
+
+        from hil.commands.common import metrics_table
+        from station.log_metrics import metrics_from_log
+
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            result = metrics_from_log(args.log, measured=args.measured)
+        for w in caught:
+            print(f"warning: {w.message}", file=sys.stderr)
+        if args.json:
+            print(json.dumps(result, indent=2))
+        else:
+            wall = result.get("wall_s")
+            print(metrics_table({**result, "seed": result.get("seed", "-"),
+                                 "wall_s": float("nan") if wall is None else wall}))
         return 0
     raise LogError(f"unknown log action {cmd!r}")  # argparse prevents this
