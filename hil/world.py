@@ -18,6 +18,7 @@ from drivers.can_codec import CanCodec
 from drivers.nodes import Frame, SensorNode, ThrusterNode
 from hil import plant as P
 from hil.config import Scenario, SensorsConfig, ThrustersConfig, TruthProfile, VehicleConfig
+from hil.faults import FaultSchedule, undo
 from hil.sensors import DvlModel, GyroModel, HmrModel, Noise, PressureModel
 from hil.thrusters import NAMES, Allocation
 
@@ -79,7 +80,28 @@ class World:
         ]
         self.omega_cmd = (0.0, 0.0, 0.0, 0.0)
         self.thrust_N = (0.0, 0.0, 0.0, 0.0)
+        self.nodes = {**self.sensor_nodes, **{n.name: n for n in self.thruster_nodes}}
+        self.faults = FaultSchedule(scenario.faults)
         del s
+
+    # -- faults (hil/faults.py): applied at control instants, before that instant's samples --
+    def inject(self, node: str, kind: str, value: float = 0.0) -> None:
+        """Set fault `kind` on board `node` now (NodeFaults.apply; 'clear' resets the node)."""
+        if node not in self.nodes:
+            raise ValueError(f"unknown node '{node}' (expected one of {', '.join(self.nodes)})")
+        self.nodes[node].faults.apply(kind, value)
+
+    def clear_fault(self, node: str, kind: str) -> None:
+        """End fault `kind` on `node` (other faults of the node stay)."""
+        undo(self.nodes[node].faults, kind)
+
+    def _apply_faults(self, t_s: float) -> None:
+        if self.faults:
+            for a in self.faults.due(t_s):
+                if a.start:
+                    self.inject(a.node, a.kind, a.value)
+                else:
+                    self.clear_fault(a.node, a.kind)
 
     # -- sensor reads (physical values; the codec quantises) --------------------------------
     def _read_gyro(self) -> dict[str, dict[str, float]]:
@@ -126,6 +148,7 @@ class World:
 
     def start(self) -> list[Frame]:
         """Frames of step 0 (t = 0), before any setpoint."""
+        self._apply_faults(0.0)
         return self._sample_all(0.0, 0) + self._periodic(0.0)
 
     def apply_setpoints(self, setpoints_N: dict[int, float], t_s: float) -> None:
@@ -155,6 +178,7 @@ class World:
         self.step_index += 1
         u, w, r = st.u, st.w, st.r
         self.thrust_N = P.body_forces(p, u, w, r, st.omega)[3]  # type: ignore[assignment]
+        self._apply_faults(self.t_s)
         frames += self._sample_all(self.t_s, base + self.n_sub)
         frames += self._periodic(self.t_s)
         return frames

@@ -19,6 +19,10 @@ def add_process_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stats", default=None, metavar="JSON", help="write counters here at exit")
     p.add_argument("--timeout", type=float, default=5.0, help="lockstep timeout (s)")
     p.add_argument("--allow-lan", action="store_true", help="allow a udp bus outside a private namespace")
+    p.add_argument("--fault", action="append", default=[], metavar="AT:NODE:KIND[:VALUE[:DURATION]]",
+                   help="world: inject a node fault (repeatable; added to the scenario's [[faults]])")
+    p.add_argument("--health-json", default=None, metavar="PATH",
+                   help="vehicle: write node states and safe action of every step here at exit")
     g = p.add_argument_group("Zenoh link (vehicle)")
     g.add_argument("--vehicle-id", default=None, help="publish telemetry under snorkel/<ID>/... (enables the link)")
     g.add_argument("--link-listen", default=None, metavar="ENDPOINT", help="e.g. tcp/127.0.0.1:7447")
@@ -64,6 +68,19 @@ def run_side(args, side: str) -> int:
 
     stop = _Stop()
     bench = Bench.load(args.scenario, args.controller, args.plant, args.seed)
+    if args.fault:
+        from hil.faults import parse_fault
+
+        extra = tuple(parse_fault(f) for f in args.fault)
+        bench.scenario = bench.scenario.model_copy(update={"faults": bench.scenario.faults + extra})
+    health: list[dict] = []
+
+    def on_step(k, out) -> None:
+        health.append({"k": k, "t": out.step.t_s, "states": out.node_states, "horizontal": out.safe.horizontal,
+                       "vertical": out.safe.vertical, "reason": out.safe.reason,
+                       "setpoints_N": list(out.setpoints_N), "pos": out.step.positions,
+                       "vel": out.step.velocities})
+
     port, handle = open_port(args, "world" if side == "world" else "vehicle")
     try:
         if side == "world":
@@ -82,7 +99,8 @@ def run_side(args, side: str) -> int:
                                    args.telemetry_hz, bench.ctrl.control_period_s, args.failsafe_s,
                                    scenario=bench.scenario.name, failsafe_action=args.failsafe_action)
             try:
-                record, stats = run_vehicle(bench, port, args.clock, bench.n_steps, stop=stop, link=link)
+                record, stats = run_vehicle(bench, port, args.clock, bench.n_steps, stop=stop, link=link,
+                                            on_step=on_step if args.health_json else None)
             finally:
                 if link is not None:
                     stats_events = link.events
@@ -99,6 +117,9 @@ def run_side(args, side: str) -> int:
     if args.stats:
         with open(args.stats, "w") as f:
             json.dump(stats, f)
+    if args.health_json and side == "vehicle":
+        with open(args.health_json, "w") as f:
+            json.dump(health, f)
     return 0
 
 
