@@ -13,10 +13,13 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
+# On a terminal: the operator's bench (TUI). In a script: headless lockstep, never hangs.
 bench: $(STAMP)
-	$(BIN)/snorkel-hil paper
+	@if [ -t 0 ]; then $(BIN)/snorkel-hil bench; \
+	else $(BIN)/snorkel-hil bench --headless --transport lockstep --scenario paper-5.1-square; fi
 
 test: $(STAMP)
+	@$(BIN)/python -c "from drivers.bus import vcan_available as v; print('HIL bus for this run:', 'vcan (SocketCAN vcan0)' if v() else 'udp_multicast in a private network namespace (no vcan here)')"
 	$(BIN)/python -m pytest -q
 
 perf: $(STAMP)
