@@ -1,0 +1,41 @@
+import threading, time, sys
+sys.path.insert(0, str(__import__('pathlib').Path(__file__).resolve().parents[2]))
+from hil.runner import Bench
+from hil.transport.bus_run import run_over_bus
+from drivers.link.testing import free_port, unique_vehicle_id
+from drivers.link.config import LinkConfig, open_session
+from drivers.link.commands import CommandClient
+from drivers.link.telemetry import TelemetrySubscriber
+from drivers.link.presence import declare_presence
+from drivers.proto import command_pb2 as C, telemetry_pb2 as T
+vid = unique_vehicle_id(); ep = f"tcp/127.0.0.1:{free_port()}"
+b = Bench.load('sine-yaw-demo', 'yaw=pi')
+res = {}
+def go():
+    res['r'] = run_over_bus(b, 'realtime', 'udp', extra_vehicle=['--vehicle-id', vid, '--link-listen', ep, '--station'])
+th = threading.Thread(target=go); th.start()
+time.sleep(3)
+s = open_session(LinkConfig("station", vid, connect=(ep,)))
+tok = declare_presence(s, vid, "station")
+got = []
+sub = TelemetrySubscriber(s, vid, "mode", lambda m: got.append(m.mode))
+ctl = []
+sub2 = TelemetrySubscriber(s, vid, "control", lambda m: ctl.append({d.dof: (d.controller, d.reference_velocity) for d in m.dofs}))
+cli = CommandClient(s, vid)
+time.sleep(1.0)
+import json
+out = {"mode_before_arm": got[-1] if got else None}
+r = cli.send(C.Command(arm=C.Arm()), 3); out["arm"] = [r.applied, r.reason]
+r = cli.send(C.Command(select_controller=C.SelectController(dof="yaw", controller="afsm")), 3); out["select"] = [r.applied, r.reason]
+r = cli.send(C.Command(select_controller=C.SelectController(dof="yaw", controller="bogus")), 3); out["bogus"] = [r.applied, r.reason]
+r = cli.send(C.Command(set_reference=C.SetReference(preset="yaw-rate-square")), 3); out["preset"] = [r.applied, r.reason]
+cmd = C.Command(id="fixed-id-1", arm=C.Arm()); r1 = cli.send(cmd, 3); r2 = cli.send(cmd, 3); out["retry_duplicate"] = r2.duplicate
+time.sleep(2)
+out["mode_armed"] = got[-1]; out["yaw_controller"] = ctl[-1]["yaw"][0]; out["yaw_ref_v"] = ctl[-1]["yaw"][1]
+tok.undeclare(); time.sleep(2.0)
+out["mode_after_station_left"] = got[-1]
+r = cli.send(C.Command(arm=C.Arm()), 3); out["arm_in_failsafe"] = [r.applied, r.reason]
+s.close()
+th.join()
+out["transport"] = res['r'][1]['transport']
+print("RESULT " + json.dumps(out))
