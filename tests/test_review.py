@@ -131,3 +131,13 @@ def test_cli_writes_default_rrd_next_to_the_log(tmp_path: Path, monkeypatch: pyt
     assert (tmp_path / "run.rrd").exists()
     assert main(["review", str(tmp_path / "missing.mcap")]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+def test_damaged_log_is_reviewed_with_a_note(tmp_path: Path) -> None:
+    run = run_log(tmp_path, 10.0)
+    data = Path(run.path).read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) * 2 // 3])  # killed recorder: no summary, no footer
+    res = review(cut, tmp_path / "cut.rrd", spawn=False)
+    assert any("damaged" in n for n in res.notes)
+    assert 0 < res.counts["control"] <= len(run.t) and Path(res.rrd).stat().st_size > 0
