@@ -131,6 +131,13 @@ class StationApp(App[None]):
         yield Footer()
 
     def on_mount(self) -> None:
+        self._w_panels = list(self.query(DofPanel))
+        self._w_banner = self.query_one(LinkBanner)
+        self._w_link = self.query_one(LinkPanel)
+        self._w_mode = self.query_one(ModePanel)
+        self._w_thrusters = self.query_one(ThrustersTable)
+        self._w_nodes = self.query_one(NodesTable)
+        self._w_events = self.query_one(EventLog)
         self.watch_selected_dof(self.selected_dof)
         if self.client is None and self._link_config is not None:
             self.client = LinkClient(self._link_config, self.post_message, log_dir=self.log_dir).start()
@@ -142,22 +149,22 @@ class StationApp(App[None]):
             self.client.stop()
 
     def watch_selected_dof(self, dof: str) -> None:
-        for panel in self.query(DofPanel):
+        for panel in getattr(self, "_w_panels", ()):
             panel.set_class(panel.dof == dof, "-selected")
 
     # ---- redraw (timer only, never per message) ----------------------------------------------
 
     def redraw(self) -> None:
         m = self.model
-        for panel in self.query(DofPanel):
+        for panel in self._w_panels:
             panel.view = m.dof_view(panel.dof)
         link = m.link_view()
-        self.query_one(LinkBanner).view = link
-        self.query_one(LinkPanel).view = link
-        self.query_one(ModePanel).view = m.mode_view()
-        self.query_one(ThrustersTable).rows = m.thruster_rows()
-        self.query_one(NodesTable).rows = m.node_rows()
-        self.query_one(EventLog).show(list(m.events), m.event_seq)
+        self._w_banner.view = link
+        self._w_link.view = link
+        self._w_mode.view = m.mode_view()
+        self._w_thrusters.rows = m.thruster_rows()
+        self._w_nodes.rows = m.node_rows()
+        self._w_events.show(list(m.events), m.event_seq)
         self.redraws += 1
         if self.on_redraw is not None:
             self.on_redraw(self)

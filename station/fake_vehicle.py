@@ -360,7 +360,9 @@ class FakeVehicle:
     def _on_config(self, query: Any) -> None:
         with self._lock:
             snap = proto.VehicleSnapshot(stamp_ns=time.time_ns(), vehicle_id=self.vehicle_id,
-                                         software_version="fake-vehicle")
+                                         software_version="fake-vehicle",
+                                         mode=proto.Mode(stamp_ns=time.time_ns(), sim_time_s=self.t, mode=self.mode,
+                                                         reason=self.reason, scenario=self.scenario))
         query.reply(keys.key(self.vehicle_id, "config"), snap.SerializeToString())
 
 

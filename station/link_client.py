@@ -139,6 +139,7 @@ class LinkClient:
         self._recording: _Recording | None = None
         self.failure: BaseException | None = None
         self.received = 0
+        self._snapshot_seen = False
 
     # ---- lifecycle -----------------------------------------------------------------------------
 
@@ -229,10 +230,26 @@ class LinkClient:
         try:
             for reply in self._session.get(keys.key(self.vehicle_id, "config"), timeout=0.5):
                 if reply.ok is not None:
-                    self._post(RttMeasured((time.monotonic() - t0) * 1e3))
+                    rx = time.monotonic()
+                    self._post(RttMeasured((rx - t0) * 1e3))
+                    if not self._snapshot_seen:
+                        self._late_join(reply.ok.payload.to_bytes(), rx)
                     return
         except Exception:  # noqa: BLE001 - a closing session during shutdown; the next ping retries
             return
+
+    def _late_join(self, payload: bytes, rx: float) -> None:
+        """The first config reply (a VehicleSnapshot) gives mode and the rest at once, not after 1 s."""
+        snap = proto.VehicleSnapshot()
+        try:
+            snap.ParseFromString(payload)
+        except Exception:  # noqa: BLE001 - not a snapshot: nothing to seed, pings still give the RTT
+            return
+        self._snapshot_seen = True
+        samples = [(kind, getattr(snap, kind), rx)
+                   for kind in ("mode", "control", "state", "thrusters", "nodes", "bus") if snap.HasField(kind)]
+        if samples:
+            self._post(TelemetryBatch(samples))
 
     # ---- commands ----------------------------------------------------------------------------------
 
