@@ -20,6 +20,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "tether": ("hil.commands.tether", "tether emulator between station and vehicle (latency, loss, cuts)"),
     "candump": ("hil.commands.candump", "print the frames on the CAN bus (decoded with the DBC on --decode)"),
     "log": ("hil.commands.log", "inspect, check, recover, merge and export MCAP run logs"),
+    "station": ("hil.commands.station", "operator TUI over the Zenoh link (Textual)"),
     "review": ("hil.commands.review", "turn an MCAP run log into a Rerun recording (viewer or .rrd)"),
     "bench": ("hil.commands.bench", "the whole bench: world, vehicle, tether and station (or --headless)"),
     "world": ("hil.commands.world", "the world process: plant + emulated HCS12 nodes on the CAN bus"),
