@@ -1,0 +1,304 @@
+"""HIL test rig: world and vehicle processes on one bus, run from inside a private namespace.
+
+The other tests/test_bus_*.py import this. A *rig* is a function that runs inside the bus's
+network namespace (`python tests/test_bus_X.py --rig NAME JSON` under `unshare --net`, lo only,
+224.0.0.0/4 -> lo; directly when vcan0 exists), starts `snorkel-hil world` / `snorkel-hil vehicle`
+as OS processes, does its measurement and prints one JSON line. `rig()` runs it in a session of
+its own and afterwards checks that nothing of that session is left (no orphan); whatever is left
+is killed and the test fails.
+
+Tests here: the vehicle side never imports the plant; world and vehicle end cleanly on
+SIGINT/SIGTERM (exit 0 within seconds, no orphan, the bus socket released), and `run` forwards
+SIGTERM to both sides.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+from drivers import netns
+from drivers.bus import free_udp_port, vcan_available
+
+ROOT = Path(__file__).resolve().parents[1]
+HERE = Path(__file__).resolve().parent
+ENV = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1")
+ENV.pop("SNORKEL_BUS", None)
+VCAN = vcan_available()
+TRANSPORT = "vcan" if VCAN else "udp"   # every test says which bus it ran on (id, property, print)
+CAN_NS_OK = VCAN or (os.geteuid() == 0 and bool(shutil.which("unshare")) and bool(shutil.which("ip")) and
+                     subprocess.run(netns.private_netns_command(["true"]), capture_output=True).returncode == 0)
+needs_bus = pytest.mark.skipif(not CAN_NS_OK, reason="needs vcan0, or root + unshare + ip for a private namespace")
+
+
+def snorkel() -> list[str]:
+    exe = Path(sys.executable).parent / "snorkel-hil"
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "hil.cli"]
+
+
+def say_transport(record_property, what: str = "") -> None:
+    record_property("transport", TRANSPORT)
+    print(f"[bus transport: {TRANSPORT}] {what}")
+
+
+def _group_alive(pgid: int) -> list[int]:
+    """Live (non-zombie) processes of process group `pgid` (a zombie has ended; PID 1 here may not reap)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                st = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(st[2]) == pgid and st[0] != "Z":
+                out.append(int(d.name))
+    return out
+
+
+def rig(test_file: str | Path, name: str, params: dict, timeout: float) -> dict:
+    """Run rig `name` of `test_file` in a fresh private namespace (udp) and return its JSON."""
+    cmd = [sys.executable, str(test_file), "--rig", name, json.dumps(params)]
+    if TRANSPORT == "udp":
+        cmd = netns.private_netns_command(cmd)
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT,
+                         start_new_session=True)
+    try:
+        out, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        out, err = p.communicate()
+        raise AssertionError(f"rig {name} did not finish within {timeout} s\n{err[-3000:]}")
+    finally:
+        if _group_alive(p.pid):
+            time.sleep(0.5)
+        left = _group_alive(p.pid)
+        if left:
+            os.killpg(p.pid, signal.SIGKILL)
+            time.sleep(0.2)
+    assert not left, f"rig {name}: processes {left} of its session outlived it (orphans), killed"
+    assert p.returncode == 0, f"rig {name} exited {p.returncode}:\n{err[-4000:]}"
+    return json.loads(out.strip().splitlines()[-1])
+
+
+# ------------------------------------------------------------------ inside the namespace
+class Pair:
+    """`snorkel-hil vehicle` and `snorkel-hil world` on one bus (started in that order)."""
+
+    def __init__(self, scenario: str, controller: str, clock: str, tmp: Path, world_args=(), vehicle_args=(),
+                 port: int | None = None, timeout_s: float = 5.0):
+        self.tmp = tmp
+        self.port = port or (free_udp_port() if TRANSPORT == "udp" else None)
+        common = [scenario, "--controller", controller, "--bus", TRANSPORT, "--clock", clock,
+                  "--timeout", str(timeout_s)] + (["--port", str(self.port)] if self.port else [])
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.err: dict[str, Path] = {}
+        for side, extra in (("vehicle", list(vehicle_args)), ("world", list(world_args))):
+            self.err[side] = tmp / f"{side}.err"
+            self.procs[side] = subprocess.Popen(
+                snorkel() + [side] + common + extra + ["--record", str(tmp / f"{side}.npz"),
+                                                       "--stats", str(tmp / f"{side}.json")],
+                stdout=subprocess.DEVNULL, stderr=open(self.err[side], "w"), env=ENV)
+
+    @property
+    def pids(self) -> dict[str, int]:
+        return {s: p.pid for s, p in self.procs.items()}
+
+    def wait(self, timeout: float) -> dict[str, int | None]:
+        deadline = time.monotonic() + timeout
+        for p in self.procs.values():
+            try:
+                p.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
+        return {s: p.poll() for s, p in self.procs.items()}
+
+    def stop(self) -> None:
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait(5)
+
+    def stats(self, side: str) -> dict:
+        f = self.tmp / f"{side}.json"
+        return json.loads(f.read_text()) if f.exists() else {}
+
+    def stderr(self, side: str) -> str:
+        return self.err[side].read_text()[-3000:] if self.err[side].exists() else ""
+
+
+def udp_sockets(pid: int) -> list[dict]:
+    """UDP sockets of `pid` with their kernel drop counters (/proc/self/net/udp of this namespace)."""
+    inodes = set()
+    try:
+        for fd in Path(f"/proc/{pid}/fd").iterdir():
+            try:
+                link = os.readlink(fd)
+            except OSError:
+                continue
+            if link.startswith("socket:["):
+                inodes.add(link[8:-1])
+    except OSError:
+        return []
+    out = []
+    for line in Path("/proc/self/net/udp").read_text().splitlines()[1:]:
+        f = line.split()
+        if len(f) >= 13 and f[9] in inodes:
+            out.append({"local": f[1], "rx_queue": int(f[4].split(":")[1], 16), "inode": f[9], "drops": int(f[12])})
+    return out
+
+
+def udp_ports_bound(port: int) -> int:
+    """How many sockets of this namespace are bound to `port`."""
+    hexport = f"{port:04X}"
+    return sum(1 for line in Path("/proc/self/net/udp").read_text().splitlines()[1:]
+               if line.split()[1].endswith(":" + hexport))
+
+
+def short_scenario(base: str, tmp: Path, duration_s: float, window_s: float = 2.0, name: str | None = None,
+                   extra: str = "") -> str:
+    """A copy of scenario `base` with another duration (a .toml path in tmp)."""
+    from hil.config import resolve
+
+    src = Path(resolve("scenarios", base)).read_text().splitlines()
+    lines = []
+    for line in src:
+        key = line.split("=", 1)[0].strip()
+        if key == "duration_s":
+            line = f"duration_s = {duration_s}"
+        elif key == "adaptation_window_s":
+            line = f"adaptation_window_s = {window_s}"
+        elif key == "name":
+            line = f'name = "{name or base + "-short"}"'
+        lines.append(line)
+    path = tmp / f"{name or base + '-short'}.toml"
+    path.write_text("\n".join(lines) + "\n" + extra)
+    return str(path)
+
+
+def rig_main(rigs: dict) -> None:
+    """`python tests/test_bus_X.py --rig NAME JSON`: run a rig, print its JSON as the last line."""
+    if len(sys.argv) != 4 or sys.argv[1] != "--rig" or sys.argv[2] not in rigs:
+        sys.exit(f"usage: {sys.argv[0]} --rig {{{','.join(rigs)}}} JSON")
+    if TRANSPORT == "udp" and not netns.in_private_netns():
+        sys.exit("rig: not in a private network namespace")
+    tmp = Path(tempfile.mkdtemp(prefix="snorkel-rig-"))
+    try:
+        res = rigs[sys.argv[2]](json.loads(sys.argv[3]), tmp)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    print(json.dumps(res))
+
+
+# ------------------------------------------------------------------ rigs of this file
+def rig_signal(params: dict, tmp: Path) -> dict:
+    """World + vehicle in `clock`; after `after_s` send `sig` to both; how they end, and the bus after."""
+    scen = short_scenario("paper-5.1-square", tmp, params["duration_s"])
+    pair = Pair(scen, "afsm", params["clock"], tmp)
+    try:
+        time.sleep(params["after_s"])
+        running = {s: p.poll() is None for s, p in pair.procs.items()}
+        bound_before = udp_ports_bound(pair.port) if pair.port else None
+        sig = getattr(signal, params["sig"])
+        t0 = time.monotonic()
+        for p in pair.procs.values():
+            p.send_signal(sig)
+        rcs = pair.wait(10.0)
+        ended_s = time.monotonic() - t0
+        return {"running_before": running, "rc": rcs, "ended_s": ended_s, "bound_before": bound_before,
+                "bound_after": udp_ports_bound(pair.port) if pair.port else None,
+                "stats_written": {s: bool(pair.stats(s)) for s in pair.procs},
+                "stderr": {s: pair.stderr(s) for s in pair.procs}}
+    finally:
+        pair.stop()
+
+
+def rig_run_sigterm(params: dict, tmp: Path) -> dict:
+    """`snorkel-hil run --transport realtime` gets SIGTERM: do its world and vehicle end too?"""
+    scen = short_scenario("paper-5.1-square", tmp, 20.0)
+    p = subprocess.Popen(snorkel() + ["run", scen, "--transport", "realtime", "--bus", TRANSPORT, "--json"],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=ENV)
+    try:
+        time.sleep(params["after_s"])
+        kids = [int(x) for x in Path(f"/proc/{p.pid}/task/{p.pid}/children").read_text().split()]
+        p.send_signal(getattr(signal, params["sig"]))
+        t0 = time.monotonic()
+        try:
+            p.wait(10)
+        except subprocess.TimeoutExpired:
+            pass
+        parent_s = time.monotonic() - t0
+        time.sleep(1.0)
+        alive = [k for k in kids if k in _group_alive(os.getpgid(0))]
+        return {"rc": p.poll(), "parent_s": parent_s, "children": kids, "children_alive_1s_after": alive}
+    finally:
+        for k in locals().get("kids", []):
+            try:
+                os.kill(k, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        if p.poll() is None:
+            p.kill()
+        p.wait()
+
+
+RIGS = {"signal": rig_signal, "run_sigterm": rig_run_sigterm}
+
+
+# ------------------------------------------------------------------ tests
+def test_vehicle_side_never_imports_the_plant():
+    """The controller process knows only what arrives on CAN: importing the vehicle side
+    (vehicle loop, VehicleSoftware, inputs, health) must not import hil.plant or hil.world."""
+    code = ("import sys; import hil.transport.vehicle_loop, hil.vehicle, hil.vehicle_inputs, hil.health; "
+            "print(sorted(m for m in ('hil.plant', 'hil.world', 'hil.sensors') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ENV, cwd=ROOT, check=True)
+    assert out.stdout.strip() == "[]", out.stdout
+
+
+@pytest.mark.hil
+@needs_bus
+@pytest.mark.parametrize("clock", ["realtime", "lockstep"])
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_processes_end_cleanly_on_signal(sig, clock, record_property, request):
+    """SIGINT/SIGTERM to world and vehicle mid-run: both exit 0 within a few seconds, write their
+    stats, leave no child, and the bus socket is released (nothing bound to the run's port)."""
+    say_transport(record_property, f"{sig} {clock}")
+    if clock == "lockstep":
+        request.applymarker(pytest.mark.xfail(strict=False, reason=(
+            "hil/transport/world_loop.py: in lockstep the world waits up to --timeout for setpoints without "
+            "checking stop(); when the vehicle stops first the world exits 2 with LockstepTimeout")))
+    r = rig(__file__, "signal", {"sig": sig, "clock": clock, "duration_s": 60.0, "after_s": 4.0}, timeout=60)
+    print(json.dumps({k: v for k, v in r.items() if k != "stderr"}))
+    assert all(r["running_before"].values()), r
+    assert r["rc"] == {"vehicle": 0, "world": 0}, r["stderr"]
+    assert r["ended_s"] < 3.0, r
+    assert all(r["stats_written"].values()), r
+    if TRANSPORT == "udp":
+        assert r["bound_before"] == 2 and r["bound_after"] == 0, r
+    record_property("exit_s", r["ended_s"])
+
+
+@pytest.mark.hil
+@needs_bus
+@pytest.mark.xfail(strict=True, reason=(
+    "hil/transport/bus_run.py: `run` has no SIGTERM handler, so it dies (-15) without its finally and "
+    "leaves world and vehicle running as orphans"))
+def test_run_sigterm_ends_world_and_vehicle(record_property):
+    """SIGTERM to `snorkel-hil run --transport realtime` (the parent only): its world and vehicle
+    processes end with it, no orphan keeps the bus."""
+    say_transport(record_property)
+    r = rig(__file__, "run_sigterm", {"sig": "SIGTERM", "after_s": 4.0}, timeout=60)
+    print(r)
+    assert len(r["children"]) == 2, r
+    assert r["children_alive_1s_after"] == [], r
+
+
+if __name__ == "__main__":
+    rig_main(RIGS)
