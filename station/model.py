@@ -312,8 +312,8 @@ class VehicleModel:
         if dc is None:
             return DofView(dof)
         tr = self._traces[dof]
-        n = len(tr.t)
-        step = max(1, math.ceil(n / max_points))
+        n = len(tr.t) if max_points > 0 else 0
+        step = max(1, math.ceil(n / max_points)) if n else 1
         t0 = tr.t[-1] if n else 0.0
         idx = range(n - 1, -1, -step)
         ts = tuple(tr.t[i] - t0 for i in reversed(idx))

@@ -61,4 +61,7 @@ class DofPanel(Vertical):
         if view.controller.startswith("afsm"):
             line2 += f"  |θf| {fmt(view.theta_f_norm, '.3f')}  ĝ {fmt(view.g_hat, '.3f')}"
         self.query_one(".dof-info", Static).update(f"{line1}\n{line2}")
+
+    def plot(self, view: DofView) -> None:
+        """Redraw the plot (the app does this at a lower rate than the numbers: plotext is costly)."""
         self.query_one(DofPlot).view = view
