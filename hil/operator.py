@@ -17,6 +17,10 @@ PRESETS: dict[str, tuple[str, str, str, float, float, float]] = {
     "yaw-triangle": ("yaw", "position", "triangle", 50 * DEG, 70 * DEG, 0.025),
     "depth-square": ("heave", "position", "square", 0.3, 0.7, 0.025),
 }
+# the same presets under the scenario names the station shows (configs/scenarios/paper-*.toml)
+PRESETS.update({"paper-5.1-square": PRESETS["yaw-rate-square"], "paper-5.1-triangle": PRESETS["yaw-rate-triangle"],
+                "paper-5.2-square": PRESETS["yaw-square"], "paper-5.2-triangle": PRESETS["yaw-triangle"],
+                "paper-5.3-square": PRESETS["depth-square"]})
 SHAPES = ("square", "triangle", "sine", "step", "ramp", "constant")
 # amplitude limits per (dof, kind), SI
 LIMITS = {("yaw", "velocity"): 0.7, ("yaw", "position"): math.pi, ("heave", "position"): 0.75,

@@ -33,7 +33,6 @@ def run(args: argparse.Namespace) -> int:
     from drivers import netns
     from drivers.bus import resolve_kind
     from drivers.link.config import LinkConfig, open_session
-    from drivers.link.presence import declare_presence
     from drivers.link.testing import free_port, unique_vehicle_id
     from hil.commands.common import metrics_table
     from hil.runner import Bench, result_json
@@ -79,11 +78,9 @@ def run(args: argparse.Namespace) -> int:
         if args.headless:
             runner.join()
         else:
-            token = declare_presence(session, vid, "station")
-            from station.app import run_station_app  # the TUI (issue 5)
+            from station.app import StationApp  # the TUI (issue 5); it declares the station's presence
 
-            run_station_app(vehicle_id=vid, connect=tether_ep, log_path=str(log))
-            del token
+            StationApp(vid, link=LinkConfig("station", vid, connect=(tether_ep,)), log_dir=str(log.parent)).run()
             for p in procs:
                 if p.poll() is None:
                     p.terminate()
