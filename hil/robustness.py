@@ -40,8 +40,20 @@ CANDIDATE_RANGE: dict[str, tuple[float, float]] = {
     "net_buoyancy_N": (-10.0, 10.0),
 }
 
-# The range over which the findings are claimed (docs/paper-readings.md, docs/robustness.md).
-DECLARED_RANGE: dict[str, tuple[float, float]] = dict(CANDIDATE_RANGE)
+# The range over which the findings are claimed (docs/paper-readings.md, docs/robustness.md):
+# the candidate range narrowed to where the measurements found the findings to hold. The
+# binding finding is 5.1-triangle's "afsm yaw.position_error strictly below pi and sm": it fails
+# where the truth's yaw is close to the nominal model (added mass <= 1.0x, drag <= 1.3x, C_t >= 0.9x),
+# so SM's model is nearly right; 5.3's fails when the unmodelled buoyancy (profile - 6 N) gets
+# small (profile >= +1.8 N). The worst corner (1.2, 1.5, 0.85, 0, 0, +1) was measured to hold.
+DECLARED_RANGE: dict[str, tuple[float, float]] = {
+    "added_mass_scale": (1.2, 1.5),
+    "drag_scale": (1.5, 2.0),
+    "thrust_coefficient_scale": (0.7, 0.85),
+    "advance_speed_loss": (0.0, 0.5),
+    "tether_drag_N_per_m_s": (0.0, 5.0),
+    "net_buoyancy_N": (-10.0, 1.0),
+}
 
 RANGES = {"candidate": CANDIDATE_RANGE, "declared": DECLARED_RANGE}
 
