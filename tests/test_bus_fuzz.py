@@ -1,0 +1,197 @@
+"""Fuzz: >= 100,000 definitely-bad frames at the vehicle and the world while a real-time scenario runs.
+
+Inside the bus's namespace a rig starts `snorkel-hil vehicle` and `snorkel-hil world`
+(--clock realtime, a 40 s copy of paper-5.1-square) and, from t = 4 s, sends 100,000 frames paced
+at 4,500/s (never more than 5,000 in any second) on the same bus. Every frame is one that must be
+rejected, of one of these kinds (counted by what was sent):
+
+- unknown_id: a standard id the DBC does not define, any length 0..8;
+- bad_dlc: a DBC id with a length 0..8 other than its DBC length;
+- out_of_range: a DBC id, right length, one signal's raw value outside its [min, max];
+- extended / remote / error: a 29-bit id, a remote request, an error frame (-> "bad_format").
+
+Every frame reaches both processes (multicast); a process drops ids it sends itself before
+decoding (own-id filter, counted as own_dropped), so the expected count per process and kind is
+what was sent with an id that process does not send. Then: nothing crashed (exit 0, no traceback,
+the scenario ran all its steps), and per process
+    sent_bad - counted_bad <= kernel drops of its socket(s)   and   counted <= sent per kind,
+i.e. equality when the kernel dropped nothing (drops read from /proc/self/net/udp in the namespace
+while the processes still run, and reported).
+"""
+from __future__ import annotations
+
+import json
+import random
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from test_bus_rig import TRANSPORT, Pair, needs_bus, rig, rig_main, say_transport, short_scenario, udp_sockets  # noqa: E402
+
+N_FRAMES = 100_000
+RATE_PER_S = 4_500
+KINDS = ("unknown_id", "bad_dlc", "out_of_range", "extended", "remote", "error")
+FORMAT_KINDS = ("extended", "remote", "error")   # FramePort counts these as "bad_format"
+
+
+def make_frames(codec, n: int, seed: int):
+    """n (kind, can.Message) that the codec/FramePort must reject."""
+    import can
+
+    rng = random.Random(seed)
+    names = codec.message_names()
+    known = {codec.frame_id(m) for m in names}
+    unknown = [i for i in range(0x800) if i not in known]
+    ranged = []   # (message, signal index) whose raw range is narrower than its integer type
+    for m in names:
+        spec = codec._spec(m)
+        for i, s in enumerate(spec.signals):
+            bits = 8 * __import__("struct").calcsize(s.fmt)
+            signed = s.fmt.islower()
+            lo, hi = (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if signed else (0, (1 << bits) - 1)
+            if s.raw_lo > lo or s.raw_hi < hi:
+                ranged.append((m, i, lo, hi))
+    out = []
+    for j in range(n):
+        kind = KINDS[j % len(KINDS)]
+        if kind == "unknown_id":
+            fid = rng.choice(unknown)
+            msg = can.Message(arbitration_id=fid, data=rng.randbytes(rng.randint(0, 8)), is_extended_id=False)
+        elif kind == "bad_dlc":
+            m = rng.choice(names)
+            length = rng.choice([x for x in range(9) if x != codec.length(m)])
+            msg = can.Message(arbitration_id=codec.frame_id(m), data=rng.randbytes(length), is_extended_id=False)
+        elif kind == "out_of_range":
+            m, i, lo, hi = rng.choice(ranged)
+            spec = codec._spec(m)
+            raws = [rng.randint(s.raw_lo, s.raw_hi) for s in spec.signals]
+            s = spec.signals[i]
+            choices = ([rng.randint(lo, s.raw_lo - 1)] if s.raw_lo > lo else []) + \
+                      ([rng.randint(s.raw_hi + 1, hi)] if s.raw_hi < hi else [])
+            raws[i] = rng.choice(choices)
+            order = sorted(range(len(spec.signals)), key=lambda k: spec.signals[k].start)
+            data = spec.struct.pack(*(raws[k] for k in order))
+            msg = can.Message(arbitration_id=codec.frame_id(m), data=data, is_extended_id=False)
+        elif kind == "extended":
+            msg = can.Message(arbitration_id=rng.randint(0x800, (1 << 29) - 1), data=rng.randbytes(rng.randint(0, 8)),
+                              is_extended_id=True)
+        elif kind == "remote":
+            msg = can.Message(arbitration_id=rng.choice(sorted(known) + unknown[:50]), is_remote_frame=True,
+                              dlc=rng.randint(0, 8), is_extended_id=False)
+        else:
+            msg = can.Message(arbitration_id=rng.randint(0, 0x7FF), is_error_frame=True,
+                              data=rng.randbytes(rng.randint(0, 8)), is_extended_id=False)
+        out.append((kind, msg))
+    return out
+
+
+def expected_counts(frames, own_ids) -> dict[str, int]:
+    """What a process with own ids `own_ids` must count, per FramePort kind."""
+    exp: dict[str, int] = {}
+    for kind, msg in frames:
+        if msg.arbitration_id in own_ids:
+            continue
+        k = "bad_format" if kind in FORMAT_KINDS else kind
+        exp[k] = exp.get(k, 0) + 1
+    return exp
+
+
+# ------------------------------------------------------------------ rig (inside the namespace)
+def rig_fuzz(params: dict, tmp: Path) -> dict:
+    import can
+
+    from drivers.bus import open_bus
+    from drivers.can_codec import CanCodec
+
+    codec = CanCodec()
+    frames = make_frames(codec, params["n"], params["seed"])
+    scen = short_scenario("paper-5.1-square", tmp, params["duration_s"], name="fuzz-realtime")
+    pair = Pair(scen, "yaw=afsm", "realtime", tmp)
+    bus = None
+    try:
+        bus = open_bus(TRANSPORT, port=pair.port)
+        time.sleep(params["start_s"])
+        t0 = time.monotonic()
+        per_second: dict[int, int] = {}
+        for i, (_kind, msg) in enumerate(frames):
+            due = t0 + i / params["rate"]
+            now = time.monotonic()
+            if due > now:
+                time.sleep(due - now)
+            bus.send(msg)
+            sec = int(time.monotonic() - t0)
+            per_second[sec] = per_second.get(sec, 0) + 1
+        fuzz_s = time.monotonic() - t0
+        time.sleep(1.0)   # let the processes drain their sockets
+        sockets = {s: udp_sockets(p.pid) for s, p in pair.procs.items()}
+        alive_after_fuzz = {s: p.poll() is None for s, p in pair.procs.items()}
+        rcs = pair.wait(params["duration_s"] + 30)
+        own = {"world": frozenset().union(*(codec.frame_ids_sent_by(n) for n in codec.node_names() if n != "vehicle")),
+               "vehicle": codec.frame_ids_sent_by("vehicle")}
+        return {"rc": rcs, "alive_after_fuzz": alive_after_fuzz, "fuzz_s": fuzz_s,
+                "max_per_s": max(per_second.values()), "sent": {k: sum(1 for x, _ in frames if x == k) for k in KINDS},
+                "expected": {s: expected_counts(frames, own[s]) for s in own},
+                "stats": {s: pair.stats(s) for s in pair.procs}, "sockets": sockets,
+                "stderr": {s: pair.stderr(s) for s in pair.procs}}
+    finally:
+        if bus is not None:
+            bus.shutdown()
+        pair.stop()
+
+
+RIGS = {"fuzz": rig_fuzz}
+
+
+def test_generated_frames_are_all_rejected():
+    """Without a bus: every generated frame is rejected by the codec / FramePort rules, per kind."""
+    from drivers.can_codec import CanCodec, FrameError
+
+    codec = CanCodec()
+    frames = make_frames(codec, 6000, 7)
+    for kind, msg in frames:
+        if kind in FORMAT_KINDS:
+            assert msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame
+            continue
+        with pytest.raises(FrameError) as e:
+            codec.decode(msg.arbitration_id, bytes(msg.data))
+        assert e.value.kind == kind
+
+
+@pytest.mark.hil
+@needs_bus
+def test_fuzz_realtime_scenario(record_property):
+    say_transport(record_property, f"{N_FRAMES} bad frames at {RATE_PER_S}/s during a 40 s realtime run")
+    r = rig(__file__, "fuzz", {"n": N_FRAMES, "seed": 1, "rate": RATE_PER_S, "start_s": 4.0, "duration_s": 40.0},
+            timeout=150)
+    report = {"fuzz_s": r["fuzz_s"], "max_per_s": r["max_per_s"], "sent": r["sent"],
+              "expected": r["expected"], "counted": {s: r["stats"][s].get("bad_frames") for s in r["stats"]},
+              "kernel_drops": {s: sum(x["drops"] for x in socks) for s, socks in r["sockets"].items()},
+              "sockets": r["sockets"], "vehicle_events": r["stats"]["vehicle"].get("events"),
+              "steps": r["stats"]["vehicle"].get("steps")}
+    print(json.dumps(report, indent=1))
+    for k in ("kernel_drops", "counted", "expected", "max_per_s"):
+        record_property(k, json.dumps(report[k]))
+    assert r["rc"] == {"vehicle": 0, "world": 0}, r["stderr"]
+    assert all(r["alive_after_fuzz"].values())
+    assert not any("Traceback" in e for e in r["stderr"].values()), r["stderr"]
+    assert sum(r["sent"].values()) >= 100_000 and r["max_per_s"] <= 5000
+    assert r["stats"]["vehicle"]["steps"] == 400
+    for side in ("vehicle", "world"):
+        assert r["sockets"][side], f"{side}: no udp socket found to read drops from"
+        counted, expected = r["stats"][side]["bad_frames"], r["expected"][side]
+        drops = report["kernel_drops"][side]
+        assert set(counted) - set(expected) <= {k for k, v in counted.items() if v == 0}, (side, counted)
+        for k, v in expected.items():
+            assert counted.get(k, 0) <= v, (side, k, counted, expected)
+        missing = sum(expected.values()) - sum(counted.values())
+        assert 0 <= missing <= drops, (side, "bad frames not counted and not dropped by the kernel",
+                                       missing, drops, counted, expected)
+        if drops == 0:
+            assert {k: v for k, v in counted.items() if v} == expected
+
+
+if __name__ == "__main__":
+    rig_main(RIGS)
