@@ -63,7 +63,9 @@ def test_coast_down_kinetic_energy_never_increases_in_open_water(u, v, w, r, pro
     worst, e_end = _coast(p, u, v, w, r)
     assert worst <= 1e-12
     e0 = P.kinetic_energy_J(p, P.PlantState(u=u, v=v, w=w, r=r))
-    assert e_end < e0 or e0 == 0.0
+    assert e_end <= e0
+    if max(abs(u), abs(v), abs(w), abs(r)) > 1e-3:     # drag measurably dissipates in 3 s
+        assert e_end < e0 * (1 - 1e-6)
 
 
 @pytest.mark.xfail(strict=True, reason="plant._bound removes the tank-frame radial velocity, which is not "
