@@ -59,6 +59,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     i = argv.index(cmd)
     args = sub.parse_args(argv[:i] + argv[i + 1 :])
     args.debug = args.debug or debug
+    import signal
+
+    def _term(*_a):  # SIGTERM ends like Ctrl-C, so every `finally` stops what it started
+        raise KeyboardInterrupt
+    if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+        signal.signal(signal.SIGTERM, _term)
     try:
         return int(module.run(args) or 0)
     except KeyboardInterrupt:

@@ -41,8 +41,11 @@ def run_world(bench: Bench, port: FramePort, clock: str, timeout_s: float = 5.0,
             got: dict[int, float] = {}
             deadline = time.monotonic() + timeout_s
             while len(got) < 4:
-                left = deadline - time.monotonic()
-                if left <= 0:
+                if stop():                      # SIGINT/SIGTERM: end cleanly, not as a timeout
+                    return record, {"sent": port.sent, "received": port.received,
+                                    "bad_frames": port.bad.as_dict(), "stopped_at_step": k}
+                left = min(deadline - time.monotonic(), 0.1)
+                if deadline - time.monotonic() <= 0:
                     raise LockstepTimeout(f"lockstep: step {k}: {len(got)} of 4 thruster setpoints arrived within "
                                           f"{timeout_s:.1f} s (vehicle process stopped or bus lost)")
                 r = port.recv(left)
