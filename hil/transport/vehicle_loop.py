@@ -3,12 +3,17 @@
 Lockstep: a step's inputs are complete when SYNC(k) and the frames_in_step frames it announces
 have arrived (in any order); then the controller runs and the four setpoints go out, stamped k.
 Real time: the same trigger, plus the vehicle's own timer: if a period passes without complete
-inputs it runs on the latest data (stale/lost bookkeeping then decides the safe action).
+inputs it runs on the latest data (stale/lost bookkeeping then decides the safe action). A loop
+that did not run for > max(0.5 s, 5 periods) (SIGSTOP, starved) reports it, drops the stale
+frames queued meanwhile and resynchronises to the next SYNC; steps it never computed are recorded
+with zero setpoints (what the thruster watchdogs did) and reported.
 The receive path is watched: silence for `silent_s` or a python-can receive error is counted,
 reported and the bus handle reopened.
 """
 from __future__ import annotations
 
+import dataclasses
+import select
 import time
 
 from drivers.bus import BusReceiveError
@@ -17,6 +22,25 @@ from hil.transport.frames import FramePort
 from hil.vehicle_inputs import VehicleInputs
 
 SETPOINTS = ("THR_SETPOINT_PORT", "THR_SETPOINT_STBD", "THR_SETPOINT_VFWD", "THR_SETPOINT_VAFT")
+
+
+def _drain(port: FramePort, budget_s: float = 0.5) -> int:
+    """Read and discard whatever is queued on the bus handle now; returns how many frames."""
+    try:
+        fd = port.handle.bus.fileno()
+    except (AttributeError, NotImplementedError):
+        fd = -1
+    n, t_end = 0, time.monotonic() + budget_s
+    while time.monotonic() < t_end:
+        if fd >= 0 and not select.select([fd], [], [], 0)[0]:
+            break
+        try:
+            if port.recv(0) is None and fd < 0:
+                break
+        except BusReceiveError:
+            break
+        n += 1
+    return n
 
 
 def run_vehicle(bench, port: FramePort, clock: str, n_steps: int, silent_s: float = 1.0, stop=lambda: False,
@@ -38,18 +62,33 @@ def run_vehicle(bench, port: FramePort, clock: str, n_steps: int, silent_s: floa
     last_hb = 0.0
     started = False
     t0 = time.monotonic()
+    last_cs = None
     clk = (lambda: k * period) if clock == "lockstep" else (lambda: time.monotonic() - t0)
     while k < n_steps and not stop():
         now = time.monotonic()
         if not started and now - last_hb > 0.05:          # boot-up heartbeat until the first SYNC
             port.send("HEARTBEAT_VEHICLE", {"state": 5.0})
             last_hb = now
+        wait = 0.05 if not started else (period if clock == "lockstep" else 0.005)
+        t_wait = time.monotonic()
         try:
-            r = port.recv(0.05 if not started else (period if clock == "lockstep" else 0.005))
+            r = port.recv(wait)
         except BusReceiveError as err:
             events.append(f"receive error: {err}")
             continue
         now = time.monotonic()
+        stalled = now - t_wait - wait
+        if started and stalled > max(0.5, 5 * period) and clock == "lockstep":
+            events.append(f"vehicle loop stalled for {stalled:.1f} s at step {k} (lockstep: the world waited)")
+        elif started and stalled > max(0.5, 5 * period):
+            # this process did not run (SIGSTOP, starved): what queued meanwhile is stale; drop it
+            # (bad frames among it are still counted) and act on the next SYNC
+            dropped = _drain(port)
+            events.append(f"vehicle loop stalled for {stalled:.1f} s at step {k} (process stopped or starved): "
+                          f"dropped {dropped} stale frames, resynchronising to the next SYNC")
+            need, count = None, 0
+            last_rx = last_step_wall = time.monotonic()
+            continue
         if r is None:
             if now - last_rx > silent_s:
                 events.append(f"bus silent for {now - last_rx:.1f} s at step {k}: reopening the bus handle")
@@ -64,6 +103,16 @@ def run_vehicle(bench, port: FramePort, clock: str, n_steps: int, silent_s: floa
             if name == "SYNC":
                 started = True
                 need = int(sig["frames_in_step"])
+                sync_k = int(sig["step"])
+                if clock == "realtime" and sync_k > k and last_cs is not None:
+                    # the world is ahead (stall, lost frames): the steps in between had no control
+                    for j in range(k, min(sync_k, n_steps)):
+                        record.add_control(dataclasses.replace(last_cs, t_s=j * period, setpoints_N=(0.0,) * 4))
+                    events.append(f"resynchronised from step {k} to SYNC step {sync_k}: "
+                                  f"{sync_k - k} steps without control")
+                    k = min(sync_k, n_steps)
+                    if k >= n_steps:
+                        break
             elif name.startswith("THR_SETPOINT"):
                 continue
             else:
@@ -87,6 +136,7 @@ def run_vehicle(bench, port: FramePort, clock: str, n_steps: int, silent_s: floa
         port.send("HEARTBEAT_VEHICLE", {"state": 5.0})
         latencies_ms.append((time.perf_counter() - complete_at) * 1e3)
         record.add_control(out.step)
+        last_cs = out.step
         if on_step is not None:
             on_step(k, out)
         if link is not None:

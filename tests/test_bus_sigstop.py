@@ -1,0 +1,156 @@
+"""SIGSTOP the vehicle for 3 s mid-scenario (real time): no thruster keeps running.
+
+Inside the bus's namespace a rig runs world and vehicle (--clock realtime, 24 s copy of
+paper-5.1-square) with a listener on the same bus that timestamps every THR_SETPOINT and
+THR_STATUS frame. At t = 8 s it SIGSTOPs the vehicle, at 11 s SIGCONTs it. Checks:
+
+- every thruster node zeroes its propeller-speed setpoint and raises the timeout bit within
+  setpoint_timeout_s (configs/thrusters.toml, 0.3 s) of the last setpoint frame on the bus, plus
+  the node's 100 ms control-instant granularity; the true propeller then spins down;
+- after SIGCONT the vehicle sends setpoints again, the timeout bits clear, the vehicle reports
+  the gap in its --stats events, runs all its steps and both processes exit 0.
+"""
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from test_bus_rig import TRANSPORT, Pair, needs_bus, rig, rig_main, say_transport, short_scenario  # noqa: E402
+
+from hil.config import load_thrusters  # noqa: E402
+from drivers.nodes import FAULT_TIMEOUT  # noqa: E402
+
+NAMES = ("PORT", "STBD", "VFWD", "VAFT")
+
+
+def rig_sigstop(params: dict, tmp: Path) -> dict:
+    from drivers.bus import open_bus
+    from drivers.can_codec import CanCodec, FrameError
+
+    codec = CanCodec()
+    scen = short_scenario("paper-5.1-square", tmp, params["duration_s"], name="sigstop-realtime")
+    pair = Pair(scen, "yaw=afsm", "realtime", tmp)
+    bus = open_bus(TRANSPORT, port=pair.port)
+    log: list = []
+    done = threading.Event()
+    wanted = {codec.frame_id(f"THR_{k}_{n}"): f"THR_{k}_{n}" for k in ("SETPOINT", "STATUS") for n in NAMES}
+
+    def listen():
+        while not done.is_set():
+            m = bus.recv(0.1)
+            if m is not None and m.arbitration_id in wanted and not m.is_extended_id:
+                try:
+                    name, sig = codec.decode(m.arbitration_id, bytes(m.data))
+                except FrameError:
+                    continue
+                log.append((time.monotonic(), name, sig))
+
+    th = threading.Thread(target=listen, daemon=True)
+    th.start()
+    try:
+        t_start = time.monotonic()
+        # wait until the run is under way (setpoints flowing), then stop at stop_s
+        while not any(n.startswith("THR_SETPOINT") for _, n, _ in log) and time.monotonic() - t_start < 20:
+            time.sleep(0.05)
+        time.sleep(params["stop_s"])
+        t_stop = time.monotonic()
+        pair.procs["vehicle"].send_signal(signal.SIGSTOP)
+        time.sleep(params["stopped_s"])
+        t_cont = time.monotonic()
+        pair.procs["vehicle"].send_signal(signal.SIGCONT)
+        rcs = pair.wait(params["duration_s"] + 30)
+        done.set()
+        th.join(2)
+        return {"rc": rcs, "t_stop": t_stop, "t_cont": t_cont, "log": [(t, n, s) for t, n, s in log],
+                "stats": {s: pair.stats(s) for s in pair.procs}, "stderr": {s: pair.stderr(s) for s in pair.procs}}
+    finally:
+        done.set()
+        bus.shutdown()
+        pair.stop()
+
+
+RIGS = {"sigstop": rig_sigstop}
+
+
+_RUN: dict = {}
+
+
+def sigstop_run() -> dict:
+    if not _RUN:
+        r = rig(__file__, "sigstop", {"duration_s": 24.0, "stop_s": 6.0, "stopped_s": 3.0}, timeout=120)
+        assert r["rc"] == {"vehicle": 0, "world": 0}, r["stderr"]
+        log, t_stop, t_cont = r["log"], r["t_stop"], r["t_cont"]
+        sp_times = [t for t, n, _ in log if n.startswith("THR_SETPOINT")]
+        last_sp = max(t for t in sp_times if t < t_cont)
+        zero_after, spun_down_after, holds = {}, {}, {}
+        for n in NAMES:
+            st = [(t, s) for t, name, s in log if name == f"THR_STATUS_{n}" and last_sp < t < t_cont]
+            z = next(t for t, s in st if s["prop_speed_setpoint_rad_s"] == 0.0 and int(s["fault_bits"]) & FAULT_TIMEOUT)
+            zero_after[n] = z - last_sp
+            holds[n] = all(s["prop_speed_setpoint_rad_s"] == 0.0 for t, s in st if t >= z)
+            slow = next((t for t, s in st if t >= z and abs(s["prop_speed_rad_s"]) <= 1.0), None)
+            spun_down_after[n] = None if slow is None else slow - last_sp
+        r.update(sp_times=sp_times, last_sp=last_sp, zero_after=zero_after, spun_down_after=spun_down_after,
+                 holds=holds)
+        print(json.dumps({"zero_setpoint_after_last_setpoint_s": zero_after,
+                          "prop_below_1_rad_s_after_s": spun_down_after,
+                          "vehicle_events": r["stats"]["vehicle"]["events"]}, indent=1))
+        _RUN.update(r)
+    return _RUN
+
+
+@pytest.mark.hil
+@needs_bus
+def test_sigstop_thrusters_zero_after_timeout(record_property):
+    """Each node zeroes within setpoint_timeout_s + 2 control periods as seen on the bus: its
+    watchdog runs at the 100 ms control instants (age > timeout -> zero for the next period) and
+    the status frame reports the period just integrated. Then the propeller spins down."""
+    say_transport(record_property, "SIGSTOP vehicle 3 s, realtime")
+    period = 0.1
+    timeout_s = load_thrusters().model.setpoint_timeout_s
+    r = sigstop_run()
+    assert r["last_sp"] <= r["t_stop"] + 0.05, "no setpoint while the vehicle is stopped"
+    record_property("zero_setpoint_after_last_setpoint_s", json.dumps(r["zero_after"]))
+    record_property("prop_speed_below_1rad_s_after_s", json.dumps(r["spun_down_after"]))
+    assert all(r["holds"].values()), r["holds"]
+    assert max(r["zero_after"].values()) <= timeout_s + 2 * period + 0.05, r["zero_after"]
+    for n in NAMES:
+        assert r["spun_down_after"][n] is not None and r["spun_down_after"][n] - r["zero_after"][n] < 1.0
+
+
+@pytest.mark.hil
+@needs_bus
+@pytest.mark.xfail(strict=True, reason=(
+    "drivers/nodes.py + hil/world.py: the thruster watchdog is evaluated only at 100 ms control instants, "
+    "with `age > timeout`, and the status frame reports the period already integrated: zero shows ~0.5 s "
+    "after the last setpoint, not within 0.3 s (+ one 100 ms frame period)"))
+def test_sigstop_thrusters_zero_within_timeout(record_property):
+    say_transport(record_property)
+    r = sigstop_run()
+    assert max(r["zero_after"].values()) <= load_thrusters().model.setpoint_timeout_s + 0.1, r["zero_after"]
+
+
+@pytest.mark.hil
+@needs_bus
+def test_sigstop_vehicle_notices_gap_and_resumes(record_property):
+    say_transport(record_property)
+    r = sigstop_run()
+    assert any(t > r["t_cont"] for t in r["sp_times"]), "setpoints again after SIGCONT"
+    for n in NAMES:
+        later = [(t, s) for t, name, s in r["log"] if name == f"THR_STATUS_{n}" and t > r["t_cont"] + 1.0]
+        assert later and not int(later[-1][1]["fault_bits"]) & FAULT_TIMEOUT
+    ev = r["stats"]["vehicle"]["events"]
+    record_property("vehicle_events", json.dumps(ev))
+    assert any("stalled" in e for e in ev), ev
+    assert r["stats"]["vehicle"]["steps"] == 240
+
+
+if __name__ == "__main__":
+    rig_main(RIGS)
