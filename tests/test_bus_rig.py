@@ -266,15 +266,13 @@ def test_vehicle_side_never_imports_the_plant():
 @needs_bus
 @pytest.mark.parametrize("clock", ["realtime", "lockstep"])
 @pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
-def test_processes_end_cleanly_on_signal(sig, clock, record_property, request):
+def test_processes_end_cleanly_on_signal(sig, clock, record_property):
     """SIGINT/SIGTERM to world and vehicle mid-run: both exit 0 within a few seconds, write their
     stats, leave no child, and the bus socket is released (nothing bound to the run's port)."""
     say_transport(record_property, f"{sig} {clock}")
-    if clock == "lockstep":
-        request.applymarker(pytest.mark.xfail(strict=False, reason=(
-            "hil/transport/world_loop.py: in lockstep the world waits up to --timeout for setpoints without "
-            "checking stop(); when the vehicle stops first the world exits 2 with LockstepTimeout")))
-    r = rig(__file__, "signal", {"sig": sig, "clock": clock, "duration_s": 60.0, "after_s": 4.0}, timeout=60)
+    # lockstep runs ~50x real time: a long scenario, so both are still running when the signal comes
+    dur = 60.0 if clock == "realtime" else 3000.0
+    r = rig(__file__, "signal", {"sig": sig, "clock": clock, "duration_s": dur, "after_s": 4.0}, timeout=60)
     print(json.dumps({k: v for k, v in r.items() if k != "stderr"}))
     assert all(r["running_before"].values()), r
     assert r["rc"] == {"vehicle": 0, "world": 0}, r["stderr"]
@@ -287,9 +285,6 @@ def test_processes_end_cleanly_on_signal(sig, clock, record_property, request):
 
 @pytest.mark.hil
 @needs_bus
-@pytest.mark.xfail(strict=True, reason=(
-    "hil/transport/bus_run.py: `run` has no SIGTERM handler, so it dies (-15) without its finally and "
-    "leaves world and vehicle running as orphans"))
 def test_run_sigterm_ends_world_and_vehicle(record_property):
     """SIGTERM to `snorkel-hil run --transport realtime` (the parent only): its world and vehicle
     processes end with it, no orphan keeps the bus."""
@@ -297,6 +292,7 @@ def test_run_sigterm_ends_world_and_vehicle(record_property):
     r = rig(__file__, "run_sigterm", {"sig": "SIGTERM", "after_s": 4.0}, timeout=60)
     print(r)
     assert len(r["children"]) == 2, r
+    assert r["rc"] is not None and r["parent_s"] < 5.0, r
     assert r["children_alive_1s_after"] == [], r
 
 
