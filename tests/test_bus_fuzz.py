@@ -142,7 +142,30 @@ def rig_fuzz(params: dict, tmp: Path) -> dict:
         pair.stop()
 
 
-RIGS = {"fuzz": rig_fuzz}
+def rig_garbage(params: dict, tmp: Path) -> dict:
+    """udp only: datagrams on the bus's group/port that are not python-can frames at all."""
+    import socket
+
+    from drivers.bus import udp_group
+
+    scen = short_scenario("paper-5.1-square", tmp, params["duration_s"], name="garbage-realtime")
+    pair = Pair(scen, "yaw=afsm", "realtime", tmp)
+    rng = random.Random(3)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        time.sleep(params["start_s"])
+        for _ in range(params["n"]):
+            sock.sendto(rng.randbytes(rng.randint(1, 64)), (udp_group(), pair.port))
+            time.sleep(1.0 / params["rate"])
+        rcs = pair.wait(params["duration_s"] + 30)
+        return {"rc": rcs, "stats": {s: pair.stats(s) for s in pair.procs},
+                "stderr": {s: pair.stderr(s) for s in pair.procs}}
+    finally:
+        sock.close()
+        pair.stop()
+
+
+RIGS = {"fuzz": rig_fuzz, "garbage": rig_garbage}
 
 
 def test_generated_frames_are_all_rejected():
@@ -191,6 +214,27 @@ def test_fuzz_realtime_scenario(record_property):
                                        missing, drops, counted, expected)
         if drops == 0:
             assert {k: v for k, v in counted.items() if v} == expected
+
+
+@pytest.mark.hil
+@needs_bus
+@pytest.mark.skipif(TRANSPORT != "udp", reason="datagrams that are not CAN frames exist only on the udp bus")
+@pytest.mark.xfail(strict=True, reason=(
+    "drivers/bus.py BusHandle.recv treats python-can's 'could not unpack received message' (one bad datagram) as "
+    "a bus failure: reopens the socket (queued frames lost) and raises BusReceiveError, which "
+    "hil/transport/world_loop.py does not catch: the world exits 2 at the first such datagram"))
+def test_non_can_datagrams_do_not_crash(record_property):
+    """200 random datagrams (not python-can's msgpack) on the udp bus during a 15 s realtime run:
+    both processes survive and run all steps; each one is a python-can receive error, counted."""
+    say_transport(record_property, "200 garbage datagrams")
+    r = rig(__file__, "garbage", {"n": 200, "rate": 50, "start_s": 3.0, "duration_s": 15.0}, timeout=90)
+    bus = {s: r["stats"][s].get("bus", {}) for s in r["stats"]}
+    print(json.dumps(bus))
+    record_property("bus_stats", json.dumps(bus))
+    assert r["rc"] == {"vehicle": 0, "world": 0}, r["stderr"]
+    assert r["stats"]["vehicle"]["steps"] == 150
+    for side in ("vehicle", "world"):
+        assert bus[side]["receive_errors"] > 0, bus
 
 
 if __name__ == "__main__":
