@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 from drivers.can_codec import CanCodec
 from hil import config as C
@@ -52,17 +53,17 @@ class Bench:
     ctrl: C.ControllersConfig
     controllers: dict[str, str]
     seed: int
+    scenario_path: Path | None = None   # where the scenario came from (passed on to bus processes)
+    plant_ref: str | None = None        # --plant as given (None: the scenario's own)
 
     @staticmethod
     def load(scenario: str | C.Scenario, controllers: str | dict[str, str] | None = None, plant: str | None = None,
              seed: int | None = None) -> "Bench":
         sc = scenario if isinstance(scenario, C.Scenario) else C.load_scenario(scenario)
         ctl = controllers if isinstance(controllers, dict) else parse_controllers(controllers)
-        b = Bench(sc, C.load_plant(plant or sc.plant), C.load_vehicle(), C.load_thrusters(), C.load_sensors(),
-                  C.load_controllers(), ctl, sc.seed if seed is None else seed)
-        b.scenario_path = None if isinstance(scenario, C.Scenario) else C.resolve("scenarios", scenario)
-        b.plant_ref = plant
-        return b
+        path = None if isinstance(scenario, C.Scenario) else C.resolve("scenarios", scenario)
+        return Bench(sc, C.load_plant(plant or sc.plant), C.load_vehicle(), C.load_thrusters(), C.load_sensors(),
+                     C.load_controllers(), ctl, sc.seed if seed is None else seed, path, plant)
 
     def references(self) -> dict[str, C.ReferenceSpec]:
         return {d: self.scenario.reference_for(d) for d in C.DOFS}
@@ -151,6 +152,3 @@ def run_scenario(scenario: str, controllers: str | dict | None = None, plant: st
     record, info = run_inproc(bench)
     return result_json(bench, record, info, measured)
 
-
-def _finite(d: dict) -> bool:
-    return all(math.isfinite(v) for m in d["dofs"].values() for v in m.values())

@@ -15,6 +15,7 @@ from drivers.link.commands import CommandServer
 from drivers.link.config import LinkConfig, open_session
 from drivers.link.presence import PresenceWatcher, declare_presence
 from drivers.link.telemetry import TelemetryPublisher
+from drivers.proto import events_pb2 as E
 from drivers.proto import telemetry_pb2 as T
 from hil import operator
 from hil.config import DOFS
@@ -61,17 +62,7 @@ class VehicleLink:
 
     def _event(self, text: str) -> None:
         self.events.append(text)
-        ev = self._msg(T, "Event")
-        if ev is not None:
-            ev.text, ev.source, ev.severity = text, "vehicle", "info"
-            self.pub.put("events", ev)
-
-    @staticmethod
-    def _msg(mod, name):
-        import drivers.proto.events_pb2 as E
-
-        cls = getattr(E, name, None) or getattr(mod, name, None)
-        return cls() if cls else None
+        self.pub.put("events", E.Event(stamp_ns=time.time_ns(), source="vehicle", severity="info", text=text))
 
     # -- per control step ----------------------------------------------------------------
     def attach(self, vehicle) -> None:

@@ -62,7 +62,6 @@ class World:
                                       scenario.conditions.depth_noise_scale, scenario.initial_depth_m)
         self.dvl = DvlModel(sensors, Noise(seeds[3]))
         hb = codec.heartbeat_period_s
-        s = lambda: self.state
         self.sensor_nodes = {
             "gyro": SensorNode("gyro", "HEARTBEAT_GYRO", hb("gyro"), self._read_gyro, Noise(seeds[4])),
             "hmr3000": SensorNode("hmr3000", "HEARTBEAT_HMR3000", hb("hmr3000"), self._read_hmr, Noise(seeds[5])),
@@ -82,7 +81,6 @@ class World:
         self.thrust_N = (0.0, 0.0, 0.0, 0.0)
         self.nodes = {**self.sensor_nodes, **{n.name: n for n in self.thruster_nodes}}
         self.faults = FaultSchedule(scenario.faults)
-        del s
 
     # -- faults (hil/faults.py): applied at control instants, before that instant's samples --
     def inject(self, node: str, kind: str, value: float = 0.0) -> None:

@@ -27,9 +27,9 @@ def snorkel_command() -> list[str]:
 
 def bench_args(bench) -> list[str]:
     sc = bench.scenario
-    args = [sc.name if not getattr(bench, "scenario_path", None) else str(bench.scenario_path)]
+    args = [str(bench.scenario_path) if bench.scenario_path else sc.name]
     args += ["--controller", ",".join(f"{d}={c}" for d, c in bench.controllers.items()), "--seed", str(bench.seed)]
-    args += ["--plant", bench.plant_ref] if getattr(bench, "plant_ref", None) else []
+    args += ["--plant", bench.plant_ref] if bench.plant_ref else []
     return args
 
 
