@@ -89,6 +89,7 @@ class VehicleLink:
         stamp = time.time_ns()
         cs = out.step
         ctl = T.Control(stamp_ns=stamp, sim_time_s=sim_time_s, step=k)
+        applied = dict(zip(DOFS, v.pilot.alloc.forces(out.setpoints_N)))  # after limits and mode (0 disarmed)
         for d in DOFS:
             ch = v.pilot.channels[d]
             o, r = cs.outputs[d], cs.refs[d]
@@ -96,6 +97,7 @@ class VehicleLink:
                          reference_acceleration=r.a_d, measured_position=cs.positions[d],
                          measured_velocity=cs.velocities[d], position_error=cs.positions[d] - r.x_d,
                          velocity_error=cs.velocities[d] - r.v_d, sliding_surface=o.s, tau_demand=cs.tau_si[d],
+                         tau_applied=applied[d],
                          saturated=any(abs(x) >= v.pilot.alloc.thrust_max_N - 1e-6 for x in cs.demand_N),
                          f_hat=o.f_hat, g_hat=o.g_hat, theta_f_norm=o.theta_f_norm, theta_g_norm=o.theta_g_norm)
         self.pub.put("control", ctl)
