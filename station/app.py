@@ -53,9 +53,9 @@ HELP = """\
 
 | key | action |
 | --- | --- |
-| **x** | **EMERGENCY STOP** (always works, no confirmation; thrust to zero, vehicle to failsafe) |
+| **x** | **EMERGENCY STOP** (always works, no confirmation; the vehicle zeroes all thrust and disarms) |
 | a / d | arm / disarm |
-| r | re-arm after failsafe (asks for confirmation) |
+| r | re-arm after failsafe (asks for confirmation; plain arm is refused in failsafe) |
 | 1 2 3 | select DOF: surge / heave / yaw (the highlighted panel) |
 | c | controller of the selected DOF (PI / SM / AFSM / AFSM-AW) |
 | e | edit the reference of the selected DOF (shape, amplitude, offset, frequency) |

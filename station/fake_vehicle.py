@@ -6,7 +6,9 @@ docs/link.md, declares the vehicle's presence token, answers the late-joiner
 config query, and serves commands with a ``CommandServer`` that applies arm,
 disarm, e-stop, select controller, set reference, start/stop scenario, inject
 fault, marker and re-arm to its own state, or rejects them with a reason and
-changes nothing.  The motion is a first-order kinematic loop per DOF, not the
+changes nothing.  Mode rules as the real vehicle's (hil/operator.py, hil/vehicle_link.py):
+e-stop disarms (thrust zero); armed with the station's presence gone for more than
+``failsafe_s`` -> failsafe, left only by re-arm.  The motion is a first-order kinematic loop per DOF, not the
 paper's plant; it exists so the station can be exercised without world and
 vehicle processes.
 
@@ -26,7 +28,7 @@ from drivers import proto
 from drivers.link import keys
 from drivers.link.commands import CommandServer, command_kind
 from drivers.link.config import LinkConfig, open_session
-from drivers.link.presence import declare_presence
+from drivers.link.presence import PresenceWatcher, declare_presence
 from drivers.link.telemetry import TelemetryPublisher
 from station.model import CONTROLLERS, DOFS, PRESETS, SHAPES, VehicleModel
 
@@ -88,7 +90,7 @@ class FakeVehicle:
     """
 
     def __init__(self, vehicle_id: str, *, session: Any = None, listen: tuple[str, ...] = (),
-                 rate_hz: float = 50.0, start_armed: bool = False) -> None:
+                 rate_hz: float = 50.0, start_armed: bool = False, failsafe_s: float | None = 1.0) -> None:
         self.vehicle_id = vehicle_id
         self.rate_hz = rate_hz
         self._own_session = session is None
@@ -116,6 +118,11 @@ class FakeVehicle:
         self._token = declare_presence(self._session, vehicle_id, "vehicle")
         self._server = CommandServer(self._session, vehicle_id, self.handle)
         self._config_q = self._session.declare_queryable(keys.key(vehicle_id, "config"), self._on_config)
+        # like the real vehicle (hil/vehicle_link.py): armed and the station gone > failsafe_s -> failsafe
+        self.failsafe_s = failsafe_s
+        self._station = PresenceWatcher(self._session, vehicle_id, "station")
+        self._station_lost_at: float | None = None
+        self._station_seen = False
         self._thread = threading.Thread(target=self._run, name=f"fake-vehicle-{vehicle_id}", daemon=True)
         self.failure: BaseException | None = None
 
@@ -129,7 +136,8 @@ class FakeVehicle:
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(5.0)
-        for fn in (self._server.close, self._config_q.undeclare, self._token.undeclare, self._pub.close):
+        for fn in (self._server.close, self._config_q.undeclare, self._station.close, self._token.undeclare,
+                   self._pub.close):
             try:
                 fn()
             except Exception:  # noqa: BLE001 - already closed by a session close
@@ -161,8 +169,8 @@ class FakeVehicle:
         return ok, why
 
     def _apply(self, kind: str, cmd: proto.Command) -> tuple[bool, str]:
-        if kind == "emergency_stop":
-            self._set_mode("failsafe", "emergency stop")
+        if kind == "emergency_stop":   # like the real vehicle (hil/operator.py): disarm, thrust zero
+            self._set_mode("disarmed", "emergency stop")
             for d in self.dofs.values():
                 d.tau = d.tau_demand = 0.0
             return True, "thrust zeroed"
@@ -262,6 +270,7 @@ class FakeVehicle:
             k = 0
             while not self._stop.is_set():
                 with self._lock:
+                    self._watch_station()
                     self._sim(dt)
                     msgs = self._telemetry(k)
                 for kind, msg in msgs:
@@ -274,6 +283,21 @@ class FakeVehicle:
                 self._stop.wait(max(0.0, delay))
         except BaseException as err:  # noqa: BLE001 - reported by check()
             self.failure = err
+
+    def _watch_station(self) -> None:
+        if self.failsafe_s is None:
+            return
+        now = time.monotonic()
+        if self._station.present:
+            self._station_lost_at = None
+            self._station_seen = True
+        elif not self._station_seen:   # started armed (perf, demo): no failsafe before any station came
+            return
+        elif self._station_lost_at is None:
+            self._station_lost_at = now
+        elif self.mode == "armed" and now - self._station_lost_at > self.failsafe_s:
+            self._set_mode("failsafe", f"station link lost for more than {self.failsafe_s:g} s")
+            self._mode_dirty = True
 
     def _sim(self, dt: float) -> None:
         self.t += dt
@@ -433,7 +457,7 @@ def demo_model(state: str = "armed", vehicle_id: str = "demo") -> "VehicleModel"
     thr = [(n_, 120.0 if armed else 0.0, 117.5 if armed else 0.0) for n_ in THRUSTERS]
     model.apply("thrusters", proto.Thrusters(stamp_ns=stamp, sim_time_s=40.0, thrusters=[
         proto.Thruster(name=n_, prop_speed_setpoint_rad_s=sp * (1 if i % 2 else -1), prop_speed_rad_s=m * (1 if i % 2 else -1),
-                       thrust_applied_N=sp / 20, saturated=armed and n_ == "port", fault_bits=4 if armed and n_ == "vaft" else 0)
+                       thrust_setpoint_N=sp / 20 * (1 if i % 2 else -1), thrust_applied_N=sp / 20, saturated=armed and n_ == "port", fault_bits=4 if armed and n_ == "vaft" else 0)
         for i, (n_, sp, m) in enumerate(thr)]))
     states = {"gyro": "stale", "dvl": "lost", "thruster_vaft": "fault"} if armed else {}
     model.apply("nodes", proto.NodeHealth(stamp_ns=stamp, nodes=[

@@ -331,7 +331,9 @@ class VehicleModel:
     def thruster_rows(self) -> tuple[ThrusterRow, ...]:
         if self.thrusters is None:
             return ()
-        return tuple(ThrusterRow(t.name, t.prop_speed_setpoint_rad_s, t.prop_speed_rad_s, t.thrust_applied_N,
+        # thrust_setpoint_N: the thrust the vehicle commands after limits and mode (0 when disarmed); the
+        # real vehicle has no thrust measurement, so thrust_applied_N stays 0 there and is not shown.
+        return tuple(ThrusterRow(t.name, t.prop_speed_setpoint_rad_s, t.prop_speed_rad_s, t.thrust_setpoint_N,
                                  t.saturated, t.fault_bits) for t in self.thrusters.thrusters)
 
     def node_rows(self) -> tuple[NodeRow, ...]:

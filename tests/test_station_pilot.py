@@ -83,14 +83,31 @@ async def scenario(rig: LinkRig, fv: FakeVehicle, tmp_path) -> None:
                     "yaw reference of the preset in telemetry")
         assert abs(before) < 1e-6
 
-        # e-stop: one key, thrust to zero, failsafe
+        # e-stop: one key, thrust to zero; like the real vehicle, the fake disarms
         await pilot.press("x")
-        await until(pilot, lambda: app.model.mode.mode == "failsafe", 3, "failsafe")
+        await until(pilot, lambda: app.model.mode.mode == "disarmed", 3, "disarmed after e-stop")
+        assert app.model.mode.reason == "emergency stop"
         await pilot.pause(0.2)
         assert all(d.tau_applied == 0.0 for d in app.model.control.dofs)
-        assert all(t.thrust_applied_N == 0.0 and t.prop_speed_rad_s == 0.0 for t in app.model.thrusters.thrusters)
+        assert all(t.thrust_setpoint_N == 0.0 and t.prop_speed_rad_s == 0.0 for t in app.model.thrusters.thrusters)
+        await pilot.press("a")
+        await until(pilot, lambda: app.model.mode.mode == "armed", 3, "armed again")
+
+        # cut the tether: LINK LOST within 1 s; the vehicle misses the station and goes to failsafe
+        assert rig.tether is not None
+        rig.tether.cut()
+        seen = await until(pilot, lambda: app.query_one(LinkBanner).display, 3, "LINK LOST banner")
+        assert seen < 1.0, f"banner after {seen:.2f}s"
+        assert "LINK LOST" in str(app.query_one(LinkBanner).render())
+        await pilot.pause(2.0)
+        rig.tether.restore()
+        back = await until(pilot, lambda: not app.query_one(LinkBanner).display, 5, "link back")
+        assert back < 5.0
+        await until(pilot, lambda: app.model.mode.mode == "failsafe", 3, "failsafe after the cut")
 
         # arm is refused in failsafe; re-arm asks first, "n" sends nothing
+        await pilot.press("a")
+        await until(pilot, lambda: any("REJECTED: in failsafe" in t for t in events(app)), 3, "arm refused")
         await pilot.press("r")
         await until(pilot, lambda: isinstance(app.screen, ConfirmScreen), 2, "confirmation")
         await pilot.press("n")
@@ -100,16 +117,6 @@ async def scenario(rig: LinkRig, fv: FakeVehicle, tmp_path) -> None:
         await until(pilot, lambda: isinstance(app.screen, ConfirmScreen), 2, "confirmation")
         await pilot.press("y")
         await until(pilot, lambda: app.model.mode.mode == "armed", 3, "re-armed")
-
-        # cut the tether: LINK LOST within 1 s
-        assert rig.tether is not None
-        rig.tether.cut()
-        seen = await until(pilot, lambda: app.query_one(LinkBanner).display, 3, "LINK LOST banner")
-        assert seen < 1.0, f"banner after {seen:.2f}s"
-        assert "LINK LOST" in str(app.query_one(LinkBanner).render())
-        rig.tether.restore()
-        back = await until(pilot, lambda: not app.query_one(LinkBanner).display, 5, "link back")
-        assert back < 5.0
     fv.check()
 
 

@@ -1,4 +1,4 @@
-"""Thrusters: demanded vs measured propeller speed, thrust, saturation and fault bits."""
+"""Thrusters: demanded vs measured propeller speed, commanded thrust, saturation and fault bits."""
 from __future__ import annotations
 
 from rich.table import Table
@@ -17,7 +17,7 @@ class ThrustersTable(Static):
 
     def watch_rows(self, rows: tuple[ThrusterRow, ...]) -> None:
         t = Table(expand=True, box=None, pad_edge=False, header_style="bold")
-        for col in ("name", "demand rad/s", "meas rad/s", "thrust N", "sat", "faults"):
+        for col in ("name", "demand rad/s", "meas rad/s", "cmd N", "sat", "faults"):
             t.add_column(col, justify="left" if col == "name" else "right")
         for r in rows:
             t.add_row(r.name, f"{r.setpoint_rad_s:+7.1f}", f"{r.speed_rad_s:+7.1f}", f"{r.thrust_N:+6.2f}",
