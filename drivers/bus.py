@@ -40,6 +40,7 @@ __all__ = [
     "DEFAULT_UDP_GROUP",
     "BusReceiveError",
     "BusHandle",
+    "NotCanDatagram",
     "OwnIdFilter",
     "bus_transport_name",
     "default_bus_kind",
@@ -58,6 +59,68 @@ ENV_PORT = "SNORKEL_UDP_PORT"
 
 class BusReceiveError(SnorkelError):
     """Receiving failed (python-can error or OSError); the handle has been reopened."""
+
+
+class NotCanDatagram(can.CanOperationError):
+    """A udp datagram on the bus's group/port that is not a python-can frame (not msgpack, or not a
+    valid ``can.Message``). A bad frame of kind ``not_can``, not a failure of the bus."""
+
+
+# python-can's udp_multicast wire format (can/interfaces/udp_multicast/utils.py pack_message): a msgpack
+# map of 11 entries whose first key is "timestamp" (a float64) and second "arbitration_id".
+_PACKED_HEAD = b"\x8b\xa9timestamp\xcb"          # 12 bytes, then the 8-byte float
+_PACKED_AID = b"\xaearbitration_id"                # at offset 20; the id's msgpack int at 35
+
+
+def peek_arbitration_id(data: bytes) -> int | None:
+    """The arbitration id of a packed python-can frame without unpacking it, or None when the
+    datagram does not start the way python-can's ``pack_message`` writes it (then unpack it)."""
+    if len(data) < 40 or not data.startswith(_PACKED_HEAD) or not data.startswith(_PACKED_AID, 20):
+        return None
+    b = data[35]
+    if b < 0x80:
+        return b
+    if b == 0xCC:
+        return data[36]
+    if b == 0xCD:
+        return (data[36] << 8) | data[37]
+    if b == 0xCE:
+        return int.from_bytes(data[36:40], "big")
+    return None
+
+
+def _udp_bus_class():
+    from can.interfaces.udp_multicast import UdpMulticastBus
+    from can.interfaces.udp_multicast.utils import unpack_message
+
+    class SnorkelUdpBus(UdpMulticastBus):
+        """python-can's ``udp_multicast`` bus (same wire format, so ``python -m can.viewer -i udp_multicast``
+        and cantools see every frame) that drops the ids in ``drop_ids`` (this process's own frames,
+        which udp_multicast always delivers back) *before* msgpack unpack and ``can.Message``
+        construction, and raises :class:`NotCanDatagram` for a datagram that is not a frame at all."""
+
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs)
+            self.drop_ids: set[int] | frozenset[int] = frozenset()
+            self.dropped = 0
+
+        def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+            result = self._multicast.recv(timeout)
+            if not result:
+                return None, False
+            data, _, timestamp = result
+            if self.drop_ids and peek_arbitration_id(data) in self.drop_ids:
+                self.dropped += 1
+                return None, False
+            try:
+                msg = unpack_message(data, replace={"timestamp": timestamp}, check=True)
+            except Exception as err:  # noqa: BLE001 - anything msgpack or can.Message rejects
+                raise NotCanDatagram(f"not a python-can frame ({len(data)} bytes): {err}") from err
+            if self._can_protocol is not can.CanProtocol.CAN_FD and msg.is_fd:
+                return None, False
+            return msg, False
+
+    return SnorkelUdpBus
 
 
 def default_bus_kind() -> str:
@@ -160,7 +223,7 @@ def open_bus(kind: str = "auto", channel: str | None = None, port: int | None = 
         if not 0 < int(port) < 65536:
             raise SnorkelError(f"udp bus: expected a port in 1..65535, got {port}")
         group = channel or udp_group(dbc_path)
-        return can.Bus(interface="udp_multicast", channel=group, port=int(port), **kwargs)
+        return _udp_bus_class()(channel=group, port=int(port), **kwargs)
     except SnorkelError:
         raise
     except (can.CanError, OSError, ValueError, ImportError) as err:
@@ -172,7 +235,7 @@ def bus_transport_name(bus: Any) -> str:
     if isinstance(bus, BusHandle):
         bus = bus.bus
     cls = type(bus).__name__
-    if cls == "UdpMulticastBus":
+    if cls in ("UdpMulticastBus", "SnorkelUdpBus"):
         return "udp"
     if cls == "SocketcanBus":
         ch = getattr(bus, "channel", None) or getattr(bus, "channel_info", "")
@@ -221,7 +284,16 @@ class BusHandle:
         self.reopens = 0
         self.sent = 0
         self.received = 0
-        self.bus: can.BusABC = open_bus(self.kind, channel, port, **self._open_kwargs)
+        self.not_can = 0
+        self.on_not_can = None           # called once per NotCanDatagram (FramePort counts it as a bad frame)
+        self._dropped_before = 0         # own frames the udp bus dropped before unpacking (bus handles since closed)
+        self.bus: can.BusABC = self._open()
+
+    def _open(self) -> can.BusABC:
+        bus = open_bus(self.kind, self.channel, self.port, **self._open_kwargs)
+        if hasattr(bus, "drop_ids"):     # SnorkelUdpBus: own ids dropped before msgpack unpack
+            bus.drop_ids = self.filter.own_ids
+        return bus
 
     @property
     def transport(self) -> str:
@@ -229,7 +301,7 @@ class BusHandle:
 
     @property
     def own_dropped(self) -> int:
-        return self.filter.dropped
+        return self.filter.dropped + self._dropped_before + getattr(self.bus, "dropped", 0)
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         self.bus.send(msg, timeout)
@@ -246,6 +318,14 @@ class BusHandle:
             left = None if deadline is None else max(0.0, deadline - time.monotonic())
             try:
                 msg = self.bus.recv(left)
+            except NotCanDatagram:
+                # one bad datagram, not a bus failure: count it, keep the socket (and what is queued in it)
+                self.not_can += 1
+                if self.on_not_can is not None:
+                    self.on_not_can()
+                if deadline is not None and time.monotonic() >= deadline:
+                    return None
+                continue
             except (can.CanError, OSError) as err:
                 self.receive_errors += 1
                 self.reopen()
@@ -266,7 +346,8 @@ class BusHandle:
             self.bus.shutdown()
         except Exception:  # noqa: BLE001 - the old handle is being discarded anyway
             pass
-        self.bus = open_bus(self.kind, self.channel, self.port, **self._open_kwargs)
+        self._dropped_before += getattr(self.bus, "dropped", 0)
+        self.bus = self._open()
         self.reopens += 1
 
     def shutdown(self) -> None:
@@ -280,4 +361,4 @@ class BusHandle:
 
     def stats(self) -> dict[str, int]:
         return {"sent": self.sent, "received": self.received, "own_dropped": self.own_dropped,
-                "receive_errors": self.receive_errors, "reopens": self.reopens}
+                "receive_errors": self.receive_errors, "reopens": self.reopens, "not_can": self.not_can}

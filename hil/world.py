@@ -2,7 +2,9 @@
 
 Per control step k -> k+1 (lockstep and in-process alike):
   1. thruster nodes take the setpoints the vehicle sent for step k and hold speed setpoints;
-  2. the plant is integrated at its own fixed step (default 10 ms) to t_{k+1}; sensor nodes
+  2. the plant is integrated at its own fixed step (default 10 ms) to t_{k+1}; each thruster node's
+     setpoint watchdog is checked at every sub-step (a node whose last setpoint is older than its
+     timeout zeroes its speed command from the first sub-step past it; never in a healthy run); sensor nodes
      sample whenever their DBC cycle time falls due inside the period (HMR3000 at 50 ms);
   3. the frames sampled up to t_{k+1} (and due heartbeats) are returned for the bus.
 No I/O here: the transport encodes, sends and receives.
@@ -154,6 +156,21 @@ class World:
         for i, thrust in setpoints_N.items():
             self.thruster_nodes[i].on_setpoint(thrust, t_s)
 
+    def _watchdog_deadline(self) -> float:
+        """Latest sub-step start time at which no armed thruster watchdog has fired yet (inf: none armed)."""
+        return min((n.last_setpoint_s + n.timeout_s + 1e-9 for n in self.thruster_nodes if not n.timed_out),
+                   default=math.inf)
+
+    def _watchdog_fire(self, t_s: float, omega: tuple[float, ...]) -> float:
+        """The thruster nodes whose setpoint timed out by t_s zero their speed command from this plant
+        sub-step on (their status frame at the end of the period says so); returns the next deadline."""
+        cmd = list(self.omega_cmd)
+        for i, n in enumerate(self.thruster_nodes):
+            if not n.timed_out and t_s - n.last_setpoint_s > n.timeout_s + 1e-9:
+                cmd[i] = n.speed_command(t_s, omega[i])
+        self.omega_cmd = tuple(cmd)  # type: ignore[assignment]
+        return self._watchdog_deadline()
+
     def advance(self) -> list[Frame]:
         """Integrate one control period and return the frames sampled during it (step k+1)."""
         t0 = self.t_s
@@ -163,7 +180,10 @@ class World:
         base = self.step_index * self.n_sub
         p, st, dt = self.params, self.state, self.dt
         contact_any = [False, False, False]
+        wd = self._watchdog_deadline()
         for j in range(1, self.n_sub + 1):
+            if j > 1 and t0 + (j - 1) * dt > wd:       # a thruster watchdog fires inside the period
+                wd = self._watchdog_fire(t0 + (j - 1) * dt, st.omega)
             st, c = P.step(p, st, self.omega_cmd, dt)
             self.surge_distance_m += dt * st.u
             contact_any = [a or b for a, b in zip(contact_any, c)]

@@ -10,6 +10,8 @@ rejected, of one of these kinds (counted by what was sent):
 - out_of_range: a DBC id, right length, one signal's raw value outside its [min, max];
 - extended / remote / error: a 29-bit id, a remote request, an error frame (-> "bad_format").
 
+On udp, a second rig sends datagrams that are not python-can frames at all (-> "not_can").
+
 Every frame reaches both processes (multicast); a process drops ids it sends itself before
 decoding (own-id filter, counted as own_dropped), so the expected count per process and kind is
 what was sent with an id that process does not send. Then: nothing crashed (exit 0, no traceback,
@@ -157,8 +159,10 @@ def rig_garbage(params: dict, tmp: Path) -> dict:
         for _ in range(params["n"]):
             sock.sendto(rng.randbytes(rng.randint(1, 64)), (udp_group(), pair.port))
             time.sleep(1.0 / params["rate"])
+        time.sleep(0.5)
+        sockets = {s: udp_sockets(p.pid) for s, p in pair.procs.items()}
         rcs = pair.wait(params["duration_s"] + 30)
-        return {"rc": rcs, "stats": {s: pair.stats(s) for s in pair.procs},
+        return {"rc": rcs, "stats": {s: pair.stats(s) for s in pair.procs}, "sockets": sockets,
                 "stderr": {s: pair.stderr(s) for s in pair.procs}}
     finally:
         sock.close()
@@ -219,13 +223,10 @@ def test_fuzz_realtime_scenario(record_property):
 @pytest.mark.hil
 @needs_bus
 @pytest.mark.skipif(TRANSPORT != "udp", reason="datagrams that are not CAN frames exist only on the udp bus")
-@pytest.mark.xfail(strict=True, reason=(
-    "drivers/bus.py BusHandle.recv treats python-can's 'could not unpack received message' (one bad datagram) as "
-    "a bus failure: reopens the socket (queued frames lost) and raises BusReceiveError, which "
-    "hil/transport/world_loop.py does not catch: the world exits 2 at the first such datagram"))
 def test_non_can_datagrams_do_not_crash(record_property):
     """200 random datagrams (not python-can's msgpack) on the udp bus during a 15 s realtime run:
-    both processes survive and run all steps; each one is a python-can receive error, counted."""
+    both processes survive and run all steps; each one is a bad frame of kind "not_can" (counted,
+    less what the kernel dropped), not a receive error: no reopen, the socket and its queue are kept."""
     say_transport(record_property, "200 garbage datagrams")
     r = rig(__file__, "garbage", {"n": 200, "rate": 50, "start_s": 3.0, "duration_s": 15.0}, timeout=90)
     bus = {s: r["stats"][s].get("bus", {}) for s in r["stats"]}
@@ -234,7 +235,10 @@ def test_non_can_datagrams_do_not_crash(record_property):
     assert r["rc"] == {"vehicle": 0, "world": 0}, r["stderr"]
     assert r["stats"]["vehicle"]["steps"] == 150
     for side in ("vehicle", "world"):
-        assert bus[side]["receive_errors"] > 0, bus
+        drops = sum(x["drops"] for x in r["sockets"][side])
+        assert bus[side]["receive_errors"] == 0 and bus[side]["reopens"] == 0, bus
+        assert 200 - drops <= bus[side]["not_can"] <= 200, (side, bus, drops)
+        assert r["stats"][side]["bad_frames"].get("not_can") == bus[side]["not_can"], r["stats"][side]
 
 
 if __name__ == "__main__":

@@ -5,14 +5,16 @@ import math
 
 import can
 
+from drivers.bus import BusReceiveError
 from drivers.can_codec import BadFrameCounter, CanCodec, FrameError
 
 
 class FramePort:
     """A bus handle plus the codec: send physical signal dicts, receive decoded frames.
 
-    Bad frames (unknown id, wrong DLC, out of range, NaN, remote/extended/FD frames) are counted
-    per kind and dropped; they never raise.
+    Bad frames (unknown id, wrong DLC, out of range, NaN, remote/extended/FD frames, and on udp
+    datagrams that are not CAN frames at all: "not_can") are counted per kind and dropped; they
+    never raise.
     """
 
     def __init__(self, handle, codec: CanCodec):
@@ -21,11 +23,23 @@ class FramePort:
         self.bad = BadFrameCounter()
         self.sent = 0
         self.received = 0
+        self.events: list[str] = []
         self._ids = {m: codec.frame_id(m) for m in codec.message_names()}
+        if hasattr(handle, "on_not_can"):   # udp: a datagram that is not a CAN frame is a bad frame too
+            handle.on_not_can = lambda: self.bad.count("not_can")
 
     def send(self, name: str, signals: dict[str, float]) -> None:
         self.handle.send_frame(self._ids[name], self.codec.encode(name, signals))
         self.sent += 1
+
+    def recv_or_report(self, timeout: float | None) -> tuple[str, dict[str, float], float] | None:
+        """`recv`, but a receive error (python-can/OS; the handle has already been reopened) is
+        appended to `events` and returns None instead of raising: for loops that must survive it."""
+        try:
+            return self.recv(timeout)
+        except BusReceiveError as err:
+            self.events.append(f"receive error: {err}")
+            return None
 
     def recv(self, timeout: float | None) -> tuple[str, dict[str, float], float] | None:
         """Next good frame as (message, signals, receive timestamp) or None on timeout."""

@@ -14,14 +14,16 @@ def wait_for_vehicle(port: FramePort, timeout_s: float) -> None:
     """CANopen boot-up: wait for the vehicle's heartbeat before the first SYNC."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        got = port.recv(0.05)
+        got = port.recv_or_report(0.05)
         if got and got[0] == "HEARTBEAT_VEHICLE":
             return
     raise LockstepTimeout(f"no HEARTBEAT_VEHICLE within {timeout_s:.1f} s: is `snorkel-hil vehicle` on this bus?")
 
 
-def run_world(bench: Bench, port: FramePort, clock: str, timeout_s: float = 5.0, stop=lambda: False):
-    """Run the scenario; returns (RunRecord with the truth half, stats dict)."""
+def run_world(bench: Bench, port: FramePort, clock: str, timeout_s: float = 5.0, stop=lambda: False,
+              on_truth=None):
+    """Run the scenario; returns (RunRecord with the truth half, stats dict). ``on_truth(sample)``
+    gets the TruthSample of every control instant (hil.run_log.TruthLink publishes it)."""
     codec = port.codec
     world = bench.make_world(codec)
     record = bench.make_record()
@@ -36,7 +38,10 @@ def run_world(bench: Bench, port: FramePort, clock: str, timeout_s: float = 5.0,
         for name, sig in frames:
             port.send(name, sig)
         port.send("SYNC", {"step": k, "frames_in_step": len(frames), "period_ms": period_ms})
-        record.add_truth(world.truth())
+        truth = world.truth()
+        record.add_truth(truth)
+        if on_truth is not None:
+            on_truth(truth)
         if clock == "lockstep":
             got: dict[int, float] = {}
             deadline = time.monotonic() + timeout_s
@@ -48,7 +53,7 @@ def run_world(bench: Bench, port: FramePort, clock: str, timeout_s: float = 5.0,
                 if deadline - time.monotonic() <= 0:
                     raise LockstepTimeout(f"lockstep: step {k}: {len(got)} of 4 thruster setpoints arrived within "
                                           f"{timeout_s:.1f} s (vehicle process stopped or bus lost)")
-                r = port.recv(left)
+                r = port.recv_or_report(left)
                 if r and r[0] in SP_INDEX and int(r[1]["step"]) == (k & 0xFFFF):
                     got[SP_INDEX[r[0]]] = r[1]["thrust_setpoint_N"]
             world.apply_setpoints(got, k * period)
@@ -59,8 +64,9 @@ def run_world(bench: Bench, port: FramePort, clock: str, timeout_s: float = 5.0,
                 left = due - time.monotonic()
                 if left <= 0:
                     break
-                r = port.recv(left)
+                r = port.recv_or_report(left)
                 if r and r[0] in SP_INDEX:
                     world.apply_setpoints({SP_INDEX[r[0]]: r[1]["thrust_setpoint_N"]}, world.t_s)
         frames = world.advance()
-    return record, {"sent": port.sent, "received": port.received, "bad_frames": port.bad.as_dict()}
+    return record, {"sent": port.sent, "received": port.received, "bad_frames": port.bad.as_dict(),
+                    "events": port.events}
