@@ -31,6 +31,15 @@ def add_process_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--telemetry-hz", type=float, default=10.0)
     g.add_argument("--failsafe-s", type=float, default=1.0)
     g.add_argument("--failsafe-action", choices=("hold_depth", "zero_thrust", "surface"), default="hold_depth")
+    g = p.add_argument_group("run log (issue 6, hil/run_log.py)")
+    g.add_argument("--link-connect", default=None, metavar="ENDPOINT",
+                   help="world: publish the truth on snorkel/<--vehicle-id>/truth to this bench-side endpoint "
+                        "(the station recorder's; never the vehicle's)")
+    g.add_argument("--link-wait-s", type=float, default=0.0,
+                   help="world: wait up to this long for the truth's subscriber before the first step")
+    g.add_argument("--can-log", default=None, metavar="MCAP",
+                   help="vehicle: record every CAN frame sent and received (raw and decoded) to this MCAP")
+
 
 
 class _Stop:
@@ -86,11 +95,26 @@ def run_side(args, side: str) -> int:
         if side == "world":
             from hil.transport.world_loop import run_world
 
-            record, stats = run_world(bench, port, args.clock, args.timeout, stop)
+            truth = None
+            if args.vehicle_id and args.link_connect:
+                from hil.run_log import TruthLink
+
+                truth = TruthLink(args.vehicle_id, args.link_connect, args.link_wait_s)
+            try:
+                record, stats = run_world(bench, port, args.clock, args.timeout, stop, on_truth=truth)
+            finally:
+                if truth is not None:
+                    truth.close()
             cols = record.truth_cols
         else:
             from hil.transport.vehicle_loop import run_vehicle
 
+            tap = None
+            if args.can_log:
+                from hil.run_log import CanTap
+
+                tap = CanTap(handle, port.codec, args.can_log, args.vehicle_id or "vehicle",
+                             args.channel or handle.transport)
             link = None
             if args.vehicle_id:
                 from hil.vehicle_link import VehicleLink
@@ -105,6 +129,8 @@ def run_side(args, side: str) -> int:
                 if link is not None:
                     stats_events = link.events
                     link.close()
+                if tap is not None:
+                    tap.close()
             if link is not None:
                 stats["link_events"] = stats_events
             cols = record.control_cols
