@@ -88,8 +88,14 @@ class Bench:
         return int(round(self.scenario.duration_s / self.ctrl.control_period_s))
 
 
-def run_inproc(bench: Bench, codec: CanCodec | None = None, on_step=None) -> tuple[RunRecord, dict]:
-    """Run the scenario with world and vehicle in this process, frames through the DBC codec."""
+def run_inproc(bench: Bench, codec: CanCodec | None = None, on_step=None, on_output=None,
+               on_frame=None) -> tuple[RunRecord, dict]:
+    """Run the scenario with world and vehicle in this process, frames through the DBC codec.
+
+    Recording hooks (hil.run_log.InprocLog): ``on_output(k, truth, vehicle, out)`` at every control
+    instant (truth = the world's TruthSample at t_k, out = the VehicleOutput); ``on_frame(frame_id,
+    data, t_s, direction)`` for every frame the vehicle receives ("rx") or sends ("tx").
+    """
     t0 = time.perf_counter()
     codec = codec or CanCodec()
     world = bench.make_world(codec)
@@ -102,7 +108,10 @@ def run_inproc(bench: Bench, codec: CanCodec | None = None, on_step=None) -> tup
     def deliver(frames, t_s):
         nonlocal frames_n
         for name, sig in frames:
-            n, s = dec(fid[name], enc(name, sig))
+            data = enc(name, sig)
+            if on_frame is not None:
+                on_frame(fid[name], data, t_s, "rx")
+            n, s = dec(fid[name], data)
             inputs.ingest(n, s, t_s)
         frames_n += len(frames)
 
@@ -112,11 +121,18 @@ def run_inproc(bench: Bench, codec: CanCodec | None = None, on_step=None) -> tup
     period = bench.ctrl.control_period_s
     for k in range(bench.n_steps):
         t = k * period
-        cs = vehicle.step(t).step
-        record.add(world.truth(), cs)
+        out = vehicle.step(t)
+        cs = out.step
+        truth = world.truth()
+        record.add(truth, cs)
+        if on_output is not None:
+            on_output(k, truth, vehicle, out)
         applied = {}
         for i, (msg, thrust) in enumerate(zip(SETPOINT_MESSAGES, cs.setpoints_N)):
-            _, sig = dec(sp_ids[i], enc(msg, {"thrust_setpoint_N": thrust, "step": k & 0xFFFF}))
+            data = enc(msg, {"thrust_setpoint_N": thrust, "step": k & 0xFFFF})
+            if on_frame is not None:
+                on_frame(sp_ids[i], data, t, "tx")
+            _, sig = dec(sp_ids[i], data)
             applied[i] = sig["thrust_setpoint_N"]
         frames_n += 4
         world.apply_setpoints(applied, t)

@@ -32,6 +32,8 @@ MCAP metadata record ``run`` (string values):
     warning), ``control_period_s`` (default: median step of the control
     times), ``wall_s`` (else null), ``controllers`` (``surge=pi,heave=pi,yaw=afsm``
     or JSON), ``seed``, ``plant``, ``bus_frames``.
+MCAP metadata record ``run_end`` (optional, written when the run ends; hil/run_log.py): its keys
+    (``wall_s``, ``bus_frames``, ``steps``) are read as if they were in ``run``.
 
 Rules (as ``hil.record.RunRecord``): for a ``velocity`` reference the
 position is the true position minus its value at the first control
@@ -152,6 +154,7 @@ def arrays_from_log(path: str | os.PathLike[str], measured: bool = False) -> dic
             continue
         topics[kind] = next((t for t in cands if t.rsplit("/", 1)[-1] == kind), cands[0])
     run = dict(inf.metadata.get("run", {}))
+    run.update(inf.metadata.get("run_end", {}))  # written when the run ended (wall_s, bus_frames)
     md_missing = [k for k in REQUIRED_RUN_METADATA if k not in run]
     if missing or md_missing or "run" not in inf.metadata:
         present = ", ".join(f"{c.topic} [{c.schema_name}, {c.message_count}]" for c in inf.channels) or "none"

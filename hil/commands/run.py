@@ -12,19 +12,41 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_run_arguments(p)
     p.add_argument("--transport", choices=("inproc", "lockstep", "realtime"), default="inproc")
     p.add_argument("--bus", choices=("auto", "vcan", "udp"), default="auto")
-    p.add_argument("--log", default=None, metavar="PATH", help="record the run to an MCAP file")
+    p.add_argument("--log", default=None, metavar="PATH", help="record the run to this MCAP file (hil/run_log.py; exit 1 if it could not be written)")
 
 
 def run(args: argparse.Namespace) -> int:
     from hil.runner import Bench, result_json, run_inproc
 
     bench = Bench.load(args.scenario, args.controller, args.plant, args.seed)
-    if args.transport == "inproc":
+    log_ok = True
+    if args.transport == "inproc" and args.log:
+        from hil.run_log import InprocLog
+
+        log = InprocLog(bench, args.log)
+        info = None
+        try:
+            record, info = run_inproc(bench, on_output=log.on_output, on_frame=log.on_frame)
+        finally:
+            log.close(info)
+        log_ok = log.ok
+    elif args.transport == "inproc":
         record, info = run_inproc(bench)
+    elif args.log:
+        from drivers import netns
+        from drivers.bus import resolve_kind
+        from hil.run_log import RecordedBusRun
+
+        kind = resolve_kind(args.bus)
+        if kind == "udp":
+            netns.enter_private_netns_or_reexec(sys.argv[1:])
+        rb = RecordedBusRun(bench, args.transport, kind, args.log)
+        record, info = rb.run()
+        log_ok = rb.recorder is not None and rb.recorder.queue.error is None
     else:
         from hil.transport.bus_run import run_over_bus
 
         record, info = run_over_bus(bench, args.transport, args.bus, argv=sys.argv[1:])
     result = result_json(bench, record, info, measured=args.measured)
     print(json.dumps(result, indent=2) if args.json else metrics_table(result))
-    return 0
+    return 0 if log_ok else 1   # the run completed; the log (error on stderr) did not

@@ -1,0 +1,501 @@
+"""Run logs (issue 6): what every run writes to MCAP, the same channels and messages for every
+transport, so one reader (drivers.logread, station.log_metrics, station.review) serves them all.
+
+Channels (topics are the link keys ``snorkel/<vehicle-id>/<kind>``, drivers.link.keys):
+
+- ``control``, ``state``, ``thrusters``, ``nodes``, ``mode`` (vehicle telemetry; messages built
+  like hil.vehicle_link.VehicleLink.on_step), ``events``;
+- ``truth`` (``snorkel.TruthState``, the world's true state at every control instant, float64,
+  simulated time in ``sim_time_s``);
+- ``can`` (``snorkel.CanFrame``, every frame the vehicle sent (tx) or received (rx): raw id and
+  data, bus timestamp, and its DBC decoding), what ``snorkel-hil log export-can`` reads.
+
+Metadata records: ``run`` (what station.log_metrics needs: scenario, controller, controllers,
+transport, adaptation_window_s, position_kind_<dof>, thrust_max_N, control_period_s, seed,
+plant, vehicle_id, n_steps), ``run_end`` (written when the run ends: wall_s, bus_frames, steps),
+``truth_profile``, ``versions``, ``git``, ``configs`` (sha256 per file); every config file used
+is attached (``application/toml``; the DBC as text/plain).
+
+Who writes what:
+
+- inproc (`run --log`): :class:`InprocLog`, directly from the in-process loop
+  (hil.runner.run_inproc hooks); log times are ``t0 + simulated time`` (the run is faster than
+  real time; the log then plays back at the run's own pace).
+- bus runs (`run --transport lockstep|realtime --log`, `bench`): :class:`RecordedBusRun`. The
+  station-side :class:`station.recorder_sub.LinkRecorder` subscribes the telemetry (through the
+  tether) and the truth (the world connects to the recorder's own listen endpoint: bench side,
+  never through the vehicle). The vehicle process records its CAN frames itself into
+  ``<log stem>.can.mcap`` (:class:`CanTap`, a RecorderQueue: a few microseconds per frame in the
+  control loop, no network, independent of the tether's bandwidth); when the run ends the two
+  files are joined into LOG with drivers.logread.merge.
+
+Failures: a log that cannot be opened (unwritable folder, full disk) prints one ``error:`` line
+on stderr and the run goes on without it; a write error later prints one line and the rest of
+the run is not recorded (the partial file can be repaired with ``snorkel-hil log recover``).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+from drivers.link import keys
+from drivers.proto import can_pb2, telemetry_pb2 as T, truth_pb2
+from hil.config import CONFIG_DIR, DOFS
+from hil.errors import LogError
+from hil.thrusters import NAMES
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("snorkel-hil", "mcap", "mcap-protobuf-support", "protobuf", "eclipse-zenoh", "python-can", "numpy",
+            "pydantic", "rerun-sdk")
+
+
+def _say(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+# ---- messages ---------------------------------------------------------------------------------
+
+
+def truth_message(s: Any, stamp_ns: int) -> truth_pb2.TruthState:
+    """A hil.world.TruthSample as TruthState (every field)."""
+    st = s.state
+    msg = truth_pb2.TruthState(
+        stamp_ns=stamp_ns, sim_time_s=s.t_s, x_m=st.x, y_m=st.y, depth_m=st.depth, heading_rad=st.heading_rad,
+        yaw_unwrapped_rad=st.psi, u_m_s=st.u, v_m_s=st.v, w_m_s=st.w, r_rad_s=st.r,
+        prop_speed_rad_s=list(st.omega), thrust_N=list(s.thrust_N), thruster_names=list(NAMES),
+        surge_distance_m=s.surge_distance_m)
+    c = s.contact
+    msg.contact["surface"] = bool(c.surface)
+    msg.contact["floor"] = bool(c.floor)
+    msg.contact["wall"] = bool(c.wall)
+    return msg
+
+
+def vehicle_messages(vehicle: Any, out: Any, k: int, n_steps: int, sim_time_s: float, stamp: int,
+                     scenario: str) -> list[tuple[str, Any]]:
+    """The telemetry of one control step, field for field as hil.vehicle_link.VehicleLink.on_step
+    publishes it (tests/test_log_run.py compares the two)."""
+    v = vehicle
+    cs = out.step
+    ctl = T.Control(stamp_ns=stamp, sim_time_s=sim_time_s, step=k)
+    applied = dict(zip(DOFS, v.pilot.alloc.forces(out.setpoints_N)))  # after limits and mode (0 disarmed)
+    for d in DOFS:
+        ch = v.pilot.channels[d]
+        o, r = cs.outputs[d], cs.refs[d]
+        ctl.dofs.add(dof=d, controller=ch.active, reference_position=r.x_d, reference_velocity=r.v_d,
+                     reference_acceleration=r.a_d, measured_position=cs.positions[d],
+                     measured_velocity=cs.velocities[d], position_error=cs.positions[d] - r.x_d,
+                     velocity_error=cs.velocities[d] - r.v_d, sliding_surface=o.s, tau_demand=cs.tau_si[d],
+                     tau_applied=applied[d],
+                     saturated=any(abs(x) >= v.pilot.alloc.thrust_max_N - 1e-6 for x in cs.demand_N),
+                     f_hat=o.f_hat, g_hat=o.g_hat, theta_f_norm=o.theta_f_norm, theta_g_norm=o.theta_g_norm)
+    s = v.inputs.sensors
+    state = T.VehicleState(stamp_ns=stamp, sim_time_s=sim_time_s, u_m_s=s.surge_m_s, v_m_s=s.sway_m_s,
+                           w_m_s=s.heave_velocity_m_s, r_rad_s=s.yaw_rate_rad_s, depth_m=s.depth_m,
+                           heading_rad=s.heading_rad, yaw_unwrapped_rad=cs.positions["yaw"])
+    th = T.Thrusters(stamp_ns=stamp, sim_time_s=sim_time_s)
+    for i, n in enumerate(NAMES):
+        st = v.inputs.thrusters[i]
+        th.thrusters.add(name=n, thrust_setpoint_N=out.setpoints_N[i], prop_speed_rad_s=st.prop_speed_rad_s,
+                         prop_speed_setpoint_rad_s=st.prop_speed_setpoint_rad_s, current_A=st.current_A,
+                         saturated=abs(cs.demand_N[i]) > v.pilot.alloc.thrust_max_N, fault_bits=st.fault_bits)
+    nh = T.NodeHealth(stamp_ns=stamp, sim_time_s=sim_time_s)
+    for n, state_name in out.node_states.items():
+        last = v.inputs.last_heartbeat_s.get(n)
+        nh.nodes.add(name=n, state=state_name, heartbeat_age_s=(sim_time_s - last) if last is not None else -1.0)
+    mode = T.Mode(stamp_ns=stamp, sim_time_s=sim_time_s, mode=v.mode, reason=v.mode_reason, scenario=scenario,
+                  scenario_progress=min(1.0, (k + 1) / n_steps), failsafe_action=v.failsafe_action)
+    return [("control", ctl), ("state", state), ("thrusters", th), ("nodes", nh), ("mode", mode)]
+
+
+def can_frame(codec: Any, arbitration_id: int, data: bytes, stamp_ns: int, direction: str, bus: str,
+              is_extended_id: bool = False) -> can_pb2.CanFrame:
+    """One CAN frame, raw and decoded with the DBC ('' / no signals when it does not decode)."""
+    msg = can_pb2.CanFrame(stamp_ns=stamp_ns, arbitration_id=arbitration_id, data=bytes(data), direction=direction,
+                           bus=bus, is_extended_id=is_extended_id)
+    if not is_extended_id:
+        try:
+            name, sig = codec.decode(arbitration_id, bytes(data))
+        except Exception:  # noqa: BLE001 - a bad frame is recorded raw, undecoded
+            return msg
+        msg.message_name = name
+        for k, x in sig.items():
+            msg.decoded[k] = float(x)
+    return msg
+
+
+# ---- metadata ---------------------------------------------------------------------------------
+
+
+def controller_name(bench: Any) -> str:
+    """The `controller` of `run --json` (hil.runner.result_json)."""
+    ctl = bench.controllers
+    return ctl[bench.scenario.test_dof] if len(set(ctl.values())) > 1 else ctl["yaw"]
+
+
+def config_paths(bench: Any) -> list[Path]:
+    """Every config file a run of `bench` was built from."""
+    from hil import config as C
+
+    paths = [CONFIG_DIR / f for f in ("vehicle.toml", "thrusters.toml", "sensors.toml", "controllers.toml")]
+    try:
+        paths.append(C.resolve("plants", bench.plant_ref or bench.scenario.plant))
+    except Exception:  # noqa: BLE001 - a plant given as an object: nothing to attach
+        pass
+    if getattr(bench, "scenario_path", None):
+        paths.append(Path(bench.scenario_path))
+    paths.append(CONFIG_DIR / "can" / "snorkel.dbc")
+    return [p for p in paths if p.exists()]
+
+
+def versions() -> dict[str, str]:
+    from importlib import metadata as md
+
+    out = {"python": sys.version.split()[0], "python_implementation": platform.python_implementation(),
+           "platform": platform.platform()}
+    for p in PACKAGES:
+        try:
+            out[p] = md.version(p)
+        except md.PackageNotFoundError:
+            out[p] = "not installed"
+    return out
+
+
+def git_revision() -> dict[str, str]:
+    def git(*a: str) -> str:
+        return subprocess.run(["git", *a], cwd=ROOT, capture_output=True, text=True, timeout=5,
+                              check=True).stdout.rstrip("\n")
+    try:
+        rev = git("rev-parse", "HEAD")
+        dirty = git("status", "--porcelain", "--untracked-files=no")
+    except (OSError, subprocess.SubprocessError):
+        return {"revision": "unknown", "dirty": "unknown"}
+    return {"revision": rev.strip(), "dirty": "true" if dirty.strip() else "false",
+            "dirty_files": ",".join(line[3:] for line in dirty.splitlines())[:4000]}
+
+
+def run_metadata(bench: Any, transport: str, vehicle_id: str) -> dict[str, dict[str, str]]:
+    refs = bench.references()
+    run = {"scenario": bench.scenario.name, "controller": controller_name(bench),
+           "controllers": json.dumps(bench.controllers), "transport": transport,
+           "adaptation_window_s": repr(float(bench.scenario.adaptation_window_s)),
+           "thrust_max_N": repr(float(bench.thrusters.thrust_max_N)),
+           "control_period_s": repr(float(bench.ctrl.control_period_s)),
+           "seed": str(bench.seed), "plant": bench.truth.name, "vehicle_id": vehicle_id,
+           "n_steps": str(bench.n_steps), "duration_s": repr(float(bench.scenario.duration_s)),
+           "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    for d in DOFS:
+        run[f"position_kind_{d}"] = refs[d].kind
+    configs = {}
+    for p in config_paths(bench):
+        configs[_rel(p)] = "sha256:" + hashlib.sha256(p.read_bytes()).hexdigest()
+    truth = {"name": bench.truth.name, "json": bench.truth.model_dump_json()}
+    return {"run": run, "truth_profile": truth, "scenario": {"name": bench.scenario.name,
+                                                            "json": bench.scenario.model_dump_json()},
+            "versions": versions(), "git": git_revision(), "configs": configs}
+
+
+def _rel(p: Path) -> str:
+    try:
+        return str(p.resolve().relative_to(ROOT))
+    except ValueError:
+        return str(p)
+
+
+def run_end(info: dict, steps: int) -> dict[str, str]:
+    out = {"wall_s": repr(float(info["wall_s"])), "steps": str(steps)}
+    if "bus_frames" in info:
+        out["bus_frames"] = str(int(info["bus_frames"]))
+    return out
+
+
+def attach_configs(q: Any, bench: Any) -> None:
+    for p in config_paths(bench):
+        media = "application/toml" if p.suffix == ".toml" else "text/plain"
+        q.add_attachment(_rel(p), p.read_bytes(), media)
+
+
+def open_queue(path: str | os.PathLike[str], metadata: dict[str, dict[str, str]] | None, what: str) -> Any:
+    """A RecorderQueue on `path`, or None (one `error:` line on stderr) when it cannot be opened.
+    A later write error is reported once on stderr; the caller's loop is never stopped."""
+    from drivers.recorder import Recorder, RecorderQueue
+
+    def failed(err: LogError) -> None:
+        _say(f"error: {err}; the {what} goes on without recording")
+
+    try:
+        return RecorderQueue(Recorder(path, metadata=metadata, on_error=failed))
+    except LogError as err:
+        _say(f"error: {err}; the {what} goes on without a log")
+        return None
+
+
+def can_log_path(log: str | os.PathLike[str]) -> Path:
+    p = Path(log)
+    return p.with_name(p.stem + ".can.mcap")
+
+
+# ---- inproc ------------------------------------------------------------------------------------
+
+
+class InprocLog:
+    """Records an in-process run (hil.runner.run_inproc(on_output=..., on_frame=...))."""
+
+    def __init__(self, bench: Any, path: str | os.PathLike[str], vehicle_id: str | None = None) -> None:
+        from drivers.link.testing import unique_vehicle_id
+
+        self.bench = bench
+        self.path = Path(path)
+        self.vehicle_id = vehicle_id or unique_vehicle_id("run")
+        self.topics = {k: keys.key(self.vehicle_id, k) for k in ("control", "state", "thrusters", "nodes", "mode",
+                                                                  "truth", "can", "events")}
+        self.t0 = time.time_ns()
+        self.n_steps = bench.n_steps
+        self.steps = 0
+        self.queue = open_queue(path, run_metadata(bench, "inproc", self.vehicle_id), "run")
+        if self.queue is not None:
+            attach_configs(self.queue, bench)
+        from drivers.can_codec import CanCodec
+
+        self.codec = CanCodec()
+
+    @property
+    def ok(self) -> bool:
+        return self.queue is not None and self.queue.error is None
+
+    def on_output(self, k: int, truth: Any, vehicle: Any, out: Any) -> None:
+        q = self.queue
+        if q is None:
+            return
+        t = truth.t_s
+        ns = self.t0 + round(t * 1e9)
+        q.put(self.topics["truth"], truth_message(truth, ns), ns)
+        for kind, msg in vehicle_messages(vehicle, out, k, self.n_steps, t, ns, self.bench.scenario.name):
+            q.put(self.topics[kind], msg, ns)
+        self.steps = k + 1
+
+    def on_frame(self, frame_id: int, data: bytes, t_s: float, direction: str) -> None:
+        if self.queue is not None:
+            ns = self.t0 + round(t_s * 1e9)
+            self.queue.put(self.topics["can"], can_frame(self.codec, frame_id, data, ns, direction, "inproc"), ns)
+
+    def close(self, info: dict | None = None) -> None:
+        if self.queue is None:
+            return
+        if info is not None:
+            self.queue.add_metadata("run_end", run_end(info, self.steps))
+        self.queue.close()
+
+
+# ---- vehicle process: its CAN frames -------------------------------------------------------------
+
+
+class CanTap:
+    """Records every frame a bus handle sends and receives into its own MCAP (a RecorderQueue:
+    serialization in the loop, file I/O in the queue's thread). Patches the handle's
+    ``send_frame`` and ``recv`` in place, so reopen and the udp hooks keep working."""
+
+    def __init__(self, handle: Any, codec: Any, path: str | os.PathLike[str], vehicle_id: str, bus: str) -> None:
+        self.topic = keys.key(vehicle_id, "can")
+        self.codec = codec
+        self.bus = bus
+        self.frames = 0
+        self.queue = open_queue(path, {"can": {"vehicle_id": vehicle_id, "bus": bus, "side": "vehicle"}},
+                                "vehicle")
+        if self.queue is None:
+            return
+        send, recv = handle.send_frame, handle.recv
+
+        def send_frame(frame_id: int, data: bytes, *a: Any, **kw: Any) -> Any:
+            r = send(frame_id, data, *a, **kw)
+            self._put(frame_id, data, time.time_ns(), "tx", False)
+            return r
+
+        def recv_frame(*a: Any, **kw: Any) -> Any:
+            msg = recv(*a, **kw)
+            if msg is not None and not msg.is_error_frame:
+                ts = msg.timestamp
+                ns = round(ts * 1e9) if ts and ts > 1e9 else time.time_ns()
+                self._put(msg.arbitration_id, bytes(msg.data), ns, "rx", bool(msg.is_extended_id))
+            return msg
+
+        handle.send_frame = send_frame
+        handle.recv = recv_frame
+
+    def _put(self, fid: int, data: bytes, ns: int, direction: str, ext: bool) -> None:
+        self.frames += 1
+        self.queue.put(self.topic, can_frame(self.codec, fid, data, ns, direction, self.bus, ext), time.time_ns(), ns)
+
+    def close(self) -> None:
+        if self.queue is not None:
+            self.queue.close()
+
+
+# ---- world process: the truth -----------------------------------------------------------------
+
+
+class TruthLink:
+    """The world's bench-only publisher of snorkel/<id>/truth (a Zenoh peer that connects to the
+    station side; it never connects to the vehicle)."""
+
+    def __init__(self, vehicle_id: str, connect: str, wait_s: float = 0.0) -> None:
+        from drivers.link.config import LinkConfig, open_session
+        from drivers.link.telemetry import encoding_for
+
+        self.session = open_session(LinkConfig("station", vehicle_id, connect=(connect,)))
+        kind = keys.kind("truth")
+        self.pub = self.session.declare_publisher(keys.key(vehicle_id, "truth"), encoding=encoding_for(kind))
+        self.published = 0
+        if wait_s > 0:
+            deadline = time.monotonic() + wait_s
+            while not self.pub.matching_status.matching and time.monotonic() < deadline:
+                time.sleep(0.01)
+            if not self.pub.matching_status.matching:
+                _say(f"warning: no subscriber of snorkel/{vehicle_id}/truth within {wait_s:g} s; "
+                     "the world starts anyway (the truth of the first steps may not be recorded)")
+
+    def __call__(self, sample: Any) -> None:
+        self.pub.put(truth_message(sample, time.time_ns()).SerializeToString())
+        self.published += 1
+
+    def close(self) -> None:
+        try:
+            self.pub.undeclare()
+        finally:
+            self.session.close()
+
+
+# ---- bus runs: station recorder + processes ------------------------------------------------------
+
+
+class RecordedBusRun:
+    """World, vehicle and tether as processes (hil.transport.bus_run), recorded to ``log``.
+
+    ``during(procs, runner)`` runs while the bus run goes on (default: wait for it).
+    Returns (record, info) from :meth:`run`; ``self.counts`` has the recorded messages per kind.
+    """
+
+    def __init__(self, bench: Any, transport: str, kind: str, log: str | os.PathLike[str] | None, *,
+                 vehicle_id: str | None = None, tether_listen: str | None = None, headless: bool = True,
+                 telemetry_hz: float | None = None, extra_vehicle: Iterable[str] = ()) -> None:
+        from drivers.link.testing import free_port, unique_vehicle_id
+
+        self.bench = bench
+        self.transport = transport
+        self.kind = kind
+        self.log = Path(log) if log else None
+        self.vid = vehicle_id or unique_vehicle_id("run")
+        self.vehicle_ep = f"tcp/127.0.0.1:{free_port()}"
+        self.tether_ep = tether_listen or f"tcp/127.0.0.1:{free_port()}"
+        self.truth_ep = f"tcp/127.0.0.1:{free_port()}"
+        self.headless = headless
+        # every control step on the link, so the log holds control and thrusters at every instant
+        self.telemetry_hz = telemetry_hz or 1.0 / bench.ctrl.control_period_s
+        self.extra_vehicle = list(extra_vehicle)
+        self.counts: dict[str, int] = {}
+        self.tether: Any = None
+        self.recorder: Any = None
+        self.procs: list = []
+
+    def run(self, during: Callable[[list, threading.Thread], None] | None = None) -> tuple[Any, dict]:
+        from drivers.link.config import LinkConfig, open_session
+        from drivers.link.presence import PresenceWatcher
+        from hil.transport.bus_run import run_over_bus, snorkel_command
+        from station.recorder_sub import RECORDED, LinkRecorder
+
+        bench = self.bench
+        self.tether = subprocess.Popen(snorkel_command() + ["tether", "--listen", self.tether_ep,
+                                                            "--forward", self.vehicle_ep],
+                                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        extra = ["--vehicle-id", self.vid, "--link-listen", self.vehicle_ep, "--telemetry-hz",
+                 repr(self.telemetry_hz)] + self.extra_vehicle
+        if not self.headless:
+            extra.append("--station")
+        extra_world: list[str] = []
+        session = None
+        result: dict = {}
+        can_log = None
+        try:
+            if self.log is not None:
+                session = open_session(LinkConfig("station", self.vid, listen=(self.truth_ep,),
+                                                  connect=(self.tether_ep,)))
+                meta = run_metadata(bench, f"{self.transport}-{self.kind}", self.vid)
+                try:
+                    self.recorder = LinkRecorder(session, self.vid, str(self.log), meta,
+                                                 kinds=[k for k in RECORDED if k != "truth"],
+                                                 on_error=lambda e: _say(f"error: {e}; the run goes on "
+                                                                         "without recording"))
+                except LogError as err:
+                    _say(f"error: {err}; the run goes on without a log")
+                if self.recorder is not None:
+                    attach_configs(self.recorder.queue, bench)
+                    can_log = can_log_path(self.log)
+                    extra += ["--can-log", str(can_log)]
+                    extra_world = ["--vehicle-id", self.vid, "--link-connect", self.truth_ep, "--link-wait-s", "20"]
+
+            def bus() -> None:
+                try:
+                    result["run"] = run_over_bus(bench, self.transport, self.kind, extra_vehicle=extra,
+                                                 extra_world=extra_world, keep=self.procs)
+                except BaseException as err:  # noqa: BLE001 - re-raised below
+                    result["error"] = err
+
+            runner = threading.Thread(target=bus, name="bench-bus")
+            runner.start()
+            if self.recorder is not None:
+                # truth last: the world starts stepping when it sees this subscriber, and by then
+                # the telemetry subscriptions have reached the vehicle (its presence came back)
+                PresenceWatcher(session, self.vid, "vehicle").wait(True, 20.0)
+                self.recorder.add("truth")
+            if during is None:
+                runner.join()
+            else:
+                during(self.procs, runner)
+        finally:
+            if self.recorder is not None:
+                if "run" in result:
+                    rec, info = result["run"]
+                    self.recorder.queue.add_metadata("run_end", run_end(info, len(rec.control_cols.get("t", []))))
+                self.recorder.close()
+                self.counts = dict(self.recorder.counts)
+            if session is not None:
+                session.close()
+            self.tether.terminate()
+            try:
+                self.tether.wait(5)
+            except subprocess.TimeoutExpired:
+                self.tether.kill()
+        if "error" in result:
+            raise result["error"]
+        if self.recorder is not None and can_log is not None:
+            self._join_can(can_log)
+        return result.get("run", (None, None))
+
+    def _join_can(self, can_log: Path) -> None:
+        from drivers import logread
+
+        assert self.log is not None
+        if not can_log.exists():
+            _say(f"warning: the vehicle wrote no CAN log ({can_log}); {self.log} has no CAN frames")
+            return
+        tmp = self.log.with_name(self.log.stem + ".merging.mcap")
+        try:
+            inf = logread.merge(self.log, can_log, tmp)
+            os.replace(tmp, self.log)
+            can_log.unlink()
+        except (LogError, OSError) as err:
+            _say(f"error: joining the CAN log failed: {err}; the two parts stay: {self.log} and {can_log} "
+                 f"(join them with `snorkel-hil log merge`)")
+            tmp.unlink(missing_ok=True)
+            return
+        for c in inf.channels:
+            if c.schema_name == "snorkel.CanFrame":
+                self.counts["can"] = c.message_count
