@@ -106,4 +106,69 @@ def apply(v: VehicleSoftware, kind: str, fields: dict) -> str:
     raise Rejected(f"command '{kind}' is not handled by the vehicle")
 
 
-__all__ = ["PRESETS", "Rejected", "apply", "UNITS"]
+def _controllers(text: str) -> dict[str, str]:
+    """'afsm' (all DOFs) or 'yaw=afsm,heave=pi' (others keep the running law: not listed -> absent)."""
+    if "=" not in text:
+        if text not in CONTROLLERS:
+            raise Rejected(f"unknown controller '{text}' (expected {', '.join(CONTROLLERS)})")
+        return {d: text for d in DOFS}
+    out = {}
+    for part in text.split(","):
+        dof, _, name = (x.strip() for x in part.partition("="))
+        if dof not in DOFS:
+            raise Rejected(f"unknown dof '{dof}' in '{part}' (expected {', '.join(DOFS)})")
+        if name not in CONTROLLERS:
+            raise Rejected(f"unknown controller '{name}' in '{part}' (expected {', '.join(CONTROLLERS)})")
+        out[dof] = name
+    return out
+
+
+def start_scenario(v: VehicleSoftware, text: str, now_s: float):
+    """`NAME` or `NAME:CONTROLLERS` (e.g. `paper-5.2-square:yaw=afsm`): the scenario's references
+    (from configs/scenarios/NAME.toml, shifted to begin at now_s) and optionally controllers, all
+    validated before anything changes. Returns (Scenario, note); raises Rejected."""
+    from hil import config as C
+
+    name, _, ctl_text = (text or "").strip().partition(":")
+    names = C.scenario_names()
+    if name not in names:
+        raise Rejected(f"unknown scenario '{name}' (expected one of {', '.join(names)})")
+    try:
+        sc = C.load_scenario(name)
+        ctls = _controllers(ctl_text) if ctl_text else None
+    except C.ConfigError as err:
+        raise Rejected(str(err)) from None
+    refs = {}
+    for d in DOFS:
+        r = sc.reference_for(d)
+        _reference(d, r.shape, r.amplitude, r.offset, r.frequency_hz, r.kind)  # the operator's limits
+        refs[d] = r.model_copy(update={"start_s": now_s + r.start_s})
+    for d in DOFS:  # validated: apply
+        v.pilot.channels[d].set_reference(refs[d])
+        if ctls is not None and d in ctls:
+            v.pilot.select(d, ctls[d])
+    note = f"scenario {name} started at t={now_s:.2f} s"
+    if ctls is not None:
+        note += " with " + ",".join(f"{d}={c}" for d, c in ctls.items())
+    return sc, note
+
+
+def stop_scenario(v: VehicleSoftware) -> str:
+    """Hold: velocity references to zero, position references held where the reference is now."""
+    specs = {}
+    for d in DOFS:
+        ref = v.pilot.channels[d].reference
+        if ref.spec.kind == "position":
+            x = ref.x_d
+            if d == "heave":
+                x = min(1.75, max(0.25, x))
+            specs[d] = ReferenceSpec(shape="constant", kind="position", amplitude=0.0, offset=x)
+        else:
+            specs[d] = ReferenceSpec(shape="constant", kind="velocity", amplitude=0.0, offset=0.0)
+    for d, spec in specs.items():
+        v.pilot.channels[d].set_reference(spec)
+    return "scenario stopped: holding (" + ", ".join(
+        f"{d} {s.kind} {s.offset:.3g}" for d, s in specs.items()) + ")"
+
+
+__all__ = ["PRESETS", "Rejected", "apply", "start_scenario", "stop_scenario", "UNITS"]

@@ -7,14 +7,20 @@ link returns until the operator re-arms. Without a station (headless) failsafe i
 """
 from __future__ import annotations
 
+import math
 import threading
 import time
 
+import zenoh
+
 from drivers.link import keys
 from drivers.link.commands import CommandServer
+from drivers.link.fault_relay import forward_fault
 from drivers.link.config import LinkConfig, open_session
 from drivers.link.presence import PresenceWatcher, declare_presence
 from drivers.link.telemetry import TelemetryPublisher
+from drivers.proto import events_pb2 as E
+from drivers.proto import VehicleSnapshot
 from drivers.proto import events_pb2 as E
 from drivers.proto import telemetry_pb2 as T
 from hil import operator
@@ -25,7 +31,8 @@ from hil.thrusters import NAMES
 class VehicleLink:
     def __init__(self, vehicle_id: str, listen: str, station_mode: bool, telemetry_hz: float,
                  control_period_s: float, failsafe_s: float = 1.0, security=None, scenario: str = "",
-                 failsafe_action: str = "hold_depth"):
+                 failsafe_action: str = "hold_depth", config: dict | None = None,
+                 lease_ms: int = 500, world_timeout_s: float = 1.0):
         self.vehicle_id = vehicle_id
         self.lock = threading.RLock()
         self.vehicle = None
@@ -33,13 +40,31 @@ class VehicleLink:
         self.failsafe_s = failsafe_s
         self.failsafe_action = failsafe_action
         self.scenario = scenario
-        self.session = open_session(LinkConfig("vehicle", vehicle_id, listen=(listen,), security=security))
+        self.lease_s = lease_ms / 1000.0
+        self.world_timeout_s = world_timeout_s
+        self.config = dict(config or {})       # static part of the snapshot's TOML (procs: from the Bench)
+        self.port = None                       # the vehicle loop's FramePort (BusStats), set by procs
+        self.transport = ""
+        self.control_period_s = control_period_s
+        self.telemetry_hz = telemetry_hz
+        self._scenario_start_s = 0.0
+        self._scenario_s = float(self.config.get("scenario", {}).get("duration_s", 0.0) or 0.0)
+        self._last: dict[str, object] = {}      # latest message per kind (snapshot)
+        self._bus_every = max(1, round(1.0 / control_period_s))
+        self._bus_prev: tuple[float, int] | None = None
+        self._sim_time_s = 0.0
+        self.session = open_session(LinkConfig("vehicle", vehicle_id, listen=(listen,), security=security,
+                                               lease_ms=lease_ms))
         self.pub = TelemetryPublisher(self.session, vehicle_id)
         self.token = declare_presence(self.session, vehicle_id, "vehicle")
         self.station = PresenceWatcher(self.session, vehicle_id, "station")
         self.server = CommandServer(self.session, vehicle_id, self._handle)
+        self.snapshots_served = 0
+        self._config_q = self.session.declare_queryable(keys.key(vehicle_id, "config"), self._on_config,
+                                                        complete=True)
         self.every = max(1, round(1.0 / (telemetry_hz * control_period_s)))
         self._station_lost_at: float | None = None
+        self._station_seen_at = time.monotonic()
         self.events: list[str] = []
 
     # -- commands ----------------------------------------------------------------------------
@@ -47,22 +72,115 @@ class VehicleLink:
         kind = cmd.WhichOneof("kind")
         if kind is None:
             return False, "command has no kind"
+        if kind == "inject_fault":
+            return self._inject_fault(cmd)
+        if kind == "marker":
+            text = cmd.marker.text.strip()
+            if not text or len(text) > 200 or not text.isprintable():
+                return False, "marker text must be 1..200 printable characters"
+            self._event(f"MARKER: {text}", source="station")
+            return True, f"marker at t={self._sim_time_s:.2f} s"
         with self.lock:
             if self.vehicle is None:
                 return False, "vehicle not running yet (waiting for the first CAN step)"
             fields = {f.name: v for f, v in getattr(cmd, kind).ListFields()}
             try:
-                note = operator.apply(self.vehicle, kind, fields)
+                if kind == "start_scenario":
+                    sc, note = operator.start_scenario(self.vehicle, cmd.start_scenario.name, self._sim_time_s)
+                    self.scenario, self._scenario_start_s, self._scenario_s = sc.name, self._sim_time_s, sc.duration_s
+                elif kind == "stop_scenario":
+                    note = operator.stop_scenario(self.vehicle)
+                    self.scenario = ""
+                else:
+                    note = operator.apply(self.vehicle, kind, fields)
             except operator.Rejected as err:
                 return False, str(err)
             except (ValueError, TypeError) as err:
                 return False, f"invalid {kind}: {err}"
         self._event(f"command {cmd.id} {kind}: {note}")
+        if kind in ("arm", "disarm", "emergency_stop", "rearm", "start_scenario", "stop_scenario"):
+            self._publish_mode()
         return True, note
 
-    def _event(self, text: str) -> None:
+    def _inject_fault(self, cmd) -> tuple[bool, str]:
+        """Validated here, applied by the world (bench): the reply says applied only if it was."""
+        from hil.faults import fault_command_spec  # pure validation (no plant)
+
+        f = cmd.inject_fault
+        try:
+            fault_command_spec(f.node, f.kind, f.value, f.duration_s)
+        except ValueError as err:
+            return False, str(err)
+        applied, reason = forward_fault(self.session, self.vehicle_id, f, self.world_timeout_s)
+        self._event(f"command {cmd.id} inject_fault {f.kind} on {f.node}: "
+                    f"{'applied' if applied else 'rejected'} ({reason})", severity="info" if applied else "warning")
+        return applied, reason
+
+    def _event(self, text: str, source: str = "vehicle", severity: str = "info") -> None:
         self.events.append(text)
-        self.pub.put("events", E.Event(stamp_ns=time.time_ns(), source="vehicle", severity="info", text=text))
+        self._put("events", E.Event(stamp_ns=time.time_ns(), sim_time_s=self._sim_time_s, source=source,
+                                    severity=severity, text=text))
+
+    def _put(self, kind: str, msg) -> None:
+        if kind != "events":
+            self._last[kind] = msg
+        self.pub.put(kind, msg)
+
+    def _mode_msg(self) -> T.Mode:
+        v = self.vehicle
+        progress = 0.0
+        if self.scenario and self._scenario_s > 0:
+            progress = min(1.0, max(0.0, (self._sim_time_s - self._scenario_start_s) / self._scenario_s))
+        if v is None:
+            return T.Mode(stamp_ns=time.time_ns(), mode="disarmed" if self.station_mode else "armed",
+                          reason="waiting for the first CAN step", scenario=self.scenario,
+                          failsafe_action=self.failsafe_action)
+        return T.Mode(stamp_ns=time.time_ns(), sim_time_s=self._sim_time_s, mode=v.mode, reason=v.mode_reason,
+                      scenario=self.scenario, scenario_progress=progress, failsafe_action=v.failsafe_action)
+
+    def _publish_mode(self) -> None:
+        self._put("mode", self._mode_msg())
+
+    # -- late joiner: snapshot of configuration and state ----------------------------------------
+    def config_toml(self) -> str:
+        """The configuration the vehicle runs now: the launch config plus the live controllers,
+        gains and references per DOF (commands change them)."""
+        cfg = dict(self.config)
+        cfg["link"] = {"vehicle_id": self.vehicle_id, "station_mode": self.station_mode,
+                       "telemetry_hz": self.telemetry_hz, "control_period_s": self.control_period_s,
+                       "failsafe_s": self.failsafe_s, "failsafe_action": self.failsafe_action,
+                       "lease_ms": int(self.lease_s * 1000), "running_scenario": self.scenario}
+        v = self.vehicle
+        if v is not None:
+            live = {}
+            for d, ch in v.pilot.channels.items():
+                ctl = ch.controllers[ch.active]
+                gains = {g: float(getattr(ctl, a)) for g, a in (("Kp", "kp"), ("Ki", "ki"), ("lambda", "lam"),
+                                                                 ("eta", "eta"), ("B", "B")) if hasattr(ctl, a)}
+                spec = ch.reference.spec
+                live[d] = {"controller": ch.active, "gains": gains,
+                           "reference": {k: getattr(spec, k) for k in ("shape", "kind", "amplitude", "offset",
+                                                                         "frequency_hz", "start_s")}}
+            cfg["live"] = live
+        return to_toml(cfg)
+
+    def snapshot(self) -> VehicleSnapshot:
+        with self.lock:
+            snap = VehicleSnapshot(stamp_ns=time.time_ns(), vehicle_id=self.vehicle_id,
+                                   config_toml=self.config_toml(), software_version=_version())
+            snap.mode.CopyFrom(self._mode_msg())
+            for kind, field in (("control", "control"), ("state", "state"), ("thrusters", "thrusters"),
+                                ("nodes", "nodes"), ("bus", "bus")):
+                m = self._last.get(kind)
+                if m is not None:
+                    getattr(snap, field).CopyFrom(m)
+        return snap
+
+    def _on_config(self, query) -> None:
+        snap = self.snapshot()
+        self.snapshots_served += 1
+        query.reply(query.key_expr, snap.SerializeToString(),
+                    encoding=_SNAP_ENCODING)
 
     # -- per control step ----------------------------------------------------------------
     def attach(self, vehicle) -> None:
@@ -74,16 +192,22 @@ class VehicleLink:
 
     def on_step(self, k: int, out, n_steps: int, sim_time_s: float) -> None:
         v = self.vehicle
+        self._sim_time_s = sim_time_s
         if self.station_mode:
             now = time.monotonic()
             if self.station.present:
                 self._station_lost_at = None
+                self._station_seen_at = now
             elif self._station_lost_at is None:
-                self._station_lost_at = now
+                # a silent link is noticed one lease after it went silent: count from then
+                self._station_lost_at = max(self._station_seen_at, now - self.lease_s)
             elif v.mode == "armed" and now - self._station_lost_at > self.failsafe_s:
                 with self.lock:
                     v.set_mode("failsafe", f"station link lost for more than {self.failsafe_s:g} s")
-                self._event(f"FAILSAFE: {v.mode_reason}; action {v.failsafe_action}")
+                self._event(f"FAILSAFE: {v.mode_reason}; action {v.failsafe_action}", severity="warning")
+                self._publish_mode()
+        if k % self._bus_every == 0 and self.port is not None:
+            self._publish_bus(sim_time_s)
         if k % self.every:
             return
         stamp = time.time_ns()
@@ -100,9 +224,9 @@ class VehicleLink:
                          tau_applied=applied[d],
                          saturated=any(abs(x) >= v.pilot.alloc.thrust_max_N - 1e-6 for x in cs.demand_N),
                          f_hat=o.f_hat, g_hat=o.g_hat, theta_f_norm=o.theta_f_norm, theta_g_norm=o.theta_g_norm)
-        self.pub.put("control", ctl)
+        self._put("control", ctl)
         s = v.inputs.sensors
-        self.pub.put("state", T.VehicleState(stamp_ns=stamp, sim_time_s=sim_time_s, u_m_s=s.surge_m_s,
+        self._put("state", T.VehicleState(stamp_ns=stamp, sim_time_s=sim_time_s, u_m_s=s.surge_m_s,
                                              v_m_s=s.sway_m_s, w_m_s=s.heave_velocity_m_s, r_rad_s=s.yaw_rate_rad_s,
                                              depth_m=s.depth_m, heading_rad=s.heading_rad,
                                              yaw_unwrapped_rad=cs.positions["yaw"]))
@@ -112,18 +236,31 @@ class VehicleLink:
             th.thrusters.add(name=n, thrust_setpoint_N=out.setpoints_N[i], prop_speed_rad_s=st.prop_speed_rad_s,
                              prop_speed_setpoint_rad_s=st.prop_speed_setpoint_rad_s, current_A=st.current_A,
                              saturated=abs(cs.demand_N[i]) > v.pilot.alloc.thrust_max_N, fault_bits=st.fault_bits)
-        self.pub.put("thrusters", th)
+        self._put("thrusters", th)
         nh = T.NodeHealth(stamp_ns=stamp, sim_time_s=sim_time_s)
         for n, state in out.node_states.items():
             last = v.inputs.last_heartbeat_s.get(n)
             nh.nodes.add(name=n, state=state, heartbeat_age_s=(sim_time_s - last) if last is not None else -1.0)
-        self.pub.put("nodes", nh)
-        self.pub.put("mode", T.Mode(stamp_ns=stamp, sim_time_s=sim_time_s, mode=v.mode, reason=v.mode_reason,
-                                    scenario=self.scenario, scenario_progress=min(1.0, (k + 1) / n_steps),
-                                    failsafe_action=v.failsafe_action))
+        self._put("nodes", nh)
+        self._publish_mode()
+
+    def _publish_bus(self, sim_time_s: float) -> None:
+        p = self.port
+        now, frames = time.monotonic(), p.received + p.sent
+        load = 0.0
+        if self._bus_prev is not None and now > self._bus_prev[0]:
+            rate = (frames - self._bus_prev[1]) / (now - self._bus_prev[0])
+            nominal = p.codec.nominal_rates_per_s()
+            total = sum(nominal.values())
+            if total > 0:  # the DBC's frame mix, scaled to the measured frame rate (rx + tx)
+                load = p.codec.bus_load_percent(nominal) * rate / total
+        self._bus_prev = (now, frames)
+        self._put("bus", T.BusStats(stamp_ns=time.time_ns(), sim_time_s=sim_time_s, frames_rx=p.received,
+                                    frames_tx=p.sent, bad_frames_by_kind={k: int(n) for k, n in p.bad.as_dict().items()},
+                                    bus_load_percent=load, transport=self.transport))
 
     def close(self) -> None:
-        for c in (self.server, self.station, self.pub):
+        for c in (self.server, self.station, self.pub, self._config_q):
             try:
                 c.close()
             except Exception:  # noqa: BLE001 - closing on the way out
@@ -135,4 +272,64 @@ class VehicleLink:
         self.session.close()
 
 
-__all__ = ["VehicleLink", "keys"]
+_SNAP_ENCODING = zenoh.Encoding.APPLICATION_PROTOBUF.with_schema(VehicleSnapshot.DESCRIPTOR.full_name)
+
+
+def bench_config(bench) -> dict:
+    """The static part of the snapshot's TOML: what the vehicle was launched with."""
+    return {"scenario": {**bench.scenario.model_dump(mode="json"),
+                         "file": str(getattr(bench, "scenario_path", "") or "")},
+            "controllers": dict(bench.controllers), "seed": bench.seed,
+            "controllers_config": bench.ctrl.model_dump(mode="json")}
+
+
+def _version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("snorkel-hil")
+    except Exception:  # noqa: BLE001 - not installed as a distribution
+        return "dev"
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        if isinstance(v, float) and not math.isfinite(v):
+            return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
+        return repr(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return '"' + str(v).replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+
+
+def to_toml(d: dict, prefix: str = "") -> str:
+    """A small TOML writer for nested dicts of scalars and lists (None values left out)."""
+    lines, tables = [], []
+    for k, v in d.items():
+        if v is None:
+            continue
+        if isinstance(v, dict):
+            tables.append((k, v))
+        elif isinstance(v, (list, tuple)) and v and all(isinstance(x, dict) for x in v):
+            tables.append((k, list(v)))
+        else:
+            lines.append(f"{_key(k)} = {_toml_value(v)}")
+    out = "\n".join(lines) + ("\n" if lines else "")
+    for k, v in tables:
+        name = f"{prefix}.{_key(k)}" if prefix else _key(k)
+        if isinstance(v, list):
+            for item in v:
+                out += f"\n[[{name}]]\n" + to_toml(item, name)
+        else:
+            out += f"\n[{name}]\n" + to_toml(v, name)
+    return out
+
+
+def _key(k) -> str:
+    k = str(k)
+    return k if k and all(c.isalnum() or c in "-_" for c in k) else '"' + k.replace('"', '\\"') + '"'
+
+
+__all__ = ["VehicleLink", "bench_config", "keys", "to_toml"]

@@ -18,7 +18,7 @@ from hil.errors import ConfigError
 PREFIX = "snorkel"
 _ID_RE = re.compile(r"^[A-Za-z0-9_\-]{1,64}$")
 
-Direction = Literal["vehicle->station", "station->vehicle", "world->bench", "both"]
+Direction = Literal["vehicle->station", "station->vehicle", "world->bench", "vehicle->world", "both"]
 Pattern = Literal["pub/sub", "query", "liveliness"]
 
 
@@ -63,6 +63,8 @@ KINDS: tuple[KeyKind, ...] = (
             "commands: query payload Command, reply payload CommandReply"),
     KeyKind("config", proto.VehicleSnapshot, "query", "station->vehicle", None, False,
             "late-joiner query: empty query, reply VehicleSnapshot"),
+    KeyKind("world/fault", proto.InjectFault, "query", "vehicle->world", None, False,
+            "bench only: the vehicle forwards an operator InjectFault to the world; reply CommandReply"),
     KeyKind("presence/vehicle", None, "liveliness", "vehicle->station", None, True,
             "liveliness token of the vehicle"),
     KeyKind("presence/station", None, "liveliness", "station->vehicle", None, False,

@@ -23,6 +23,8 @@ def add_process_arguments(p: argparse.ArgumentParser) -> None:
                    help="world: inject a node fault (repeatable; added to the scenario's [[faults]])")
     p.add_argument("--health-json", default=None, metavar="PATH",
                    help="vehicle: write node states and safe action of every step here at exit")
+    p.add_argument("--control-period", type=float, default=None, metavar="S",
+                   help="override controllers.toml control_period_s (give both sides the same), e.g. 0.02")
     g = p.add_argument_group("Zenoh link (vehicle)")
     g.add_argument("--vehicle-id", default=None, help="publish telemetry under snorkel/<ID>/... (enables the link)")
     g.add_argument("--link-listen", default=None, metavar="ENDPOINT", help="e.g. tcp/127.0.0.1:7447")
@@ -77,6 +79,8 @@ def run_side(args, side: str) -> int:
 
     stop = _Stop()
     bench = Bench.load(args.scenario, args.controller, args.plant, args.seed)
+    if getattr(args, "control_period", None):
+        bench.ctrl = type(bench.ctrl).model_validate({**bench.ctrl.model_dump(), "control_period_s": args.control_period})
     if args.fault:
         from hil.faults import parse_fault
 
@@ -117,11 +121,13 @@ def run_side(args, side: str) -> int:
                              args.channel or handle.transport)
             link = None
             if args.vehicle_id:
-                from hil.vehicle_link import VehicleLink
+                from hil.vehicle_link import VehicleLink, bench_config
 
                 link = VehicleLink(args.vehicle_id, args.link_listen or "tcp/127.0.0.1:7447", args.station,
                                    args.telemetry_hz, bench.ctrl.control_period_s, args.failsafe_s,
-                                   scenario=bench.scenario.name, failsafe_action=args.failsafe_action)
+                                   scenario=bench.scenario.name, failsafe_action=args.failsafe_action,
+                                   config=bench_config(bench))
+                link.port, link.transport = port, handle.transport
             try:
                 record, stats = run_vehicle(bench, port, args.clock, bench.n_steps, stop=stop, link=link,
                                             on_step=on_step if args.health_json else None)
