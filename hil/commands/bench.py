@@ -36,7 +36,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from drivers import netns
     from drivers.bus import resolve_kind
-    from drivers.link.config import LinkConfig
     from drivers.link.testing import unique_vehicle_id
     from hil.commands.common import metrics_table
     from hil.run_log import RecordedBusRun
@@ -58,13 +57,10 @@ def run(args: argparse.Namespace) -> int:
     during = None
     if not args.headless:
         def during(procs, runner) -> None:
-            from station.app import StationApp  # the TUI (issue 5); it declares the station's presence
+            # the TUI (issue 5); however it ends, world and vehicle are stopped (station/bench_tui.py)
+            from station.bench_tui import run_station
 
-            StationApp(vid, link=LinkConfig("station", vid, connect=(rb.tether_ep,)), log_dir=str(log.parent)).run()
-            for p in procs:
-                if p.poll() is None:
-                    p.terminate()
-            runner.join(10)
+            run_station(vid, rb.tether_ep, procs, runner, log_dir=log.parent)
     record, info = rb.run(during)
     log_ok = rb.recorder is not None and rb.recorder.queue.error is None
     if record is None:
