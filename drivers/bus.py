@@ -22,9 +22,12 @@ is the same rule as a callable for code that reads a raw bus.
 """
 from __future__ import annotations
 
+import functools
 import os
 import re
+import select
 import socket
+import struct
 import time
 from collections.abc import Iterable
 from pathlib import Path
@@ -89,6 +92,11 @@ def peek_arbitration_id(data: bytes) -> int | None:
     return None
 
 
+_SO_TIMESTAMPNS = 35                    # as python-can's udp_multicast sets it (SOL_SOCKET)
+_TIMESPEC = struct.Struct("@ll")
+
+
+@functools.cache
 def _udp_bus_class():
     from can.interfaces.udp_multicast import UdpMulticastBus
     from can.interfaces.udp_multicast.utils import unpack_message
@@ -105,20 +113,43 @@ def _udp_bus_class():
             self.dropped = 0
 
         def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
-            result = self._multicast.recv(timeout)
-            if not result:
-                return None, False
-            data, _, timestamp = result
-            if self.drop_ids and peek_arbitration_id(data) in self.drop_ids:
-                self.dropped += 1
-                return None, False
-            try:
-                msg = unpack_message(data, replace={"timestamp": timestamp}, check=True)
-            except Exception as err:  # noqa: BLE001 - anything msgpack or can.Message rejects
-                raise NotCanDatagram(f"not a python-can frame ({len(data)} bytes): {err}") from err
-            if self._can_protocol is not can.CanProtocol.CAN_FD and msg.is_fd:
-                return None, False
-            return msg, False
+            # Read whatever is queued without a select() per datagram (MSG_DONTWAIT), skip own ids
+            # before parsing timestamp or msgpack, and wait in select() only when the queue is empty.
+            mc = self._multicast
+            sock, anc, nsec = mc._socket, mc.received_ancillary_buffer_size, mc.timestamp_nanosecond
+            drop = self.drop_ids
+            deadline = None if timeout is None else time.monotonic() + timeout
+            while True:
+                try:
+                    data, ancdata, _flags, _addr = sock.recvmsg(mc.max_buffer, anc, socket.MSG_DONTWAIT)
+                except (BlockingIOError, InterruptedError):
+                    left = None if deadline is None else deadline - time.monotonic()
+                    if left is not None and left <= 0:
+                        return None, False
+                    try:
+                        if not select.select([sock], [], [], left)[0]:
+                            return None, False
+                    except OSError as exc:
+                        raise can.CanOperationError(f"Failed to wait for IP/UDP socket: {exc}") from exc
+                    continue
+                except OSError as exc:
+                    raise can.CanOperationError(f"failed to receive from IP/UDP socket: {exc}") from exc
+                if drop and peek_arbitration_id(data) in drop:
+                    self.dropped += 1
+                    continue
+                timestamp = None
+                if nsec and len(ancdata) == 1 and ancdata[0][1] == _SO_TIMESTAMPNS:
+                    sec, ns = _TIMESPEC.unpack_from(ancdata[0][2])
+                    timestamp = sec + ns * 1e-9
+                if timestamp is None:
+                    timestamp = time.time()
+                try:
+                    msg = unpack_message(data, replace={"timestamp": timestamp}, check=True)
+                except Exception as err:  # noqa: BLE001 - anything msgpack or can.Message rejects
+                    raise NotCanDatagram(f"not a python-can frame ({len(data)} bytes): {err}") from err
+                if self._can_protocol is not can.CanProtocol.CAN_FD and msg.is_fd:
+                    continue
+                return msg, False
 
     return SnorkelUdpBus
 

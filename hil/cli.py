@@ -52,6 +52,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if cmd is None:
         parser.print_help()
         return 0 if not argv or argv[0] in ("-h", "--help") else 2
+    from hil.commands.early_netns import maybe_reexec
+
+    maybe_reexec(cmd, argv)  # udp bus: into the private namespace before importing anything heavy
     module = importlib.import_module(COMMANDS[cmd][0])
     sub = argparse.ArgumentParser(prog=f"snorkel-hil {cmd}", description=COMMANDS[cmd][1])
     sub.add_argument("--debug", action="store_true", help="show tracebacks")

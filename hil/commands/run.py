@@ -15,7 +15,30 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--log", default=None, metavar="PATH", help="record the run to this MCAP file (hil/run_log.py; exit 1 if it could not be written)")
 
 
+def _run_bus(args: argparse.Namespace) -> int:
+    """`--transport lockstep|realtime`: start world and vehicle first (they need only these
+    arguments) and load the bench here while they start up."""
+    from hil.transport.bus_run import run_over_bus
+
+    child = [args.scenario] + [a for k, v in (("--controller", args.controller), ("--plant", args.plant),
+                                              ("--seed", args.seed)) if v is not None for a in (k, str(v))]
+
+    def load():
+        from hil.runner import Bench
+
+        return Bench.load(args.scenario, args.controller, args.plant, args.seed)
+
+    record, info = run_over_bus(load, args.transport, args.bus, argv=sys.argv[1:], child_args=child)
+    from hil.runner import result_json
+
+    result = result_json(info.pop("bench"), record, info, measured=args.measured)
+    print(json.dumps(result, indent=2) if args.json else metrics_table(result))
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.transport != "inproc" and not args.log:
+        return _run_bus(args)
     from hil.runner import Bench, result_json, run_inproc
 
     bench = Bench.load(args.scenario, args.controller, args.plant, args.seed)
