@@ -53,7 +53,8 @@ class VehicleLink:
         self._bus_every = max(1, round(1.0 / control_period_s))
         self._bus_prev: tuple[float, int] | None = None
         self._sim_time_s = 0.0
-        self.session = open_session(LinkConfig("vehicle", vehicle_id, listen=(listen,), security=security,
+        eps = tuple(e for e in listen.split(",") if e)   # e.g. "tcp/127.0.0.1:A,udp/127.0.0.1:B"
+        self.session = open_session(LinkConfig("vehicle", vehicle_id, listen=eps, security=security,
                                                lease_ms=lease_ms))
         self.pub = TelemetryPublisher(self.session, vehicle_id)
         self.token = declare_presence(self.session, vehicle_id, "vehicle")
@@ -65,6 +66,8 @@ class VehicleLink:
         self.every = max(1, round(1.0 / (telemetry_hz * control_period_s)))
         self._station_lost_at: float | None = None
         self._station_seen_at = time.monotonic()
+        self._station_noticed_at = 0.0
+        self._station_seen = False
         self.events: list[str] = []
 
     # -- commands ----------------------------------------------------------------------------
@@ -196,15 +199,22 @@ class VehicleLink:
         if self.station_mode:
             now = time.monotonic()
             if self.station.present:
+                if self._station_lost_at is not None or not self._station_seen:
+                    self._station_seen_at = now       # (re)arrival: never count a loss from before it
+                self._station_seen = True
                 self._station_lost_at = None
-                self._station_seen_at = now
             elif self._station_lost_at is None:
                 # a silent link is noticed one lease after it went silent: count from then
-                self._station_lost_at = max(self._station_seen_at, now - self.lease_s)
+                noticed = self.station.last_change_s or now
+                self._station_lost_at = max(self._station_seen_at, noticed - self.lease_s)
+                self._station_noticed_at = noticed
             elif v.mode == "armed" and now - self._station_lost_at > self.failsafe_s:
                 with self.lock:
                     v.set_mode("failsafe", f"station link lost for more than {self.failsafe_s:g} s")
-                self._event(f"FAILSAFE: {v.mode_reason}; action {v.failsafe_action}", severity="warning")
+                wall = time.time_ns() / 1e9
+                self._event(f"FAILSAFE: {v.mode_reason}; action {v.failsafe_action} (wall {wall:.3f}: silent since "
+                            f"{wall - (now - self._station_lost_at):.3f}, noticed {wall - (now - self._station_noticed_at):.3f})",
+                            severity="warning")
                 self._publish_mode()
         if k % self._bus_every == 0 and self.port is not None:
             self._publish_bus(sim_time_s)
@@ -280,7 +290,7 @@ def bench_config(bench) -> dict:
     return {"scenario": {**bench.scenario.model_dump(mode="json"),
                          "file": str(getattr(bench, "scenario_path", "") or "")},
             "controllers": dict(bench.controllers), "seed": bench.seed,
-            "controllers_config": bench.ctrl.model_dump(mode="json")}
+            "controllers_config": bench.ctrl.model_dump(mode="json", by_alias=True)}
 
 
 def _version() -> str:

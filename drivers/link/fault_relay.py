@@ -76,3 +76,35 @@ def forward_fault(session: zenoh.Session, vehicle_id: str, msg: InjectFault, tim
             return False, "world sent an undecodable reply"
         return out.applied, ("world: " + out.reason)
     return False, f"world did not answer within {timeout_s:g} s (is the world on the link?)"
+
+
+class WorldFaultLink:
+    """The world process's bench-side session for operator faults (``snorkel-hil world
+    --vehicle-id ID --fault-connect <the vehicle's --link-listen>``): ``attach(world)`` declares the
+    queryable that applies faults through ``hil.faults.apply_fault_command`` at the world's next
+    control instant, waiting at most ``wait_s`` for the world's loop to take it."""
+
+    def __init__(self, vehicle_id: str, connect: str, wait_s: float = 0.5) -> None:
+        from drivers.link.config import LinkConfig, open_session
+
+        self.vehicle_id = vehicle_id
+        self.wait_s = wait_s
+        self.session = open_session(LinkConfig("station", vehicle_id, connect=(connect,)))
+        self.server: FaultRelayServer | None = None
+
+    def attach(self, world) -> None:
+        from hil.faults import apply_fault_command
+
+        self.server = FaultRelayServer(self.session, self.vehicle_id,
+                                       lambda m: apply_fault_command(world, m, wait_s=self.wait_s))
+
+    def counts(self) -> dict[str, int]:
+        s = self.server
+        return {"applied": s.applied if s else 0, "rejected": s.rejected if s else 0}
+
+    def close(self) -> None:
+        try:
+            if self.server is not None:
+                self.server.close()
+        finally:
+            self.session.close()

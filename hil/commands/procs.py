@@ -41,7 +41,9 @@ def add_process_arguments(p: argparse.ArgumentParser) -> None:
                    help="world: wait up to this long for the truth's subscriber before the first step")
     g.add_argument("--can-log", default=None, metavar="MCAP",
                    help="vehicle: record every CAN frame sent and received (raw and decoded) to this MCAP")
-
+    g.add_argument("--fault-connect", default=None, metavar="ENDPOINT",
+                   help="world: answer the vehicle's operator faults (snorkel/<--vehicle-id>/world/fault) "
+                        "over a bench-side session to this endpoint (the vehicle's --link-listen)")
 
 
 class _Stop:
@@ -80,7 +82,7 @@ def run_side(args, side: str) -> int:
     stop = _Stop()
     bench = Bench.load(args.scenario, args.controller, args.plant, args.seed)
     if getattr(args, "control_period", None):
-        bench.ctrl = type(bench.ctrl).model_validate({**bench.ctrl.model_dump(), "control_period_s": args.control_period})
+        bench.ctrl = type(bench.ctrl).model_validate({**bench.ctrl.model_dump(by_alias=True), "control_period_s": args.control_period})
     if args.fault:
         from hil.faults import parse_fault
 
@@ -105,10 +107,20 @@ def run_side(args, side: str) -> int:
 
                 truth = TruthLink(args.vehicle_id, args.link_connect, args.link_wait_s)
             try:
-                record, stats = run_world(bench, port, args.clock, args.timeout, stop, on_truth=truth)
+                faults = None
+                if args.vehicle_id and args.fault_connect:
+                    from drivers.link.fault_relay import WorldFaultLink
+
+                    faults = WorldFaultLink(args.vehicle_id, args.fault_connect)
+                record, stats = run_world(bench, port, args.clock, args.timeout, stop, on_truth=truth,
+                                          on_world=faults.attach if faults is not None else None)
             finally:
                 if truth is not None:
                     truth.close()
+                if faults is not None:
+                    faults.close()
+            if faults is not None:
+                stats["operator_faults"] = faults.counts()
             cols = record.truth_cols
         else:
             from hil.transport.vehicle_loop import run_vehicle

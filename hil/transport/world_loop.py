@@ -21,11 +21,14 @@ def wait_for_vehicle(port: FramePort, timeout_s: float) -> None:
 
 
 def run_world(bench: Bench, port: FramePort, clock: str, timeout_s: float = 5.0, stop=lambda: False,
-              on_truth=None):
+              on_truth=None, on_world=None):
     """Run the scenario; returns (RunRecord with the truth half, stats dict). ``on_truth(sample)``
-    gets the TruthSample of every control instant (hil.run_log.TruthLink publishes it)."""
+    gets the TruthSample of every control instant (hil.run_log.TruthLink publishes it);
+    ``on_world(world)`` gets the World once, before the first step (operator faults: WorldFaultLink)."""
     codec = port.codec
     world = bench.make_world(codec)
+    if on_world is not None:
+        on_world(world)
     record = bench.make_record()
     period = bench.ctrl.control_period_s
     period_ms = int(round(period * 1000))
