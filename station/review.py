@@ -618,7 +618,7 @@ def write_synthetic_log(
             v += rng.normal(0, 0.003)
             vel[d][k] = v
             pos[d][k] = pos[d][k - 1] + 0.5 * (vel[d][k - 1] + v) * period_s
-    # surge distance as the log defines it without a surge_distance_m field: trapezoid of u
+    # surge distance (TruthState.surge_distance_m): the trapezoid of u, as the plant integrates it here
     surge_dist = pos["surge"]
     heading = (pos["yaw"] + np.pi) % (2 * np.pi) - np.pi
     xs = np.zeros(n)
@@ -680,7 +680,7 @@ def write_synthetic_log(
                 stamp_ns=lt, sim_time_s=tk, x_m=xs[k], y_m=ys[k], depth_m=pos["heave"][k], heading_rad=heading[k],
                 yaw_unwrapped_rad=pos["yaw"][k], u_m_s=vel["surge"][k], v_m_s=0.0, w_m_s=vel["heave"][k],
                 r_rad_s=vel["yaw"][k], prop_speed_rad_s=list(np.sign(sp[k]) * np.sqrt(np.abs(sp[k]) / tmax) * 314.0),
-                thrust_N=list(sp[k]), thruster_names=list(THRUSTER_NAMES),
+                thrust_N=list(sp[k]), thruster_names=list(THRUSTER_NAMES), surge_distance_m=surge_dist[k],
                 contact={"surface": False, "bottom": False, "wall": bool(abs(xs[k]) >= 0.6 or abs(ys[k]) >= 0.6)},
             ), lt)
             c = proto.Control(stamp_ns=lt + 200_000, sim_time_s=tk, step=k)

@@ -29,7 +29,7 @@ def test_metrics_from_log_equal_dof_metrics_on_written_arrays(tmp_path: Path) ->
     run = run_log(tmp_path, 40.0)
     assert {c.topic for c in logread.info(run.path).channels} >= {topic(k) for k in ("control", "truth", "thrusters")}
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", LogWarning)  # no surge_distance_m in TruthState: integral of u
+        warnings.simplefilter("ignore", LogWarning)  # logs without TruthState.surge_distance_m warn (integral of u)
         got = metrics_from_log(run.path)
     exp = _expected(run)
     assert set(got["dofs"]) == set(DOFS)
@@ -99,7 +99,7 @@ def test_cli_log_metrics_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     got = json.loads(out)
     exp = _expected(run)
     assert got["dofs"]["yaw"]["position_error"] == pytest.approx(exp["yaw"]["position_error"], rel=1e-9)
-    assert "surge_distance_m" in err  # the approximation is said, on stderr
+    assert "warning" not in err  # TruthState.surge_distance_m is recorded: nothing approximated
     assert main(["log", "metrics", run.path]) == 0
     assert "position_error" in capsys.readouterr().out
     assert main(["log", "metrics", str(tmp_path / "nope.mcap")]) == 2
