@@ -5,8 +5,8 @@ Data flow: ``LinkClient`` (its own thread, owns the Zenoh session) posts
 handlers here feed ``VehicleModel`` and nothing else.  A timer at
 ``redraw_hz`` (12 Hz default) copies the model's immutable views into the
 widgets' reactive attributes; the widgets redraw in their ``watch_`` handlers.
-The plots (plotext, ~10 ms each) are refreshed every ``plot_every``-th redraw
-(``plot_hz``, 2 Hz default) so the whole app stays well under a quarter core.
+The plots (braille, station/widgets/plot.py, < 1 ms each) are refreshed at every redraw
+by default (``plot_hz`` lowers that), and the whole app stays under a quarter core.
 So the screen shows only what the vehicle sent, at a fixed rate, whatever the
 telemetry rate.
 
@@ -101,14 +101,14 @@ class StationApp(App[None]):
 
     def __init__(self, vehicle_id: str = "demo", *, link: LinkConfig | None = None, client: Any = None,
                  model: VehicleModel | None = None, redraw_hz: float = 12.0, log_dir: Path | str = "logs",
-                 plot_hz: float = 2.0, on_redraw: Callable[["StationApp"], None] | None = None) -> None:
+                 plot_hz: float | None = None, on_redraw: Callable[["StationApp"], None] | None = None) -> None:
         super().__init__()
         self.vehicle_id = vehicle_id
         self.model = model if model is not None else VehicleModel(vehicle_id)
         self._link_config = link
         self.client = client
         self.redraw_hz = redraw_hz
-        self.plot_every = max(1, round(redraw_hz / plot_hz))
+        self.plot_every = 1 if plot_hz is None else max(1, round(redraw_hz / plot_hz))  # None: every redraw
         self.plot_points = 120
         self.log_dir = log_dir
         self.on_redraw = on_redraw

@@ -313,12 +313,14 @@ class VehicleModel:
             return DofView(dof)
         tr = self._traces[dof]
         n = len(tr.t) if max_points > 0 else 0
+        # lists once: indexing the middle of a deque is O(n) per access
+        tt, rr, mm = (list(tr.t), list(tr.ref), list(tr.meas)) if n else ((), (), ())
         step = max(1, math.ceil(n / max_points)) if n else 1
-        t0 = tr.t[-1] if n else 0.0
+        t0 = tt[-1] if n else 0.0
         idx = range(n - 1, -1, -step)
-        ts = tuple(tr.t[i] - t0 for i in reversed(idx))
-        ref = tuple(tr.ref[i] for i in reversed(idx))
-        meas = tuple(tr.meas[i] for i in reversed(idx))
+        ts = tuple(tt[i] - t0 for i in reversed(idx))
+        ref = tuple(rr[i] for i in reversed(idx))
+        meas = tuple(mm[i] for i in reversed(idx))
         return DofView(
             dof, dc.controller or "-", to_display(dof, dc.reference_position), to_display(dof, dc.measured_position),
             to_display(dof, dc.position_error), dc.tau_demand, dc.tau_applied, dc.saturated,

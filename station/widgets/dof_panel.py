@@ -7,28 +7,13 @@ from textual.app import ComposeResult
 from textual.containers import Vertical
 from textual.reactive import reactive
 from textual.widgets import Static
-from textual_plotext import PlotextPlot
 
 from station.model import DOF_UNITS, DofView
+from station.widgets.plot import MEAS_STYLE, REF_STYLE, BraillePlot
 
 
 def fmt(v: float, spec: str = "+.3f") -> str:
     return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, spec)
-
-
-class DofPlot(PlotextPlot):
-    """Reference and measured position over the last seconds (time relative to now)."""
-
-    view: reactive[DofView | None] = reactive(None, always_update=False)
-
-    def watch_view(self, view: DofView | None) -> None:
-        plt = self.plt
-        plt.clear_data()
-        if view is not None and view.t:
-            plt.plot(list(view.t), list(view.ref_series), label="ref", marker="braille")
-            plt.plot(list(view.t), list(view.meas_series), label="meas", marker="braille")
-        plt.xlabel("s")
-        self.refresh()
 
 
 class DofPanel(Vertical):
@@ -39,11 +24,11 @@ class DofPanel(Vertical):
     def __init__(self, dof: str, **kwargs: object) -> None:
         super().__init__(id=f"dof-{dof}", classes="dof-panel", **kwargs)  # type: ignore[arg-type]
         self.dof = dof
-        self.border_title = dof.upper()
+        self.border_title = f"{dof.upper()}  [{REF_STYLE}]━ ref[/] [{MEAS_STYLE}]━ meas[/]"
 
     def compose(self) -> ComposeResult:
         yield Static(id=f"dof-{self.dof}-info", classes="dof-info")
-        yield DofPlot(id=f"dof-{self.dof}-plot", classes="dof-plot")
+        yield BraillePlot(id=f"dof-{self.dof}-plot", classes="dof-plot")
 
     def watch_view(self, view: DofView | None) -> None:
         if view is None:
@@ -63,5 +48,5 @@ class DofPanel(Vertical):
         self.query_one(".dof-info", Static).update(f"{line1}\n{line2}")
 
     def plot(self, view: DofView) -> None:
-        """Redraw the plot (the app does this at a lower rate than the numbers: plotext is costly)."""
-        self.query_one(DofPlot).view = view
+        """Redraw the plot (cheap: station/widgets/plot.py; the app may still do it at a lower rate)."""
+        self.query_one(BraillePlot).view = view

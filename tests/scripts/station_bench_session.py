@@ -118,6 +118,8 @@ async def session(vid: str, tether_ep: str, ctl_port: int, log_dir: Path) -> Non
                     and all(d.tau_applied == 0.0 for d in m.control.dofs), 3, "thrust zero after e-stop")
         out["thrust_after_estop"] = [t.thrust_setpoint_N for t in m.thrusters.thrusters]
         out["tau_applied_after_estop"] = [d.tau_applied for d in m.control.dofs]
+        # the screen follows at the next redraw (12 Hz timer), not at the message
+        await until(pilot, lambda: "DISARMED" in str(app.query_one("#mode-text").render()), 2, "DISARMED on screen")
         out["mode_panel_after_estop"] = str(app.query_one("#mode-text").render())
         await pilot.pause(1.5)
         out["prop_speed_1p5s_after_estop"] = [t.prop_speed_rad_s for t in m.thrusters.thrusters]
