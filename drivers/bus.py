@@ -111,6 +111,22 @@ def _udp_bus_class():
             super().__init__(*args, **kwargs)
             self.drop_ids: set[int] | frozenset[int] = frozenset()
             self.dropped = 0
+            self._templates: dict[tuple[int, int], tuple[bytes, bytes]] = {}
+
+        def send_data_frame(self, frame_id: int, data: bytes, timeout: float | None = None) -> None:
+            """Send a standard data frame: the same bytes as ``send(can.Message(arbitration_id=frame_id,
+            data=data, is_extended_id=False))`` (pack_message), without building the Message and the
+            msgpack map each time (a per-(id, length) template around the data bytes)."""
+            key = (frame_id, len(data))
+            t = self._templates.get(key)
+            if t is None:
+                from can.interfaces.udp_multicast.utils import pack_message
+
+                mark = bytes([0xA5]) * len(data)
+                packed = pack_message(can.Message(arbitration_id=frame_id, data=mark, is_extended_id=False))
+                i = packed.index(b"\xa4data\xc4" + bytes([len(data)]) + mark) + 7
+                t = self._templates[key] = (packed[:i], packed[i + len(data):])
+            self._multicast.send(t[0] + data + t[1], timeout)
 
         def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
             # Read whatever is queued without a select() per datagram (MSG_DONTWAIT), skip own ids
@@ -340,6 +356,11 @@ class BusHandle:
 
     def send_frame(self, frame_id: int, data: bytes, timeout: float | None = None) -> None:
         """Send a standard (11-bit) data frame."""
+        fast = getattr(self.bus, "send_data_frame", None)
+        if fast is not None:            # udp: same datagram, no can.Message / msgpack map per frame
+            fast(frame_id, data, timeout)
+            self.sent += 1
+            return
         self.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False, is_fd=False), timeout)
 
     def recv(self, timeout: float | None = None) -> can.Message | None:

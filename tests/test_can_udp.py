@@ -105,3 +105,27 @@ def test_udp_drops_own_before_unpack_and_counts_non_can(tmp_path):
     assert res["bad"]["not_can"] == 6 and res["bus"]["not_can"] == 6
     assert res["bus"]["reopens"] == 0 and res["bus"]["receive_errors"] == 0
     assert res["bus_dropped_before_unpack"] == 1 and res["filter_dropped"] == 0 and res["bus"]["own_dropped"] == 1
+
+
+def test_fast_send_writes_exactly_what_python_can_packs():
+    """BusHandle.send_frame on udp skips can.Message and the msgpack map: the datagram is byte for
+    byte pack_message(can.Message(...)) for every DBC id and every length 0..8."""
+    from drivers.bus import _udp_bus_class
+
+    class Sink:
+        def __init__(self):
+            self.out = []
+
+        def send(self, data, timeout=None):
+            self.out.append(data)
+
+    bus = object.__new__(_udp_bus_class())      # no socket: only the packing is under test
+    bus._templates, bus._multicast = {}, Sink()
+    codec = CanCodec()
+    ids = sorted({codec.frame_id(m) for m in codec.message_names()} | {0, 0x7F, 0x80, 0xFF, 0x100, 0x7FF})
+    for fid in ids:
+        for n in range(9):
+            for data in (bytes(n), bytes(range(0xA0, 0xA0 + n)), os.urandom(n)):
+                bus.send_data_frame(fid, data)
+                want = pack_message(can.Message(arbitration_id=fid, data=data, is_extended_id=False, is_fd=False))
+                assert bus._multicast.out[-1] == want, (hex(fid), data)
