@@ -46,6 +46,11 @@ class VehicleSoftware:
     def set_mode(self, mode: str, reason: str) -> None:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        if mode == "failsafe" and self.mode != "failsafe" and self.failsafe_action == "surface":
+            from hil.config import ReferenceSpec  # surface: depth reference to 0 m (the filter ramps it)
+
+            self.pilot.channels["heave"].set_reference(
+                ReferenceSpec(shape="constant", kind="position", amplitude=0.0, offset=0.0))
         self.mode, self.mode_reason = mode, reason
 
     def node_states(self, now_s: float) -> dict[str, str]:

@@ -210,3 +210,14 @@ def test_late_joiner_snapshot_has_config_and_state(rig):
     assert (snap.bus.frames_rx, snap.bus.frames_tx) == (7 * 21, 5 * 21)   # BusStats of step 20
     assert snap.bus.transport == "udp_multicast" and snap.bus.bad_frames_by_kind["bad_dlc"] == 2
     assert snap.bus.bus_load_percent > 0 and math.isfinite(snap.bus.bus_load_percent)
+
+
+def test_failsafe_surface_sets_the_depth_reference_to_the_surface():
+    bench = Bench.load("sine-yaw-demo", "yaw=pi")
+    v = bench.make_vehicle(VehicleInputs(), CanCodec())
+    v.failsafe_action = "surface"
+    v.set_mode("failsafe", "test")
+    spec = v.pilot.channels["heave"].reference.spec
+    assert (spec.kind, spec.shape, spec.offset) == ("position", "constant", 0.0)
+    out = v.step(0.0)
+    assert out.setpoints_N[0] == out.setpoints_N[1] == 0.0
