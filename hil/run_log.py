@@ -476,7 +476,10 @@ class RecordedBusRun:
         if "error" in result:
             raise result["error"]
         if self.recorder is not None and can_log is not None:
-            self._join_can(can_log)
+            if self.recorder.queue.error is None:
+                self._join_can(can_log)
+            elif can_log.exists():
+                _say(f"note: the vehicle's CAN frames are in {can_log} (not joined: {self.log} is incomplete)")
         return result.get("run", (None, None))
 
     def _join_can(self, can_log: Path) -> None:

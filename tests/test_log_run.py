@@ -178,6 +178,28 @@ def test_an_unwritable_log_is_reported_and_the_run_completes(tmp_path: Path, whe
     assert len(lines) == 1 and path in lines[0] and "goes on" in lines[0], p.stderr
 
 
+SMALL_FS_OK = os.geteuid() == 0 and shutil.which("unshare") is not None and subprocess.run(
+    ["unshare", "-m", "sh", "-c", "mount -t tmpfs -o size=64k tmpfs /mnt"], capture_output=True).returncode == 0
+
+
+@pytest.mark.skipif(not SMALL_FS_OK, reason="needs root and unshare -m to mount a small tmpfs")
+@pytest.mark.parametrize("transport", ["inproc", "lockstep"])
+def test_a_full_disk_mid_run_is_reported_and_the_run_completes(tmp_path: Path, transport: str) -> None:
+    """The log fills a 300 kB tmpfs (private mount namespace) part way through the run."""
+    if transport != "inproc" and not _bus_ok():
+        pytest.skip("needs vcan0, or root + unshare + ip for a private namespace")
+    mnt = tmp_path / "small"
+    mnt.mkdir()
+    run = " ".join(snorkel() + ["run", SCEN, "--transport", transport, "--bus", TRANSPORT, "--log",
+                                str(mnt / "run.mcap"), "--json"])
+    p = subprocess.run(["unshare", "-m", "sh", "-c", f"mount -t tmpfs -o size=300k tmpfs {mnt} && {run}"],
+                       capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=180)
+    assert p.returncode == 1, p.stderr
+    assert json.loads(p.stdout)["sim_s"] == 160.0
+    errors = [x for x in p.stderr.splitlines() if x.startswith("error:")]
+    assert errors and "disk full" in errors[0] and "goes on" in errors[0], p.stderr
+
+
 def test_the_vehicle_never_subscribes_to_the_truth() -> None:
     """Runtime: a truth publisher connected straight to a real VehicleLink session finds no
     matching subscriber (Zenoh matching status; it does find one as soon as a bench-side session
