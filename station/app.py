@@ -5,8 +5,9 @@ Data flow: ``LinkClient`` (its own thread, owns the Zenoh session) posts
 handlers here feed ``VehicleModel`` and nothing else.  A timer at
 ``redraw_hz`` (12 Hz default) copies the model's immutable views into the
 widgets' reactive attributes; the widgets redraw in their ``watch_`` handlers.
-The plots (braille, station/widgets/plot.py, < 1 ms each) are refreshed at every redraw
-by default (``plot_hz`` lowers that), and the whole app stays under a quarter core.
+The plots (braille, station/widgets/plot.py, ~1 ms to build) are refreshed at ``plot_hz``
+(2 Hz default; None = every redraw): building them is cheap now, but Textual's compositor
+still costs ~7 ms per plot frame, so plots at 12 Hz took ~0.5 of a core (docs/station.md).
 So the screen shows only what the vehicle sent, at a fixed rate, whatever the
 telemetry rate.
 
@@ -101,7 +102,7 @@ class StationApp(App[None]):
 
     def __init__(self, vehicle_id: str = "demo", *, link: LinkConfig | None = None, client: Any = None,
                  model: VehicleModel | None = None, redraw_hz: float = 12.0, log_dir: Path | str = "logs",
-                 plot_hz: float | None = None, on_redraw: Callable[["StationApp"], None] | None = None) -> None:
+                 plot_hz: float | None = 2.0, on_redraw: Callable[["StationApp"], None] | None = None) -> None:
         super().__init__()
         self.vehicle_id = vehicle_id
         self.model = model if model is not None else VehicleModel(vehicle_id)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import json
 import math
+import os
 import socket
 import subprocess
 import sys
@@ -107,6 +108,9 @@ async def session(vid: str, tether_ep: str, ctl_port: int, log_dir: Path) -> Non
         out["yaw_ref_on_screen"] = app.query_one("#dof-yaw-info").render().plain if hasattr(
             app.query_one("#dof-yaw-info").render(), "plain") else str(app.query_one("#dof-yaw-info").render())
         out["thrust_before_estop"] = [t.thrust_setpoint_N for t in m.thrusters.thrusters]
+        if os.environ.get("SNORKEL_STATION_SVG"):   # docs/station.svg: the screen on the real vehicle, armed
+            await pilot.pause(3.0)
+            out["svg"] = app.save_screenshot(os.environ["SNORKEL_STATION_SVG"])
         out["tau_applied_before_estop"] = [d.tau_applied for d in m.control.dofs]
         out["thruster_table_before_estop"] = [[r.name, r.thrust_N] for r in m.thruster_rows()]
 
