@@ -42,6 +42,9 @@ class VehicleSoftware:
         self.mode = mode
         self.mode_reason = "start"
         self.failsafe_action = failsafe_action
+        self.data_faults: dict[str, str] = {}     # sensor node -> "stuck ..." / "delayed ..." (docs/can.md)
+        self._delayed: dict[str, str] = {}
+        self._seen: dict[str, int] = {}
 
     def set_mode(self, mode: str, reason: str) -> None:
         if mode not in MODES:
@@ -53,13 +56,36 @@ class VehicleSoftware:
                 ReferenceSpec(shape="constant", kind="position", amplitude=0.0, offset=0.0))
         self.mode, self.mode_reason = mode, reason
 
-    def node_states(self, now_s: float) -> dict[str, str]:
+    def _check_data(self, step_k: int | None) -> dict[str, str]:
+        """Sensor data that keeps coming but cannot be trusted: delayed (the newest frame's step stamp
+        is older than `max_delay_s` at control step k; judged when a new frame arrived, else the last
+        verdict stands) or stuck (`stuck_samples` identical frames in a row from a noisy sensor)."""
+        inp, cfg = self.inputs, self.health
+        dt = getattr(self.pilot, "dt", None)
+        out: dict[str, str] = {}
+        for n in SENSOR_NODES:
+            count = inp.data_frames.get(n, 0)
+            if step_k is not None and dt and count != self._seen.get(n, 0):
+                lag = ((step_k - inp.data_step.get(n, step_k)) & 0xFFFF) * dt
+                if lag > cfg.max_delay_s + 1e-9:
+                    self._delayed[n] = f"delayed {lag:.2f} s"
+                else:
+                    self._delayed.pop(n, None)
+            self._seen[n] = count
+            if n in cfg.stuck_nodes and inp.same_run.get(n, 0) >= cfg.stuck_samples:
+                out[n] = f"stuck: {inp.same_run[n]} identical frames"
+            elif n in self._delayed:
+                out[n] = self._delayed[n]
+        return out
+
+    def node_states(self, now_s: float, step_k: int | None = None) -> dict[str, str]:
         inp = self.inputs
+        self.data_faults = self._check_data(step_k)
         out = {}
         for n in (*SENSOR_NODES, *THRUSTER_NODES):
             last = max((x for x in (inp.last_data_s.get(n), inp.last_heartbeat_s.get(n)) if x is not None),
                        default=None)
-            faulted = False
+            faulted = n in self.data_faults
             if n.startswith("thruster_"):
                 faulted = bool(inp.thrusters[THRUSTER_NODES.index(n)].fault_bits & 0b1011)
             out[n] = node_state(now_s, last, self.periods.get(n, 0.1), faulted, self.health)
@@ -67,8 +93,10 @@ class VehicleSoftware:
 
     def step(self, t_s: float, health_now_s: float | None = None) -> VehicleOutput:
         """Control at scenario time t_s; node ages judged at health_now_s (default t_s)."""
-        states = self.node_states(t_s if health_now_s is None else health_now_s)
-        self.safe = safe_action(states)
+        dt = getattr(self.pilot, "dt", None)
+        states = self.node_states(t_s if health_now_s is None else health_now_s,
+                                  round(t_s / dt) if dt else None)
+        self.safe = safe_action(states, self.data_faults)
         cs = self.pilot.step(t_s, self.inputs.sensors)
         sp = cs.setpoints_N
         if self.safe.horizontal == "zero":

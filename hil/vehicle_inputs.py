@@ -27,6 +27,10 @@ class VehicleInputs:
     last_heartbeat_s: dict[str, float] = field(default_factory=dict)   # node -> time of last heartbeat
     nmt_state: dict[str, int] = field(default_factory=dict)
     frames_rx: int = 0
+    data_frames: dict[str, int] = field(default_factory=dict)   # sensor node -> data frames accepted
+    same_run: dict[str, int] = field(default_factory=dict)      # sensor node -> consecutive identical frames
+    data_step: dict[str, int] = field(default_factory=dict)     # sensor node -> step stamp of its newest frame
+    _last_values: dict[str, tuple] = field(default_factory=dict)
     _last_step: dict[str, int] = field(default_factory=dict)
 
     def _newer(self, name: str, sig: dict[str, float]) -> bool:
@@ -68,4 +72,10 @@ class VehicleInputs:
             return
         else:
             return
-        self.last_data_s[SENSOR_MESSAGES[name]] = t_s
+        node = SENSOR_MESSAGES[name]
+        vals = tuple(v for k, v in sig.items() if k != "step")
+        self.same_run[node] = self.same_run.get(node, 0) + 1 if self._last_values.get(node) == vals else 1
+        self._last_values[node] = vals
+        self.data_frames[node] = self.data_frames.get(node, 0) + 1
+        self.data_step[node] = int(sig.get("step", 0))
+        self.last_data_s[node] = t_s

@@ -10,8 +10,11 @@ what the vehicle says about every node and what it does (hil/health.py, docs/can
   vertical too; control resumes (non-zero setpoints) once the node is back;
 - prop_dead / prop_stuck: THR_STATUS fault_bits -> that thruster `fault` in the very step the fault
   starts, `ok` in the step it ends; the true propeller stops / holds its speed meanwhile;
-- stuck, noise, bias, delay: the frames keep coming, the node stays `ok` (the vehicle has no
-  detector for these: documented), and the corrupted values demonstrably reach the controller.
+- stuck, delay: the frames keep coming but the vehicle flags them (hil/health.py: `stuck_samples`
+  identical frames from a noisy sensor; a step stamp older than `max_delay_s`) -> `fault`, the same
+  safe action as lost, exactly over the steps the docs state, `ok` and control again at the end;
+- noise, bias: the node stays `ok` (no redundancy to detect them: documented), and the corrupted
+  values demonstrably reach the controller (for stuck and delay too).
 """
 from __future__ import annotations
 
@@ -226,18 +229,52 @@ def test_thruster_fault_bits(node, kind, index, at, dur, record_property):
     assert np.max(np.abs(np.diff(om[(t > at + dur) & (t < at + dur + 1.0)]))) > 0 or not after.any()
 
 
+def detected_from(kind: str, at: float, value: float) -> float:
+    """First step at which the vehicle flags a stuck/delayed gyro (docs/can.md): stuck -> the
+    STUCK_SAMPLES-th identical frame (the last good one at at - 0.1 s is the first); delay -> the step
+    at which the first delayed frame arrives (at + value)."""
+    from hil.health import HealthConfig
+
+    return at + (HealthConfig().stuck_samples - 2) * PERIOD if kind == "stuck" else at + value
+
+
+@pytest.mark.hil
+@needs_bus
+@pytest.mark.parametrize("kind", ["stuck", "delay"], ids=lambda k: f"{TRANSPORT}-{k}")
+def test_stuck_and_delayed_data_detected(kind, record_property):
+    say_transport(record_property, kind)
+    spec = next(f for f in load_scenario("fault-signals").faults if f.kind == kind)
+    h = cached("fault-signals")["health"]
+    at, dur = spec.at_s, spec.duration_s
+    t_on = detected_from(kind, at, spec.value)
+    win = steps(h, at - 1.0, at + dur + 1.0)
+    got = [(x["t"], x["states"]["gyro"]) for x in win]
+    assert got == [(x["t"], "fault" if t_on - EPS <= x["t"] < at + dur - EPS else "ok") for x in win]
+    record_property("detected_after_s", t_on - at)
+    for x in win:
+        assert all(s == "ok" for n, s in x["states"].items() if n != "gyro"), x
+        bad = x["states"]["gyro"] == "fault"
+        assert x["horizontal"] == ("zero" if bad else "control") and x["vertical"] == "control", x
+        if bad:
+            assert x["setpoints_N"][:2] == [0.0, 0.0]
+            assert ("fault: gyro (stuck: " if kind == "stuck" else "fault: gyro (delayed 0.50 s)") in x["reason"], x
+    after = steps(h, at + dur, at + dur + 1.0)
+    assert any(abs(x["setpoints_N"][0]) > 0.01 for x in after), "control resumes"
+
+
 @pytest.mark.hil
 @needs_bus
 @pytest.mark.parametrize("kind", ["stuck", "noise", "bias", "delay"], ids=lambda k: f"{TRANSPORT}-{k}")
-def test_content_faults_reach_the_vehicle_and_stay_ok(kind, record_property):
+def test_content_faults_reach_the_vehicle(kind, record_property):
     say_transport(record_property, kind)
     r = cached("fault-signals")
     spec = next(f for f in load_scenario("fault-signals").faults if f.kind == kind)
     h, tr = r["health"], r["truth"]
     at, dur = spec.at_s, spec.duration_s
     win = steps(h, at - 1.0, at + dur + 1.0)
-    assert all(all(s == "ok" for s in x["states"].values()) and x["horizontal"] == "control" for x in win), \
-        "frames and heartbeats keep coming: the vehicle sees no missing data"
+    if kind in ("noise", "bias"):
+        assert all(all(s == "ok" for s in x["states"].values()) and x["horizontal"] == "control" for x in win), \
+            "frames and heartbeats keep coming, values plausible: the vehicle cannot tell"
     t = np.array([x["t"] for x in h])
     tt = np.array(tr["t"])
     assert np.allclose(t, tt[: len(t)])
@@ -246,7 +283,8 @@ def test_content_faults_reach_the_vehicle_and_stay_ok(kind, record_property):
     if kind == "stuck":        # gyro: the yaw rate the controller sees is frozen while the truth moves
         meas = np.array([x["vel"]["yaw"] for x in h])
         assert np.ptp(meas[(t >= at) & (t < at + dur)]) == 0.0
-        assert np.ptp(np.array(tr["yaw.v"])[: len(t)][(t >= at) & (t < at + dur)]) > math.radians(5)
+        # (the truth moves less than before detection existed: horizontal thrust is zero from at + 0.6 s)
+        assert np.ptp(np.array(tr["yaw.v"])[: len(t)][(t >= at) & (t < at + dur)]) > math.radians(1)
         assert np.ptp(meas[(t >= at + dur) & (t < at + dur + 1.0)]) > 0
     elif kind == "noise":      # DVL: surge velocity error std ~ the injected 0.05 m/s
         err = np.array([x["vel"]["surge"] for x in h]) - np.array(tr["surge.v"])[: len(t)]
