@@ -73,7 +73,11 @@ def advance_f(theta_f: np.ndarray, n2: float, s: float, zeta: np.ndarray, r1: fl
     Same arithmetic as step_theta_f operation for operation (bit-identical results); only the
     squared norm is carried instead of recomputed, which saves a dot product per step.
     """
-    rate = _tangential(theta_f, (r1 * s) * zeta, m_f, n2)
+    rate = (r1 * s) * zeta
+    if n2 >= m_f * m_f * (1.0 - 1e-12):                         # P{.} of _tangential
+        outward = float(theta_f.dot(rate))
+        if outward > 0.0:
+            rate = rate - theta_f * (outward / n2)
     t = theta_f + dt * rate
     n2 = float(t.dot(t))
     n = math.sqrt(n2)
@@ -85,28 +89,41 @@ def advance_f(theta_f: np.ndarray, n2: float, s: float, zeta: np.ndarray, r1: fl
 
 def advance_g(theta_g: np.ndarray, n2: float, s: float, zeta: np.ndarray, tau: float, r2: float, m_g: float,
               eps: float, dt: float) -> tuple[np.ndarray, float]:
-    """step_theta_g given n2 = |theta_g|^2; returns (new theta_g, its |.|^2) (bit-identical).
+    """step_theta_g given n2 = |theta_g|^2; returns (new theta_g, its |.|^2) (bit-identical)."""
+    arr, _, n2 = advance_g_lists(theta_g, theta_g.tolist(), n2, s, zeta.tolist(), tau, r2, m_g, eps, dt)
+    return arr, n2
+
+
+def advance_g_lists(theta_g: np.ndarray, tl: list[float], n2: float, s: float, zl: list[float], tau: float,
+                    r2: float, m_g: float, eps: float, dt: float) -> tuple[np.ndarray, list[float], float]:
+    """advance_g with theta_g and zeta also given as lists (tl == theta_g.tolist(), zl the zeta);
+    returns (new theta_g, the same as a list, its |.|^2).
 
     theta_g has a handful of elements (3 in Table 7), so the element-wise arithmetic runs on
     Python floats (same IEEE operations as numpy's, element by element) and numpy only for the
     dot products (whose summation order, OpenBLAS's, must stay the same).
     """
-    tl = theta_g.tolist()
     c = r2 * s * tau
-    rate = [c * z for z in zeta.tolist()]
-    if n2 >= m_g * m_g * (1.0 - 1e-12):                         # P{.} of _tangential
-        outward = float(theta_g.dot(np.fromiter(rate, float, len(rate))))
-        if outward > 0.0:
-            q = outward / n2
-            rate = [r - t * q for r, t in zip(rate, tl)]
-    if any(t <= eps for t in tl):                               # eq. 12c: at eps, only upward
-        rate = [0.0 if (t <= eps and r < 0.0) else r for t, r in zip(tl, rate)]
-    new = [eps if v < eps else v for v in (t + dt * r for t, r in zip(tl, rate))]   # np.maximum(., eps)
+    if n2 < m_g * m_g * (1.0 - 1e-12) and min(tl) > eps:
+        # inside the sphere and off the eps floor (the usual case): neither P{.} nor 12c applies,
+        # the same Euler step in one pass. (NaN anywhere takes the general path below.)
+        new = [eps if (v := t + dt * (c * z)) < eps else v for t, z in zip(tl, zl)]
+    else:
+        rate = [c * z for z in zl]
+        if n2 >= m_g * m_g * (1.0 - 1e-12):                     # P{.} of _tangential
+            outward = float(theta_g.dot(np.fromiter(rate, float, len(rate))))
+            if outward > 0.0:
+                q = outward / n2
+                rate = [r - t * q for r, t in zip(rate, tl)]
+        if any(t <= eps for t in tl):                           # eq. 12c: at eps, only upward
+            rate = [0.0 if (t <= eps and r < 0.0) else r for t, r in zip(tl, rate)]
+        new = [eps if v < eps else v for v in [t + dt * r for t, r in zip(tl, rate)]]   # np.maximum(., eps)
     arr = np.fromiter(new, float, len(new))
     n2 = float(arr.dot(arr))
     if n2 <= m_g * m_g:
-        return arr, n2
-    return _project_g(arr, m_g, eps)
+        return arr, new, n2
+    arr, n2 = _project_g(arr, m_g, eps)
+    return arr, arr.tolist(), n2
 
 
 def step_theta_f(theta_f: np.ndarray, s: float, zeta: np.ndarray, r1: float, m_f: float, dt: float) -> np.ndarray:

@@ -59,41 +59,41 @@ class Autopilot:
         ctx = ControllerContext(cfg, nominal, allocation.lever_arm_m)
         self._heading_unwrapped = initial.heading_rad
         self._heading_last = initial.heading_rad
-        self._integrated = {"surge": 0.0, "yaw": 0.0}
+        self._integrated_surge = 0.0        # Euler integrals of DVL surge and gyro yaw rate
+        self._integrated_yaw = 0.0
         init_pos = {"surge": 0.0, "heave": initial.depth_m,
                     "yaw": initial.heading_rad if references["yaw"].kind == "position" else 0.0}
         self.channels = {d: DofChannel(d, ctx, controllers[d], references[d], init_pos[d], angular=(d == "yaw"))
                          for d in DOFS}
 
-    def _measure(self, s: SensorValues) -> tuple[dict[str, float], dict[str, float]]:
+    def step(self, t_s: float, s: SensorValues) -> ControlStep:
+        # measurements (module docstring)
         dt = self.dt
         self._heading_unwrapped += wrap_angle(s.heading_rad - self._heading_last)
         self._heading_last = s.heading_rad
-        self._integrated["surge"] += dt * s.surge_m_s
-        self._integrated["yaw"] += dt * s.yaw_rate_rad_s
-        yaw_x = self._heading_unwrapped if self.channels["yaw"].position_from_heading else self._integrated["yaw"]
-        pos = {"surge": self._integrated["surge"], "heave": s.depth_m, "yaw": yaw_x}
-        vel = {"surge": s.surge_m_s, "heave": s.heave_velocity_m_s, "yaw": s.yaw_rate_rad_s}
-        return pos, vel
-
-    def step(self, t_s: float, s: SensorValues) -> ControlStep:
-        pos, vel = self._measure(s)
-        xi = (s.surge_m_s, s.sway_m_s, s.heave_velocity_m_s, s.yaw_rate_rad_s)
-        tmax = self.alloc.thrust_max_N
-        d = self.alloc.lever_arm_m
-        tau: dict[str, float] = {}
-        outs: dict[str, DofOutput] = {}
-        refs: dict[str, ReferencePoint] = {}
+        surge_v, heave_v, yaw_v = s.surge_m_s, s.heave_velocity_m_s, s.yaw_rate_rad_s
+        self._integrated_surge += dt * surge_v
+        self._integrated_yaw += dt * yaw_v
+        channels = self.channels
+        ch_surge, ch_heave, ch_yaw = channels["surge"], channels["heave"], channels["yaw"]
+        surge_x, heave_x = self._integrated_surge, s.depth_m
+        yaw_x = self._heading_unwrapped if ch_yaw.position_from_heading else self._integrated_yaw
+        xi = (surge_v, s.sway_m_s, heave_v, yaw_v)
+        alloc = self.alloc
+        tmax = alloc.thrust_max_N
         # heave has its own pair; surge first, yaw gets the horizontal headroom left by surge
-        limits = {"heave": 2.0 * tmax, "surge": 2.0 * tmax}
-        for dof in ("heave", "surge", "yaw"):
-            if dof == "yaw":
-                half_u = min(abs(tau["surge"]) * 0.5, tmax)
-                limits["yaw"] = 2.0 * d * (tmax - half_u)
-            tau[dof], outs[dof], refs[dof] = self.channels[dof].update(t_s, pos[dof], vel[dof], xi, limits[dof])
-        demand = self.alloc.allocate(tau["surge"], tau["heave"], tau["yaw"])
-        setpoints = self.alloc.limit(demand)
-        return ControlStep(t_s, setpoints, demand, tau, outs, refs, pos, vel)
+        tau_h, out_h, ref_h = ch_heave.update(t_s, heave_x, heave_v, xi, 2.0 * tmax)
+        tau_s, out_s, ref_s = ch_surge.update(t_s, surge_x, surge_v, xi, 2.0 * tmax)
+        half_u = min(abs(tau_s) * 0.5, tmax)
+        tau_y, out_y, ref_y = ch_yaw.update(t_s, yaw_x, yaw_v, xi, 2.0 * alloc.lever_arm_m * (tmax - half_u))
+        demand = alloc.allocate(tau_s, tau_h, tau_y)
+        setpoints = alloc.limit(demand)
+        return ControlStep(t_s, setpoints, demand,
+                           {"heave": tau_h, "surge": tau_s, "yaw": tau_y},
+                           {"heave": out_h, "surge": out_s, "yaw": out_y},
+                           {"heave": ref_h, "surge": ref_s, "yaw": ref_y},
+                           {"surge": surge_x, "heave": heave_x, "yaw": yaw_x},
+                           {"surge": surge_v, "heave": heave_v, "yaw": yaw_v})
 
     def select(self, dof: str, controller: str) -> None:
         self.channels[dof].select(controller)

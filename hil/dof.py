@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 from hil.config import ReferenceSpec
-from hil.controllers import DofOutput, DofSample, make
+from hil.controllers import DofOutput, make
 from hil.controllers.base import DofController
 from hil.controllers.context import ControllerContext
 from hil.angles import wrap_angle
@@ -51,25 +51,27 @@ class DofChannel:
 
     @property
     def position_from_heading(self) -> bool:
-        return self.angular and self.reference.spec.kind == "position"
+        return self.angular and self.reference.is_position
 
     def update(self, t_s: float, position: float, velocity: float, xi: tuple[float, float, float, float],
                tau_max_si: float) -> tuple[float, DofOutput, ReferencePoint]:
         """Demand (N or N m, before allocation limits) at control instant t_s."""
-        ref = self.reference.step(t_s)
+        reference = self.reference
+        ref = reference.step(t_s)
         e = position - ref.x_d
-        if self.position_from_heading:
+        if self.angular and reference.is_position:      # position_from_heading
             e = wrap_angle(e)
-        sample = DofSample(e=e, de=velocity - ref.v_d, a_d=ref.a_d, xi=xi, tau_max_si=tau_max_si, dt_s=self.dt)
-        if self._pending_switch is not None and self._pending_switch != self.active:
-            new = self.controllers[self._pending_switch]
+        de = velocity - ref.v_d
+        pending = self._pending_switch
+        if pending is not None and pending != self.active:
+            new = self.controllers[pending]
             new.on_activate()
-            self.active = self._pending_switch
-            out = new.update(sample)
+            self.active = pending
+            out = new.step(e, de, ref.a_d, xi, tau_max_si, self.dt)
             self.bump_offset_si = self.last_tau_si - out.tau * new.si_per_unit
         else:
             ctrl = self.controllers[self.active]
-            out = ctrl.update(sample)
+            out = ctrl.step(e, de, ref.a_d, xi, tau_max_si, self.dt)
             self.bump_offset_si *= self._bump_decay
         self._pending_switch = None
         tau_si = out.tau * self.controllers[self.active].si_per_unit + self.bump_offset_si

@@ -45,6 +45,8 @@ class FuzzyBasis:
         # (input index, lo, hi, -1/(2 sigma^2), centres) per set, for the hot path of zeta
         self._fast = tuple((i, s.centres[0], s.centres[-1], -0.5 / (s.sigma * s.sigma), s.centres)
                            for s, i in zip(sets, self._index))
+        self._products = _compile_products(self._fast)
+        self._normalised = _compile_normalised(self._fast, self.n_rules) if self.n_rules < 8 else None
 
     def zeta(self, xi: tuple[float, ...]) -> np.ndarray:
         """Normalised firing strengths (sum 1) for xi = (u m/s, v m/s, w m/s, r rad/s).
@@ -53,26 +55,89 @@ class FuzzyBasis:
         numpy's sum, one division per rule), so the results are bit-identical; it only avoids
         numpy calls on tiny arrays: products and small sums in Python, one array at the end.
         """
-        exp = math.exp
-        z: list[float] | None = None
-        for i, lo, hi, k, centres in self._fast:
-            x = xi[i]
-            x = lo if x < lo else (hi if x > hi else x)
-            mu = [exp(k * (x - c) * (x - c)) for c in centres]
-            z = mu if z is None else [a * b for a in z for b in mu]
-        assert z is not None
-        n = len(z)
-        if n < 8:
-            # numpy's sum of fewer than 8 float64 is the plain left-to-right sum
-            total = 0.0
-            for a in z:
-                total += a
-            return np.fromiter([a / total for a in z], float, n)
-        arr = np.fromiter(z, float, n)
-        return arr / _add_reduce(arr)
+        n = self.n_rules
+        if self._normalised is not None:
+            return _fromiter(self._normalised(xi), float, n)
+        arr = _fromiter(self._products(xi), float, n)
+        return arr / float(_add_reduce(arr))      # numpy's (pairwise) sum; float(): same value
+
+    def zeta_list(self, xi: tuple[float, ...]) -> list[float]:
+        """zeta(xi).tolist(), without the array when the rule base is small (< 8 rules)."""
+        if self._normalised is not None:
+            return self._normalised(xi)
+        return self.zeta(xi).tolist()
+
+
+def _membership_lines(fast: tuple, ns: dict) -> list[str]:
+    """Source lines computing m{j}_{k} = exp(k_j (x - c_jk) (x - c_jk)) for every set j, centre k.
+
+    Constants are bound by name in ns (never printed), so every operation and operand is the
+    one of GaussianSet.memberships: clip x to [lo, hi], then exp((k * (x - c)) * (x - c)).
+    """
+    lines = []
+    for j, (i, lo, hi, k, centres) in enumerate(fast):
+        ns[f"lo{j}"], ns[f"hi{j}"], ns[f"k{j}"] = lo, hi, k
+        lines.append(f"    x = xi[{i}]")
+        lines.append(f"    x = lo{j} if x < lo{j} else (hi{j} if x > hi{j} else x)")
+        for m, c in enumerate(centres):
+            ns[f"c{j}_{m}"] = c
+            lines.append(f"    d = x - c{j}_{m}")
+            lines.append(f"    m{j}_{m} = exp(k{j} * d * d)")
+    return lines
+
+
+def _rule_terms(fast: tuple, body: list[str]) -> list[str]:
+    """Per rule, in C order (last set fastest), the expression of its product ((m0 * m1) * m2)...
+
+    Partial products of all but the last set go to named temporaries (appended to body), so
+    each one is computed once, as in the loop over the sets.
+    """
+    terms = [f"m0_{m}" for m in range(len(fast[0][4]))]
+    for j in range(1, len(fast)):
+        if j > 1:
+            for r, t in enumerate(terms):
+                body.append(f"    p{j}_{r} = {t}")
+            terms = [f"p{j}_{r}" for r in range(len(terms))]
+        terms = [f"{t} * m{j}_{m}" for t in terms for m in range(len(fast[j][4]))]
+    return terms
+
+
+def _compile(name: str, body: list[str], ns: dict):
+    """Define `name(xi)` from body, with the constants in ns as its globals."""
+    src = f"def {name}(xi):\n" + "\n".join(body) + "\n"
+    ns["exp"] = math.exp
+    exec(compile(src, f"<fuzzy {name}>", "exec"), ns)
+    return ns[name]
+
+
+def _compile_products(fast: tuple):
+    """xi -> list of the un-normalised rule firings, unrolled for this rule base.
+
+    Bit-identical to the loop `z = mu if z is None else [a * b for a in z for b in mu]` over the
+    sets: the same products in the same order (tests/test_fuzzy.py checks it against numpy's
+    outer products), without the loops and the intermediate lists.
+    """
+    ns: dict = {}
+    body = _membership_lines(fast, ns)
+    body.append("    return [" + ", ".join(_rule_terms(fast, body)) + "]")
+    return _compile("products", body, ns)
+
+
+def _compile_normalised(fast: tuple, n: int):
+    """xi -> list of zeta for a rule base of fewer than 8 rules: numpy's sum of fewer than 8
+    float64 is the plain left-to-right sum from 0.0, then one division per rule."""
+    ns: dict = {}
+    body = _membership_lines(fast, ns)
+    terms = _rule_terms(fast, body)
+    body += [f"    z{r} = {t}" for r, t in enumerate(terms)]
+    body.append("    total = 0.0")
+    body += [f"    total += z{r}" for r in range(n)]
+    body.append("    return [" + ", ".join(f"z{r} / total" for r in range(n)) + "]")
+    return _compile("normalised", body, ns)
 
 
 _add_reduce = np.add.reduce
+_fromiter = np.fromiter
 
 
 def gaussian_set(name: str, spec: MembershipSet) -> GaussianSet:

@@ -35,12 +35,38 @@ def shape_value(spec: ReferenceSpec, t_s: float) -> float:
     raise ValueError(f"unknown reference shape '{spec.shape}'")
 
 
-@dataclass
+@dataclass(slots=True)
 class ReferencePoint:
     x_d: float
     v_d: float
     a_d: float
     raw: float
+
+
+def shape_function(spec: ReferenceSpec):
+    """t_s -> shape_value(spec, t_s), with the shape's branch chosen once (same arithmetic)."""
+    start, a, off, f = spec.start_s, spec.amplitude, spec.offset, spec.frequency_hz
+    shape = spec.shape
+    fmod = math.fmod
+    if shape == "constant":
+        return lambda t_s: off
+    if shape == "square":
+        def square(t_s: float) -> float:
+            t = t_s - start
+            if t < 0.0:
+                return off
+            return off + (a if fmod(f * t, 1.0) < 0.5 else -a)
+        return square
+    if shape == "triangle":
+        def triangle(t_s: float) -> float:
+            t = t_s - start
+            if t < 0.0:
+                return off
+            phase = fmod(f * t, 1.0)
+            tri = 4.0 * phase if phase < 0.25 else (2.0 - 4.0 * phase if phase < 0.75 else 4.0 * phase - 4.0)
+            return off + a * tri
+        return triangle
+    return lambda t_s: shape_value(spec, t_s)
 
 
 class ReferenceGenerator:
@@ -56,6 +82,16 @@ class ReferenceGenerator:
         self._y = initial_position if spec.kind == "position" else 0.0
         self._started = False
 
+    @property
+    def spec(self) -> ReferenceSpec:
+        return self._spec
+
+    @spec.setter
+    def spec(self, spec: ReferenceSpec) -> None:
+        self._spec = spec
+        self.is_position = spec.kind == "position"
+        self._shape = shape_function(spec)
+
     def replace(self, spec: ReferenceSpec) -> None:
         """New shape from now on; filter states carried over (no step in x_d)."""
         if spec.kind != self.spec.kind:
@@ -63,21 +99,21 @@ class ReferenceGenerator:
         self.spec = spec
 
     def step(self, t_s: float) -> ReferencePoint:
-        r = shape_value(self.spec, t_s)
+        r = self._shape(t_s)
         if not self._started:
             self._started = True
-            if self.spec.kind == "velocity":
+            if not self.is_position:
                 self._y = 0.0
         y_prev = self._y
-        self._y = y_prev + self.alpha * (r - y_prev)
+        y = self._y = y_prev + self.alpha * (r - y_prev)
         dt = self.dt
-        if self.spec.kind == "position":
-            v_new = (self._y - self.x_d) / dt       # backward difference
-            self.a_d = (v_new - self.v_d) / dt
+        if self.is_position:
+            v_new = (y - self.x_d) / dt             # backward difference
+            self.a_d = a_d = (v_new - self.v_d) / dt
             self.v_d = v_new
-            self.x_d = self._y
-        else:
-            self.a_d = (self._y - self.v_d) / dt
-            self.v_d = self._y
-            self.x_d += dt * self.v_d               # Euler integral (Section 5.1)
-        return ReferencePoint(self.x_d, self.v_d, self.a_d, r)
+            self.x_d = y
+            return ReferencePoint(y, v_new, a_d, r)
+        self.a_d = a_d = (y - self.v_d) / dt
+        self.v_d = y
+        self.x_d = x_d = self.x_d + dt * y              # Euler integral (Section 5.1)
+        return ReferencePoint(x_d, y, a_d, r)

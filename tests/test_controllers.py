@@ -106,3 +106,43 @@ def test_switch_back_keeps_the_afsm_estimator():
     pilot.step(3.1, s)
     assert ch.active == "afsm" and ch.controllers["afsm"] is not None
     assert not np.array_equal(ch.controllers["afsm"].theta_f, np.zeros_like(theta))
+
+
+@pytest.mark.parametrize("dof", DOFS)
+def test_afsm_fused_step_is_bit_identical_to_eq_7_then_the_plain_adaptation_steps(dof):
+    """AfsmController.step (the hot path) against law's eq. 7 and step_theta_f/g, bit for bit,
+    over a sequence that drives theta onto the spheres and theta_g onto eps."""
+    from hil.adaptation import step_theta_f, step_theta_g
+    from hil.controllers.base import sat
+
+    ad, sg = CFG.adaptation[dof], CFG.sliding[dof]
+    c = make("afsm", dof, ctx=CTX)
+    tf, tg = c.theta_f.copy(), c.theta_g.copy()
+    rng = np.random.default_rng(7)
+    for k in range(1500):
+        scale = (0.05, 1.0, 50.0)[k // 500]
+        e, de, a_d = (float(v) for v in rng.normal(0.0, scale, 3))
+        xi = tuple(float(v) for v in rng.normal(0.0, 0.5, 4))
+        out = c.step(e, de, a_d, xi, 10.0, CFG.control_period_s)
+        s = de + sg.lam * e
+        zf, zg = c.basis_f.zeta(xi), c.basis_g.zeta(xi)
+        f_hat, g_hat = float(tf.dot(zf)), float(tg.dot(zg))
+        tau = (-f_hat + a_d - sg.lam * de - sg.eta * sat(sg.B * s)) / g_hat
+        tf = step_theta_f(tf, s, zf, ad.r1, ad.M_f, CFG.control_period_s)
+        tg = step_theta_g(tg, s, zg, tau, ad.r2, ad.M_g, ad.eps, CFG.control_period_s)
+        assert (out.tau, out.s, out.f_hat, out.g_hat) == (tau, s, f_hat, g_hat), k
+        assert out.theta_f_norm == np.sqrt(float(tf @ tf)) and out.theta_g_norm == np.sqrt(float(tg @ tg)), k
+        assert np.array_equal(c.theta_f, tf) and np.array_equal(c.theta_g, tg), k
+    assert np.sqrt(float(tf @ tf)) >= ad.M_f * (1 - 1e-9) and float(tg.min()) <= ad.eps * (1 + 1e-9)
+
+
+def test_reference_shape_functions_equal_shape_value_for_every_shape():
+    from hil.config import ReferenceSpec
+    from hil.reference import shape_function, shape_value
+
+    ts = [-1.0, 0.0, 1e-9] + list(np.random.default_rng(3).uniform(-5.0, 200.0, 3000))
+    for shape in ("square", "triangle", "sine", "step", "ramp", "constant"):
+        spec = ReferenceSpec(shape=shape, kind="position", amplitude=0.7, offset=-0.2, frequency_hz=0.013,
+                             start_s=2.5)
+        fn = shape_function(spec)
+        assert [fn(float(t)) for t in ts] == [shape_value(spec, float(t)) for t in ts], shape

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from hil.adaptation import advance_f, advance_g
+from hil.adaptation import advance_f, advance_g, advance_g_lists
 from hil.controllers.base import DofController, DofOutput, DofSample, sat
 from hil.controllers.context import ControllerContext
 from hil.fuzzy import basis_for
@@ -36,6 +36,9 @@ class AfsmController(DofController):
         self._tf_seen: np.ndarray | None = None
         self._tg_seen: np.ndarray | None = None
         self._n2_f = self._n2_g = 0.0
+        # theta_g as a Python list, for the element-wise part of eq. 12b-c (same identity rule)
+        self._tgl_seen: np.ndarray | None = None
+        self._tg_list: list[float] = []
 
     def law(self, x: DofSample, s: float) -> tuple[float, float, float, np.ndarray, np.ndarray]:
         """eq. 7 with the fuzzy estimates; returns (tau, f_hat, g_hat, zeta_f, zeta_g)."""
@@ -62,8 +65,34 @@ class AfsmController(DofController):
         self._tf_seen, self._tg_seen = self.theta_f, self.theta_g
 
     def update(self, x: DofSample) -> DofOutput:
-        s = x.de + self.lam * x.e
-        tau, f_hat, g_hat, zf, zg = self.law(x, s)
-        self.adapt(s, tau, zf, zg, x.dt_s)
-        return DofOutput(tau=tau, s=s, f_hat=f_hat, g_hat=g_hat,
-                         theta_f_norm=math.sqrt(self._n2_f), theta_g_norm=math.sqrt(self._n2_g))
+        return self.step(x.e, x.de, x.a_d, x.xi, x.tau_max_si, x.dt_s)
+
+    def step(self, e: float, de: float, a_d: float, xi: tuple[float, float, float, float], tau_max_si: float,
+             dt_s: float) -> DofOutput:
+        """law() then adapt(), operation for operation (bit-identical), in one call: the small g
+        basis stays a Python list (one array, for its dot product), and so does theta_g."""
+        lam = self.lam
+        s = de + lam * e
+        theta_f, theta_g = self.theta_f, self.theta_g
+        zf = self.basis_f.zeta(xi)
+        zgl = self.basis_g.zeta_list(xi)
+        zg = _fromiter(zgl, float, len(zgl))
+        f_hat = float(theta_f.dot(zf))     # eq. 11
+        g_hat = float(theta_g.dot(zg))     # eq. 11, >= eps > 0 by the projection
+        tau = (-f_hat + a_d - lam * de - self.eta * sat(self.B * s)) / g_hat   # eq. 7
+        if theta_f is not self._tf_seen:                # _norms2(), inline
+            self._tf_seen, self._n2_f = theta_f, float(theta_f.dot(theta_f))
+        if theta_g is not self._tg_seen:
+            self._tg_seen, self._n2_g = theta_g, float(theta_g.dot(theta_g))
+        n2f, n2g = self._n2_f, self._n2_g
+        if theta_g is not self._tgl_seen:
+            self._tgl_seen, self._tg_list = theta_g, theta_g.tolist()
+        self.theta_f, n2f = advance_f(theta_f, n2f, s, zf, self.r1, self.m_f, dt_s)                   # 12a
+        self.theta_g, self._tg_list, n2g = advance_g_lists(theta_g, self._tg_list, n2g, s, zgl, tau, self.r2,
+                                                           self.m_g, self.eps, dt_s)                    # 12b-c
+        self._tf_seen, self._tg_seen, self._tgl_seen = self.theta_f, self.theta_g, self.theta_g
+        self._n2_f, self._n2_g = n2f, n2g
+        return DofOutput(tau, s, f_hat, g_hat, math.sqrt(n2f), math.sqrt(n2g))
+
+
+_fromiter = np.fromiter

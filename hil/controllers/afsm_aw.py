@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 
 from hil.controllers.afsm import AfsmController
-from hil.controllers.base import DofOutput, DofSample, sat
+from hil.controllers.base import DofController, DofOutput, DofSample, sat
 
 
 class AfsmAwController(AfsmController):
@@ -39,6 +39,8 @@ class AfsmAwController(AfsmController):
 
     def on_activate(self) -> None:
         self.delta_x = self.delta_v = 0.0
+
+    step = DofController.step    # through update() below (AfsmController.step is afsm's own law)
 
     def update(self, x: DofSample) -> DofOutput:
         # errors against the hedged reference (x_d + delta_x, v_d + delta_v, a_d + delta_a)

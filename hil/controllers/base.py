@@ -51,6 +51,12 @@ class DofController(ABC):
     def update(self, x: DofSample) -> DofOutput:
         """Compute the demand at this instant and advance any internal state by dt."""
 
+    def step(self, e: float, de: float, a_d: float, xi: tuple[float, float, float, float], tau_max_si: float,
+             dt_s: float) -> DofOutput:
+        """update() on a DofSample of these fields. The per-control-period call (DofChannel):
+        a law may override it to skip building the sample; update() must then give the same."""
+        return self.update(DofSample(e=e, de=de, a_d=a_d, xi=xi, tau_max_si=tau_max_si, dt_s=dt_s))
+
     def on_activate(self) -> None:
         """Called when this controller takes over the DOF (bumpless transfer keeps estimators)."""
 

@@ -19,5 +19,8 @@ class PiController(DofController):
         self.g_nominal = nominal_dof(ctx.nominal, dof).g
 
     def update(self, x: DofSample) -> DofOutput:
-        tau = -(self.kp * x.de + self.ki * x.e)   # eq. 4 with e = x - x_d
-        return DofOutput(tau=tau, g_hat=self.g_nominal)
+        return self.step(x.e, x.de, x.a_d, x.xi, x.tau_max_si, x.dt_s)
+
+    def step(self, e, de, a_d, xi, tau_max_si, dt_s) -> DofOutput:
+        tau = -(self.kp * de + self.ki * e)       # eq. 4 with e = x - x_d
+        return DofOutput(tau, 0.0, 0.0, self.g_nominal)

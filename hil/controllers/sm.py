@@ -19,7 +19,10 @@ class SlidingModeController(DofController):
         self.model = nominal_dof(ctx.nominal, dof)
 
     def update(self, x: DofSample) -> DofOutput:
-        s = x.de + self.lam * x.e
-        f_hat, g_hat = self.model.f(x.xi), self.model.g
-        tau = (-f_hat + x.a_d - self.lam * x.de - self.eta * sat(self.B * s)) / g_hat   # eq. 7
-        return DofOutput(tau=tau, s=s, f_hat=f_hat, g_hat=g_hat)
+        return self.step(x.e, x.de, x.a_d, x.xi, x.tau_max_si, x.dt_s)
+
+    def step(self, e, de, a_d, xi, tau_max_si, dt_s) -> DofOutput:
+        s = de + self.lam * e
+        f_hat, g_hat = self.model.f(xi), self.model.g
+        tau = (-f_hat + a_d - self.lam * de - self.eta * sat(self.B * s)) / g_hat   # eq. 7
+        return DofOutput(tau, s, f_hat, g_hat)
