@@ -25,6 +25,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "bench": ("hil.commands.bench", "the whole bench: world, vehicle, tether and station (or --headless)"),
     "world": ("hil.commands.world", "the world process: plant + emulated HCS12 nodes on the CAN bus"),
     "vehicle": ("hil.commands.vehicle", "the vehicle process: controllers, knowing only what arrives on CAN"),
+    "node": ("hil.commands.node", "one emulated sensor board in a process of its own (world --external-nodes)"),
 }
 
 

@@ -83,6 +83,29 @@ class World:
         self.thrust_N = (0.0, 0.0, 0.0, 0.0)
         self.nodes = {**self.sensor_nodes, **{n.name: n for n in self.thruster_nodes}}
         self.faults = FaultSchedule(scenario.faults)
+        self.external: frozenset[str] = frozenset()         # sensor nodes run by `snorkel-hil node NAME`
+        self.external_events: dict[str, list] = {}
+
+    # -- external nodes (hil/transport/external_nodes.py, `snorkel-hil node NAME`) ---------------
+    def set_external(self, names) -> None:
+        """Sensor boards hosted by a process of their own: for them the world records, in order, what
+        the board must do (("s", t, step, truth) sample, ("h", t) heartbeat, ("f", kind, value) /
+        ("c", kind) fault on/off) instead of producing their frames; `take_external_events()`."""
+        bad = [n for n in names if n not in self.sensor_nodes]
+        if bad:
+            raise ValueError(f"external nodes: only sensor boards can run in a process of their own "
+                             f"({', '.join(self.sensor_nodes)}), got {', '.join(bad)}")
+        self.external = frozenset(names)
+        self.external_events = {n: [] for n in self.external}
+
+    def take_external_events(self) -> dict[str, list]:
+        ev, self.external_events = self.external_events, {n: [] for n in self.external}
+        return ev
+
+    def external_truth(self) -> tuple[float, ...]:
+        """What a sensor board samples from: u, v, w, r, depth, psi of the plant now."""
+        st = self.state
+        return (st.u, st.v, st.w, st.r, st.depth, st.psi)
 
     # -- faults (hil/faults.py): applied at control instants, before that instant's samples --
     def inject(self, node: str, kind: str, value: float = 0.0) -> None:
@@ -90,10 +113,14 @@ class World:
         if node not in self.nodes:
             raise ValueError(f"unknown node '{node}' (expected one of {', '.join(self.nodes)})")
         self.nodes[node].faults.apply(kind, value)
+        if node in self.external:
+            self.external_events[node].append(("f", kind, value))
 
     def clear_fault(self, node: str, kind: str) -> None:
         """End fault `kind` on `node` (other faults of the node stay)."""
         undo(self.nodes[node].faults, kind)
+        if node in self.external:
+            self.external_events[node].append(("c", kind))
 
     def _apply_faults(self, t_s: float) -> None:
         if self.faults:
@@ -134,7 +161,10 @@ class World:
         step = self.step_index
         for name, node in self.sensor_nodes.items():
             if sub_total % self._period_sub[name] == 0:
-                frames += node.sample(t_s, step)
+                if name in self.external:
+                    self.external_events[name].append(("s", t_s, step, self.external_truth()))
+                else:
+                    frames += node.sample(t_s, step)
         return frames
 
     def _periodic(self, t_s: float) -> list[Frame]:
@@ -143,7 +173,10 @@ class World:
         for i, node in enumerate(self.thruster_nodes):
             frames += node.status(t_s, self.step_index, self.state.omega[i], self.omega_cmd[i], self.thrust_N[i])
         for node in (*self.sensor_nodes.values(), *self.thruster_nodes):
-            frames += node.heartbeat(t_s)
+            if node.name in self.external:
+                self.external_events[node.name].append(("h", t_s))
+            else:
+                frames += node.heartbeat(t_s)
         return frames
 
     def start(self) -> list[Frame]:

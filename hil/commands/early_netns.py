@@ -15,7 +15,7 @@ import socket
 import sys
 from collections.abc import Sequence
 
-BUS_COMMANDS = ("run", "bench", "world", "vehicle", "candump", "perf")
+BUS_COMMANDS = ("run", "bench", "world", "vehicle", "node", "candump", "perf")
 
 
 def _opt(argv: Sequence[str], name: str) -> str | None:
@@ -53,7 +53,7 @@ def needs_udp_netns(cmd: str, argv: Sequence[str]) -> bool:
     env = os.environ.get("SNORKEL_BUS") or "auto"
     kind = "auto" if cmd == "perf" else (_opt(argv, "--bus") or (env if cmd == "candump" else "auto"))
     if kind == "auto":
-        channel = _opt(argv, "--channel") if cmd in ("world", "vehicle", "candump") else None
+        channel = _opt(argv, "--channel") if cmd in ("world", "vehicle", "node", "candump") else None
         kind = "vcan" if _vcan(channel or "vcan0") else "udp"
     return kind == "udp"
 

@@ -23,6 +23,10 @@ def add_process_arguments(p: argparse.ArgumentParser) -> None:
                    help="world: inject a node fault (repeatable; added to the scenario's [[faults]])")
     p.add_argument("--health-json", default=None, metavar="PATH",
                    help="vehicle: write node states and safe action of every step here at exit")
+    p.add_argument("--external-nodes", default="", metavar="NODE,...",
+                   help="world: these sensor boards run as `snorkel-hil node NAME` (hil/transport/external_nodes.py)")
+    p.add_argument("--bench-port", type=int, default=None, metavar="PORT",
+                   help="world/node: 127.0.0.1 UDP port of the bench-only world<->node channel")
     p.add_argument("--control-period", type=float, default=None, metavar="S",
                    help="override controllers.toml control_period_s (give both sides the same), e.g. 0.02")
     g = p.add_argument_group("Zenoh link (vehicle)")
@@ -101,7 +105,7 @@ def run_side(args, side: str) -> int:
         if side == "world":
             from hil.transport.world_loop import run_world
 
-            truth = None
+            truth = externals = None
             if args.vehicle_id and args.link_connect:
                 from hil.run_log import TruthLink
 
@@ -112,9 +116,22 @@ def run_side(args, side: str) -> int:
                     from drivers.link.fault_relay import WorldFaultLink
 
                     faults = WorldFaultLink(args.vehicle_id, args.fault_connect)
+                if args.external_nodes:
+                    from hil.errors import SnorkelError
+                    from hil.transport.external_nodes import ExternalNodes
+
+                    if not args.bench_port:
+                        raise SnorkelError("--external-nodes needs --bench-port (the nodes' --bench-port)")
+                    externals = ExternalNodes(args.external_nodes.split(","), args.bench_port, args.clock,
+                                              args.timeout)
                 record, stats = run_world(bench, port, args.clock, args.timeout, stop, on_truth=truth,
-                                          on_world=faults.attach if faults is not None else None)
+                                          on_world=faults.attach if faults is not None else None,
+                                          externals=externals)
+                if externals is not None:
+                    stats["external_nodes"] = externals.stats()
             finally:
+                if externals is not None:
+                    externals.close()
                 if truth is not None:
                     truth.close()
                 if faults is not None:

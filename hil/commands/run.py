@@ -12,6 +12,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_run_arguments(p)
     p.add_argument("--transport", choices=("inproc", "lockstep", "realtime"), default="inproc")
     p.add_argument("--bus", choices=("auto", "vcan", "udp"), default="auto")
+    p.add_argument("--external-nodes", default="", metavar="NODE,...",
+                   help="bus transports: run these sensor boards as `snorkel-hil node NAME` processes")
     p.add_argument("--log", default=None, metavar="PATH", help="record the run to this MCAP file (hil/run_log.py; exit 1 if it could not be written)")
 
 
@@ -28,7 +30,8 @@ def _run_bus(args: argparse.Namespace) -> int:
 
         return Bench.load(args.scenario, args.controller, args.plant, args.seed)
 
-    record, info = run_over_bus(load, args.transport, args.bus, argv=sys.argv[1:], child_args=child)
+    record, info = run_over_bus(load, args.transport, args.bus, argv=sys.argv[1:], child_args=child,
+                                external_nodes=[n for n in args.external_nodes.split(",") if n])
     from hil.runner import result_json
 
     result = result_json(info.pop("bench"), record, info, measured=args.measured)

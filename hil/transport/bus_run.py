@@ -35,13 +35,16 @@ def bench_args(bench) -> list[str]:
 
 def run_over_bus(bench, transport: str, bus: str = "auto", argv: list[str] | None = None,
                  timeout_s: float = 5.0, extra_world: list[str] | None = None, keep: list | None = None,
-                 extra_vehicle: list[str] | None = None, child_args: list[str] | None = None):
+                 extra_vehicle: list[str] | None = None, child_args: list[str] | None = None,
+                 external_nodes: list[str] | tuple[str, ...] = ()):
     """Returns (RunRecord, info) like run_inproc. For a udp bus the calling process must be in a
     private network namespace; the CLI re-executes itself into one first.
 
     `bench` may also be a zero-argument callable returning the Bench, with `child_args` the
     scenario/controller/seed/plant arguments of the two processes: then they are started first and
-    the bench is loaded while they start up (`run` does this: ~0.3 s less wall); info["bench"] is it."""
+    the bench is loaded while they start up (`run` does this: ~0.3 s less wall); info["bench"] is it.
+    `external_nodes`: these sensor boards run as `snorkel-hil node NAME` processes of their own
+    (hil/transport/external_nodes.py), started before the world."""
     kind = resolve_kind(bus)
     if kind == "udp" and not netns.in_private_netns():
         if argv is not None:
@@ -51,12 +54,21 @@ def run_over_bus(bench, transport: str, bus: str = "auto", argv: list[str] | Non
     t0 = time.perf_counter()
     port = free_udp_port() if kind == "udp" else None
     tmp = Path(tempfile.mkdtemp(prefix="snorkel-run-"))
-    common = (child_args if child_args is not None else bench_args(bench)) + ["--bus", kind, "--clock", transport, "--timeout", str(timeout_s)]
+    base = child_args if child_args is not None else bench_args(bench)
+    common = base + ["--bus", kind, "--clock", transport, "--timeout", str(timeout_s)]
     if port:
         common += ["--port", str(port)]
+    if external_nodes:
+        bench_port = str(free_udp_port())
+        extra_world = (extra_world or []) + ["--external-nodes", ",".join(external_nodes), "--bench-port", bench_port]
     cmd = snorkel_command()
     procs = {}
     try:
+        for n in external_nodes:
+            procs[f"node-{n}"] = subprocess.Popen(
+                cmd + ["node", n] + base + ["--bus", kind] + (["--port", str(port)] if port else []) +
+                ["--bench-port", bench_port, "--stats", str(tmp / f"node-{n}.json")],
+                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         for side in ("vehicle", "world"):
             extra = (extra_world or []) if side == "world" else (extra_vehicle or [])
             procs[side] = subprocess.Popen(cmd + [side] + common + extra + ["--record", str(tmp / f"{side}.npz"),
@@ -94,7 +106,7 @@ def run_over_bus(bench, transport: str, bus: str = "auto", argv: list[str] | Non
         shutil.rmtree(tmp, ignore_errors=True)
     wall = time.perf_counter() - t0
     info = {"transport": f"{transport}-{kind}", "wall_s": wall,
-            "bus_frames": stats["world"]["sent"] + stats["vehicle"]["sent"], "stats": stats,
+            "bus_frames": sum(st["sent"] for st in stats.values()), "stats": stats,
             "processes": [{"name": s, "pid": p.pid, "exit_code": p.returncode} for s, p in procs.items()]}
     if child_args is not None:
         info["bench"] = bench

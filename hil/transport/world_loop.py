@@ -21,7 +21,7 @@ def wait_for_vehicle(port: FramePort, timeout_s: float) -> None:
 
 
 def run_world(bench: Bench, port: FramePort, clock: str, timeout_s: float = 5.0, stop=lambda: False,
-              on_truth=None, on_world=None):
+              on_truth=None, on_world=None, externals=None):
     """Run the scenario; returns (RunRecord with the truth half, stats dict). ``on_truth(sample)``
     gets the TruthSample of every control instant (hil.run_log.TruthLink publishes it);
     ``on_world(world)`` gets the World once, before the first step (operator faults: WorldFaultLink)."""
@@ -29,6 +29,8 @@ def run_world(bench: Bench, port: FramePort, clock: str, timeout_s: float = 5.0,
     world = bench.make_world(codec)
     if on_world is not None:
         on_world(world)
+    if externals is not None:               # sensor boards in processes of their own (external_nodes.py)
+        externals.attach(world, max(timeout_s, 10.0))
     record = bench.make_record()
     period = bench.ctrl.control_period_s
     period_ms = int(round(period * 1000))
@@ -40,7 +42,8 @@ def run_world(bench: Bench, port: FramePort, clock: str, timeout_s: float = 5.0,
             break
         for name, sig in frames:
             port.send(name, sig)
-        port.send("SYNC", {"step": k, "frames_in_step": len(frames), "period_ms": period_ms})
+        n_ext = externals.exchange(k, world) if externals is not None else 0   # their frames are sent now
+        port.send("SYNC", {"step": k, "frames_in_step": len(frames) + n_ext, "period_ms": period_ms})
         truth = world.truth()
         record.add_truth(truth)
         if on_truth is not None:
