@@ -104,20 +104,22 @@ def advance_g_lists(theta_g: np.ndarray, tl: list[float], n2: float, s: float, z
     dot products (whose summation order, OpenBLAS's, must stay the same).
     """
     c = r2 * s * tau
-    if n2 < m_g * m_g * (1.0 - 1e-12) and min(tl) > eps:
-        # inside the sphere and off the eps floor (the usual case): neither P{.} nor 12c applies,
-        # the same Euler step in one pass. (NaN anywhere takes the general path below.)
-        new = [eps if (v := t + dt * (c * z)) < eps else v for t, z in zip(tl, zl)]
-    else:
+    if n2 >= m_g * m_g * (1.0 - 1e-12):                         # P{.} of _tangential
         rate = [c * z for z in zl]
-        if n2 >= m_g * m_g * (1.0 - 1e-12):                     # P{.} of _tangential
-            outward = float(theta_g.dot(np.fromiter(rate, float, len(rate))))
-            if outward > 0.0:
-                q = outward / n2
-                rate = [r - t * q for r, t in zip(rate, tl)]
-        if any(t <= eps for t in tl):                           # eq. 12c: at eps, only upward
-            rate = [0.0 if (t <= eps and r < 0.0) else r for t, r in zip(tl, rate)]
-        new = [eps if v < eps else v for v in [t + dt * r for t, r in zip(tl, rate)]]   # np.maximum(., eps)
+        outward = float(theta_g.dot(np.fromiter(rate, float, len(rate))))
+        if outward > 0.0:
+            q = outward / n2
+            rate = [r - t * q for r, t in zip(rate, tl)]
+    else:
+        rate = None
+    # eq. 12c (at eps, only upward: a negative rate is zeroed where t <= eps; a no-op where no
+    # element is at eps), then the Euler step and np.maximum(., eps), element by element
+    if rate is None:
+        new = [eps if (v := t + dt * (0.0 if ((r := c * z) < 0.0 and t <= eps) else r)) < eps else v
+               for t, z in zip(tl, zl)]
+    else:
+        new = [eps if (v := t + dt * (0.0 if (r < 0.0 and t <= eps) else r)) < eps else v
+               for t, r in zip(tl, rate)]
     arr = np.fromiter(new, float, len(new))
     n2 = float(arr.dot(arr))
     if n2 <= m_g * m_g:
