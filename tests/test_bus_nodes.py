@@ -48,6 +48,13 @@ def rig_kill_node(params: dict, tmp: Path) -> dict:
         t_kill = time.monotonic()
         node.send_signal(signal.SIGKILL)
         node.wait(5)
+        if params["clock"] == "lockstep":
+            # the world fails the run; a lockstep vehicle waits for the next SYNC until it is stopped
+            try:
+                pair.procs["world"].wait(params["timeout_s"] + 10)
+            except subprocess.TimeoutExpired:
+                pass
+            pair.procs["vehicle"].send_signal(signal.SIGTERM)
         rcs = pair.wait(params["duration_s"] + 30)
         out = {"rc": rcs, "node_rc": node.returncode, "alive_before": alive_before,
                "cmdline": [c.decode() for c in cmdline if c], "stats": {s: pair.stats(s) for s in pair.procs},
@@ -113,8 +120,9 @@ def test_killed_node_is_lost_in_realtime(record_property):
 @needs_bus
 def test_killed_node_fails_a_lockstep_run(record_property):
     say_transport(record_property, "kill -9 `snorkel-hil node gyro` mid lockstep run")
-    r = rig(__file__, "kill_node", {"clock": "lockstep", "duration_s": 3000.0, "kill_after_s": 4.0}, timeout=90)
-    assert r["rc"]["world"] == 2 and r["node_rc"] == -signal.SIGKILL, r
+    r = rig(__file__, "kill_node", {"clock": "lockstep", "duration_s": 3000.0, "kill_after_s": 4.0, "timeout_s": 5.0},
+            timeout=90)
+    assert r["rc"] == {"vehicle": 0, "world": 2} and r["node_rc"] == -signal.SIGKILL, r
     assert "no DONE from external node(s) gyro" in r["stderr"]["world"], r["stderr"]["world"]
 
 
