@@ -5,11 +5,17 @@
 
 Inputs are clipped to the outermost centres of their set, so no membership underflows and
 zeta is never 0/0 (issue 2). Pure: no state besides the fixed centres.
+
+Hot path (the vehicle's control call): per rule base, a straight-line Python function of xi is
+generated once (memberships, then the products in C order, the operands of every operation
+those of the loop version), so zeta costs no loops and no intermediate lists; numpy's sum
+stays for 8 or more rules. tests/test_fuzzy.py checks it bit for bit against numpy's outer products.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -110,6 +116,7 @@ def _compile(name: str, body: list[str], ns: dict):
     return ns[name]
 
 
+@lru_cache(maxsize=64)          # per rule base (fast is hashable): compiled once per process
 def _compile_products(fast: tuple):
     """xi -> list of the un-normalised rule firings, unrolled for this rule base.
 
@@ -123,6 +130,7 @@ def _compile_products(fast: tuple):
     return _compile("products", body, ns)
 
 
+@lru_cache(maxsize=64)
 def _compile_normalised(fast: tuple, n: int):
     """xi -> list of zeta for a rule base of fewer than 8 rules: numpy's sum of fewer than 8
     float64 is the plain left-to-right sum from 0.0, then one division per rule."""
