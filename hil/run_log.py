@@ -396,6 +396,7 @@ class RecordedBusRun:
         self.vehicle_ep = f"tcp/127.0.0.1:{free_port()}"
         self.tether_ep = tether_listen or f"tcp/127.0.0.1:{free_port()}"
         self.truth_ep = f"tcp/127.0.0.1:{free_port()}"
+        self.fault_ep = f"tcp/127.0.0.1:{free_port()}"   # the world's bench-side fault session (not via the tether)
         self.headless = headless
         # every control step on the link, so the log holds control and thrusters at every instant
         self.telemetry_hz = telemetry_hz or 1.0 / bench.ctrl.control_period_s
@@ -415,11 +416,11 @@ class RecordedBusRun:
         self.tether = subprocess.Popen(snorkel_command() + ["tether", "--listen", self.tether_ep,
                                                             "--forward", self.vehicle_ep],
                                        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-        extra = ["--vehicle-id", self.vid, "--link-listen", self.vehicle_ep, "--telemetry-hz",
+        extra = ["--vehicle-id", self.vid, "--link-listen", f"{self.vehicle_ep},{self.fault_ep}", "--telemetry-hz",
                  repr(self.telemetry_hz)] + self.extra_vehicle
         if not self.headless:
             extra.append("--station")
-        extra_world: list[str] = []
+        extra_world: list[str] = ["--vehicle-id", self.vid, "--fault-connect", self.fault_ep]  # operator faults
         session = None
         result: dict = {}
         can_log = None
@@ -439,7 +440,7 @@ class RecordedBusRun:
                     attach_configs(self.recorder.queue, bench)
                     can_log = can_log_path(self.log)
                     extra += ["--can-log", str(can_log)]
-                    extra_world = ["--vehicle-id", self.vid, "--link-connect", self.truth_ep, "--link-wait-s", "20"]
+                    extra_world += ["--link-connect", self.truth_ep, "--link-wait-s", "20"]
 
             def bus() -> None:
                 try:
