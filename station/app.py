@@ -4,10 +4,14 @@ Data flow: ``LinkClient`` (its own thread, owns the Zenoh session) posts
 ``TelemetryBatch`` / ``PresenceChanged`` / ``CommandDone`` ... messages; the
 handlers here feed ``VehicleModel`` and nothing else.  A timer at
 ``redraw_hz`` (12 Hz default) copies the model's immutable views into the
-widgets' reactive attributes; the widgets redraw in their ``watch_`` handlers.
+widgets' reactive attributes; the widgets redraw in their ``watch_`` handlers,
+and only the text that changed (reactives with ``repaint=False``, updates
+without relayout: every height is fixed by station.tcss).
 The plots (braille, station/widgets/plot.py, ~1 ms to build) are refreshed at ``plot_hz``
 (2 Hz default; None = every redraw): building them is cheap now, but Textual's compositor
 still costs ~7 ms per plot frame, so plots at 12 Hz took ~0.5 of a core (docs/station.md).
+The status row (thrusters, nodes, mode, link figures) is refreshed at ``table_hz`` (4 Hz
+default; None = every redraw) on its own timer, and at once when a state changes.
 So the screen shows only what the vehicle sent, at a fixed rate, whatever the
 telemetry rate.
 
@@ -34,7 +38,7 @@ from station.link_client import (
     CommandDone, CommandSent, LinkClient, LinkFailed, PresenceChanged, RecordingChanged, RttMeasured,
     TelemetryBatch,
 )
-from station.model import CONTROLLERS, DOF_UNITS, DOFS, PRESETS, VehicleModel
+from station.model import CONTROLLERS, DOF_UNITS, DOFS, PRESETS, LinkView, VehicleModel
 from station.widgets.banner import LinkBanner
 from station.widgets.dialogs import ConfirmScreen, FaultScreen, HelpScreen, PickScreen, ReferenceScreen
 from station.widgets.dof_panel import DofPanel
@@ -102,7 +106,8 @@ class StationApp(App[None]):
 
     def __init__(self, vehicle_id: str = "demo", *, link: LinkConfig | None = None, client: Any = None,
                  model: VehicleModel | None = None, redraw_hz: float = 12.0, log_dir: Path | str = "logs",
-                 plot_hz: float | None = 2.0, on_redraw: Callable[["StationApp"], None] | None = None) -> None:
+                 plot_hz: float | None = 2.0, table_hz: float | None = 4.0,
+                 on_redraw: Callable[["StationApp"], None] | None = None) -> None:
         super().__init__()
         self.vehicle_id = vehicle_id
         self.model = model if model is not None else VehicleModel(vehicle_id)
@@ -111,6 +116,8 @@ class StationApp(App[None]):
         self.redraw_hz = redraw_hz
         self.plot_every = 1 if plot_hz is None else max(1, round(redraw_hz / plot_hz))  # None: every redraw
         self.plot_points = 120
+        self.table_hz = table_hz   # None: the status row with every redraw
+        self._slow_alarms: tuple = ()
         self.log_dir = log_dir
         self.on_redraw = on_redraw
         self.redraws = 0
@@ -146,8 +153,17 @@ class StationApp(App[None]):
         self.watch_selected_dof(self.selected_dof)
         if self.client is None and self._link_config is not None:
             self.client = LinkClient(self._link_config, self.post_message, log_dir=self.log_dir).start()
+        self.redraw_status()
         self.redraw()
         self.set_interval(1.0 / self.redraw_hz, self.redraw)
+        if self.table_hz is not None:
+            # The status row changes at every sample (speeds, heartbeat ages, time since telemetry) but
+            # need not be read at 12 Hz: table_hz (4 Hz), on its own timer half a redraw period after
+            # the redraw timer, so that it paints in its own compositor pass.  Textual repaints the
+            # bounding box of all the widgets dirty in one pass: the DOF numbers alone (every redraw)
+            # are a 2-line band, the DOF numbers plus the status row would be most of the screen.
+            self.set_timer(0.5 / self.redraw_hz,
+                           lambda: self.set_interval(1.0 / self.table_hz, self.redraw_status))
 
     def on_unmount(self) -> None:
         if self.client is not None:
@@ -169,23 +185,50 @@ class StationApp(App[None]):
                 panel.plot(view)
         link = m.link_view()
         self._w_banner.view = link
+        if self.table_hz is None or self._status_alarms(link) != self._slow_alarms:
+            self.redraw_status(link)   # a state changed (link, mode, node, saturation, fault): now
+        if m.event_seq != self._w_events.seq:
+            self._w_events.show(list(m.events), m.event_seq)
+        self.redraws += 1
+        if self.on_redraw is not None:
+            self.on_redraw(self)
+
+    def _status_alarms(self, link: LinkView) -> tuple:
+        m = self.model
+        mode = m.mode
+        return ((link.up, link.present, link.ever_up, link.endpoint),
+                (mode.mode, mode.reason, mode.scenario, mode.failsafe_action) if mode is not None else None,
+                (m.recording, m.log_file),
+                tuple((t.name, t.saturated, t.fault_bits) for t in m.thrusters.thrusters) if m.thrusters else (),
+                tuple((n.name, n.state, n.bad_frames) for n in m.nodes.nodes) if m.nodes else ())
+
+    def redraw_status(self, link: LinkView | None = None) -> None:
+        """The status row: thrusters, nodes, mode, link figures (own timer at ``table_hz``, see on_mount)."""
+        m = self.model
+        link = m.link_view() if link is None else link
+        self._slow_alarms = self._status_alarms(link)
         self._w_link.view = link
         self._w_mode.view = m.mode_view()
         self._w_thrusters.rows = m.thruster_rows()
         self._w_nodes.rows = m.node_rows()
-        self._w_events.show(list(m.events), m.event_seq)
-        self.redraws += 1
-        if self.on_redraw is not None:
-            self.on_redraw(self)
 
     # ---- messages from the link thread -------------------------------------------------------
 
     def on_telemetry_batch(self, msg: TelemetryBatch) -> None:
         for kind, pb, rx in msg.samples:
             self.model.apply(kind, pb, rx)
+        self._link_edge()
 
     def on_presence_changed(self, msg: PresenceChanged) -> None:
         self.model.presence(msg.present)
+        self._link_edge()
+
+    def _link_edge(self) -> None:
+        """The banner follows the link at once when a message brings it up or down (not at the
+        next redraw); going stale, which no message announces, is the redraw's job."""
+        banner = getattr(self, "_w_banner", None)
+        if banner is not None and self.model.link_up() != banner.view.up:
+            banner.view = self.model.link_view()
 
     def on_command_sent(self, msg: CommandSent) -> None:
         self.model.command_sent(msg.summary)

@@ -11,8 +11,9 @@ counted; the station app runs headless in the measuring process via ``App.run_te
 
 - ``tui_telemetry_age_ms_p99``: at every redraw, wall clock now minus the vehicle stamp of the
   control sample on screen (same host clock), 99th percentile, ms;
-- ``tui_redraw_hz``: redraws per second of the timer-driven redraw (plots included: since the
-  braille plots, station/widgets/plot.py, every redraw redraws the plots too; ``tui_plot_hz``);
+- ``tui_redraw_hz``: redraws per second of the timer-driven redraw (the DOF numbers; the plots
+  at ``plot_hz``, measured as ``tui_plot_hz``; the thrusters table rebuilt at ``table_hz`` when its
+  text changed, ``tui_table_hz``);
 - ``tui_cpu_fraction``: the measuring process's CPU time (UI thread, link thread, Zenoh threads)
   over wall time; 1.0 = one core.
 """
@@ -63,11 +64,12 @@ async def _measure(vid: str, endpoint: str, seconds: float, warmup_budget_s: flo
             seconds = max(3.0, min(seconds, deadline - time.monotonic()))
         ages.clear()
         plots = app.query("BraillePlot")
-        p0 = sum(p.renders for p in plots)
+        table = app.query_one("ThrustersTable")
+        p0, tb0 = sum(p.renders for p in plots), table.renders
         r0, c0, w0 = app.redraws, time.process_time(), time.monotonic()
         await pilot.pause(seconds)
         r1, c1, w1 = app.redraws, time.process_time(), time.monotonic()
-        p1 = sum(p.renders for p in plots)
+        p1, tb1 = sum(p.renders for p in plots), table.renders
         received = app.client.received if app.client is not None else 0
     wall = w1 - w0
     return {
@@ -75,6 +77,7 @@ async def _measure(vid: str, endpoint: str, seconds: float, warmup_budget_s: flo
         "tui_redraw_hz": (r1 - r0) / wall,
         "tui_cpu_fraction": (c1 - c0) / wall,
         "tui_plot_hz": (p1 - p0) / max(1, len(plots)) / wall,
+        "tui_table_hz": (tb1 - tb0) / wall,
         "tui_measured_s": wall,
         "tui_telemetry_samples": received,
     }

@@ -19,23 +19,27 @@ def fmt(v: float, spec: str = "+.3f") -> str:
 class DofPanel(Vertical):
     """Panel for one DOF; the app sets ``view`` on its redraw timer."""
 
-    view: reactive[DofView | None] = reactive(None)
+    view: reactive[DofView | None] = reactive(None, repaint=False)  # not the whole panel, plot included
 
     def __init__(self, dof: str, **kwargs: object) -> None:
         super().__init__(id=f"dof-{dof}", classes="dof-panel", **kwargs)  # type: ignore[arg-type]
         self.dof = dof
         self.border_title = f"{dof.upper()}  [{REF_STYLE}]━ ref[/] [{MEAS_STYLE}]━ meas[/]"
+        self._info_text: str | None = None
 
     def compose(self) -> ComposeResult:
-        yield Static(id=f"dof-{self.dof}-info", classes="dof-info")
-        yield BraillePlot(id=f"dof-{self.dof}-plot", classes="dof-plot")
+        self._w_info = Static(id=f"dof-{self.dof}-info", classes="dof-info")
+        self._w_plot = BraillePlot(id=f"dof-{self.dof}-plot", classes="dof-plot")
+        yield self._w_info
+        yield self._w_plot
 
     def watch_view(self, view: DofView | None) -> None:
         if view is None:
             return
         pos, _vel = DOF_UNITS[self.dof]
         ctl = view.controller.upper()
-        self.border_subtitle = ctl
+        if self.border_subtitle != ctl:   # setting it always repaints the whole panel, plot included
+            self.border_subtitle = ctl
         self.set_class(view.saturated, "-saturated")
         spec = "+.1f" if pos == "deg" else "+.3f"
         line1 = (f"[b]{ctl:<7}[/b] ref {fmt(view.reference, spec)}  meas {fmt(view.measured, spec)}  "
@@ -45,8 +49,12 @@ class DofPanel(Vertical):
             line2 += "  [reverse] SAT [/reverse]"
         if view.controller.startswith("afsm"):
             line2 += f"  |θf| {fmt(view.theta_f_norm, '.3f')}  ĝ {fmt(view.g_hat, '.3f')}"
-        self.query_one(".dof-info", Static).update(f"{line1}\n{line2}")
+        text = f"{line1}\n{line2}"
+        if text != self._info_text:
+            # .dof-info has a fixed height (station.tcss): repaint it alone, no whole-screen relayout
+            self._w_info.update(text, layout=self._info_text is None)
+            self._info_text = text
 
     def plot(self, view: DofView) -> None:
         """Redraw the plot (cheap: station/widgets/plot.py; the app may still do it at a lower rate)."""
-        self.query_one(BraillePlot).view = view
+        self._w_plot.view = view

@@ -14,7 +14,7 @@ SEVERITY_STYLE = {"info": "", "warning": "yellow", "error": "bold red", "debug":
 class EventLog(RichLog):
     """``lines`` is the model's event list; only new lines (by ``seq``) are written."""
 
-    seq: reactive[int] = reactive(0)
+    seq: reactive[int] = reactive(0, repaint=False)  # write() repaints
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__(markup=True, wrap=False, max_lines=500, **kwargs)  # type: ignore[arg-type]

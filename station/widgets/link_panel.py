@@ -14,7 +14,11 @@ def _num(v: float, spec: str) -> str:
 
 
 class LinkPanel(Static):
-    view: reactive[LinkView] = reactive(LinkView())
+    view: reactive[LinkView] = reactive(LinkView(), repaint=False)  # watch_view repaints what changed
+
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__(**kwargs)  # type: ignore[arg-type]
+        self._text: str | None = None
 
     def on_mount(self) -> None:
         self.border_title = "Link"
@@ -24,9 +28,13 @@ class LinkPanel(Static):
         self.set_class(not v.up, "-down")
         state = "[b green]UP[/]" if v.up else "[b red]DOWN[/]"
         loss = "-" if math.isnan(v.loss_fraction) else f"{100 * v.loss_fraction:.1f} %"
-        self.update(
+        text = (
             f"{state}  presence {'yes' if v.present else 'no'}\n"
             f"rtt {_num(v.rtt_ms, '.1f')} ms  loss {loss}\n"
             f"last telemetry {_num(v.since_telemetry_s, '.2f')} s ago\n"
             f"[dim]{v.endpoint}[/]"
         )
+        if text != self._text:
+            # the height is fixed by the layout (station.tcss): no relayout, only this widget repaints
+            self.update(text, layout=self._text is None)
+            self._text = text
