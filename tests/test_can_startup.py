@@ -50,7 +50,7 @@ def test_which_invocations_need_the_namespace(monkeypatch):
     assert needs_udp_netns("bench", ["--headless"])
     assert needs_udp_netns("candump", ["--port", "4000"])
     assert not needs_udp_netns("candump", ["--port", "4000", "--netns", "snorkel"])  # candump enters it itself
-    assert needs_udp_netns("perf", ["--suite", "can"]) and needs_udp_netns("perf", [])
+    assert needs_udp_netns("perf", ["--suite", "can"]) and not needs_udp_netns("perf", [])
     assert not needs_udp_netns("perf", ["--suite", "core"])
     assert not needs_udp_netns("paper", ["--json"])
     monkeypatch.setattr("hil.commands.early_netns._vcan", lambda channel="vcan0": True)

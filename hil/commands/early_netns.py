@@ -46,8 +46,8 @@ def needs_udp_netns(cmd: str, argv: Sequence[str]) -> bool:
         return False
     if cmd == "run" and (_opt(argv, "--transport") or "inproc") == "inproc":
         return False
-    if cmd == "perf" and (_opt(argv, "--suite") or "all") not in ("can", "all"):
-        return False
+    if cmd == "perf" and _opt(argv, "--suite") != "can":
+        return False                      # other suites (link: veth namespaces) keep their own setup
     if cmd == "candump" and _opt(argv, "--netns"):
         return False                      # a named namespace: candump enters it itself
     env = os.environ.get("SNORKEL_BUS") or "auto"
