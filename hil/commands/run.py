@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
         log_ok = log.ok
     elif args.transport == "inproc":
         record, info = run_inproc(bench)
-    elif args.log:
+    else:  # a bus transport with --log (without --log, _run_bus above)
         from drivers import netns
         from drivers.bus import resolve_kind
         from hil.run_log import RecordedBusRun
@@ -69,10 +69,6 @@ def run(args: argparse.Namespace) -> int:
         rb = RecordedBusRun(bench, args.transport, kind, args.log)
         record, info = rb.run()
         log_ok = rb.recorder is not None and rb.recorder.queue.error is None
-    else:
-        from hil.transport.bus_run import run_over_bus
-
-        record, info = run_over_bus(bench, args.transport, args.bus, argv=sys.argv[1:])
     result = result_json(bench, record, info, measured=args.measured)
     print(json.dumps(result, indent=2) if args.json else metrics_table(result))
     return 0 if log_ok else 1   # the run completed; the log (error on stderr) did not
