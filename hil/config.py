@@ -348,7 +348,15 @@ class Scenario(Frozen):
         for dof, raw in dict(v).items():
             if dof not in DOFS:
                 raise ValueError(f"unknown DOF '{dof}' (expected one of {list(DOFS)})")
-            out[dof] = parse_reference(dof, raw) if isinstance(raw, dict) and "kind" not in raw else raw
+            if isinstance(raw, dict) and "kind" not in raw:
+                try:
+                    out[dof] = parse_reference(dof, raw)
+                except ValidationError as err:   # name the DOF: key 'reference.<dof>.<field>'
+                    e = err.errors()[0]
+                    raise ValueError(f"key 'reference.{dof}.{_fmt_loc(e['loc'])}': {e['msg']} "
+                                     f"(found {e.get('input')!r})") from None
+            else:
+                out[dof] = raw
         return out
 
     @model_validator(mode="after")
@@ -393,6 +401,8 @@ def load_model(path: Path, model: type[M], data: dict[str, Any] | None = None) -
         found = e.get("input")
         found_s = "" if isinstance(found, dict) else f" (found {found!r})"
         more = f" (+{len(err.errors()) - 1} more)" if len(err.errors()) > 1 else ""
+        if e["msg"].startswith("Value error, key '"):   # a nested validator already named the full key
+            raise ConfigError(f"{path}: {e['msg'][len('Value error, '):]}{more}") from err
         raise ConfigError(f"{path}: key '{_fmt_loc(e['loc'])}': {e['msg']}{found_s}{more}") from err
 
 

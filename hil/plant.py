@@ -182,12 +182,16 @@ def _bound(p: PlantParams, s: list[float]) -> Contact:
         nx, ny = x / rad, y / rad
         x, y = nx * p.centre_radius_max_m, ny * p.centre_radius_max_m
         c, sn = math.cos(psi), math.sin(psi)
-        vn, ve = c * u - sn * v, sn * u + c * v
-        radial = vn * nx + ve * ny
+        # wall normal in the body frame; radial tank speed = a . (u, v)
+        au, av = c * nx + sn * ny, -sn * nx + c * ny
+        radial = au * u + av * v
         if radial > 0.0:
-            vn -= radial * nx
-            ve -= radial * ny
-            u, v = c * vn + sn * ve, -sn * vn + c * ve
+            # inelastic impact: the impulse along the normal removes the radial speed with the
+            # M-orthogonal projection nu' = nu - M^-1 a (a.nu) / (a^T M^-1 a), which never adds
+            # kinetic energy when m_u != m_v (a plain tank-frame projection would)
+            mu, mv = 1.0 / p.m_u, 1.0 / p.m_v
+            k = radial / (au * au * mu + av * av * mv)
+            u, v = u - mu * au * k, v - mv * av * k
     s[:] = (u, v, w, r, x, y, z, psi)
     return Contact(surface, floor, wall)
 

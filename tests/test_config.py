@@ -129,9 +129,6 @@ def test_scenario_bad_shape_names_the_file_and_value(tmp_path):
         C.load_scenario(str(p))
 
 
-@pytest.mark.xfail(strict=True, reason="config.parse_reference validates ReferenceSpec inside the 'reference' "
-                   "field validator, so pydantic reports the key as 'reference.shape' without the DOF "
-                   "(reported; hil/config.py is not this test's to fix)")
 def test_scenario_bad_shape_names_the_full_key(tmp_path):
     p = _scenario(tmp_path, 'shape = "sawtooth"\namplitude_deg_s = 10.0')
     with pytest.raises(ConfigError, match=r"key 'reference\.yaw\.shape'.*sawtooth"):

@@ -68,9 +68,6 @@ def test_coast_down_kinetic_energy_never_increases_in_open_water(u, v, w, r, pro
         assert e_end < e0 * (1 - 1e-6)
 
 
-@pytest.mark.xfail(strict=True, reason="plant._bound removes the tank-frame radial velocity, which is not "
-                   "the M-orthogonal (inelastic) projection when m_u != m_v: wall contact adds up to "
-                   "1.5e-4 of the kinetic energy per step (reported, plant.py is not this test's to fix)")
 def test_coast_down_kinetic_energy_never_increases_against_the_wall():
     worst, _ = _coast(P.PlantParams.build(VEH, load_plant("nominal"), THR), 0.5, 1.0, 0.0, 0.0)
     assert worst <= 1e-12
