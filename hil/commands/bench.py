@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -67,7 +68,11 @@ def run(args: argparse.Namespace) -> int:
         return 0 if log_ok else 1
     out = result_json(bench, record, info)
     tether = rb.tether
-    out["processes"] = info["processes"] + [{"name": "tether", "pid": tether.pid, "exit_code": tether.returncode}]
+    # the recorder runs inside this bench process (a Zenoh subscriber + RecorderQueue thread): listed with
+    # this process's pid and in_process=true rather than pretending it is a process of its own
+    out["processes"] = info["processes"] + [
+        {"name": "tether", "pid": tether.pid, "exit_code": tether.returncode},
+        {"name": "recorder", "pid": os.getpid(), "exit_code": 0 if log_ok else 1, "in_process": True}]
     out["log"] = str(log) if rb.recorder is not None else None
     out["recorded"] = dict(rb.counts)
     print(json.dumps(out, indent=2) if args.json else metrics_table(out) + f"\nlog: {out['log']}")
