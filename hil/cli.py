@@ -65,14 +65,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.debug = args.debug or debug
     import signal
 
+    terminated = []
+
     def _term(*_a):  # SIGTERM ends like Ctrl-C, so every `finally` stops what it started
+        terminated.append(True)
         raise KeyboardInterrupt
     if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
         signal.signal(signal.SIGTERM, _term)
     try:
         return int(module.run(args) or 0)
     except KeyboardInterrupt:
-        return 130
+        return 0 if terminated else 130   # asked to stop (SIGTERM): a clean end; Ctrl-C: 130
     except Exception as err:  # process edge: one line, non-zero exit
         if args.debug:
             raise
