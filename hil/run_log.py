@@ -24,7 +24,9 @@ Who writes what:
 - bus runs (`run --transport lockstep|realtime --log`, `bench`): :class:`RecordedBusRun`. The
   station-side :class:`station.recorder_sub.LinkRecorder` subscribes the telemetry (through the
   tether) and the truth (the world connects to the recorder's own listen endpoint: bench side,
-  never through the vehicle). The vehicle process records its CAN frames itself into
+  never through the vehicle).  With ``secrets`` (``bench``'s default) the vehicle, tether and
+  fault endpoints are TLS with usrpwd and the vehicle's ACL; the recorder is the station user and
+  its truth endpoint accepts only the world user (docs/link.md "What `snorkel-hil bench` uses"). The vehicle process records its CAN frames itself into
   ``<log stem>.can.mcap`` (:class:`CanTap`, a RecorderQueue: a few microseconds per frame in the
   control loop, no network, independent of the tether's bandwidth); when the run ends the two
   files are joined into LOG with drivers.logread.merge.
@@ -346,11 +348,12 @@ class TruthLink:
     """The world's bench-only publisher of snorkel/<id>/truth (a Zenoh peer that connects to the
     station side; it never connects to the vehicle)."""
 
-    def __init__(self, vehicle_id: str, connect: str, wait_s: float = 0.0) -> None:
+    def __init__(self, vehicle_id: str, connect: str, wait_s: float = 0.0, security: Any = None) -> None:
         from drivers.link.config import LinkConfig, open_session
         from drivers.link.telemetry import encoding_for
 
-        self.session = open_session(LinkConfig("station", vehicle_id, connect=(connect,)))
+        # security: BenchSecrets.world(); the recorder's truth endpoint accepts the world user only
+        self.session = open_session(LinkConfig("station", vehicle_id, connect=(connect,), security=security))
         kind = keys.kind("truth")
         self.pub = self.session.declare_publisher(keys.key(vehicle_id, "truth"), encoding=encoding_for(kind))
         self.published = 0
@@ -385,7 +388,8 @@ class RecordedBusRun:
 
     def __init__(self, bench: Any, transport: str, kind: str, log: str | os.PathLike[str] | None, *,
                  vehicle_id: str | None = None, tether_listen: str | None = None, headless: bool = True,
-                 telemetry_hz: float | None = None, extra_vehicle: Iterable[str] = ()) -> None:
+                 telemetry_hz: float | None = None, extra_vehicle: Iterable[str] = (),
+                 secrets: Any = None) -> None:
         from drivers.link.testing import free_port, unique_vehicle_id
 
         self.bench = bench
@@ -393,10 +397,14 @@ class RecordedBusRun:
         self.kind = kind
         self.log = Path(log) if log else None
         self.vid = vehicle_id or unique_vehicle_id("run")
-        self.vehicle_ep = f"tcp/127.0.0.1:{free_port()}"
-        self.tether_ep = tether_listen or f"tcp/127.0.0.1:{free_port()}"
-        self.truth_ep = f"tcp/127.0.0.1:{free_port()}"
-        self.fault_ep = f"tcp/127.0.0.1:{free_port()}"   # the world's bench-side fault session (not via the tether)
+        # secrets (drivers.link.security.BenchSecrets): TLS + usrpwd + the vehicle's default-deny ACL;
+        # the recorder (and the TUI) are the station user, the world the world user
+        self.secrets = secrets
+        link = "tls" if secrets is not None else "tcp"
+        self.vehicle_ep = f"{link}/127.0.0.1:{free_port()}"
+        self.tether_ep = tether_listen or f"{link}/127.0.0.1:{free_port()}"
+        self.truth_ep = f"tcp/127.0.0.1:{free_port()}"   # bench-side; with secrets: usrpwd, world user only
+        self.fault_ep = f"{link}/127.0.0.1:{free_port()}"   # the world's bench-side fault session (not via the tether)
         self.headless = headless
         # every control step on the link, so the log holds control and thrusters at every instant
         self.telemetry_hz = telemetry_hz or 1.0 / bench.ctrl.control_period_s
@@ -421,13 +429,17 @@ class RecordedBusRun:
         if not self.headless:
             extra.append("--station")
         extra_world: list[str] = ["--vehicle-id", self.vid, "--fault-connect", self.fault_ep]  # operator faults
+        if self.secrets is not None:
+            extra += ["--secrets", str(self.secrets.folder)]
+            extra_world += ["--secrets", str(self.secrets.folder)]
         session = None
         result: dict = {}
         can_log = None
         try:
             if self.log is not None:
                 session = open_session(LinkConfig("station", self.vid, listen=(self.truth_ep,),
-                                                  connect=(self.tether_ep,)))
+                                                  connect=(self.tether_ep,),
+                                                  security=None if self.secrets is None else self.secrets.recorder()))
                 meta = run_metadata(bench, f"{self.transport}-{self.kind}", self.vid)
                 try:
                     self.recorder = LinkRecorder(session, self.vid, str(self.log), meta,
@@ -482,6 +494,10 @@ class RecordedBusRun:
             elif can_log.exists():
                 _say(f"note: the vehicle's CAN frames are in {can_log} (not joined: {self.log} is incomplete)")
         return result.get("run", (None, None))
+
+    def station_security(self) -> Any:
+        """The LinkSecurity of a station session of this run (the TUI's), None without secrets."""
+        return None if self.secrets is None else self.secrets.for_role("station")
 
     def _join_can(self, can_log: Path) -> None:
         from drivers import logread

@@ -44,9 +44,10 @@ def stop_processes(procs: list[Any], runner: threading.Thread | None, *, expecte
 
 def run_station(vehicle_id: str, tether_ep: str, procs: list[Any], runner: threading.Thread | None, *,
                 log_dir: str | Path = "logs", app_factory: Callable[..., Any] | None = None,
-                run: Callable[[Any], Any] | None = None) -> None:
+                run: Callable[[Any], Any] | None = None, security: Any = None) -> None:
     """Open the station on ``tether_ep`` until the operator quits; then stop the bench's processes.
 
+    ``security``: the station's LinkSecurity (TLS + usrpwd; ``RecordedBusRun.station_security()``).
     ``app_factory`` / ``run`` exist for tests (a headless ``run_test`` instead of ``App.run``).
     """
     from drivers.link.config import LinkConfig
@@ -54,7 +55,8 @@ def run_station(vehicle_id: str, tether_ep: str, procs: list[Any], runner: threa
 
     factory = app_factory or StationApp
     try:
-        app = factory(vehicle_id, link=LinkConfig("station", vehicle_id, connect=(tether_ep,)), log_dir=str(log_dir))
+        link = LinkConfig("station", vehicle_id, connect=(tether_ep,), security=security)
+        app = factory(vehicle_id, link=link, log_dir=str(log_dir))
         (run or (lambda a: a.run()))(app)
     finally:
         stop_processes(procs, runner)

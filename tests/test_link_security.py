@@ -7,7 +7,7 @@ import pytest
 from drivers import proto
 from drivers.link.commands import CommandClient, CommandServer
 from drivers.link.presence import PresenceWatcher, declare_presence
-from drivers.link.security import ensure_bench_secrets
+from drivers.link.security import USERS, ensure_bench_secrets
 from drivers.link.telemetry import TelemetryPublisher, TelemetrySubscriber
 from drivers.link.testing import LinkRig, wait_for
 from hil.errors import LinkError
@@ -41,7 +41,7 @@ def test_secrets_are_private_and_reused(secrets, tmp_path):
     again = ensure_bench_secrets(secrets.folder)
     assert again.passwords == secrets.passwords
     assert stat.S_IMODE(secrets.vehicle_key.stat().st_mode) == 0o600
-    assert len(set(secrets.passwords.values())) == 3
+    assert len(set(secrets.passwords.values())) == len(USERS)
 
 
 def test_station_commands_over_tls(secure, secrets):

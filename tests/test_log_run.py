@@ -340,7 +340,7 @@ def rig_bench_live(params: dict, tmp: Path) -> dict:
         subs.append(session.declare_subscriber(keys.key(vid, kind), cb))
     p = subprocess.run(snorkel() + ["bench", "--headless", "--transport", "lockstep", "--bus", TRANSPORT,
                                     "--scenario", SCEN, "--vehicle-id", vid, "--tether-listen", tether,
-                                    "--log", str(out / "bench.mcap"), "--json"],
+                                    "--log", str(out / "bench.mcap"), "--json", "--insecure"],
                        capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=120)
     time.sleep(0.3)
     for s in subs:

@@ -64,6 +64,7 @@ class LinkSecurity:
     dictionary_file: Path | None = None
     station_user: str = "station"
     viewer_users: tuple[str, ...] = ("viewer",)
+    world_users: tuple[str, ...] = ("world",)
     acl: bool = True
 
 
@@ -98,10 +99,11 @@ class LinkConfig:
                 f"link max_message_bytes: expected 4096..67108864, but got {self.max_message_bytes}"
             )
         if self.security is not None:
-            tls = any(ep.startswith(("tls/", "quic/")) for ep in (*self.listen, *self.connect))
-            if tls and self.listen and (self.security.cert is None or self.security.key is None):
+            def tls(eps: tuple[str, ...]) -> bool:
+                return any(ep.startswith(("tls/", "quic/")) for ep in eps)
+            if tls(self.listen) and (self.security.cert is None or self.security.key is None):
                 raise ConfigError("link security: a TLS listener needs cert and key")
-            if tls and self.connect and self.security.ca_cert is None:
+            if tls(self.connect) and self.security.ca_cert is None:
                 raise ConfigError("link security: a TLS connection needs ca_cert")
 
 
@@ -153,14 +155,17 @@ def build_config(lc: LinkConfig) -> zenoh.Config:
             usrpwd["dictionary_file"] = str(sec.dictionary_file)
         ins("transport/auth/usrpwd", usrpwd)
         if lc.role == "vehicle" and sec.acl:
-            ins("access_control", vehicle_acl(lc.vehicle_id, sec.station_user, sec.viewer_users))
+            ins("access_control", vehicle_acl(lc.vehicle_id, sec.station_user, sec.viewer_users,
+                                                   sec.world_users))
     for k, v in lc.extra.items():
         ins(k.replace(".", "/"), v)
     return conf
 
 
-def vehicle_acl(vehicle_id: str, station_user: str, viewer_users: tuple[str, ...]) -> dict[str, Any]:
-    """The vehicle's access-control list: default deny, station full, viewer read-only telemetry.
+def vehicle_acl(vehicle_id: str, station_user: str, viewer_users: tuple[str, ...],
+                world_users: tuple[str, ...] = ("world",)) -> dict[str, Any]:
+    """The vehicle's access-control list: default deny, station full, viewer read-only telemetry,
+    world (the bench's fault relay) only ``snorkel/<id>/world/fault``.
 
     Rules are from the vehicle's point of view: *ingress* is what a remote sends
     to it, *egress* what it sends to the remote.  A viewer still receives the
@@ -171,6 +176,7 @@ def vehicle_acl(vehicle_id: str, station_user: str, viewer_users: tuple[str, ...
     root = keys.root(vehicle_id)
     telemetry = [keys.key(vehicle_id, k.name) for k in keys.KINDS if k.viewer_readable]
     everything = [f"{root}/**"]
+    fault = [keys.key(vehicle_id, "world/fault")]
     return {
         "enabled": True,
         "default_permission": "deny",
@@ -216,14 +222,31 @@ def vehicle_acl(vehicle_id: str, station_user: str, viewer_users: tuple[str, ...
                 "messages": ["declare_subscriber", "declare_queryable", "liveliness_token", "reply"],
                 "key_exprs": everything,
             },
+            {
+                # the world answers the vehicle's fault query: it declares the queryable and replies
+                "id": "world-in",
+                "permission": "allow",
+                "flows": ["ingress"],
+                "messages": ["declare_queryable", "reply"],
+                "key_exprs": fault,
+            },
+            {
+                "id": "world-out",
+                "permission": "allow",
+                "flows": ["egress"],
+                "messages": ["query"],
+                "key_exprs": fault,
+            },
         ],
         "subjects": [
             {"id": "station", "usernames": [station_user]},
             {"id": "viewers", "usernames": list(viewer_users)},
+            {"id": "world", "usernames": list(world_users)},
         ],
         "policies": [
             {"rules": ["station-in", "station-out"], "subjects": ["station"]},
             {"rules": ["viewer-in", "viewer-out-telemetry", "viewer-out-decl"], "subjects": ["viewers"]},
+            {"rules": ["world-in", "world-out"], "subjects": ["world"]},
         ],
     }
 

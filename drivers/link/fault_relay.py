@@ -84,12 +84,13 @@ class WorldFaultLink:
     queryable that applies faults through ``hil.faults.apply_fault_command`` at the world's next
     control instant, waiting at most ``wait_s`` for the world's loop to take it."""
 
-    def __init__(self, vehicle_id: str, connect: str, wait_s: float = 0.5) -> None:
+    def __init__(self, vehicle_id: str, connect: str, wait_s: float = 0.5, security=None) -> None:
         from drivers.link.config import LinkConfig, open_session
 
         self.vehicle_id = vehicle_id
         self.wait_s = wait_s
-        self.session = open_session(LinkConfig("station", vehicle_id, connect=(connect,)))
+        # security: BenchSecrets.world() (user world: the vehicle's ACL allows it world/fault only)
+        self.session = open_session(LinkConfig("station", vehicle_id, connect=(connect,), security=security))
         self.server: FaultRelayServer | None = None
 
     def attach(self, world) -> None:

@@ -7,8 +7,11 @@ ever committed.  Files (all mode 0600 in a 0700 folder):
 - ``ca.pem`` / ``ca.key``: the bench CA (the key is kept only to re-issue).
 - ``vehicle.pem`` / ``vehicle.key``: the vehicle's listening certificate, for
   ``localhost`` and ``127.0.0.1`` (plus any extra names asked for).
-- ``passwords.json``: ``{user: password}`` for vehicle, station and viewer.
-- ``usrpwd.txt``: ``user:password`` lines, Zenoh's usrpwd dictionary file.
+- ``passwords.json``: ``{user: password}`` for vehicle, station, viewer and world (the bench's
+  fault relay; a folder from before it gets the missing user added).
+- ``usrpwd.txt``: ``user:password`` lines, Zenoh's usrpwd dictionary file (the vehicle's).
+- ``world-usrpwd.txt``: the world user's line only: the dictionary of the bench recorder's
+  truth endpoint, where only the world may connect (``recorder()``).
 """
 from __future__ import annotations
 
@@ -29,7 +32,7 @@ from drivers.link.config import LinkSecurity, Role
 from hil.errors import ConfigError
 
 DEFAULT_DIR = Path(__file__).resolve().parents[2] / "secrets"
-USERS: tuple[str, ...] = ("vehicle", "station", "viewer")
+USERS: tuple[str, ...] = ("vehicle", "station", "viewer", "world")
 VALID_DAYS = 365
 
 
@@ -43,6 +46,7 @@ class BenchSecrets:
     vehicle_key: Path
     dictionary_file: Path
     passwords: dict[str, str]
+    world_dictionary_file: Path | None = None
 
     def for_role(self, role: Role, user: str | None = None, password: str | None = None) -> LinkSecurity:
         """The LinkSecurity of ``role`` (user defaults to the role's name)."""
@@ -62,6 +66,21 @@ class BenchSecrets:
             )
         # connecting roles get their own credentials only, never the dictionary of all passwords
         return LinkSecurity(user=user, password=password, ca_cert=self.ca_cert)
+
+    def world(self) -> LinkSecurity:
+        """The world process's identity (user ``world``): its fault relay session to the vehicle
+        (the vehicle's ACL lets it answer ``snorkel/<id>/world/fault`` only) and its truth session
+        to the bench recorder."""
+        return self.for_role("viewer", user="world")
+
+    def recorder(self) -> LinkSecurity:
+        """The bench recorder's session: the station's identity towards the vehicle, and on its own
+        (bench-side) truth endpoint it accepts the world user only."""
+        sec = self.for_role("station")
+        if self.world_dictionary_file is None:
+            return sec
+        return LinkSecurity(user=sec.user, password=sec.password, ca_cert=sec.ca_cert,
+                            dictionary_file=self.world_dictionary_file)
 
 
 def ensure_bench_secrets(folder: Path | str | None = None, extra_names: tuple[str, ...] = ()) -> BenchSecrets:
@@ -114,8 +133,10 @@ def ensure_bench_secrets(folder: Path | str | None = None, extra_names: tuple[st
             passwords.setdefault(u, pysecrets.token_urlsafe(18))
         _write(pw_path, json.dumps(passwords, indent=1).encode())
     dictionary = folder / "usrpwd.txt"
-    _write(dictionary, "".join(f"{u}:{p}\n" for u, p in passwords.items()).encode())
-    return BenchSecrets(folder, ca_cert, veh_cert, veh_key, dictionary, passwords)
+    _write_if_changed(dictionary, "".join(f"{u}:{p}\n" for u, p in passwords.items()).encode())
+    world_dictionary = folder / "world-usrpwd.txt"
+    _write_if_changed(world_dictionary, f"world:{passwords['world']}\n".encode())
+    return BenchSecrets(folder, ca_cert, veh_cert, veh_key, dictionary, passwords, world_dictionary)
 
 
 def _builder(subject: x509.Name, issuer: x509.Name, public_key: ec.EllipticCurvePublicKey) -> x509.CertificateBuilder:
@@ -135,6 +156,19 @@ def _key_pem(key: ec.EllipticCurvePrivateKey) -> bytes:
     return key.private_bytes(
         serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8, serialization.NoEncryption()
     )
+
+
+def _write_if_changed(path: Path, data: bytes) -> None:
+    # several bench processes load the folder at once while Zenoh reads these files: never
+    # truncate a file in place that is already right, and replace it whole when it is not
+    try:
+        if path.read_bytes() == data:
+            return
+    except OSError:
+        pass
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    _write(tmp, data)
+    os.replace(tmp, path)
 
 
 def _write(path: Path, data: bytes) -> None:

@@ -7,6 +7,11 @@ run metadata and config files), and the metrics are printed at the end (`--json`
 `run --json` object plus `processes`, `log`, `recorded`). With the TUI the vehicle starts
 disarmed and waits for the operator. A log that cannot be written is reported on stderr
 (exit 1 at the end); the bench goes on controlling the vehicle.
+
+The link is secured by default (docs/link.md "Security"): TLS endpoints, usrpwd, and the vehicle's
+default-deny ACL; keys, certificate and passwords come from --secrets (default secrets/, git-ignored,
+generated on first run). The TUI and the recorder are the station user (through the tether), the
+world the world user; `--insecure` runs plain TCP without authentication.
 """
 from __future__ import annotations
 
@@ -31,7 +36,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--telemetry-hz", type=float, default=10.0)
     p.add_argument("--vehicle-id", default=None, help="link vehicle id (default: a unique bench-... id)")
     p.add_argument("--tether-listen", default=None, metavar="ENDPOINT",
-                   help="the tether's listen endpoint, where stations and viewers connect (default: a free port)")
+                   help="the tether's listen endpoint, where stations and viewers connect (default: a free port; "
+                        "tls/... unless --insecure)")
+    p.add_argument("--secrets", default=None, metavar="DIR",
+                   help="bench secrets folder (default secrets/ at the repo root, created on first run)")
+    p.add_argument("--insecure", action="store_true",
+                   help="plain TCP link, no TLS, no passwords, no ACL (default: TLS + usrpwd + ACL)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -45,6 +55,18 @@ def run(args: argparse.Namespace) -> int:
     kind = resolve_kind(args.bus)
     if kind == "udp":
         netns.enter_private_netns_or_reexec(sys.argv[1:])
+    from hil.errors import ConfigError
+
+    secrets = None
+    if not args.insecure:
+        from drivers.link.security import ensure_bench_secrets
+
+        if args.tether_listen and not args.tether_listen.startswith("tls/"):
+            raise ConfigError(f"--tether-listen: expected a tls/... endpoint (the link is TLS unless --insecure), "
+                              f"but got {args.tether_listen!r}")
+        secrets = ensure_bench_secrets(Path(args.secrets).resolve() if args.secrets else None)
+    elif args.secrets:
+        raise ConfigError("--secrets and --insecure: expected one of them, but got both")
     bench = Bench.load(args.scenario, args.controller, args.plant, args.seed)
     vid = args.vehicle_id or unique_vehicle_id("bench")
     log = Path(args.log) if args.log else Path("logs") / (
@@ -54,14 +76,14 @@ def run(args: argparse.Namespace) -> int:
     except OSError:
         pass  # the recorder reports the folder (and the run goes on without a log)
     rb = RecordedBusRun(bench, args.transport, kind, log, vehicle_id=vid, tether_listen=args.tether_listen,
-                        headless=args.headless, telemetry_hz=args.telemetry_hz)
+                        headless=args.headless, telemetry_hz=args.telemetry_hz, secrets=secrets)
     during = None
     if not args.headless:
         def during(procs, runner) -> None:
             # the TUI (issue 5); however it ends, world and vehicle are stopped (station/bench_tui.py)
             from station.bench_tui import run_station
 
-            run_station(vid, rb.tether_ep, procs, runner, log_dir=log.parent)
+            run_station(vid, rb.tether_ep, procs, runner, log_dir=log.parent, security=rb.station_security())
     record, info = rb.run(during)
     log_ok = rb.recorder is not None and rb.recorder.queue.error is None
     if record is None:

@@ -37,6 +37,10 @@ def add_process_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--telemetry-hz", type=float, default=10.0)
     g.add_argument("--failsafe-s", type=float, default=1.0)
     g.add_argument("--failsafe-action", choices=("hold_depth", "zero_thrust", "surface"), default="hold_depth")
+    g.add_argument("--secrets", default=None, metavar="DIR",
+                   help="bench secrets folder (drivers/link/security.py): vehicle: TLS + usrpwd + ACL on its "
+                        "--link-listen (tls/ endpoints); world: the world user on --fault-connect (tls/) and "
+                        "--link-connect")
     g = p.add_argument_group("run log (issue 6, hil/run_log.py)")
     g.add_argument("--link-connect", default=None, metavar="ENDPOINT",
                    help="world: publish the truth on snorkel/<--vehicle-id>/truth to this bench-side endpoint "
@@ -106,16 +110,21 @@ def run_side(args, side: str) -> int:
             from hil.transport.world_loop import run_world
 
             truth = externals = None
+            world_sec = None
+            if args.secrets:
+                from drivers.link.security import ensure_bench_secrets
+
+                world_sec = ensure_bench_secrets(args.secrets).world()
             if args.vehicle_id and args.link_connect:
                 from hil.run_log import TruthLink
 
-                truth = TruthLink(args.vehicle_id, args.link_connect, args.link_wait_s)
+                truth = TruthLink(args.vehicle_id, args.link_connect, args.link_wait_s, security=world_sec)
             try:
                 faults = None
                 if args.vehicle_id and args.fault_connect:
                     from drivers.link.fault_relay import WorldFaultLink
 
-                    faults = WorldFaultLink(args.vehicle_id, args.fault_connect)
+                    faults = WorldFaultLink(args.vehicle_id, args.fault_connect, security=world_sec)
                 if args.external_nodes:
                     from hil.errors import SnorkelError
                     from hil.transport.external_nodes import ExternalNodes
@@ -152,8 +161,14 @@ def run_side(args, side: str) -> int:
             if args.vehicle_id:
                 from hil.vehicle_link import VehicleLink, bench_config
 
+                security = None
+                if args.secrets:
+                    from drivers.link.security import ensure_bench_secrets
+
+                    security = ensure_bench_secrets(args.secrets).for_role("vehicle")
                 link = VehicleLink(args.vehicle_id, args.link_listen or "tcp/127.0.0.1:7447", args.station,
                                    args.telemetry_hz, bench.ctrl.control_period_s, args.failsafe_s,
+                                   security=security,
                                    scenario=bench.scenario.name, failsafe_action=args.failsafe_action,
                                    config=bench_config(bench))
                 link.port, link.transport = port, handle.transport
