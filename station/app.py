@@ -107,12 +107,13 @@ class StationApp(App[None]):
     def __init__(self, vehicle_id: str = "demo", *, link: LinkConfig | None = None, client: Any = None,
                  model: VehicleModel | None = None, redraw_hz: float = 12.0, log_dir: Path | str = "logs",
                  plot_hz: float | None = 2.0, table_hz: float | None = 4.0,
-                 on_redraw: Callable[["StationApp"], None] | None = None) -> None:
+                 on_redraw: Callable[["StationApp"], None] | None = None, run_log: Any = None) -> None:
         super().__init__()
         self.vehicle_id = vehicle_id
         self.model = model if model is not None else VehicleModel(vehicle_id)
         self._link_config = link
         self.client = client
+        self._run_log = run_log
         self.redraw_hz = redraw_hz
         self.plot_every = 1 if plot_hz is None else max(1, round(redraw_hz / plot_hz))  # None: every redraw
         self.plot_points = 120
@@ -152,7 +153,8 @@ class StationApp(App[None]):
         self._w_events = self.query_one(EventLog)
         self.watch_selected_dof(self.selected_dof)
         if self.client is None and self._link_config is not None:
-            self.client = LinkClient(self._link_config, self.post_message, log_dir=self.log_dir).start()
+            self.client = LinkClient(self._link_config, self.post_message, log_dir=self.log_dir,
+                                     run_log=self._run_log).start()
         self.redraw_status()
         self.redraw()
         self.set_interval(1.0 / self.redraw_hz, self.redraw)

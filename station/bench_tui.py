@@ -44,7 +44,7 @@ def stop_processes(procs: list[Any], runner: threading.Thread | None, *, expecte
 
 def run_station(vehicle_id: str, tether_ep: str, procs: list[Any], runner: threading.Thread | None, *,
                 log_dir: str | Path = "logs", app_factory: Callable[..., Any] | None = None,
-                run: Callable[[Any], Any] | None = None, security: Any = None) -> None:
+                run: Callable[[Any], Any] | None = None, security: Any = None, run_log: Any = None) -> None:
     """Open the station on ``tether_ep`` until the operator quits; then stop the bench's processes.
 
     ``security``: the station's LinkSecurity (TLS + usrpwd; ``RecordedBusRun.station_security()``).
@@ -56,7 +56,7 @@ def run_station(vehicle_id: str, tether_ep: str, procs: list[Any], runner: threa
     factory = app_factory or StationApp
     try:
         link = LinkConfig("station", vehicle_id, connect=(tether_ep,), security=security)
-        app = factory(vehicle_id, link=link, log_dir=str(log_dir))
+        app = factory(vehicle_id, link=link, log_dir=str(log_dir), **({"run_log": run_log} if run_log else {}))
         (run or (lambda a: a.run()))(app)
     finally:
         stop_processes(procs, runner)

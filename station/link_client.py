@@ -119,7 +119,7 @@ class LinkClient:
 
     def __init__(self, config: LinkConfig, post: Callable[[Message], Any], *,
                  batch_period_s: float = 0.02, ping_period_s: float = 1.0,
-                 log_dir: Path | str = "logs") -> None:
+                 log_dir: Path | str = "logs", run_log: Any = None) -> None:
         self.config = config
         self.vehicle_id = config.vehicle_id
         self._post = post
@@ -137,6 +137,7 @@ class LinkClient:
         self._pool = ThreadPoolExecutor(max_workers=4, thread_name_prefix="station-cmd")
         self._thread = threading.Thread(target=self._run, name="station-link", daemon=True)
         self._recording: _Recording | None = None
+        self._run_log = run_log   # the bench's RecorderQueue: every command and reply goes into the run's log
         self.failure: BaseException | None = None
         self.received = 0
         self._snapshot_seen = False
@@ -313,9 +314,12 @@ class LinkClient:
         self._post(RecordingChanged(False, str(rec.path)))
 
     def _record(self, topic: str, msg: PbMessage) -> None:
+        now = time.time_ns()
         rec = self._recording
         if rec is not None:
-            rec.queue.put(topic, msg, time.time_ns())
+            rec.queue.put(topic, msg, now)
+        if self._run_log is not None:
+            self._run_log.put(f"snorkel/{self.vehicle_id}/{topic}", msg, now)
 
 
 def _quietly(fn: Callable[[], Any]) -> None:

@@ -157,3 +157,39 @@ def test_recording_and_marker(tmp_path) -> None:
     topics = {c.topic for c in info(path).channels}
     assert {f"snorkel/{rig.vehicle_id}/control", "station/cmd", "station/reply"} <= topics
     assert fv.markers and fv.markers[0].startswith("marker 1")
+
+
+async def _marker_into_run_log(rig: LinkRig, run_log) -> None:
+    vid = rig.vehicle_id
+    app = StationApp(vid, link=LinkConfig("station", vid, connect=(rig.tether_endpoint,)), run_log=run_log)
+    async with app.run_test(size=(160, 48)) as pilot:
+        await until(pilot, app.model.link_up, 10, "link up")
+        await pilot.press("m")
+        await until(pilot, lambda: any(t.startswith("<- marker") for t in events(app)), 3, "marker reply")
+
+
+def test_every_command_and_reply_goes_into_the_bench_run_log() -> None:
+    """The bench hands the station its run log: commands and replies are recorded there even
+    when the operator has not switched the station's own recording on."""
+
+    class Queue:
+        def __init__(self) -> None:
+            self.items: list[tuple[str, object]] = []
+
+        def put(self, topic, msg, log_time_ns) -> bool:
+            self.items.append((topic, msg))
+            return True
+
+    q = Queue()
+    with LinkRig() as rig:
+        fv = FakeVehicle(rig.vehicle_id, session=rig.vehicle, rate_hz=50).start()
+        try:
+            asyncio.run(_marker_into_run_log(rig, q))
+        finally:
+            fv.stop()
+    topics = [t for t, _ in q.items]
+    vid = rig.vehicle_id
+    assert f"snorkel/{vid}/station/cmd" in topics and f"snorkel/{vid}/station/reply" in topics, topics
+    cmd = next(m for t, m in q.items if t.endswith("/station/cmd"))
+    reply = next(m for t, m in q.items if t.endswith("/station/reply"))
+    assert cmd.WhichOneof("kind") == "marker" and reply.id == cmd.id and reply.applied

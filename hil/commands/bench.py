@@ -83,7 +83,9 @@ def run(args: argparse.Namespace) -> int:
             # the TUI (issue 5); however it ends, world and vehicle are stopped (station/bench_tui.py)
             from station.bench_tui import run_station
 
-            run_station(vid, rb.tether_ep, procs, runner, log_dir=log.parent, security=rb.station_security())
+            # every command the operator sends and its reply go into the run's log too
+            run_station(vid, rb.tether_ep, procs, runner, log_dir=log.parent, security=rb.station_security(),
+                        run_log=rb.recorder.queue if rb.recorder is not None else None)
     record, info = rb.run(during)
     log_ok = rb.recorder is not None and rb.recorder.queue.error is None
     if record is None:
