@@ -49,9 +49,10 @@ from pathlib import Path
 from typing import Any, Callable, Iterable
 
 from drivers.link import keys
-from drivers.proto import can_pb2, telemetry_pb2 as T, truth_pb2
+from drivers.proto import can_pb2, truth_pb2
 from hil.config import CONFIG_DIR, DOFS
 from hil.errors import LogError
+from hil.telemetry import vehicle_messages
 from hil.thrusters import NAMES
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -79,43 +80,6 @@ def truth_message(s: Any, stamp_ns: int) -> truth_pb2.TruthState:
     msg.contact["floor"] = bool(c.floor)
     msg.contact["wall"] = bool(c.wall)
     return msg
-
-
-def vehicle_messages(vehicle: Any, out: Any, k: int, n_steps: int, sim_time_s: float, stamp: int,
-                     scenario: str) -> list[tuple[str, Any]]:
-    """The telemetry of one control step, field for field as hil.vehicle_link.VehicleLink.on_step
-    publishes it (tests/test_log_run.py compares the two)."""
-    v = vehicle
-    cs = out.step
-    ctl = T.Control(stamp_ns=stamp, sim_time_s=sim_time_s, step=k)
-    applied = dict(zip(DOFS, v.pilot.alloc.forces(out.setpoints_N)))  # after limits and mode (0 disarmed)
-    for d in DOFS:
-        ch = v.pilot.channels[d]
-        o, r = cs.outputs[d], cs.refs[d]
-        ctl.dofs.add(dof=d, controller=ch.active, reference_position=r.x_d, reference_velocity=r.v_d,
-                     reference_acceleration=r.a_d, measured_position=cs.positions[d],
-                     measured_velocity=cs.velocities[d], position_error=cs.positions[d] - r.x_d,
-                     velocity_error=cs.velocities[d] - r.v_d, sliding_surface=o.s, tau_demand=cs.tau_si[d],
-                     tau_applied=applied[d],
-                     saturated=any(abs(x) >= v.pilot.alloc.thrust_max_N - 1e-6 for x in cs.demand_N),
-                     f_hat=o.f_hat, g_hat=o.g_hat, theta_f_norm=o.theta_f_norm, theta_g_norm=o.theta_g_norm)
-    s = v.inputs.sensors
-    state = T.VehicleState(stamp_ns=stamp, sim_time_s=sim_time_s, u_m_s=s.surge_m_s, v_m_s=s.sway_m_s,
-                           w_m_s=s.heave_velocity_m_s, r_rad_s=s.yaw_rate_rad_s, depth_m=s.depth_m,
-                           heading_rad=s.heading_rad, yaw_unwrapped_rad=cs.positions["yaw"])
-    th = T.Thrusters(stamp_ns=stamp, sim_time_s=sim_time_s)
-    for i, n in enumerate(NAMES):
-        st = v.inputs.thrusters[i]
-        th.thrusters.add(name=n, thrust_setpoint_N=out.setpoints_N[i], prop_speed_rad_s=st.prop_speed_rad_s,
-                         prop_speed_setpoint_rad_s=st.prop_speed_setpoint_rad_s, current_A=st.current_A,
-                         saturated=abs(cs.demand_N[i]) > v.pilot.alloc.thrust_max_N, fault_bits=st.fault_bits)
-    nh = T.NodeHealth(stamp_ns=stamp, sim_time_s=sim_time_s)
-    for n, state_name in out.node_states.items():
-        last = v.inputs.last_heartbeat_s.get(n)
-        nh.nodes.add(name=n, state=state_name, heartbeat_age_s=(sim_time_s - last) if last is not None else -1.0)
-    mode = T.Mode(stamp_ns=stamp, sim_time_s=sim_time_s, mode=v.mode, reason=v.mode_reason, scenario=scenario,
-                  scenario_progress=min(1.0, (k + 1) / n_steps), failsafe_action=v.failsafe_action)
-    return [("control", ctl), ("state", state), ("thrusters", th), ("nodes", nh), ("mode", mode)]
 
 
 def can_frame(codec: Any, arbitration_id: int, data: bytes, stamp_ns: int, direction: str, bus: str,

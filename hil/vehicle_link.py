@@ -19,13 +19,11 @@ from drivers.link.fault_relay import forward_fault
 from drivers.link.config import LinkConfig, open_session
 from drivers.link.presence import PresenceWatcher, declare_presence
 from drivers.link.telemetry import TelemetryPublisher
-from drivers.proto import events_pb2 as E
 from drivers.proto import VehicleSnapshot
 from drivers.proto import events_pb2 as E
 from drivers.proto import telemetry_pb2 as T
 from hil import operator
-from hil.config import DOFS
-from hil.thrusters import NAMES
+from hil.telemetry import vehicle_messages
 
 
 class VehicleLink:
@@ -220,38 +218,11 @@ class VehicleLink:
             self._publish_bus(sim_time_s)
         if k % self.every:
             return
-        stamp = time.time_ns()
-        cs = out.step
-        ctl = T.Control(stamp_ns=stamp, sim_time_s=sim_time_s, step=k)
-        applied = dict(zip(DOFS, v.pilot.alloc.forces(out.setpoints_N)))  # after limits and mode (0 disarmed)
-        for d in DOFS:
-            ch = v.pilot.channels[d]
-            o, r = cs.outputs[d], cs.refs[d]
-            ctl.dofs.add(dof=d, controller=ch.active, reference_position=r.x_d, reference_velocity=r.v_d,
-                         reference_acceleration=r.a_d, measured_position=cs.positions[d],
-                         measured_velocity=cs.velocities[d], position_error=cs.positions[d] - r.x_d,
-                         velocity_error=cs.velocities[d] - r.v_d, sliding_surface=o.s, tau_demand=cs.tau_si[d],
-                         tau_applied=applied[d],
-                         saturated=any(abs(x) >= v.pilot.alloc.thrust_max_N - 1e-6 for x in cs.demand_N),
-                         f_hat=o.f_hat, g_hat=o.g_hat, theta_f_norm=o.theta_f_norm, theta_g_norm=o.theta_g_norm)
-        self._put("control", ctl)
-        s = v.inputs.sensors
-        self._put("state", T.VehicleState(stamp_ns=stamp, sim_time_s=sim_time_s, u_m_s=s.surge_m_s,
-                                             v_m_s=s.sway_m_s, w_m_s=s.heave_velocity_m_s, r_rad_s=s.yaw_rate_rad_s,
-                                             depth_m=s.depth_m, heading_rad=s.heading_rad,
-                                             yaw_unwrapped_rad=cs.positions["yaw"]))
-        th = T.Thrusters(stamp_ns=stamp, sim_time_s=sim_time_s)
-        for i, n in enumerate(NAMES):
-            st = v.inputs.thrusters[i]
-            th.thrusters.add(name=n, thrust_setpoint_N=out.setpoints_N[i], prop_speed_rad_s=st.prop_speed_rad_s,
-                             prop_speed_setpoint_rad_s=st.prop_speed_setpoint_rad_s, current_A=st.current_A,
-                             saturated=abs(cs.demand_N[i]) > v.pilot.alloc.thrust_max_N, fault_bits=st.fault_bits)
-        self._put("thrusters", th)
-        nh = T.NodeHealth(stamp_ns=stamp, sim_time_s=sim_time_s)
-        for n, state in out.node_states.items():
-            last = v.inputs.last_heartbeat_s.get(n)
-            nh.nodes.add(name=n, state=state, heartbeat_age_s=(sim_time_s - last) if last is not None else -1.0)
-        self._put("nodes", nh)
+        # control, state, thrusters, nodes from the one builder the logs use too; mode from
+        # _mode_msg (it knows the running scenario's progress)
+        for kind, msg in vehicle_messages(v, out, k, n_steps, sim_time_s, time.time_ns(), self.scenario):
+            if kind != "mode":
+                self._put(kind, msg)
         self._publish_mode()
 
     def _publish_bus(self, sim_time_s: float) -> None:
