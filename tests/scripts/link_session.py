@@ -1,4 +1,5 @@
 import threading, time, sys
+from pathlib import Path
 sys.path.insert(0, str(__import__('pathlib').Path(__file__).resolve().parents[2]))
 from hil.runner import Bench
 from hil.transport.bus_run import run_over_bus
@@ -9,7 +10,13 @@ from drivers.link.telemetry import TelemetrySubscriber
 from drivers.link.presence import declare_presence
 from drivers.proto import command_pb2 as C, telemetry_pb2 as T
 vid = unique_vehicle_id(); ep = f"tcp/127.0.0.1:{free_port()}"
-b = Bench.load('sine-yaw-demo', 'yaw=pi')
+import tempfile
+from hil.config import CONFIG_DIR
+# the demo scenario cut to 25 s: long enough for every step below (~12 s), short enough for CI
+_sc = Path(tempfile.mkdtemp()) / "link-demo-25s.toml"
+_sc.write_text((CONFIG_DIR / "scenarios" / "sine-yaw-demo.toml").read_text()
+               .replace("duration_s = 60.0", "duration_s = 25.0").replace('name = "sine-yaw-demo"', 'name = "link-demo-25s"'))
+b = Bench.load(str(_sc), 'yaw=pi')
 res = {}
 def go():
     res['r'] = run_over_bus(b, 'realtime', 'udp', extra_vehicle=['--vehicle-id', vid, '--link-listen', ep, '--station'])
