@@ -36,7 +36,7 @@ from typing import Any
 import can
 
 from drivers import netns
-from hil.errors import SnorkelError
+from drivers.errors import BusError, SnorkelError
 
 __all__ = [
     "BUS_KINDS",
@@ -174,7 +174,7 @@ def default_bus_kind() -> str:
     """``$SNORKEL_BUS`` (CI sets ``vcan``) or ``auto``."""
     kind = os.environ.get(ENV_BUS, "auto") or "auto"
     if kind not in BUS_KINDS:
-        raise SnorkelError(f"{ENV_BUS}: expected one of {list(BUS_KINDS)}, got {kind!r}")
+        raise BusError(f"{ENV_BUS}: expected one of {list(BUS_KINDS)}, got {kind!r}")
     return kind
 
 
@@ -193,7 +193,7 @@ def vcan_available(channel: str = "vcan0") -> bool:
 def resolve_kind(kind: str, channel: str | None = None) -> str:
     """``auto`` -> ``vcan`` or ``udp``; other kinds unchanged (validated)."""
     if kind not in BUS_KINDS:
-        raise SnorkelError(f"bus kind: expected one of {list(BUS_KINDS)}, got {kind!r}")
+        raise BusError(f"bus kind: expected one of {list(BUS_KINDS)}, got {kind!r}")
     if kind == "auto":
         return "vcan" if vcan_available(channel or "vcan0") else "udp"
     return kind
@@ -220,9 +220,9 @@ def udp_group(dbc_path: str | Path | None = None) -> str:
     return m.group(1) if m else DEFAULT_UDP_GROUP
 
 
-def _refuse_lan() -> SnorkelError:
+def _refuse_lan() -> BusError:
     vcan = "no vcan0 here" if not vcan_available() else "vcan0 exists: use --bus vcan"
-    return SnorkelError(
+    return BusError(
         "refusing to open a udp_multicast CAN bus outside a private network namespace: its multicast "
         f"route would leave this machine ({vcan}). Either create SocketCAN vcan0 (`sudo scripts/vcan-up`, "
         "needs the vcan kernel module) and use --bus vcan, or run the command with --bus udp as root so it "
@@ -246,7 +246,7 @@ def open_bus(kind: str = "auto", channel: str | None = None, port: int | None = 
         allow_lan: open a udp bus even outside a private network namespace.
 
     Raises:
-        SnorkelError: unknown kind, udp outside a private namespace, no port, or the
+        BusError: unknown kind, udp outside a private namespace, no port, or the
             bus could not be opened (the python-can error is chained).
     """
     kind = resolve_kind(kind, channel if kind in ("auto", "vcan") else None)
@@ -254,7 +254,7 @@ def open_bus(kind: str = "auto", channel: str | None = None, port: int | None = 
         if kind in ("vcan", "socketcan"):
             ch = channel or ("vcan0" if kind == "vcan" else "can0")
             if not hasattr(socket, "AF_CAN"):
-                raise SnorkelError(f"cannot open SocketCAN {ch}: this Python/kernel has no socket.AF_CAN; "
+                raise BusError(f"cannot open SocketCAN {ch}: this Python/kernel has no socket.AF_CAN; "
                                    "use --bus udp")
             return can.Bus(interface="socketcan", channel=ch, receive_own_messages=receive_own_messages, **kwargs)
         if not allow_lan and not netns.in_private_netns():
@@ -262,19 +262,19 @@ def open_bus(kind: str = "auto", channel: str | None = None, port: int | None = 
         if port is None:
             env = os.environ.get(ENV_PORT)
             if not env:
-                raise SnorkelError(f"udp bus: expected a port (unique to the run: --port N or ${ENV_PORT}), got none")
+                raise BusError(f"udp bus: expected a port (unique to the run: --port N or ${ENV_PORT}), got none")
             try:
                 port = int(env)
             except ValueError:
-                raise SnorkelError(f"{ENV_PORT}: expected an integer port 1..65535, got {env!r}") from None
+                raise BusError(f"{ENV_PORT}: expected an integer port 1..65535, got {env!r}") from None
         if not 0 < int(port) < 65536:
-            raise SnorkelError(f"udp bus: expected a port in 1..65535, got {port}")
+            raise BusError(f"udp bus: expected a port in 1..65535, got {port}")
         group = channel or udp_group(dbc_path)
         return _udp_bus_class()(channel=group, port=int(port), **kwargs)
     except SnorkelError:
         raise
     except (can.CanError, OSError, ValueError, ImportError) as err:
-        raise SnorkelError(f"cannot open {kind} CAN bus (channel={channel}, port={port}): {err}") from err
+        raise BusError(f"cannot open {kind} CAN bus (channel={channel}, port={port}): {err}") from err
 
 
 def bus_transport_name(bus: Any) -> str:

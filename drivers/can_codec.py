@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from hil.errors import ConfigError, FrameError as _BaseFrameError
+from drivers.errors import ConfigError, FrameError as _BaseFrameError
 
 __all__ = [
     "CanCodec",

@@ -13,7 +13,7 @@
 - :func:`export_can` writes the ``CanFrame`` channel with python-can's own
   writers (ASC, BLF, canutils .log) so ``python -m can.player`` can replay it.
 
-All functions raise :class:`hil.errors.LogError` with a message that names the
+All functions raise :class:`drivers.errors.LogError` with a message that names the
 file and the problem for input they cannot use.
 """
 from __future__ import annotations
@@ -44,7 +44,7 @@ from mcap.stream_reader import MAGIC_SIZE, breakup_chunk
 from mcap.writer import Writer as McapWriter
 from mcap_protobuf.decoder import DecoderFactory
 
-from hil.errors import LogError
+from drivers.errors import LogError
 
 __all__ = [
     "LogMessage",

@@ -27,7 +27,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from hil.errors import SnorkelError
+from drivers.errors import NetnsError
 
 __all__ = [
     "ENV_MARK",
@@ -100,10 +100,10 @@ def private_netns_command(command: Sequence[str]) -> list[str]:
 def _require_root_tools(what: str, tools: Sequence[str]) -> None:
     missing = [t for t in tools if shutil.which(t) is None]
     if missing:
-        raise SnorkelError(f"cannot {what}: {', '.join(missing)} not found (install util-linux / iproute2), "
+        raise NetnsError(f"cannot {what}: {', '.join(missing)} not found (install util-linux / iproute2), "
                            "or use SocketCAN vcan0 (scripts/vcan-up) instead of the udp bus")
     if os.geteuid() != 0:
-        raise SnorkelError(f"cannot {what}: needs root (CAP_SYS_ADMIN); run as root, or create vcan0 with "
+        raise NetnsError(f"cannot {what}: needs root (CAP_SYS_ADMIN); run as root, or create vcan0 with "
                            "`sudo scripts/vcan-up` and use --bus vcan")
 
 
@@ -115,20 +115,20 @@ def enter_private_netns_or_reexec(argv: Sequence[str], command: Sequence[str] | 
     command; ``SNORKEL_NETNS=1`` marks its environment.
 
     Raises:
-        SnorkelError: unshare is impossible here (not root, tool missing, EPERM),
+        NetnsError: unshare is impossible here (not root, tool missing, EPERM),
             or the re-executed process still is not in a private namespace.
     """
     if in_private_netns():
         return
     if os.environ.get(ENV_MARK):
-        raise SnorkelError(f"{ENV_MARK}={os.environ[ENV_MARK]} is set but this network namespace is not private "
+        raise NetnsError(f"{ENV_MARK}={os.environ[ENV_MARK]} is set but this network namespace is not private "
                            f"(interfaces {interfaces()}, 224.0.0.0/4 to lo: {multicast_routed_to_lo()}); "
                            "refusing to open a udp bus")
     what = "enter a private network namespace for the udp bus"
     _require_root_tools(what, ("unshare", "ip", "sh"))
     probe = subprocess.run(private_netns_command(["true"]), capture_output=True, text=True, timeout=10)
     if probe.returncode != 0:
-        raise SnorkelError(f"cannot {what}: `unshare --net` failed: {probe.stderr.strip() or probe.returncode}; "
+        raise NetnsError(f"cannot {what}: `unshare --net` failed: {probe.stderr.strip() or probe.returncode}; "
                            "use SocketCAN vcan0 (`sudo scripts/vcan-up`, --bus vcan)")
     cmd = private_netns_command(cli_argv(argv) if command is None else command)
     env = dict(os.environ, **{ENV_MARK: "1"})
@@ -139,7 +139,7 @@ def enter_private_netns_or_reexec(argv: Sequence[str], command: Sequence[str] | 
 
 def _check_name(name: str) -> None:
     if not _NAME_RE.match(name):
-        raise SnorkelError(f"netns name: expected letters, digits, '.', '_' or '-' (1..64), got {name!r}")
+        raise NetnsError(f"netns name: expected letters, digits, '.', '_' or '-' (1..64), got {name!r}")
 
 
 def named_netns_exists(name: str) -> bool:
@@ -158,11 +158,11 @@ def create_named_netns(name: str) -> None:
     if not named_netns_exists(name):
         r = _ip("netns", "add", name)
         if r.returncode != 0:
-            raise SnorkelError(f"cannot create network namespace {name!r}: {r.stderr.strip()}")
+            raise NetnsError(f"cannot create network namespace {name!r}: {r.stderr.strip()}")
     for args in (("link", "set", "lo", "up"), ("route", "replace", "224.0.0.0/4", "dev", "lo")):
         r = _ip("-n", name, *args)
         if r.returncode != 0:
-            raise SnorkelError(f"network namespace {name!r}: `ip {' '.join(args)}` failed: {r.stderr.strip()}")
+            raise NetnsError(f"network namespace {name!r}: `ip {' '.join(args)}` failed: {r.stderr.strip()}")
 
 
 def delete_named_netns(name: str) -> None:
@@ -171,7 +171,7 @@ def delete_named_netns(name: str) -> None:
         return
     r = _ip("netns", "delete", name)
     if r.returncode != 0:
-        raise SnorkelError(f"cannot delete network namespace {name!r}: {r.stderr.strip()}")
+        raise NetnsError(f"cannot delete network namespace {name!r}: {r.stderr.strip()}")
 
 
 def in_named_netns(name: str) -> bool:
@@ -189,11 +189,11 @@ def reexec_in_named_netns(name: str, argv: Sequence[str], command: Sequence[str]
     this process with ``command`` (default ``python -m hil.cli ARGV``) under ``ip netns exec``."""
     if in_named_netns(name):
         if not in_private_netns():
-            raise SnorkelError(f"network namespace {name!r} is not private (interfaces {interfaces()}); "
+            raise NetnsError(f"network namespace {name!r} is not private (interfaces {interfaces()}); "
                                "refusing to open a udp bus")
         return
     if os.environ.get(ENV_MARK) == name:
-        raise SnorkelError(f"{ENV_MARK}={name} is set but this process is not in network namespace {name!r}")
+        raise NetnsError(f"{ENV_MARK}={name} is set but this process is not in network namespace {name!r}")
     create_named_netns(name)
     cmd = ["ip", "netns", "exec", name, *(cli_argv(argv) if command is None else command)]
     env = dict(os.environ, **{ENV_MARK: name})

@@ -13,7 +13,7 @@ chunk in progress (at most ``chunk_duration_s`` of data, 0.5 s by default);
 ``fsync=True`` to survive a power cut as well (each closed chunk is fsynced).
 
 Failures: an unwritable folder or a full disk at open raises
-:class:`hil.errors.LogError`.  A write error later (disk full mid-run) puts the
+:class:`drivers.errors.LogError`.  A write error later (disk full mid-run) puts the
 recorder in the ``failed`` state: the error is reported once to ``on_error``
 (the caller's supervisor), later writes are counted in ``dropped`` and
 ignored, and the caller keeps running -- the bench keeps controlling the
@@ -44,7 +44,7 @@ from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from hil.errors import LogError
+from drivers.errors import LogError
 
 __all__ = [
     "Recorder",

@@ -22,7 +22,7 @@ from google.protobuf.message import DecodeError
 
 from drivers.link import keys
 from drivers.proto import Command, CommandReply
-from hil.errors import LinkError
+from drivers.errors import LinkError
 
 Handler = Callable[[Command], "tuple[bool, str]"]
 

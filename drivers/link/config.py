@@ -27,7 +27,7 @@ from typing import Any, Literal
 import zenoh
 
 from drivers.link import keys
-from hil.errors import ConfigError, LinkError
+from drivers.errors import ConfigError, LinkError
 
 Role = Literal["vehicle", "station", "viewer"]
 ROLES: tuple[Role, ...] = ("vehicle", "station", "viewer")

@@ -13,7 +13,7 @@ from typing import Literal
 from google.protobuf.message import Message
 
 from drivers import proto
-from hil.errors import ConfigError
+from drivers.errors import ConfigError
 
 PREFIX = "snorkel"
 _ID_RE = re.compile(r"^[A-Za-z0-9_\-]{1,64}$")

@@ -29,7 +29,7 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from drivers.link.config import LinkSecurity, Role
-from hil.errors import ConfigError
+from drivers.errors import ConfigError
 
 DEFAULT_DIR = Path(__file__).resolve().parents[2] / "secrets"
 USERS: tuple[str, ...] = ("vehicle", "station", "viewer", "world")

@@ -15,7 +15,7 @@ from google.protobuf.message import DecodeError, Message
 
 from drivers.link import keys
 from drivers.link.config import DEFAULT_MAX_MESSAGE_BYTES
-from hil.errors import LinkError
+from drivers.errors import LinkError
 
 M = TypeVar("M", bound=Message)
 
