@@ -31,7 +31,7 @@ def test_cut_detected_within_1s_and_restore_rejoins(reset):
 
 
 def test_control_socket_cuts_and_restores():
-    from hil.tether import ControlServer, control
+    from drivers.link.tether_control import ControlServer, control
 
     with LinkRig() as rig:
         ctl = ControlServer(rig.tether)

@@ -7,7 +7,7 @@ from drivers import proto
 from drivers.link.presence import PresenceWatcher, declare_presence
 from drivers.link.telemetry import TelemetryPublisher, TelemetrySubscriber
 from drivers.link.testing import LinkRig, wait_for
-from hil.tether import Impairment
+from drivers.link.impairment import Impairment
 
 pytestmark = pytest.mark.timeout(60)
 

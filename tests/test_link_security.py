@@ -11,7 +11,7 @@ from drivers.link.security import USERS, ensure_bench_secrets
 from drivers.link.telemetry import TelemetryPublisher, TelemetrySubscriber
 from drivers.link.testing import LinkRig, wait_for
 from hil.errors import LinkError
-from hil.tether import Impairment
+from drivers.link.impairment import Impairment
 
 pytestmark = pytest.mark.timeout(90)
 

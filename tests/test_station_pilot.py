@@ -1,7 +1,7 @@
 """Pilot tests of the operator station against the fake vehicle over a real Zenoh link through a tether.
 
 The fake vehicle runs in a thread on the rig's vehicle session; the app connects through
-``hil.tether.Tether`` (loopback only).  Every check reads what the vehicle published.
+``drivers.link.tether.Tether`` (loopback only).  Every check reads what the vehicle published.
 """
 from __future__ import annotations
 

@@ -11,7 +11,8 @@ from typing import Callable
 import zenoh
 
 from drivers.link.config import LinkConfig, LinkSecurity, open_session
-from hil.tether import Impairment, Tether
+from drivers.link.impairment import Impairment
+from drivers.link.tether import Tether
 
 
 def free_port(kind: int = socket.SOCK_STREAM) -> int:

@@ -13,8 +13,9 @@ from __future__ import annotations
 import argparse
 import threading
 
-from hil.errors import ConfigError
-from hil.tether import ControlServer, Impairment, Tether
+from drivers.link.impairment import Impairment, parse_schedule
+from drivers.link.tether import Tether
+from drivers.link.tether_control import ControlServer
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -30,20 +31,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--control", type=int, default=None, metavar="PORT", help="control socket on 127.0.0.1:PORT")
     parser.add_argument("--schedule", default="", help="comma list of T_S:ACTION (cut | cut reset | restore)")
     parser.add_argument("--seed", type=int, default=None)
-
-
-def parse_schedule(text: str) -> list[tuple[float, str]]:
-    out: list[tuple[float, str]] = []
-    for item in filter(None, (s.strip() for s in text.split(","))):
-        t, sep, action = item.partition(":")
-        try:
-            t_s = float(t)
-        except ValueError:
-            t_s = -1.0
-        if not sep or t_s < 0 or action not in ("cut", "cut reset", "restore"):
-            raise ConfigError(f"--schedule: expected T_S:cut|cut reset|restore, but got {item!r}")
-        out.append((t_s, action))
-    return out
 
 
 def run(args: argparse.Namespace) -> int:

@@ -29,7 +29,8 @@ from drivers.proto import VehicleSnapshot  # noqa: E402
 from drivers.proto import command_pb2 as C  # noqa: E402
 from hil.config import CONFIG_DIR  # noqa: E402
 from hil.runner import Bench  # noqa: E402
-from hil.tether import Impairment, Tether  # noqa: E402
+from drivers.link.impairment import Impairment  # noqa: E402
+from drivers.link.tether import Tether  # noqa: E402
 from hil.transport.bus_run import run_over_bus  # noqa: E402
 
 MODE = sys.argv[1] if len(sys.argv) > 1 else "clean"

@@ -13,7 +13,7 @@ from drivers.link.testing import free_port, unique_vehicle_id  # noqa: E402
 from hil.config import CONFIG_DIR  # noqa: E402
 from hil.link_netns import StationNetns  # noqa: E402
 from hil.runner import Bench  # noqa: E402
-from hil.tether import Tether  # noqa: E402
+from drivers.link.tether import Tether  # noqa: E402
 from hil.transport.bus_run import run_over_bus  # noqa: E402
 
 HERE = Path(__file__).resolve().parent

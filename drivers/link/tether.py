@@ -1,67 +1,33 @@
-"""Tether emulator: a forwarding proxy between the vehicle's and the station's Zenoh sessions.
+"""Tether emulator: the asyncio relay between the vehicle's and the station's Zenoh sessions.
 
-The station connects to the tether's *listen* locator, the tether connects on to
-the vehicle's *forward* locator, and forwards bytes both ways, so it works for
-plain TCP, TLS (it never looks inside) and UDP.
+The station connects to the tether's *listen* locator, the tether connects on to the vehicle's
+*forward* locator, and forwards bytes both ways, so it works for plain TCP, TLS (it never looks
+inside) and UDP.  What happens to each chunk or datagram (latency, jitter, loss, bandwidth) is
+decided by the pure model in drivers/link/impairment.py; this module only moves bytes and holds
+the cut state:
 
-Impairments (``Impairment``):
+- cut / restore: while cut, nothing passes (bytes are held on TCP, datagrams dropped on UDP) and
+  new connections are refused.  A cut longer than the Zenoh lease makes both sessions close the
+  link (presence lost); on restore they reconnect.  ``cut(reset=True)`` also closes every open
+  connection at once.
+- random resets (TCP, ``reset_rate_hz``), which Zenoh sees as a lost link and reconnects.
 
-- latency and jitter: every chunk (TCP) or datagram (UDP) is released
-  ``latency_ms +/- jitter_ms`` after it arrived; on TCP order is kept, as TCP would.
-- bandwidth cap: each direction is serialised at ``bandwidth_kbit_s``.
-- loss: on UDP, each datagram is dropped with probability ``loss``; on TCP
-  (which cannot lose bytes) each chunk stalls its direction for ``stall_ms``
-  with probability ``loss``, and ``reset_rate_hz`` resets connections at random
-  (Poisson), which Zenoh sees as a lost link and reconnects.
-- cut / restore: while cut, nothing passes (bytes are held on TCP, datagrams
-  dropped on UDP) and new connections are refused.  A cut longer than the Zenoh
-  lease makes both sessions close the link (presence lost); on restore they
-  reconnect.  ``cut(reset=True)`` also closes every open connection at once.
-
-Control: the ``Tether`` methods, or a line-based control socket (``ControlServer``)
-speaking ``cut``, ``cut reset``, ``restore``, ``set key=value ...``, ``stats``
-and ``quit``, answered with one JSON line each; or a ``schedule`` of
-``(t_s, action)`` pairs run from start.
+Control: the ``Tether`` methods, a ``schedule`` of ``(t_s, action)`` pairs run from start, or the
+line-based control socket of drivers/link/tether_control.py.
 """
 from __future__ import annotations
 
 import asyncio
-import json
-import random
 import threading
 import time
-from dataclasses import asdict, dataclass, field, replace
-from typing import Any, Callable
+from collections.abc import Awaitable, Callable
+from dataclasses import dataclass, field
+from typing import Any
 
-from hil.errors import ConfigError, LinkError
+from drivers.errors import ConfigError, LinkError
+from drivers.link.impairment import Impairment, ImpairmentModel, check_schedule
 
 _TCP_LIKE = ("tcp", "tls")
-
-
-@dataclass(frozen=True)
-class Impairment:
-    """What the tether does to the traffic (see the module docstring)."""
-
-    latency_ms: float = 0.0
-    jitter_ms: float = 0.0
-    bandwidth_kbit_s: float | None = None
-    loss: float = 0.0
-    stall_ms: float = 200.0
-    reset_rate_hz: float = 0.0
-
-    def __post_init__(self) -> None:
-        checks = [
-            ("latency_ms", self.latency_ms, 0.0, 60_000.0),
-            ("jitter_ms", self.jitter_ms, 0.0, 60_000.0),
-            ("loss", self.loss, 0.0, 1.0),
-            ("stall_ms", self.stall_ms, 0.0, 60_000.0),
-            ("reset_rate_hz", self.reset_rate_hz, 0.0, 100.0),
-        ]
-        if self.bandwidth_kbit_s is not None:
-            checks.append(("bandwidth_kbit_s", self.bandwidth_kbit_s, 1.0, 10_000_000.0))
-        for name, value, lo, hi in checks:
-            if not lo <= value <= hi:
-                raise ConfigError(f"tether {name}: expected {lo:g}..{hi:g}, but got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -113,9 +79,8 @@ class Tether:
         self.forward = Locator.parse(forward)
         if (self.listen.proto == "udp") != (self.forward.proto == "udp"):
             raise ConfigError(f"tether: listen {listen!r} and forward {forward!r} must both be UDP or both TCP/TLS")
-        self._imp = impairment
-        self._rng = random.Random(seed)
-        self._schedule = sorted(schedule or [])
+        self.model = ImpairmentModel(impairment, seed)
+        self._schedule = check_schedule(schedule or [])
         self.stats = TetherStats()
         self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
@@ -183,10 +148,10 @@ class Tether:
 
     @property
     def impairment(self) -> Impairment:
-        return self._imp
+        return self.model.impairment
 
     def set_impairment(self, impairment: Impairment) -> None:
-        self._imp = impairment
+        self.model.impairment = impairment
 
     def cut(self, reset: bool = False) -> None:
         self._call(self._cut(reset))
@@ -194,29 +159,15 @@ class Tether:
     def restore(self) -> None:
         self._call(self._restore())
 
-    def command(self, line: str) -> dict[str, Any]:
-        """Apply one control-socket command line; returns the JSON-able answer."""
-        words = line.split()
-        if not words:
-            raise ConfigError("tether control: expected a command, but got an empty line")
-        verb, args = words[0], words[1:]
-        if verb == "cut":
-            self.cut(reset=args == ["reset"])
-        elif verb == "restore":
-            self.restore()
-        elif verb == "set":
-            changes: dict[str, Any] = {}
-            for a in args:
-                name, eq, value = a.partition("=")
-                if not eq or name not in Impairment.__dataclass_fields__:
-                    raise ConfigError(
-                        f"tether control: expected key=value with key in {sorted(Impairment.__dataclass_fields__)}, but got {a!r}"
-                    )
-                changes[name] = None if value in ("", "none") else float(value)
-            self.set_impairment(replace(self._imp, **changes))
-        elif verb != "stats":
-            raise ConfigError(f"tether control: expected cut|cut reset|restore|set|stats, but got {verb!r}")
-        return {"ok": True, "cut": self.is_cut, "impairment": asdict(self._imp), "stats": asdict(self.stats)}
+    def serve(self, client: Callable[[asyncio.StreamReader, asyncio.StreamWriter], Awaitable[None]],
+              host: str, port: int) -> int:
+        """Start a TCP server for ``client`` on the tether's loop, closed with the tether; its port."""
+        async def start() -> int:
+            server = await asyncio.start_server(client, host, port)
+            self._servers.append(server)
+            return int(server.sockets[0].getsockname()[1])
+
+        return int(self._call(start()))
 
     # ------------------------------------------------------------ loop internals
     def _call(self, coro: Any) -> Any:
@@ -283,20 +234,18 @@ class Tether:
         t0 = time.monotonic()
         for t_s, action in self._schedule:
             await asyncio.sleep(max(0.0, t0 + t_s - time.monotonic()))
-            if action.startswith("cut"):
-                await self._cut(reset=action == "cut reset")
-            elif action == "restore":
+            if action == "restore":
                 await self._restore()
-            else:
-                raise ConfigError(f"tether schedule: expected cut|cut reset|restore, but got {action!r}")
+            else:  # "cut" | "cut reset" (check_schedule allowed nothing else)
+                await self._cut(reset=action == "cut reset")
 
     async def _resetter(self) -> None:
         while True:
-            rate = self._imp.reset_rate_hz
-            if rate <= 0:
+            wait_s = self.model.next_reset_in_s()
+            if wait_s is None:
                 await asyncio.sleep(0.1)
                 continue
-            await asyncio.sleep(self._rng.expovariate(rate))
+            await asyncio.sleep(wait_s)
             for pair in list(self._pairs):
                 self.stats.resets += 1
                 pair.close()
@@ -320,17 +269,6 @@ class Tether:
             self._spawn(pair.pump(reader, up_writer, "up")),
             self._spawn(pair.pump(up_reader, writer, "down")),
         ]
-
-    def delay_s(self) -> float:
-        imp = self._imp
-        d = imp.latency_ms
-        if imp.jitter_ms:
-            d += self._rng.uniform(-imp.jitter_ms, imp.jitter_ms)
-        return max(0.0, d) / 1000.0
-
-    def tx_time_s(self, nbytes: int) -> float:
-        bw = self._imp.bandwidth_kbit_s
-        return 0.0 if not bw else nbytes * 8.0 / (bw * 1000.0)
 
 
 @dataclass(eq=False)
@@ -386,13 +324,9 @@ class _Pair:
                 data = await reader.read(65536)
                 if not data:
                     break
-                now = loop.time()
-                release = max(now + tether.delay_s(), last)
-                imp = tether.impairment
-                if imp.loss and tether._rng.random() < imp.loss:
+                release, stalled = tether.model.chunk_release_s(loop.time(), last, len(data))
+                if stalled:
                     tether.stats.stalls += 1
-                    release += imp.stall_ms / 1000.0
-                release += tether.tx_time_s(len(data))
                 last = release
                 queue.put_nowait((release, data))
             while not queue.empty():  # let what was read go out before closing
@@ -442,16 +376,12 @@ class _UdpRelay:
     def received(self, data: bytes, addr: Any, direction: str) -> None:
         t = self.tether
         assert t._open is not None
-        if not t._open.is_set() or (t.impairment.loss and t._rng.random() < t.impairment.loss):
+        if not t._open.is_set() or t.model.lost():
             t.stats.datagrams_dropped += 1
             return
         loop = asyncio.get_running_loop()
-        now = loop.time()
-        release = now + t.delay_s()
-        tx = t.tx_time_s(len(data))
-        if tx:
-            release = max(release, self.last_release[direction]) + tx
-            self.last_release[direction] = release
+        release = t.model.datagram_release_s(loop.time(), self.last_release[direction], len(data))
+        self.last_release[direction] = release
         loop.call_at(release, self._deliver, data, addr, direction)
 
     def _deliver(self, data: bytes, addr: Any, direction: str) -> None:
@@ -492,61 +422,3 @@ class _UdpRelay:
         transport.sendto(first)
         self.tether.stats.bytes_up += len(first)
         fut.set_result(transport)
-
-
-class ControlServer:
-    """Line-based control socket for a running Tether: one JSON answer per line."""
-
-    def __init__(self, tether: Tether, host: str = "127.0.0.1", port: int = 0) -> None:
-        self.tether = tether
-        self.host = host
-        self.port = port
-        self._server: asyncio.base_events.Server | None = None
-        self.on_quit: Callable[[], None] | None = None
-
-    def start(self) -> int:
-        async def start() -> int:
-            self._server = await asyncio.start_server(self._client, self.host, self.port)
-            self.tether._servers.append(self._server)
-            return self._server.sockets[0].getsockname()[1]
-
-        self.port = self.tether._call(start())
-        return self.port
-
-    async def _client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        try:
-            while line := await reader.readline():
-                text = line.decode(errors="replace").strip()
-                if text == "quit":
-                    writer.write(b'{"ok": true, "quit": true}\n')
-                    await writer.drain()
-                    if self.on_quit is not None:
-                        self.on_quit()
-                    break
-                try:
-                    # run in a worker thread: command() calls back into this loop
-                    answer = await asyncio.to_thread(self.tether.command, text)
-                except (ConfigError, ValueError) as err:
-                    answer = {"ok": False, "error": str(err)}
-                writer.write((json.dumps(answer) + "\n").encode())
-                await writer.drain()
-        finally:
-            writer.close()
-
-
-def control(host: str, port: int, line: str, timeout_s: float = 5.0) -> dict[str, Any]:
-    """Send one command line to a tether's control socket and return its JSON answer."""
-    import socket
-
-    with socket.create_connection((host, port), timeout=timeout_s) as sock:
-        sock.sendall(line.encode() + b"\n")
-        buf = b""
-        while not buf.endswith(b"\n"):
-            chunk = sock.recv(65536)
-            if not chunk:
-                break
-            buf += chunk
-    try:
-        return json.loads(buf)
-    except json.JSONDecodeError as err:
-        raise LinkError(f"tether control: expected one JSON line, but got {buf[:80]!r}") from err
