@@ -1,8 +1,8 @@
 """Operator faults passed on from the vehicle to the world: a query on ``snorkel/<id>/world/fault``.
 
 The vehicle validates the station's ``InjectFault`` and asks the world with ``forward_fault``;
-the world answers from ``FaultRelayServer``, whose ``apply(msg) -> (applied, reason)`` is normally
-``lambda m: hil.faults.apply_fault_command(world, m, wait_s=...)``.  The reply is a
+the world answers from ``FaultRelayServer``, whose ``apply(msg) -> (applied, reason)`` callback is
+the world's own (the bench passes its fault applier; this module knows no world).  The reply is a
 ``CommandReply``; no reply within the timeout -> ``(False, "world did not answer ...")``.
 Bench only: the real vehicle has no world to ask.
 """
@@ -80,24 +80,20 @@ def forward_fault(session: zenoh.Session, vehicle_id: str, msg: InjectFault, tim
 
 class WorldFaultLink:
     """The world process's bench-side session for operator faults (``snorkel-hil world
-    --vehicle-id ID --fault-connect <the vehicle's --link-listen>``): ``attach(world)`` declares the
-    queryable that applies faults through ``hil.faults.apply_fault_command`` at the world's next
-    control instant, waiting at most ``wait_s`` for the world's loop to take it."""
+    --vehicle-id ID --fault-connect <the vehicle's --link-listen>``): ``attach(apply)`` declares the
+    queryable that answers every fault with ``apply(msg) -> (applied, reason)``."""
 
-    def __init__(self, vehicle_id: str, connect: str, wait_s: float = 0.5, security=None) -> None:
+    def __init__(self, vehicle_id: str, connect: str, security=None) -> None:
         from drivers.link.config import LinkConfig, open_session
 
         self.vehicle_id = vehicle_id
-        self.wait_s = wait_s
         # security: BenchSecrets.world() (user world: the vehicle's ACL allows it world/fault only)
         self.session = open_session(LinkConfig("station", vehicle_id, connect=(connect,), security=security))
         self.server: FaultRelayServer | None = None
 
-    def attach(self, world) -> None:
-        from hil.faults import apply_fault_command
-
-        self.server = FaultRelayServer(self.session, self.vehicle_id,
-                                       lambda m: apply_fault_command(world, m, wait_s=self.wait_s))
+    def attach(self, apply: Apply) -> None:
+        """Start answering faults with ``apply`` (called on Zenoh's thread, so it must be thread-safe)."""
+        self.server = FaultRelayServer(self.session, self.vehicle_id, apply)
 
     def counts(self) -> dict[str, int]:
         s = self.server

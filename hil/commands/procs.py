@@ -133,9 +133,16 @@ def run_side(args, side: str) -> int:
                         raise SnorkelError("--external-nodes needs --bench-port (the nodes' --bench-port)")
                     externals = ExternalNodes(args.external_nodes.split(","), args.bench_port, args.clock,
                                               args.timeout)
+                on_world = None
+                if faults is not None:
+                    from hil.faults import apply_fault_command
+
+                    fault_link = faults
+
+                    def on_world(world) -> None:  # the world's loop takes each fault within 0.5 s
+                        fault_link.attach(lambda m: apply_fault_command(world, m, wait_s=0.5))
                 record, stats = run_world(bench, port, args.clock, args.timeout, stop, on_truth=truth,
-                                          on_world=faults.attach if faults is not None else None,
-                                          externals=externals)
+                                          on_world=on_world, externals=externals)
                 if externals is not None:
                     stats["external_nodes"] = externals.stats()
             finally:
