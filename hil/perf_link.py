@@ -35,7 +35,7 @@ def run() -> dict:
     from drivers.link.config import LinkConfig, open_session
     from drivers.link.presence import PresenceWatcher
     from drivers.link.telemetry import TelemetrySubscriber
-    from drivers.link.testing import free_port, unique_vehicle_id, wait_for
+    from drivers.link.loopback import free_port, unique_vehicle_id
     from drivers.proto import Control
     from hil.runner import Bench
     from hil.transport.bus_run import snorkel_command
@@ -136,7 +136,11 @@ def run() -> dict:
         closers.append(sub.undeclare)
         pub = a.declare_publisher(key)
         closers.append(pub.undeclare)
-        wait_for(lambda: pub.matching_status.matching, 5)
+        matched = threading.Event()
+        listener = pub.declare_matching_listener(lambda status: matched.set() if status.matching else None)
+        closers.append(listener.undeclare)
+        if not pub.matching_status.matching:
+            matched.wait(5)
 
         def put(_i: int) -> None:
             payload.stamp_ns = time.time_ns()

@@ -216,7 +216,7 @@ class InprocLog:
     """Records an in-process run (hil.runner.run_inproc(on_output=..., on_frame=...))."""
 
     def __init__(self, bench: Any, path: str | os.PathLike[str], vehicle_id: str | None = None) -> None:
-        from drivers.link.testing import unique_vehicle_id
+        from drivers.link.loopback import unique_vehicle_id
 
         self.bench = bench
         self.path = Path(path)
@@ -354,7 +354,7 @@ class RecordedBusRun:
                  vehicle_id: str | None = None, tether_listen: str | None = None, headless: bool = True,
                  telemetry_hz: float | None = None, extra_vehicle: Iterable[str] = (),
                  secrets: Any = None) -> None:
-        from drivers.link.testing import free_port, unique_vehicle_id
+        from drivers.link.loopback import free_port, unique_vehicle_id
 
         self.bench = bench
         self.transport = transport

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from drivers.link.config import LinkConfig
-from drivers.link.testing import free_port, unique_vehicle_id
+from drivers.link.loopback import free_port, unique_vehicle_id
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -3,7 +3,7 @@ import pytest
 
 from drivers import proto
 from drivers.link.commands import CommandClient, CommandServer
-from drivers.link.testing import LinkRig, wait_for
+from link_rig import LinkRig, wait_for
 from hil.errors import LinkError
 
 pytestmark = pytest.mark.timeout(60)

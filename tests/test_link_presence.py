@@ -4,7 +4,7 @@ import time
 import pytest
 
 from drivers.link.presence import PresenceWatcher, declare_presence
-from drivers.link.testing import LinkRig
+from link_rig import LinkRig
 
 pytestmark = pytest.mark.timeout(60)
 

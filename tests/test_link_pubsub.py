@@ -6,7 +6,7 @@ import pytest
 from drivers import proto
 from drivers.link.presence import PresenceWatcher, declare_presence
 from drivers.link.telemetry import TelemetryPublisher, TelemetrySubscriber
-from drivers.link.testing import LinkRig, wait_for
+from link_rig import LinkRig, wait_for
 from drivers.link.impairment import Impairment
 
 pytestmark = pytest.mark.timeout(60)

@@ -9,7 +9,7 @@ from drivers.link.commands import CommandClient, CommandServer
 from drivers.link.presence import PresenceWatcher, declare_presence
 from drivers.link.security import USERS, ensure_bench_secrets
 from drivers.link.telemetry import TelemetryPublisher, TelemetrySubscriber
-from drivers.link.testing import LinkRig, wait_for
+from link_rig import LinkRig, wait_for
 from hil.errors import LinkError
 from drivers.link.impairment import Impairment
 

@@ -209,7 +209,8 @@ def test_the_vehicle_never_subscribes_to_the_truth() -> None:
     from drivers.link import keys
     from drivers.link.config import LinkConfig, open_session
     from drivers.link.presence import PresenceWatcher
-    from drivers.link.testing import free_port, unique_vehicle_id, wait_for
+    from drivers.link.loopback import free_port, unique_vehicle_id
+    from link_rig import wait_for
     from hil.vehicle_link import VehicleLink
 
     vid = unique_vehicle_id("truth")
@@ -326,7 +327,7 @@ def rig_bench_live(params: dict, tmp: Path) -> dict:
     """Inside the namespace: `bench --headless` with a subscriber of our own on its tether."""
     from drivers.link import keys
     from drivers.link.config import LinkConfig, open_session
-    from drivers.link.testing import free_port, unique_vehicle_id
+    from drivers.link.loopback import free_port, unique_vehicle_id
 
     out = Path(params["out"])
     vid = unique_vehicle_id("live")

@@ -99,7 +99,7 @@ def test_bench_tui_quits_cleanly_on_a_terminal(tmp_path) -> None:
     import termios
     import time
 
-    from drivers.link.testing import unique_vehicle_id
+    from drivers.link.loopback import unique_vehicle_id
     from hil.transport.bus_run import snorkel_command
 
     vid = unique_vehicle_id("tui-quit")

@@ -12,7 +12,7 @@ import time
 import pytest
 
 from drivers.link.config import LinkConfig
-from drivers.link.testing import LinkRig
+from link_rig import LinkRig
 from station.app import StationApp
 from station.fake_vehicle import FakeVehicle
 from station.widgets.banner import LinkBanner

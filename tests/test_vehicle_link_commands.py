@@ -14,7 +14,8 @@ from drivers.link.commands import CommandClient
 from drivers.link.config import LinkConfig, open_session
 from drivers.link.fault_relay import FaultRelayServer
 from drivers.link.telemetry import TelemetrySubscriber
-from drivers.link.testing import free_port, unique_vehicle_id, wait_for
+from drivers.link.loopback import free_port, unique_vehicle_id
+from link_rig import wait_for
 from drivers.proto import VehicleSnapshot
 from drivers.proto import command_pb2 as C
 from hil.faults import apply_fault_command

@@ -47,7 +47,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from drivers import netns
     from drivers.bus import resolve_kind
-    from drivers.link.testing import unique_vehicle_id
+    from drivers.link.loopback import unique_vehicle_id
     from hil.commands.common import metrics_table
     from hil.run_log import RecordedBusRun
     from hil.runner import Bench, result_json

@@ -3,7 +3,7 @@ from pathlib import Path
 sys.path.insert(0, str(__import__('pathlib').Path(__file__).resolve().parents[2]))
 from hil.runner import Bench
 from hil.transport.bus_run import run_over_bus
-from drivers.link.testing import free_port, unique_vehicle_id
+from drivers.link.loopback import free_port, unique_vehicle_id
 from drivers.link.config import LinkConfig, open_session
 from drivers.link.commands import CommandClient
 from drivers.link.telemetry import TelemetrySubscriber

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-from drivers.link.testing import free_port, unique_vehicle_id  # noqa: E402
+from drivers.link.loopback import free_port, unique_vehicle_id  # noqa: E402
 from hil.config import CONFIG_DIR  # noqa: E402
 from hil.link_netns import StationNetns  # noqa: E402
 from hil.runner import Bench  # noqa: E402

@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from drivers.link.config import LinkConfig  # noqa: E402
-from drivers.link.testing import free_port, unique_vehicle_id  # noqa: E402
+from drivers.link.loopback import free_port, unique_vehicle_id  # noqa: E402
 from hil.runner import Bench  # noqa: E402
 from hil.transport.bus_run import run_over_bus, snorkel_command  # noqa: E402
 from station.app import StationApp  # noqa: E402

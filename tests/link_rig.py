@@ -1,9 +1,9 @@
-"""Helpers for tests and perf runs: ephemeral ports, unique vehicle ids, a vehicle+tether+station rig."""
+"""Test support: a vehicle session joined to station sessions only through a real Tether (LinkRig),
+and ``wait_for`` for polling a condition that has no event to await."""
 from __future__ import annotations
 
 import socket
 import time
-import uuid
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from typing import Callable
@@ -11,19 +11,9 @@ from typing import Callable
 import zenoh
 
 from drivers.link.config import LinkConfig, LinkSecurity, open_session
+from drivers.link.loopback import free_port, unique_vehicle_id
 from drivers.link.impairment import Impairment
 from drivers.link.tether import Tether
-
-
-def free_port(kind: int = socket.SOCK_STREAM) -> int:
-    """An ephemeral loopback port free right now (there is a small race; Zenoh needs a number)."""
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def unique_vehicle_id(prefix: str = "t") -> str:
-    return f"{prefix}-{uuid.uuid4().hex[:12]}"
 
 
 def wait_for(predicate: Callable[[], bool], timeout_s: float, period_s: float = 0.01) -> bool:
