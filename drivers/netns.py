@@ -41,7 +41,8 @@ __all__ = [
     "named_netns_exists",
     "in_named_netns",
     "reexec_in_named_netns",
-    "cli_argv",
+    "program_argv",
+    "reexec_command",
 ]
 
 ENV_MARK = "SNORKEL_NETNS"  # "1" under unshare, the name under ip netns
@@ -87,9 +88,25 @@ def in_private_netns() -> bool:
         return False
 
 
-def cli_argv(argv: Sequence[str]) -> list[str]:
-    """The command line that re-runs ``snorkel-hil ARGV`` with this interpreter."""
-    return [sys.executable, "-m", "hil.cli", *argv]
+def program_argv() -> list[str]:
+    """How the running program was started, without its arguments: this interpreter
+    (``sys.executable``) and whatever stood before ``sys.argv[1:]`` in ``sys.orig_argv`` (a script
+    or console-script path, ``-m pkg.mod``, ``-c CODE``, interpreter options).
+
+    Raises:
+        NetnsError: ``sys.argv`` was changed, so the program's own part cannot be told apart.
+    """
+    orig, args = list(sys.orig_argv), sys.argv[1:]
+    cut = len(orig) - len(args)
+    if cut < 1 or orig[cut:] != args:
+        raise NetnsError(f"cannot re-execute this program: sys.argv {sys.argv!r} is not the tail of how it "
+                         f"was started ({orig!r})")
+    return [sys.executable, *orig[1:cut]]
+
+
+def reexec_command(argv: Sequence[str]) -> list[str]:
+    """The command line that runs the program that called this again, with arguments ``argv``."""
+    return [*program_argv(), *argv]
 
 
 def private_netns_command(command: Sequence[str]) -> list[str]:
@@ -109,7 +126,7 @@ def _require_root_tools(what: str, tools: Sequence[str]) -> None:
 
 def enter_private_netns_or_reexec(argv: Sequence[str], command: Sequence[str] | None = None) -> None:
     """Return when already in a private namespace; otherwise replace this process with
-    ``command`` (default ``python -m hil.cli ARGV``) run under ``unshare --net``.
+    ``command`` (default: this same program with arguments ARGV) run under ``unshare --net``.
 
     The re-executed process keeps its pid, so signals and ``ps`` see the same
     command; ``SNORKEL_NETNS=1`` marks its environment.
@@ -130,7 +147,7 @@ def enter_private_netns_or_reexec(argv: Sequence[str], command: Sequence[str] | 
     if probe.returncode != 0:
         raise NetnsError(f"cannot {what}: `unshare --net` failed: {probe.stderr.strip() or probe.returncode}; "
                            "use SocketCAN vcan0 (`sudo scripts/vcan-up`, --bus vcan)")
-    cmd = private_netns_command(cli_argv(argv) if command is None else command)
+    cmd = private_netns_command(reexec_command(argv) if command is None else command)
     env = dict(os.environ, **{ENV_MARK: "1"})
     sys.stdout.flush()
     sys.stderr.flush()
@@ -186,7 +203,7 @@ def in_named_netns(name: str) -> bool:
 
 def reexec_in_named_netns(name: str, argv: Sequence[str], command: Sequence[str] | None = None) -> None:
     """Return when already in ``ip netns NAME``; otherwise create it if needed and replace
-    this process with ``command`` (default ``python -m hil.cli ARGV``) under ``ip netns exec``."""
+    this process with ``command`` (default: this same program with arguments ARGV) under ``ip netns exec``."""
     if in_named_netns(name):
         if not in_private_netns():
             raise NetnsError(f"network namespace {name!r} is not private (interfaces {interfaces()}); "
@@ -195,7 +212,7 @@ def reexec_in_named_netns(name: str, argv: Sequence[str], command: Sequence[str]
     if os.environ.get(ENV_MARK) == name:
         raise NetnsError(f"{ENV_MARK}={name} is set but this process is not in network namespace {name!r}")
     create_named_netns(name)
-    cmd = ["ip", "netns", "exec", name, *(cli_argv(argv) if command is None else command)]
+    cmd = ["ip", "netns", "exec", name, *(reexec_command(argv) if command is None else command)]
     env = dict(os.environ, **{ENV_MARK: name})
     sys.stdout.flush()
     sys.stderr.flush()
