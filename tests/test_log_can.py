@@ -11,7 +11,8 @@ from google.protobuf import descriptor_pb2, descriptor_pool
 from google.protobuf.message_factory import GetMessageClass
 
 from drivers import logread
-from drivers.recorder import Recorder, bench_message_class
+from drivers.recorder import Recorder
+from hil.perf_log import bench_message_class
 from hil.cli import main
 from hil.errors import LogError
 

@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 
 from drivers import logread
-from drivers.recorder import Recorder, bench_message_class
+from drivers.recorder import Recorder
+from hil.perf_log import bench_message_class
 from hil.cli import main
 from hil.errors import LogError
 

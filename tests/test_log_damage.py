@@ -18,7 +18,8 @@ from mcap.stream_reader import breakup_chunk
 from mcap_protobuf.decoder import DecoderFactory
 
 from drivers import logread
-from drivers.recorder import Recorder, bench_message_class
+from drivers.recorder import Recorder
+from hil.perf_log import bench_message_class
 from hil.errors import LogError
 
 Sample = bench_message_class()
@@ -143,7 +144,8 @@ CHILD = textwrap.dedent(
     """
     import sys, time
     sys.path.insert(0, {root!r})
-    from drivers.recorder import Recorder, RecorderQueue, bench_message_class
+    from drivers.recorder import Recorder, RecorderQueue
+    from hil.perf_log import bench_message_class
     Sample = bench_message_class()
     q = RecorderQueue(Recorder({path!r}, {{"run": {{"seed": "1"}}}}))
     print("ready", flush=True)

@@ -12,7 +12,8 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from drivers import logread
-from drivers.recorder import Recorder, RecorderQueue, RecorderState, bench_message_class, bench_recorder
+from drivers.recorder import Recorder, RecorderQueue, RecorderState
+from hil.perf_log import bench_message_class, bench_recorder
 from hil.errors import LogError
 
 Sample = bench_message_class()

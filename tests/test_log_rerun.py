@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from drivers.recorder import Recorder, bench_message_class
+from drivers.recorder import Recorder
+from hil.perf_log import bench_message_class
 
 RERUN = shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.which("rerun")
 Sample = bench_message_class()

@@ -32,9 +32,9 @@ class SuiteUnavailable(SnorkelError):
 
 def log_suite() -> dict[str, float]:
     """Issue 6 (<= 60 s, ~12 s here): the recorder's throughput against mcap's raw writer on the
-    same messages (drivers.recorder.bench_recorder, 5 s budget) and the time `review` takes for a
+    same messages (hil.perf_log.bench_recorder, 5 s budget) and the time `review` takes for a
     10-minute log (station.review.review_seconds_for_10min: a synthetic 10 min run log -> .rrd)."""
-    from drivers.recorder import bench_recorder
+    from hil.perf_log import bench_recorder
     from station.review import review_seconds_for_10min
 
     out: dict[str, float] = dict(bench_recorder(n=50_000, seconds=5.0))

@@ -1,0 +1,117 @@
+"""Benchmark of the MCAP recorder (`snorkel-hil perf --suite log`): messages per second of
+drivers.recorder.Recorder against mcap's raw Writer on the same messages, measured in the same run.
+
+Also the message class the benchmark (and the log tests) write: a ~100-byte protobuf built from a
+descriptor, so it does not depend on drivers/proto.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from typing import Any
+
+from mcap.writer import Writer as McapWriter
+from mcap_protobuf.schema import build_file_descriptor_set
+
+from drivers.recorder import Recorder, RecorderQueue
+
+_BENCH_CLASS: type | None = None
+
+
+def bench_message_class() -> type:
+    """A ~100-byte protobuf message (``snorkel.bench.Sample``) for benchmarks and tests.
+
+    Built from a descriptor so the benchmark does not depend on drivers/proto.
+    Fields: stamp_ns (int64), seq (uint64), name (string), x, y, z, roll, pitch,
+    yaw, u, v, w (double).
+    """
+    global _BENCH_CLASS
+    if _BENCH_CLASS is None:
+        from google.protobuf import descriptor_pb2, descriptor_pool
+        from google.protobuf.message_factory import GetMessageClass
+
+        fdp = descriptor_pb2.FileDescriptorProto(name="snorkel_bench_sample.proto", package="snorkel.bench", syntax="proto3")
+        msg = fdp.message_type.add(name="Sample")
+        F = descriptor_pb2.FieldDescriptorProto
+        fields = [("stamp_ns", F.TYPE_INT64), ("seq", F.TYPE_UINT64), ("name", F.TYPE_STRING)]
+        fields += [(n, F.TYPE_DOUBLE) for n in ("x", "y", "z", "roll", "pitch", "yaw", "u", "v", "w")]
+        for i, (n, t) in enumerate(fields, start=1):
+            msg.field.add(name=n, number=i, type=t, label=F.LABEL_OPTIONAL)
+        pool = descriptor_pool.DescriptorPool()
+        pool.Add(fdp)
+        _BENCH_CLASS = GetMessageClass(pool.FindMessageTypeByName("snorkel.bench.Sample"))
+    return _BENCH_CLASS
+
+
+def _bench_messages(n: int) -> list[Any]:
+    cls = bench_message_class()
+    t0 = time.time_ns()
+    return [
+        cls(stamp_ns=t0 + i * 1_000_000, seq=i, name="snorkel-1/nav/pose/ekf", x=i * 0.1, y=1.5, z=-2.25, roll=0.01,
+            pitch=-0.02, yaw=i * 1e-3, u=0.3, v=-0.1, w=0.05)
+        for i in range(n)
+    ]
+
+
+def bench_recorder(n: int = 50_000, seconds: float = 5.0, folder: str | None = None) -> dict[str, float]:
+    """Messages per second of the Recorder vs mcap's raw Writer on the same messages.
+
+    Both write ``n`` ~100-byte messages on 4 topics to a real file in
+    ``folder`` (default: a temp folder), serializing each message (the raw
+    writer is given ``SerializeToString()`` of the same objects, zstd, 1 MiB
+    chunks: mcap's defaults).  The trials alternate until ``seconds`` is spent
+    (at least one each); the best rate of each is reported.  Also reports the
+    rate the control loop sees through :class:`RecorderQueue` (``put`` only)
+    and end to end (until the file is closed).
+    """
+    msgs = _bench_messages(n)
+    topics = [f"snorkel/bench/t{i}" for i in range(4)]
+    stamps = [m.stamp_ns for m in msgs]
+    best = {"recorder": 0.0, "raw": 0.0, "queue_put": 0.0, "queue_total": 0.0}
+    with tempfile.TemporaryDirectory(dir=folder) as tmp:
+        deadline = time.perf_counter() + seconds
+        trial = 0
+        while trial == 0 or time.perf_counter() < deadline:
+            p = os.path.join(tmp, f"t{trial}")
+            # -- raw mcap writer
+            t = time.perf_counter()
+            with open(p + "raw.mcap", "wb") as f:
+                w = McapWriter(f)
+                w.start()
+                fds = build_file_descriptor_set(type(msgs[0])).SerializeToString()
+                sid = w.register_schema(type(msgs[0]).DESCRIPTOR.full_name, "protobuf", fds)
+                chans = [w.register_channel(tp, "protobuf", sid) for tp in topics]
+                for i, m in enumerate(msgs):
+                    w.add_message(chans[i & 3], stamps[i], m.SerializeToString(), stamps[i])
+                w.finish()
+            best["raw"] = max(best["raw"], n / (time.perf_counter() - t))
+            # -- recorder
+            t = time.perf_counter()
+            rec = Recorder(p + "rec.mcap")
+            for i, m in enumerate(msgs):
+                rec.write(topics[i & 3], m, stamps[i])
+            rec.close()
+            best["recorder"] = max(best["recorder"], n / (time.perf_counter() - t))
+            # -- through the queue
+            t = time.perf_counter()
+            q = RecorderQueue(Recorder(p + "q.mcap"), maxsize=n + 1)
+            for i, m in enumerate(msgs):
+                q.put(topics[i & 3], m, stamps[i])
+            t_put = time.perf_counter()
+            q.close()
+            t_end = time.perf_counter()
+            best["queue_put"] = max(best["queue_put"], n / (t_put - t))
+            best["queue_total"] = max(best["queue_total"], n / (t_end - t))
+            for suffix in ("raw.mcap", "rec.mcap", "q.mcap"):
+                os.unlink(p + suffix)
+            trial += 1
+    return {
+        "recorder_msgs_per_s": round(best["recorder"]),
+        "mcap_raw_msgs_per_s": round(best["raw"]),
+        "recorder_queue_put_msgs_per_s": round(best["queue_put"]),
+        "recorder_queue_msgs_per_s": round(best["queue_total"]),
+        "message_bytes": len(msgs[0].SerializeToString()),
+        "messages": n,
+        "trials": trial,
+    }
