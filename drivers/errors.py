@@ -10,6 +10,10 @@ class SnorkelError(Exception):
     """Base class: every error the user can cause or must act on (one line at the process edge)."""
 
 
+class UsageError(SnorkelError):
+    """The command line is wrong: an option's value, or a name on it that does not resolve (exit 2)."""
+
+
 class ConfigError(SnorkelError):
     """A config file or option is missing, malformed or out of range; the message names file, key and range."""
 

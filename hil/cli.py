@@ -3,7 +3,16 @@
 Each subcommand lives in its own module exposing ``add_arguments(parser)`` and
 ``run(args) -> int``; they are imported lazily so that `snorkel-hil paper`
 does not pay for Zenoh, Textual or Rerun.  Catch-all error handling lives here
-only (style.md #7): one line on stderr and exit code 2, traceback with --debug.
+only (style.md #7: one line on stderr, the traceback only with --debug), with one
+exit-code convention for every command (README, "Exit codes"):
+
+- 0: success;
+- 1: runtime error: the command ran and failed (a bus, link or file it could not
+  open or write, a damaged log, a lockstep timeout, an internal error);
+- 2: usage error: the command line is wrong (unknown command or option, an option
+  value of the wrong type or range, a scenario/controller/plant name that does not
+  resolve); argparse's own errors exit 2 too;
+- 130: interrupted with Ctrl-C (SIGTERM is a clean stop: 0).
 """
 from __future__ import annotations
 
@@ -11,6 +20,8 @@ import argparse
 import importlib
 import sys
 from typing import Sequence
+
+EXIT_OK, EXIT_RUNTIME, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 # name -> (module, one-line help).  Add one line per subcommand.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -27,10 +38,6 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "vehicle": ("hil.commands.vehicle", "the vehicle process: controllers, knowing only what arrives on CAN"),
     "node": ("hil.commands.node", "one emulated sensor board in a process of its own (world --external-nodes)"),
 }
-
-
-class UserError(Exception):
-    """An error caused by the user's input (config, arguments, files): shown as one line."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -52,7 +59,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     cmd = next((a for a in argv if a in COMMANDS), None)
     if cmd is None:
         parser.print_help()
-        return 0 if not argv or argv[0] in ("-h", "--help") else 2
+        return EXIT_OK if not argv or argv[0] in ("-h", "--help") else EXIT_USAGE
     from hil.commands.early_netns import maybe_reexec
 
     maybe_reexec(cmd, argv)  # udp bus: into the private namespace before importing anything heavy
@@ -61,7 +68,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     sub.add_argument("--debug", action="store_true", help="show tracebacks")
     module.add_arguments(sub)
     i = argv.index(cmd)
-    args = sub.parse_args(argv[:i] + argv[i + 1 :])
+    try:
+        args = sub.parse_args(argv[:i] + argv[i + 1 :])
+    except SystemExit as stop:  # argparse: --help (0) or a usage error (2, message already printed)
+        return EXIT_USAGE if stop.code else EXIT_OK
     args.debug = args.debug or debug
     import signal
 
@@ -73,17 +83,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
         signal.signal(signal.SIGTERM, _term)
     try:
-        return int(module.run(args) or 0)
+        return int(module.run(args) or EXIT_OK)
     except KeyboardInterrupt:
-        return 0 if terminated else 130   # asked to stop (SIGTERM): a clean end; Ctrl-C: 130
+        return EXIT_OK if terminated else EXIT_INTERRUPTED  # asked to stop (SIGTERM): a clean end
     except Exception as err:  # process edge: one line, non-zero exit
         if args.debug:
             raise
-        from hil.errors import SnorkelError
+        from hil.errors import SnorkelError, UsageError
 
+        if isinstance(err, UsageError):
+            print(f"{sub.format_usage().rstrip()}\nsnorkel-hil {cmd}: error: {err}", file=sys.stderr)
+            return EXIT_USAGE
         kind = "error" if isinstance(err, SnorkelError) else f"internal error ({type(err).__name__})"
         print(f"snorkel-hil {cmd}: {kind}: {err}", file=sys.stderr)
-        return 2
+        return EXIT_RUNTIME
 
 
 if __name__ == "__main__":  # pragma: no cover

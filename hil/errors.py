@@ -3,10 +3,19 @@
 The shared classes are re-exported, not copied, so one ``except`` catches an error whichever
 layer raised it.
 """
-from drivers.errors import BusError, ConfigError, FrameError, LinkError, LogError, NetnsError, SnorkelError
+from drivers.errors import (
+    BusError,
+    ConfigError,
+    FrameError,
+    LinkError,
+    LogError,
+    NetnsError,
+    SnorkelError,
+    UsageError,
+)
 
 __all__ = [
-    "SnorkelError", "ConfigError", "FrameError", "BusError", "NetnsError", "LinkError", "LogError",
+    "SnorkelError", "UsageError", "ConfigError", "FrameError", "BusError", "NetnsError", "LinkError", "LogError",
     "LockstepTimeout",
 ]
 

@@ -107,6 +107,6 @@ def test_cli_export_can_and_errors(log: Path, tmp_path: Path, capsys) -> None:
         rec.write("snorkel/v1/nav", bench_message_class()(seq=1), T0)
     with pytest.raises(LogError, match="no CanFrame channel"):
         logread.export_can(nav_only, "asc", tmp_path / "y.asc")
-    assert main(["log", "export-can", str(nav_only), str(tmp_path / "y.asc")]) == 2
+    assert main(["log", "export-can", str(nav_only), str(tmp_path / "y.asc")]) == 1  # runtime: the log lacks it
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "nav.mcap: no CanFrame channel" in err

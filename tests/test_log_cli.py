@@ -91,6 +91,6 @@ def test_cli_bad_input_one_line_error(tmp_path: Path, capsys, content, problem) 
         p.write_bytes(content)
     for action in (["info"], ["check"], ["recover"], ["export-can"]):
         argv = ["log", *action, str(p)] + ([str(tmp_path / "o.asc")] if action == ["export-can"] else [])
-        assert main(argv) == 2
+        assert main(argv) == 1  # runtime error: the file is not a usable log
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and str(p) in err and problem in err, err

@@ -102,5 +102,5 @@ def test_cli_log_metrics_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert "warning" not in err  # TruthState.surge_distance_m is recorded: nothing approximated
     assert main(["log", "metrics", run.path]) == 0
     assert "position_error" in capsys.readouterr().out
-    assert main(["log", "metrics", str(tmp_path / "nope.mcap")]) == 2
+    assert main(["log", "metrics", str(tmp_path / "nope.mcap")]) == 1
     assert "no such file" in capsys.readouterr().err

@@ -129,7 +129,7 @@ def test_cli_writes_default_rrd_next_to_the_log(tmp_path: Path, monkeypatch: pyt
     (tmp_path / "run.rrd").unlink()
     assert main(["review", run.path]) == 0  # no display: writes the .rrd
     assert (tmp_path / "run.rrd").exists()
-    assert main(["review", str(tmp_path / "missing.mcap")]) == 2
+    assert main(["review", str(tmp_path / "missing.mcap")]) == 1
     assert "no such file" in capsys.readouterr().err
 
 

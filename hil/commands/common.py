@@ -2,6 +2,41 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+from hil.errors import ConfigError, UsageError
+
+
+def seed_arg(text: str) -> int:
+    """argparse type of ``--seed``: an integer >= 0 (numpy's SeedSequence takes no negative seed)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, but got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, but got {text!r}")
+    return value
+
+
+@contextmanager
+def command_line_names() -> Iterator[None]:
+    """While resolving what the command line names (scenario, controller, plant): a ConfigError
+    is a usage error (exit 2), with the same message."""
+    try:
+        yield
+    except ConfigError as err:
+        raise UsageError(str(err)) from err
+
+
+def load_bench(args: argparse.Namespace) -> Any:
+    """The Bench for ``args.scenario``, ``--controller``, ``--plant`` and ``--seed``; a name that
+    does not resolve (or a file it names that does not load) is a usage error."""
+    from hil.runner import Bench
+
+    with command_line_names():
+        return Bench.load(args.scenario, args.controller, args.plant, args.seed)
 
 
 def add_run_arguments(p: argparse.ArgumentParser, scenario: bool = True) -> None:
@@ -10,7 +45,7 @@ def add_run_arguments(p: argparse.ArgumentParser, scenario: bool = True) -> None
     p.add_argument("--controller", default=None,
                    help="'afsm' for all DOFs, or e.g. 'yaw=afsm,heave=pi' (others PI)")
     p.add_argument("--plant", default=None, metavar="FILE", help="truth profile name or .toml (default: the scenario's)")
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--seed", type=seed_arg, default=None, help="random seed, an integer >= 0")
     p.add_argument("--json", action="store_true", help="print JSON (SI units)")
     p.add_argument("--measured", action="store_true", help="metrics against the sensor signals, as the paper had to")
 

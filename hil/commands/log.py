@@ -7,7 +7,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from hil.errors import LogError
+from hil.errors import LogError, UsageError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -111,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
     if cmd == "export-can":
         fmt = args.format or args.out.suffix.lstrip(".").lower()
         if fmt not in logread.CAN_FORMATS:
-            raise LogError(f"{args.out}: cannot tell the format from the suffix; pass --format asc|blf|log")
+            raise UsageError(f"{args.out}: cannot tell the format from the suffix; pass --format asc|blf|log")
         n = logread.export_can(args.log, fmt, args.out, topic=args.topic)
         print(f"{args.out}: {n} CAN frames ({fmt})")
         return 0

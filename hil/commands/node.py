@@ -27,11 +27,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from hil.commands.procs import _Stop, open_port
-    from hil.runner import Bench
+    from hil.commands.common import load_bench
     from hil.transport.external_nodes import run_node
 
     stop = _Stop()
-    bench = Bench.load(args.scenario, args.controller, args.plant, args.seed)
+    bench = load_bench(args)
     port, handle = open_port(args, args.name)
     try:
         # this board never reads the bus: keep the kernel from queueing every frame of the run for it

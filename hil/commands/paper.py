@@ -5,9 +5,11 @@ import argparse
 import json
 import time
 
+from hil.commands.common import command_line_names, seed_arg
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--seed", type=seed_arg, default=None, help="random seed, an integer >= 0")
     p.add_argument("--plant", default=None, metavar="FILE", help="truth profile for all five (default: tank)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--plots", default=None, metavar="DIR", help="write one PNG per experiment (Figs. 6-16 style)")
@@ -18,7 +20,8 @@ def run(args: argparse.Namespace) -> int:
     from hil.paper import findings, run_all
 
     t0 = time.perf_counter()
-    exps = run_all(args.plant, args.seed, args.workers)
+    with command_line_names():  # --plant
+        exps = run_all(args.plant, args.seed, args.workers)
     fnd = findings(exps)
     wall = time.perf_counter() - t0
     if args.plots:

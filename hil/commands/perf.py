@@ -15,7 +15,7 @@ import sys
 import time
 from typing import Any, Callable
 
-from hil.errors import SnorkelError
+from hil.errors import UsageError
 
 SUITES: dict[str, str] = {
     "core": "hil.perf_core:run",
@@ -26,7 +26,7 @@ SUITES: dict[str, str] = {
 }
 
 
-class SuiteUnavailable(SnorkelError):
+class SuiteUnavailable(UsageError):
     """A registered suite's module or function does not exist (yet)."""
 
 

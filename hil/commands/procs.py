@@ -84,17 +84,19 @@ def open_port(args, node: str):
 
 
 def run_side(args, side: str) -> int:
-    from hil.runner import Bench
+    from hil.commands.common import load_bench
     from hil.record import RunRecord
 
     stop = _Stop()
-    bench = Bench.load(args.scenario, args.controller, args.plant, args.seed)
+    bench = load_bench(args)
     if getattr(args, "control_period", None):
         bench.ctrl = type(bench.ctrl).model_validate({**bench.ctrl.model_dump(by_alias=True), "control_period_s": args.control_period})
     if args.fault:
+        from hil.commands.common import command_line_names
         from hil.faults import parse_fault
 
-        extra = tuple(parse_fault(f) for f in args.fault)
+        with command_line_names():  # a malformed --fault is a usage error
+            extra = tuple(parse_fault(f) for f in args.fault)
         bench.scenario = bench.scenario.model_copy(update={"faults": bench.scenario.faults + extra})
     health: list[dict] = []
 
@@ -126,11 +128,11 @@ def run_side(args, side: str) -> int:
 
                     faults = WorldFaultLink(args.vehicle_id, args.fault_connect, security=world_sec)
                 if args.external_nodes:
-                    from hil.errors import SnorkelError
+                    from hil.errors import UsageError
                     from hil.transport.external_nodes import ExternalNodes
 
                     if not args.bench_port:
-                        raise SnorkelError("--external-nodes needs --bench-port (the nodes' --bench-port)")
+                        raise UsageError("--external-nodes needs --bench-port (the nodes' --bench-port)")
                     externals = ExternalNodes(args.external_nodes.split(","), args.bench_port, args.clock,
                                               args.timeout)
                 on_world = None

@@ -5,7 +5,7 @@ import argparse
 import json
 import sys
 
-from hil.commands.common import add_run_arguments, metrics_table
+from hil.commands.common import add_run_arguments, load_bench, metrics_table
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -26,9 +26,7 @@ def _run_bus(args: argparse.Namespace) -> int:
                                               ("--seed", args.seed)) if v is not None for a in (k, str(v))]
 
     def load():
-        from hil.runner import Bench
-
-        return Bench.load(args.scenario, args.controller, args.plant, args.seed)
+        return load_bench(args)
 
     record, info = run_over_bus(load, args.transport, args.bus, argv=sys.argv[1:], child_args=child,
                                 external_nodes=[n for n in args.external_nodes.split(",") if n])
@@ -42,9 +40,9 @@ def _run_bus(args: argparse.Namespace) -> int:
 def run(args: argparse.Namespace) -> int:
     if args.transport != "inproc" and not args.log:
         return _run_bus(args)
-    from hil.runner import Bench, result_json, run_inproc
+    from hil.runner import result_json, run_inproc
 
-    bench = Bench.load(args.scenario, args.controller, args.plant, args.seed)
+    bench = load_bench(args)
     log_ok = True
     if args.transport == "inproc" and args.log:
         from hil.run_log import InprocLog

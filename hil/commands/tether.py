@@ -13,9 +13,18 @@ from __future__ import annotations
 import argparse
 import threading
 
+from drivers.errors import ConfigError
 from drivers.link.impairment import Impairment, parse_schedule
 from drivers.link.tether import Tether
 from drivers.link.tether_control import ControlServer
+from hil.commands.common import command_line_names, seed_arg
+
+
+def _schedule_arg(text: str) -> list[tuple[float, str]]:
+    try:
+        return parse_schedule(text)
+    except ConfigError as err:
+        raise argparse.ArgumentTypeError(str(err).removeprefix("--schedule: ")) from None
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,17 +38,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--stall-ms", type=float, default=200.0)
     parser.add_argument("--reset-rate-hz", type=float, default=0.0, help="TCP: random connection resets per second")
     parser.add_argument("--control", type=int, default=None, metavar="PORT", help="control socket on 127.0.0.1:PORT")
-    parser.add_argument("--schedule", default="", help="comma list of T_S:ACTION (cut | cut reset | restore)")
-    parser.add_argument("--seed", type=int, default=None)
+    parser.add_argument("--schedule", type=_schedule_arg, default=[], help="comma list of T_S:ACTION (cut | cut reset | restore)")
+    parser.add_argument("--seed", type=seed_arg, default=None, help="seed of the impairment model (>= 0)")
 
 
 def run(args: argparse.Namespace) -> int:
-    imp = Impairment(
-        latency_ms=args.latency_ms, jitter_ms=args.jitter_ms, bandwidth_kbit_s=args.bandwidth_kbit_s,
-        loss=args.loss, stall_ms=args.stall_ms, reset_rate_hz=args.reset_rate_hz,
-    )
+    with command_line_names():  # an impairment out of range or a malformed locator: usage
+        imp = Impairment(
+            latency_ms=args.latency_ms, jitter_ms=args.jitter_ms, bandwidth_kbit_s=args.bandwidth_kbit_s,
+            loss=args.loss, stall_ms=args.stall_ms, reset_rate_hz=args.reset_rate_hz,
+        )
+        tether = Tether(args.listen, args.forward, imp, seed=args.seed, schedule=args.schedule)
     quit_ = threading.Event()
-    with Tether(args.listen, args.forward, imp, seed=args.seed, schedule=parse_schedule(args.schedule)) as tether:
+    with tether:
         line = f"tether: {tether.endpoint} -> {tether.forward}"
         if args.control is not None:
             ctl = ControlServer(tether, port=args.control)

@@ -1,0 +1,61 @@
+"""`snorkel-hil` exit codes: 0 success, 1 runtime error, 2 usage error (README, "Exit codes").
+
+In-process through hil.cli.main (no bus: inproc runs, log files, the tether's option checks), so
+each case is cheap; the one-line message must name what was wrong.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from hil.cli import EXIT_OK, EXIT_RUNTIME, EXIT_USAGE, main
+
+
+def _last_line(capsys) -> str:
+    return capsys.readouterr().err.strip().splitlines()[-1]
+
+
+def test_negative_seed_is_a_usage_error_naming_the_option(capsys):
+    assert main(["run", "paper-5.1-square", "--seed", "-1"]) == EXIT_USAGE
+    err = _last_line(capsys)
+    assert "--seed" in err and "expected an integer >= 0" in err and "internal error" not in err
+
+
+@pytest.mark.parametrize("argv, named", [
+    (["run", "no-such-scenario"], "no-such-scenario"),
+    (["run", "paper-5.1-square", "--controller", "bogus"], "--controller"),
+    (["run", "paper-5.1-square", "--plant", "no-such-plant"], "no-such-plant"),
+    (["run", "paper-5.1-square", "--seed", "x"], "--seed"),
+    (["run"], "SCENARIO"),
+    (["paper", "--plant", "no-such-plant"], "no-such-plant"),
+    (["perf", "--suite", "nope"], "--suite"),
+    (["tether", "--listen", "tcp/127.0.0.1:0", "--forward", "tcp/127.0.0.1:9", "--schedule", "1:boom"], "--schedule"),
+    (["tether", "--listen", "tcp/127.0.0.1:0", "--forward", "tcp/127.0.0.1:9", "--loss", "2"], "loss"),
+    (["tether", "--listen", "nowhere", "--forward", "tcp/127.0.0.1:9"], "'nowhere'"),
+    (["log", "export-can", "a.mcap", "out.unknown"], "--format"),
+    (["no-such-command"], None),
+])
+def test_wrong_command_lines_exit_2_with_a_message_naming_it(capsys, argv, named):
+    assert main(argv) == EXIT_USAGE
+    if named is not None:
+        err = _last_line(capsys)
+        assert named in err and "internal error" not in err, err
+
+
+def test_a_missing_or_damaged_log_is_a_runtime_error(tmp_path: Path, capsys):
+    assert main(["log", "info", str(tmp_path / "missing.mcap")]) == EXIT_RUNTIME
+    assert "no such file" in _last_line(capsys)
+    (tmp_path / "bad.mcap").write_bytes(b"not mcap")
+    assert main(["log", "check", str(tmp_path / "bad.mcap")]) == EXIT_RUNTIME
+    assert "not an MCAP file" in _last_line(capsys)
+
+
+def test_help_exits_0(capsys):
+    assert main(["run", "--help"]) == EXIT_OK
+    assert "SCENARIO" in capsys.readouterr().out
+
+
+def test_a_successful_run_exits_0(capsys):
+    assert main(["run", "paper-5.1-square", "--seed", "3", "--json"]) == EXIT_OK
+    assert '"seed": 3' in capsys.readouterr().out
