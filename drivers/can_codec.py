@@ -24,7 +24,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from drivers.errors import ConfigError, FrameError as _BaseFrameError
+from drivers.errors import ConfigError
+from drivers.errors import FrameError as _BaseFrameError
 
 __all__ = [
     "CanCodec",
@@ -249,7 +250,8 @@ class CanCodec:
         for node in self.db.nodes:
             na = node.dbc.attributes if node.dbc else {}
             if "NodeId" not in na:
-                raise ConfigError(f"{self.path}: node {node.name}: expected a NodeId attribute (BA_ \"NodeId\" BU_ ...)")
+                raise ConfigError(
+                    f"{self.path}: node {node.name}: expected a NodeId attribute (BA_ \"NodeId\" BU_ ...)")
             period_ms = na["HeartbeatPeriodMs"].value if "HeartbeatPeriodMs" in na else None
             if not period_ms:
                 raise ConfigError(f"{self.path}: node {node.name}: expected a HeartbeatPeriodMs attribute > 0")
@@ -266,7 +268,8 @@ class CanCodec:
             st = _struct_for(self.path, m.name, m.length, sigs)
             order = sorted(sigs, key=lambda s: s.start)
             enc, dec = _generate(m.name, m.frame_id, m.length, sigs, st,
-                                 self._encode_failer(m.name, order), self._decode_failer(m.name, m.frame_id, m.length, order))
+                                 self._encode_failer(m.name, order),
+                                 self._decode_failer(m.name, m.frame_id, m.length, order))
             cyc = m.cycle_time
             spec = _MessageSpec(m.name, m.frame_id, m.length, tuple(m.senders), cyc / 1000.0 if cyc else None,
                                 tuple(order), st, enc, dec)
@@ -378,7 +381,8 @@ class CanCodec:
         try:
             return self._nodes[node_name][0]
         except KeyError:
-            raise ConfigError(f"{self.path}: expected a node name in {sorted(self._nodes)}, but got {node_name!r}") from None
+            raise ConfigError(
+                f"{self.path}: expected a node name in {sorted(self._nodes)}, but got {node_name!r}") from None
 
     def node_names(self) -> list[str]:
         return list(self._nodes)

@@ -34,9 +34,10 @@ import mimetypes
 import os
 import threading
 import time
+from collections.abc import Callable, Mapping
 from enum import Enum
 from pathlib import Path
-from typing import IO, Any, Callable, Mapping
+from typing import IO, Any
 
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType
@@ -350,7 +351,7 @@ class Recorder:
         except OSError:
             pass
 
-    def __enter__(self) -> "Recorder":
+    def __enter__(self) -> Recorder:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -402,7 +403,8 @@ class RecorderQueue:
                 self.dropped_queue_full += 1
             return False
         # deque.append is atomic under the GIL; serialize now so the caller may reuse `message`
-        self._items.append((0, topic, type(message), message.SerializeToString(), log_time_ns, publish_time_ns, sequence))
+        self._items.append(
+            (0, topic, type(message), message.SerializeToString(), log_time_ns, publish_time_ns, sequence))
         return True
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
@@ -445,7 +447,7 @@ class RecorderQueue:
         self._thread.join(timeout_s)
         self.recorder.close()
 
-    def __enter__(self) -> "RecorderQueue":
+    def __enter__(self) -> RecorderQueue:
         return self
 
     def __exit__(self, *exc: object) -> None:

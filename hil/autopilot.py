@@ -10,14 +10,13 @@ Fuzzy inputs xi = (DVL surge, DVL sway, heave velocity, gyro yaw rate).
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
+from hil.angles import wrap_angle
 from hil.config import DOFS, ControllersConfig, NominalModel, ReferenceSpec
 from hil.controllers import DofOutput
 from hil.controllers.context import ControllerContext
 from hil.dof import DofChannel
-from hil.angles import wrap_angle
 from hil.reference import ReferencePoint
 from hil.thrusters import Allocation
 

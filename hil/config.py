@@ -117,7 +117,7 @@ class ThrustersConfig(Frozen):
     thruster: tuple[ThrusterSpec, ...]
 
     @model_validator(mode="after")
-    def _four(self) -> "ThrustersConfig":
+    def _four(self) -> ThrustersConfig:
         names = [t.name for t in self.thruster]
         if names != ["port", "stbd", "vfwd", "vaft"]:
             raise ValueError(f"expected thrusters ['port', 'stbd', 'vfwd', 'vaft'] in that order, got {names}")
@@ -190,7 +190,7 @@ class AdaptationGains(Frozen):
     theta_g0: Pos
 
     @model_validator(mode="after")
-    def _consistent(self) -> "AdaptationGains":
+    def _consistent(self) -> AdaptationGains:
         if not self.eps <= self.theta_g0:
             raise ValueError(f"eps ({self.eps}) must not exceed theta_g0 ({self.theta_g0})")
         return self
@@ -225,7 +225,7 @@ class ControllersConfig(Frozen):
     rules: dict[str, tuple[str, ...]]
 
     @model_validator(mode="after")
-    def _complete(self) -> "ControllersConfig":
+    def _complete(self) -> ControllersConfig:
         for table in ("sliding", "pi", "adaptation"):
             missing = set(DOFS) - set(getattr(self, table))
             if missing:
@@ -313,7 +313,7 @@ class FaultSpec(Frozen):
     duration_s: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = None
 
     @model_validator(mode="after")
-    def _kind(self) -> "FaultSpec":
+    def _kind(self) -> FaultSpec:
         from drivers.nodes import FAULT_KINDS
 
         if self.kind not in FAULT_KINDS:
@@ -360,7 +360,7 @@ class Scenario(Frozen):
         return out
 
     @model_validator(mode="after")
-    def _window(self) -> "Scenario":
+    def _window(self) -> Scenario:
         if self.adaptation_window_s >= self.duration_s:
             raise ValueError("adaptation_window_s must be shorter than duration_s")
         if self.test_dof not in self.reference:

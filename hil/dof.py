@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import math
 
+from hil.angles import wrap_angle
 from hil.config import ReferenceSpec
 from hil.controllers import DofOutput, make
 from hil.controllers.base import DofController
 from hil.controllers.context import ControllerContext
-from hil.angles import wrap_angle
 from hil.reference import ReferenceGenerator, ReferencePoint
 
 

@@ -16,7 +16,7 @@ import os
 import subprocess
 import time
 import uuid
-from typing import Sequence
+from collections.abc import Sequence
 
 from drivers import netns
 from hil.errors import SnorkelError
@@ -79,7 +79,7 @@ class StationNetns:
             except subprocess.TimeoutExpired:
                 self._holder.kill()
 
-    def __enter__(self) -> "StationNetns":
+    def __enter__(self) -> StationNetns:
         return self
 
     def __exit__(self, *_exc: object) -> None:

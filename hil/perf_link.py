@@ -33,9 +33,9 @@ def _pace(n: int, period: float, fn) -> None:
 def run() -> dict:
     from drivers.can_codec import CanCodec
     from drivers.link.config import LinkConfig, open_session
+    from drivers.link.loopback import free_port, unique_vehicle_id
     from drivers.link.presence import PresenceWatcher
     from drivers.link.telemetry import TelemetrySubscriber
-    from drivers.link.loopback import free_port, unique_vehicle_id
     from drivers.proto import Control
     from hil.runner import Bench
     from hil.transport.bus_run import snorkel_command
@@ -75,7 +75,8 @@ def run() -> dict:
                 counts["n"] += 1
 
         subs = [TelemetrySubscriber(station, vid, "control", on_ctl)]
-        subs += [TelemetrySubscriber(station, vid, k, on_any) for k in ("control", "state", "thrusters", "nodes", "mode")]
+        subs += [TelemetrySubscriber(station, vid, k, on_any)
+                 for k in ("control", "state", "thrusters", "nodes", "mode")]
         closers += [s.close for s in subs]
         state = {"k": 0}
 

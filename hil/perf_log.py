@@ -31,7 +31,8 @@ def bench_message_class() -> type:
         from google.protobuf import descriptor_pb2, descriptor_pool
         from google.protobuf.message_factory import GetMessageClass
 
-        fdp = descriptor_pb2.FileDescriptorProto(name="snorkel_bench_sample.proto", package="snorkel.bench", syntax="proto3")
+        fdp = descriptor_pb2.FileDescriptorProto(name="snorkel_bench_sample.proto", package="snorkel.bench",
+                                                 syntax="proto3")
         msg = fdp.message_type.add(name="Sample")
         F = descriptor_pb2.FieldDescriptorProto
         fields = [("stamp_ns", F.TYPE_INT64), ("seq", F.TYPE_UINT64), ("name", F.TYPE_STRING)]

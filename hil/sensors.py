@@ -8,7 +8,7 @@ the DBC quantiser injected. Deterministic per seed: every model draws from its o
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

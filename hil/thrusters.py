@@ -25,7 +25,7 @@ class Allocation:
     prop_speed_max_rad_s: float
 
     @staticmethod
-    def from_config(cfg: ThrustersConfig) -> "Allocation":
+    def from_config(cfg: ThrustersConfig) -> Allocation:
         return Allocation(cfg.model.lever_arm_m, cfg.thrust_max_N, cfg.thrust_coefficient_N_s2,
                           cfg.limits.prop_speed_max_rad_s)
 

@@ -59,7 +59,9 @@ class World:
         per = {n: codec.cycle_time_s(codec.messages_sent_by(n)[0]) for n in SENSOR_NODES}
         self.gyro = GyroModel(sensors, Noise(seeds[0]), per["gyro"])
         self.hmr = HmrModel(sensors, Noise(seeds[1]))
-        qd = lambda d: codec.quantise("PRESSURE_DEPTH", {"depth_m": d, "heave_velocity_m_s": 0.0, "step": 0})["depth_m"]
+        def qd(d: float) -> float:  # the depth the DBC can carry [m]
+            return codec.quantise("PRESSURE_DEPTH", {"depth_m": d, "heave_velocity_m_s": 0.0, "step": 0})["depth_m"]
+
         self.pressure = PressureModel(sensors, Noise(seeds[2]), per["pressure"], qd,
                                       scenario.conditions.depth_noise_scale, scenario.initial_depth_m)
         self.dvl = DvlModel(sensors, Noise(seeds[3]))
@@ -67,13 +69,16 @@ class World:
         self.sensor_nodes = {
             "gyro": SensorNode("gyro", "HEARTBEAT_GYRO", hb("gyro"), self._read_gyro, Noise(seeds[4])),
             "hmr3000": SensorNode("hmr3000", "HEARTBEAT_HMR3000", hb("hmr3000"), self._read_hmr, Noise(seeds[5])),
-            "pressure": SensorNode("pressure", "HEARTBEAT_PRESSURE", hb("pressure"), self._read_pressure, Noise(seeds[6])),
+            "pressure": SensorNode("pressure", "HEARTBEAT_PRESSURE", hb("pressure"), self._read_pressure,
+                                   Noise(seeds[6])),
             "dvl": SensorNode("dvl", "HEARTBEAT_DVL", hb("dvl"), self._read_dvl, Noise(seeds[7])),
         }
         self._period_sub = {n: max(1, round(per[n] / self.dt)) for n in SENSOR_NODES}
         v_bus = thrusters.model.bus_voltage_V
         npw = thrusters.limits.thrust_per_watt_N_per_W
-        current = lambda t: min(abs(t) / npw / v_bus, 12.75)
+        def current(t: float) -> float:  # thruster current [A] from thrust [N], the DBC's 12.75 A range
+            return min(abs(t) / npw / v_bus, 12.75)
+
         self.thruster_nodes = [
             ThrusterNode(node, f"HEARTBEAT_{node.upper()}", hb(node), f"THR_STATUS_{n.upper()}",
                          self.alloc.speed_setpoint, thrusters.model.setpoint_timeout_s, current)

@@ -3,7 +3,7 @@ import pytest
 
 from drivers import proto
 from drivers.link.commands import CommandClient, CommandServer
-from link_rig import LinkRig, wait_for
+from link_rig import LinkRig
 from hil.errors import LinkError
 
 pytestmark = pytest.mark.timeout(60)

@@ -14,15 +14,15 @@ import threading
 import time
 import uuid
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import zenoh
 from google.protobuf.message import DecodeError
 
+from drivers.errors import LinkError
 from drivers.link import keys
 from drivers.proto import Command, CommandReply
-from drivers.errors import LinkError
 
 Handler = Callable[[Command], "tuple[bool, str]"]
 
@@ -112,8 +112,8 @@ class CommandServer:
                 return dup
             kind = command_kind(cmd)
             if not kind:
-                reply = self._garbage(cmd.id, "unknown command kind: expected one of "
-                                      + ", ".join(f.name for f in Command.DESCRIPTOR.oneofs_by_name["kind"].fields), now)
+                kinds = ", ".join(f.name for f in Command.DESCRIPTOR.oneofs_by_name["kind"].fields)
+                reply = self._garbage(cmd.id, "unknown command kind: expected one of " + kinds, now)
             else:
                 try:
                     applied, reason = self._handle(cmd)
@@ -146,7 +146,7 @@ class CommandServer:
     def close(self) -> None:
         self._queryable.undeclare()
 
-    def __enter__(self) -> "CommandServer":
+    def __enter__(self) -> CommandServer:
         return self
 
     def __exit__(self, *_exc: object) -> None:

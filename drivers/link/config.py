@@ -26,8 +26,8 @@ from typing import Any, Literal
 
 import zenoh
 
-from drivers.link import keys
 from drivers.errors import ConfigError, LinkError
+from drivers.link import keys
 
 Role = Literal["vehicle", "station", "viewer"]
 ROLES: tuple[Role, ...] = ("vehicle", "station", "viewer")

@@ -9,7 +9,7 @@ Bench only: the real vehicle has no world to ask.
 from __future__ import annotations
 
 import threading
-from typing import Callable
+from collections.abc import Callable
 
 import zenoh
 from google.protobuf.message import DecodeError
@@ -61,7 +61,8 @@ class FaultRelayServer:
         self._q.undeclare()
 
 
-def forward_fault(session: zenoh.Session, vehicle_id: str, msg: InjectFault, timeout_s: float = 1.0) -> tuple[bool, str]:
+def forward_fault(session: zenoh.Session, vehicle_id: str, msg: InjectFault,
+                  timeout_s: float = 1.0) -> tuple[bool, str]:
     """Vehicle side: ask the world to apply ``msg``; (applied, reason) from the world's reply."""
     replies = session.get(keys.key(vehicle_id, "world/fault"), payload=msg.SerializeToString(),
                           encoding=_FAULT_ENCODING, timeout=timeout_s, target=zenoh.QueryTarget.ALL_COMPLETE)

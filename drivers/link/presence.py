@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import Callable, Literal
+from collections.abc import Callable
+from typing import Literal
 
 import zenoh
 
@@ -88,7 +89,7 @@ class PresenceWatcher:
     def close(self) -> None:
         self._sub.undeclare()
 
-    def __enter__(self) -> "PresenceWatcher":
+    def __enter__(self) -> PresenceWatcher:
         return self
 
     def __exit__(self, *_exc: object) -> None:

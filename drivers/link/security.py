@@ -28,8 +28,8 @@ from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
-from drivers.link.config import LinkSecurity, Role
 from drivers.errors import ConfigError
+from drivers.link.config import LinkSecurity, Role
 
 DEFAULT_DIR = Path(__file__).resolve().parents[2] / "secrets"
 USERS: tuple[str, ...] = ("vehicle", "station", "viewer", "world")
@@ -116,7 +116,8 @@ def ensure_bench_secrets(folder: Path | str | None = None, extra_names: tuple[st
             _builder(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "vehicle")]), ca.subject, key.public_key())
             .add_extension(x509.SubjectAlternativeName(alt), critical=False)
             .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
-            .add_extension(x509.ExtendedKeyUsage([ExtendedKeyUsageOID.SERVER_AUTH, ExtendedKeyUsageOID.CLIENT_AUTH]), critical=False)
+            .add_extension(x509.ExtendedKeyUsage([ExtendedKeyUsageOID.SERVER_AUTH, ExtendedKeyUsageOID.CLIENT_AUTH]),
+                           critical=False)
             .sign(ca_key, hashes.SHA256())  # type: ignore[arg-type]
         )
         _write(veh_key, _key_pem(key))
@@ -127,7 +128,8 @@ def ensure_bench_secrets(folder: Path | str | None = None, extra_names: tuple[st
         try:
             passwords = json.loads(pw_path.read_text())
         except json.JSONDecodeError as err:
-            raise ConfigError(f"{pw_path}: expected a JSON object of user: password, but it is not JSON ({err})") from err
+            raise ConfigError(
+                f"{pw_path}: expected a JSON object of user: password, but it is not JSON ({err})") from err
     if any(u not in passwords for u in USERS):
         for u in USERS:
             passwords.setdefault(u, pysecrets.token_urlsafe(18))
@@ -140,7 +142,7 @@ def ensure_bench_secrets(folder: Path | str | None = None, extra_names: tuple[st
 
 
 def _builder(subject: x509.Name, issuer: x509.Name, public_key: ec.EllipticCurvePublicKey) -> x509.CertificateBuilder:
-    now = dt.datetime.now(dt.timezone.utc)
+    now = dt.datetime.now(dt.UTC)
     return (
         x509.CertificateBuilder()
         .subject_name(subject)

@@ -8,14 +8,15 @@ never reaches the application.
 from __future__ import annotations
 
 import threading
-from typing import Callable, Generic, TypeVar
+from collections.abc import Callable
+from typing import Generic, TypeVar
 
 import zenoh
 from google.protobuf.message import DecodeError, Message
 
+from drivers.errors import LinkError
 from drivers.link import keys
 from drivers.link.config import DEFAULT_MAX_MESSAGE_BYTES
-from drivers.errors import LinkError
 
 M = TypeVar("M", bound=Message)
 

@@ -37,7 +37,7 @@ class Locator:
     port: int
 
     @classmethod
-    def parse(cls, text: str) -> "Locator":
+    def parse(cls, text: str) -> Locator:
         proto, sep, addr = text.partition("/")
         host, colon, port = addr.rpartition(":")
         if not sep or proto not in (*_TCP_LIKE, "udp") or not colon or not port.isdigit() or not host:
@@ -94,7 +94,7 @@ class Tether:
         self._servers: list[asyncio.base_events.Server] = []  # control servers, closed on stop
 
     # ----------------------------------------------------------------- lifecycle
-    def start(self) -> "Tether":
+    def start(self) -> Tether:
         ready = threading.Event()
 
         def main() -> None:
@@ -123,7 +123,7 @@ class Tether:
         self._loop = None
         self.check()
 
-    def __enter__(self) -> "Tether":
+    def __enter__(self) -> Tether:
         return self.start()
 
     def __exit__(self, *_exc: object) -> None:

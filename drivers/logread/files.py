@@ -5,8 +5,9 @@ The protobuf decoders come from the schemas stored in the file (mcap-protobuf-su
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import IO, Any, Callable, Iterable
+from typing import IO, Any
 
 from mcap.opcode import Opcode
 from mcap.records import Channel, Schema

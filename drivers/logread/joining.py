@@ -5,7 +5,7 @@ from __future__ import annotations
 import heapq
 import os
 import struct
-from typing import Iterator
+from collections.abc import Iterator
 
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader

@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import os
 import struct
-from typing import Any, Iterable, Iterator
+from collections.abc import Iterable, Iterator
+from typing import Any
 
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader

@@ -49,7 +49,8 @@ def _reexec_argv(args: argparse.Namespace, kind: str) -> list[str]:
 def format_frame(msg: Any, transport: str, codec: Any = None, counter: Any = None) -> str:
     """One line per frame: transport, id, [dlc], data bytes, and on decode the message and its signals."""
     data = bytes(msg.data)
-    line = f"{msg.timestamp:17.6f}  {transport:>4}  {msg.arbitration_id:03X}   [{len(data)}]  {data.hex(' ').upper():<23}"
+    line = (f"{msg.timestamp:17.6f}  {transport:>4}  {msg.arbitration_id:03X}   [{len(data)}]  "
+            f"{data.hex(' ').upper():<23}")
     if codec is not None:
         from drivers.can_codec import FrameError
 

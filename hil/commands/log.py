@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -47,7 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _t(ns: int | None) -> str:
     if ns is None:
         return "-"
-    return datetime.fromtimestamp(ns / 1e9, tz=timezone.utc).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+    return datetime.fromtimestamp(ns / 1e9, tz=UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
 
 
 def _print_channels(channels: list[Any]) -> None:
@@ -94,7 +94,8 @@ def run(args: argparse.Namespace) -> int:
         out = args.output or args.log.with_suffix(".recovered.mcap")
         res = logread.recover(args.log, out)
         if args.json:
-            print(json.dumps({"src": res.src.to_json(), "dst": res.dst, "messages_written": res.messages_written}, indent=2))
+            print(json.dumps({"src": res.src.to_json(), "dst": res.dst, "messages_written": res.messages_written},
+                             indent=2))
         else:
             print(
                 f"{res.dst}: {res.messages_written} messages on {len(res.src.channels)} channels recovered from "

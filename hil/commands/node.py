@@ -26,8 +26,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hil.commands.procs import _Stop, open_port
     from hil.commands.common import load_bench
+    from hil.commands.procs import _Stop, open_port
     from hil.transport.external_nodes import run_node
 
     stop = _Stop()

@@ -13,7 +13,8 @@ import importlib
 import json
 import sys
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from hil.errors import UsageError
 

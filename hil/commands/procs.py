@@ -90,7 +90,8 @@ def run_side(args, side: str) -> int:
     stop = _Stop()
     bench = load_bench(args)
     if getattr(args, "control_period", None):
-        bench.ctrl = type(bench.ctrl).model_validate({**bench.ctrl.model_dump(by_alias=True), "control_period_s": args.control_period})
+        bench.ctrl = type(bench.ctrl).model_validate({**bench.ctrl.model_dump(by_alias=True),
+                                                      "control_period_s": args.control_period})
     if args.fault:
         from hil.commands.common import command_line_names
         from hil.faults import parse_fault

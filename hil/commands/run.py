@@ -14,7 +14,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--bus", choices=("auto", "vcan", "udp"), default="auto")
     p.add_argument("--external-nodes", default="", metavar="NODE,...",
                    help="bus transports: run these sensor boards as `snorkel-hil node NAME` processes")
-    p.add_argument("--log", default=None, metavar="PATH", help="record the run to this MCAP file (hil/run_log.py; exit 1 if it could not be written)")
+    p.add_argument("--log", default=None, metavar="PATH",
+                   help="record the run to this MCAP file (hil/run_log.py; exit 1 if it could not be written)")
 
 
 def _run_bus(args: argparse.Namespace) -> int:

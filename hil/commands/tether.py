@@ -38,7 +38,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--stall-ms", type=float, default=200.0)
     parser.add_argument("--reset-rate-hz", type=float, default=0.0, help="TCP: random connection resets per second")
     parser.add_argument("--control", type=int, default=None, metavar="PORT", help="control socket on 127.0.0.1:PORT")
-    parser.add_argument("--schedule", type=_schedule_arg, default=[], help="comma list of T_S:ACTION (cut | cut reset | restore)")
+    parser.add_argument("--schedule", type=_schedule_arg, default=[],
+                        help="comma list of T_S:ACTION (cut | cut reset | restore)")
     parser.add_argument("--seed", type=seed_arg, default=None, help="seed of the impairment model (>= 0)")
 
 

@@ -3,7 +3,6 @@ processes on one bus, wait for them, join their records and compute the same met
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import subprocess
 import sys

@@ -84,7 +84,7 @@ class ExternalNodes:
         self.sock.settimeout(max(timeout, 1e-4))
         try:
             data, addr = self.sock.recvfrom(65536)
-        except (TimeoutError, socket.timeout):
+        except TimeoutError:
             return None, None
         try:
             return json.loads(data), addr
@@ -177,7 +177,7 @@ def run_node(bench, port, name: str, bench_port: int, stop=lambda: False, silent
             sock.settimeout(0.1 if not welcomed else 0.5)
             try:
                 data = sock.recv(1 << 20)
-            except (TimeoutError, socket.timeout, ConnectionRefusedError):
+            except (TimeoutError, ConnectionRefusedError):
                 continue
             last_msg = time.monotonic()
             msg = json.loads(data)
