@@ -325,7 +325,7 @@ class BusHandle:
                  dbc_path: str | Path | None = None) -> None:
         self.kind = resolve_kind(kind, channel if kind in ("auto", "vcan") else None)
         self.channel, self.port = channel, port
-        self._open_kwargs = dict(receive_own_messages=receive_own_messages, allow_lan=allow_lan, dbc_path=dbc_path)
+        self._receive_own_messages, self._allow_lan, self._dbc_path = receive_own_messages, allow_lan, dbc_path
         self.filter = OwnIdFilter(own_ids)
         self.receive_errors = 0
         self.reopens = 0
@@ -337,7 +337,8 @@ class BusHandle:
         self.bus: can.BusABC = self._open()
 
     def _open(self) -> can.BusABC:
-        bus = open_bus(self.kind, self.channel, self.port, **self._open_kwargs)
+        bus = open_bus(self.kind, self.channel, self.port, receive_own_messages=self._receive_own_messages,
+                       allow_lan=self._allow_lan, dbc_path=self._dbc_path)
         if hasattr(bus, "drop_ids"):     # SnorkelUdpBus: own ids dropped before msgpack unpack
             bus.drop_ids = self.filter.own_ids
         return bus

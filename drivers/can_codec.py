@@ -237,11 +237,14 @@ class CanCodec:
 
         self.path = Path(dbc_path) if dbc_path is not None else default_dbc_path()
         try:
-            self.db = cantools.database.load_file(str(self.path), strict=True)
+            db = cantools.database.load_file(str(self.path), strict=True)
         except FileNotFoundError as err:
             raise ConfigError(f"{self.path}: CAN database not found") from err
         except Exception as err:  # cantools raises several parse error types
             raise ConfigError(f"{self.path}: could not parse CAN database: {err}") from err
+        if not isinstance(db, cantools.database.can.Database):
+            raise ConfigError(f"{self.path}: expected a CAN database (DBC), but got a {type(db).__name__}")
+        self.db = db
         attrs = self.db.dbc.attributes if self.db.dbc else {}
         self.bitrate = int(attrs["Baudrate"].value) if "Baudrate" in attrs else 500_000
         self.udp_group = str(attrs["SnorkelUdpGroup"].value) if "SnorkelUdpGroup" in attrs else "239.74.163.2"
@@ -454,7 +457,7 @@ class CanCodec:
         """Frames per second per id from the DBC cycle times (event frames count 0)."""
         return {m.frame_id: (1.0 / m.cycle_time_s if m.cycle_time_s else 0.0) for m in self._by_name.values()}
 
-    def bus_load_percent(self, rates_per_s: Mapping[int | str, float] | None = None,
+    def bus_load_percent(self, rates_per_s: Mapping[int, float] | Mapping[str, float] | None = None,
                          bitrate: int | None = None, worst_case_stuffing: bool = True) -> float:
         """Bus load (%): see the module function :func:`bus_load_percent`; default the DBC's rates."""
         return bus_load_percent(self.nominal_rates_per_s() if rates_per_s is None else rates_per_s,
@@ -481,7 +484,7 @@ def frame_bits(dlc: int, worst_case_stuffing: bool = True) -> int:
     return bits
 
 
-def bus_load_percent(frames_per_s: Mapping[int | str, float], bitrate: int | None = None, *,
+def bus_load_percent(frames_per_s: Mapping[int, float] | Mapping[str, float], bitrate: int | None = None, *,
                      codec: CanCodec | None = None, worst_case_stuffing: bool = True) -> float:
     """Bus load in percent of ``bitrate`` for the given frame rates.
 

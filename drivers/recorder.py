@@ -39,6 +39,7 @@ from enum import Enum
 from pathlib import Path
 from typing import IO, Any
 
+from google.protobuf.message import Message
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
@@ -125,7 +126,7 @@ class Recorder:
         self.dropped = 0  # messages not written because the recorder failed or was closed
         self.message_count = 0
         self.chunks_written = 0
-        self._channels: dict[str, tuple[int, type]] = {}
+        self._channels: dict[str, tuple[int, type[Message]]] = {}
         self._schemas: dict[str, int] = {}
         self._chunk_started_ns: int | None = None  # monotonic ns of first message in open chunk
 
@@ -171,7 +172,7 @@ class Recorder:
     def write_serialized(
         self,
         topic: str,
-        message_type: type,
+        message_type: type[Message],
         data: bytes,
         log_time_ns: int,
         publish_time_ns: int | None = None,
@@ -211,7 +212,7 @@ class Recorder:
             self.dropped += 1
             return False
 
-    def _register(self, topic: str, message_type: type) -> int:
+    def _register(self, topic: str, message_type: type[Message]) -> int:
         full_name = message_type.DESCRIPTOR.full_name
         schema_id = self._schemas.get(full_name)
         if schema_id is None:

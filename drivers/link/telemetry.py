@@ -88,7 +88,7 @@ class TelemetrySubscriber(Generic[M]):
                 self.dropped_garbage += 1
                 return
             self.received += 1
-        self._callback(msg)  # type: ignore[arg-type]
+        self._callback(msg)
 
     def close(self) -> None:
         self._sub.undeclare()

@@ -357,7 +357,7 @@ class _UdpRelay:
         transport, _ = await loop.create_datagram_endpoint(
             Front, local_addr=(self.tether.listen.host, self.tether.listen.port)
         )
-        self.front = transport  # type: ignore[assignment]
+        self.front = transport
         return transport.get_extra_info("sockname")[1]
 
     def close(self) -> None:
@@ -418,7 +418,7 @@ class _UdpRelay:
             Back, remote_addr=(self.tether.forward.host, self.tether.forward.port)
         )
         self.tether.stats.connections += 1
-        self.backs[addr] = transport  # type: ignore[assignment]
+        self.backs[addr] = transport
         transport.sendto(first)
         self.tether.stats.bytes_up += len(first)
         fut.set_result(transport)

@@ -94,10 +94,10 @@ def merge(
                 cid = chan_map[i][msg.channel_id]
                 if t != cur_time:
                     cur_time, cur_seen = t, set()
-                k = (cid, msg.data)
-                if k in cur_seen:
+                seen_key = (cid, msg.data)
+                if seen_key in cur_seen:
                     continue
-                cur_seen.add(k)
+                cur_seen.add(seen_key)
                 w.add_message(cid, t, msg.data, msg.publish_time, msg.sequence)
             w.finish()
     except (McapError, struct.error) as err:
