@@ -1,47 +1,60 @@
 """Section 5 reproduced: five experiments x four controllers, and the paper's findings checked."""
 from __future__ import annotations
 
-import os
-from concurrent.futures import ProcessPoolExecutor
-
 EXPERIMENTS = ("paper-5.1-square", "paper-5.1-triangle", "paper-5.2-square", "paper-5.2-triangle", "paper-5.3-square")
 CONTROLLERS = ("pi", "sm", "afsm", "afsm-aw")
 
 
-def _one(job: tuple[str, str, str | None, int | None]) -> tuple[str, str, dict]:
-    from hil.runner import Bench, result_json, run_inproc
+def cases(plant: str | None = None, seeds: list[int | None] | None = None):
+    """The 20 runs (x seeds) as campaign cases: each controller on its experiment's test DOF."""
+    from hil.campaign.spec import Case
 
-    exp, ctl, plant, seed = job
-    bench = Bench.load(exp, None, plant, seed)
-    bench.controllers[bench.scenario.test_dof] = ctl
-    record, info = run_inproc(bench)
-    res = result_json(bench, record, info)
-    res["controller"] = ctl
-    res["_series"] = None
-    return exp, ctl, res
+    out = []
+    for seed in seeds or [None]:
+        for e in EXPERIMENTS:
+            for c in CONTROLLERS:
+                out.append(Case(e, c, plant or "tank", seed, "inproc"))
+    return out
 
 
-def run_all(plant: str | None = None, seed: int | None = None, workers: int | None = None) -> list[dict]:
-    jobs = [(e, c, plant, seed) for e in EXPERIMENTS for c in CONTROLLERS]
-    workers = workers or min(2, os.cpu_count() or 1)
-    if workers > 1:
-        with ProcessPoolExecutor(workers) as ex:
-            results = list(ex.map(_one, jobs))
-    else:
-        results = [_one(j) for j in jobs]
+def experiments_from_rows(rows: list[dict]) -> list[dict]:
+    """Campaign result rows of one (plant, seed) group -> [{id, controllers: {ctl: {"dofs": ...}}}]."""
     out = []
     for exp in EXPERIMENTS:
         ctrls = {}
-        for e, c, r in results:
-            if e == exp:
-                r.pop("_series", None)
-                ctrls[c] = r
+        for r in rows:
+            if r["scenario"] == exp and r["controller"] in CONTROLLERS and not r.get("error"):
+                dofs: dict[str, dict] = {}
+                for k, v in r.items():
+                    dof, _, m = k.partition(".")
+                    if dof in ("surge", "heave", "yaw") and m:
+                        dofs.setdefault(dof, {})[m] = v
+                ctrls[r["controller"]] = {"scenario": exp, "controller": r["controller"], "seed": r.get("run_seed"),
+                                          "plant": r["plant"], "sim_s": r.get("sim_s"), "dofs": dofs}
         out.append({"id": exp, "controllers": ctrls})
     return out
 
 
+def run_all(plant: str | None = None, seed: int | None = None, workers: int | None = None,
+            scheduler: str | None = None) -> list[dict]:
+    """The 20 runs through the campaign engine (one Dask task per run): experiments with results."""
+    from hil.campaign.engine import run_cases
+
+    rows = run_cases(cases(plant, [seed]), scheduler=scheduler, workers=workers)
+    bad = [f"{r['case_id']}: {r['error']}" for r in rows if r.get("error")]
+    if bad:
+        from hil.errors import SnorkelError
+
+        raise SnorkelError(f"{len(bad)} of {len(rows)} paper runs failed: " + "; ".join(bad[:3]))
+    return experiments_from_rows(rows)
+
+
 def findings(experiments: list[dict]) -> list[dict]:
-    """The findings as checked (issue 2), comparing afsm with pi and sm; afsm-aw with pi in 5.2."""
+    """The findings as checked (issue 2), comparing afsm with pi and sm; afsm-aw with pi in 5.2.
+
+    Each has `ratio`, the number that decides it: afsm / min(pi, sm) (holds if <= 1.05 for the
+    5.1 velocity error, < 1 for position errors), afsm-aw / pi (< 1), and for the reported 5.2
+    winner pi / min(sm, afsm) (< 1 if pi wins, as the paper found)."""
     by = {e["id"]: e["controllers"] for e in experiments}
     out = []
 
@@ -52,19 +65,23 @@ def findings(experiments: list[dict]) -> list[dict]:
         best = min(m(exp, "pi", "yaw", "velocity_error"), m(exp, "sm", "yaw", "velocity_error"))
         v = m(exp, "afsm", "yaw", "velocity_error")
         out.append({"experiment": exp, "claim": "afsm yaw.velocity_error within 5 % of min(pi, sm)",
-                    "holds": v <= 1.05 * best, "values": {"afsm": v, "best_of_pi_sm": best}})
+                    "holds": v <= 1.05 * best, "ratio": v / best, "ratio_limit": 1.05, "values": {"afsm": v, "best_of_pi_sm": best}})
         p = {c: m(exp, c, "yaw", "position_error") for c in ("pi", "sm", "afsm")}
         out.append({"experiment": exp, "claim": "afsm yaw.position_error strictly smaller than pi and sm",
-                    "holds": p["afsm"] < p["pi"] and p["afsm"] < p["sm"], "values": p})
+                    "holds": p["afsm"] < p["pi"] and p["afsm"] < p["sm"], "ratio": p["afsm"] / min(p["pi"], p["sm"]), "ratio_limit": 1.0,
+                    "values": p})
     exp = "paper-5.3-square"
     p = {c: m(exp, c, "heave", "position_error") for c in ("pi", "sm", "afsm")}
     out.append({"experiment": exp, "claim": "afsm heave.position_error strictly smaller than pi and sm",
-                "holds": p["afsm"] < p["pi"] and p["afsm"] < p["sm"], "values": p})
+                "holds": p["afsm"] < p["pi"] and p["afsm"] < p["sm"], "ratio": p["afsm"] / min(p["pi"], p["sm"]), "ratio_limit": 1.0,
+                "values": p})
     for exp in ("paper-5.2-square", "paper-5.2-triangle"):
         p = {c: m(exp, c, "yaw", "position_error") for c in CONTROLLERS}
         winner = min(("pi", "sm", "afsm"), key=lambda c: p[c])
-        out.append({"experiment": exp, "claim": f"as found: smallest yaw.position_error of pi/sm/afsm is {winner}"
-                    f" (the paper found pi)", "holds": winner == "pi", "reported_only": True, "values": p})
+        out.append({"experiment": exp, "claim": "pi has the smallest yaw.position_error of pi/sm/afsm (as the paper found)",
+                    "holds": winner == "pi", "reported_only": True, "winner": winner,
+                    "ratio": p["pi"] / min(p["sm"], p["afsm"]), "ratio_limit": 1.0, "values": p})
         out.append({"experiment": exp, "claim": "afsm-aw yaw.position_error below pi's",
-                    "holds": p["afsm-aw"] < p["pi"], "values": {"afsm-aw": p["afsm-aw"], "pi": p["pi"]}})
+                    "holds": p["afsm-aw"] < p["pi"], "ratio": p["afsm-aw"] / p["pi"], "ratio_limit": 1.0,
+                    "values": {"afsm-aw": p["afsm-aw"], "pi": p["pi"]}})
     return out

@@ -1,0 +1,151 @@
+"""Where a campaign runs: a Dask distributed client (docs/campaigns.md).
+
+- no address: an embedded LocalCluster, worker processes with one thread each, scheduler and
+  workers on 127.0.0.1 with random ports, no dashboard (nothing listens beyond loopback);
+- an address: an existing `dask scheduler`. Dask's comm carries pickles, so whoever reaches the
+  scheduler runs code: plain tcp:// is refused unless the host is a loopback address; any other
+  host needs tls:// with the bench CA's certificates (drivers.link.security, `secrets/`);
+- every worker must run the same code: package version and git revision (with a digest of any
+  uncommitted change) are compared with this process's, and a mismatch is refused by name.
+"""
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import ipaddress
+import os
+import socket
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+from urllib.parse import urlsplit
+
+from hil.errors import SnorkelError
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+class ClusterError(SnorkelError):
+    """The cluster could not be reached, is not safe to use, or runs other code."""
+
+
+def code_identity() -> dict[str, str]:
+    """Package version and git revision of the code this process runs ("+<digest>" if dirty)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        ver = version("snorkel-hil")
+    except PackageNotFoundError:
+        ver = "not installed"
+    rev = "no git checkout"
+    if (REPO / ".git").exists():
+        try:
+            head = subprocess.run(["git", "-C", str(REPO), "rev-parse", "HEAD"], capture_output=True, text=True,
+                                  timeout=10, check=True).stdout.strip()
+            diff = subprocess.run(["git", "-C", str(REPO), "diff", "HEAD", "--", "hil", "drivers", "configs"],
+                                  capture_output=True, timeout=10, check=True).stdout
+            rev = head + (f"+{hashlib.sha1(diff).hexdigest()[:12]}" if diff else "")
+        except (OSError, subprocess.SubprocessError) as err:
+            rev = f"git failed: {err}"
+    return {"version": ver, "revision": rev, "host": socket.gethostname(), "pid": str(os.getpid())}
+
+
+def _is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def check_address(address: str) -> str:
+    """The scheme of a usable scheduler address; ClusterError for an unsafe or malformed one."""
+    parts = urlsplit(address if "://" in address else f"tcp://{address}")
+    if parts.scheme not in ("tcp", "tls") or not parts.hostname or parts.port is None:
+        raise ClusterError(f"--scheduler: expected tcp://HOST:PORT or tls://HOST:PORT, got {address!r}")
+    if parts.scheme == "tcp" and not _is_loopback(parts.hostname):
+        raise ClusterError(f"--scheduler {address}: plain tcp:// carries pickles anyone on the network could send; "
+                           "allowed only on loopback. Use tls:// with the bench CA's certificates (docs/campaigns.md)")
+    return parts.scheme
+
+
+def tls_security(secrets_dir: str | Path | None = None):
+    """distributed.Security for tls://: the bench CA, and the bench certificate as this client's."""
+    from distributed.security import Security
+
+    from drivers.link.security import ensure_bench_secrets
+
+    s = ensure_bench_secrets(secrets_dir)
+    return Security(tls_ca_file=str(s.ca_cert), tls_client_cert=str(s.vehicle_cert),
+                    tls_client_key=str(s.vehicle_key), require_encryption=True)
+
+
+@dataclass
+class Cluster:
+    client: object
+    scheduler: str        # address, or "embedded"/"this process"
+    workers: int
+
+
+def verify_workers(client) -> int:
+    """Refuse workers that run other code than this process; the number of workers."""
+    mine = code_identity()
+    theirs = client.run(code_identity)
+    if not theirs:
+        raise ClusterError("the scheduler has no workers")
+    for addr, ident in sorted(theirs.items()):
+        for key in ("version", "revision"):
+            if ident[key] != mine[key]:
+                raise ClusterError(f"worker {addr} (host {ident['host']}, pid {ident['pid']}) runs snorkel-hil "
+                                   f"{key} {ident[key]!r}, this campaign {mine[key]!r}: install the same code on every worker")
+    return len(theirs)
+
+
+def _warm() -> None:
+    """Import what every run needs once per worker (part of start-up, not of the first run)."""
+    import hil.runner  # noqa: F401
+    from hil import config as C
+
+    C.load_vehicle(), C.load_controllers()
+
+
+@contextlib.contextmanager
+def open_cluster(scheduler: str | None = None, workers: int | None = None,
+                 secrets_dir: str | Path | None = None, wait_s: float = 60.0) -> Iterator[Cluster]:
+    """A verified Dask client; an embedded cluster is started here and ended on exit."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    with dask.config.set({"distributed.worker.daemon": True, "distributed.scheduler.work-stealing": True,
+                          "distributed.admin.tick.limit": "30s"}):
+        if scheduler is None:
+            n = workers or os.cpu_count() or 1
+            if n < 1:
+                raise ClusterError(f"--workers: expected >= 1, got {n}")
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   scheduler_port=0, dashboard_address=None, worker_dashboard_address=None,
+                                   silence_logs=40)
+            try:
+                with Client(cluster) as client:
+                    verify_workers(client)
+                    client.run(_warm)
+                    yield Cluster(client, "embedded", n)
+            finally:
+                cluster.close()
+            return
+        scheme = check_address(scheduler)
+        security = tls_security(secrets_dir) if scheme == "tls" else None
+        try:
+            client = Client(scheduler, security=security, timeout=wait_s)
+        except (OSError, TimeoutError) as err:
+            raise ClusterError(f"--scheduler {scheduler}: cannot connect ({err})") from err
+        try:
+            if workers:
+                client.wait_for_workers(workers, timeout=wait_s)
+            n = verify_workers(client)
+            client.run(_warm)
+            yield Cluster(client, scheduler, n)
+        finally:
+            client.close()

@@ -1,0 +1,51 @@
+"""`snorkel-hil campaign FILE`: many runs as one test plan on Dask distributed (docs/campaigns.md).
+
+Exit 0 when every run completed and every check and every checked finding passed in every
+group; 1 when the campaign ran and something failed; bad input exits 2 (one line, hil.cli)."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("file", metavar="FILE", help="campaign TOML: a name in configs/campaigns/ or a path")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="an existing Dask scheduler: tcp://127.0.0.1:PORT, or tls://HOST:PORT with the bench CA "
+                        "(default: an embedded local cluster on 127.0.0.1)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="embedded cluster: worker processes (default: number of cores); 0 runs every case in this "
+                        "process; with --scheduler: wait for N workers")
+    p.add_argument("--out", default=None, metavar="DIR", help="output folder (default: logs/campaigns/<name>-<UTC>)")
+    p.add_argument("--resume", action="store_true", help="continue a killed or interrupted campaign in --out "
+                   "(default: its latest folder): runs already done are not run again")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+
+
+def run(args: argparse.Namespace) -> int:
+    from hil.campaign.engine import default_out, run_campaign
+    from hil.campaign.spec import load_campaign
+    from hil.errors import ConfigError
+
+    campaign = load_campaign(args.file)
+    if args.workers is not None and args.workers < 0:
+        raise ConfigError(f"--workers: expected >= 0, got {args.workers}")
+    if args.workers == 0 and args.scheduler:
+        raise ConfigError("--workers 0 runs in this process: it takes no --scheduler")
+    out = Path(args.out) if args.out else default_out(campaign.name, args.resume)
+    progress = None if args.json else (lambda line: print(line, file=sys.stderr, flush=True))
+    res = run_campaign(campaign, out, args.scheduler, args.workers, args.resume, progress=progress)
+    if args.json:
+        print(json.dumps(res.summary, indent=2))
+    else:
+        s = res.summary
+        print(f"campaign {s['campaign']}: {s['done']}/{s['cases']} done ({s['resumed']} resumed), {s['failed']} failed, "
+              f"checks {s['checks']['passed']} passed / {s['checks']['failed']} failed, {s['wall_s']:.1f} s on "
+              f"{s['workers']} worker(s) ({s['scheduler']})")
+        for f in s["findings"]:
+            print(f"  {f['experiment']}: {f['claim']}: holds in {100 * f['holds_fraction']:.0f} % of {f['groups']} "
+                  f"groups, ratio {f['ratio_mean']} [{f['ratio_p05']}, {f['ratio_p95']}]")
+        print(f"{'PASS' if res.ok else 'FAIL'}: {out}/report.md, junit.xml, results.parquet")
+    return 0 if res.ok else 1
