@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 import os
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -97,16 +96,14 @@ def plot_experiment(exp: str, runs: dict[str, dict], path: Path) -> Path:
 
 
 def write_paper_plots(out_dir: str | os.PathLike, plant: str | None = None, seed: int | None = None,
-                      workers: int | None = None) -> list[Path]:
-    """Run the five experiments x four controllers and write <out_dir>/<experiment>.png each."""
+                      workers: int | None = None, scheduler: str | None = None) -> list[Path]:
+    """Run the five experiments x four controllers (one campaign-engine task each, as `paper`)
+    and write <out_dir>/<experiment>.png each."""
+    from hil.campaign.engine import map_tasks
+
     out = Path(out_dir)
     jobs = [(e, c, plant, seed) for e in EXPERIMENTS for c in CONTROLLERS]
-    workers = workers or min(2, os.cpu_count() or 1)
-    if workers > 1:
-        with ProcessPoolExecutor(workers) as ex:
-            results = list(ex.map(_series, jobs))
-    else:
-        results = [_series(j) for j in jobs]
+    results = map_tasks(_series, jobs, scheduler=scheduler, workers=workers)
     paths = []
     for exp in EXPERIMENTS:
         runs = {c: r for e, c, r in results if e == exp}

@@ -1,4 +1,8 @@
-"""`snorkel-hil paper`: the paper's Section 5 (five scenarios x pi/sm/afsm/afsm-aw), table and verdicts."""
+"""`snorkel-hil paper`: the paper's Section 5 (five scenarios x pi/sm/afsm/afsm-aw), table and verdicts.
+
+The 20 runs (x `--seeds N`) go through the campaign engine (hil.campaign.engine, one Dask task
+per run), as `campaign paper-seeds` does. With --seeds N each finding's decisive ratio over the
+N seed groups (mean, 5-95 %) is printed beside the single-seed verdict."""
 from __future__ import annotations
 
 import argparse
@@ -7,26 +11,50 @@ import time
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--seed", type=int, default=None, help="the single-seed run's seed (default: each scenario's)")
+    p.add_argument("--seeds", type=int, default=None, metavar="N",
+                   help="also run seeds 1..N and report each finding's ratio over them")
     p.add_argument("--plant", default=None, metavar="FILE", help="truth profile for all five (default: tank)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--plots", default=None, metavar="DIR", help="write one PNG per experiment (Figs. 6-16 style)")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: 2)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="embedded Dask cluster processes (default: number of cores); 0: in this process")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="an existing Dask scheduler (as `campaign`)")
 
 
 def run(args: argparse.Namespace) -> int:
-    from hil.paper import findings, run_all
+    from hil import paper
+    from hil.campaign.engine import run_cases
+    from hil.errors import ConfigError
 
+    if args.seeds is not None and not 1 <= args.seeds <= 10_000:
+        raise ConfigError(f"--seeds: expected 1..10000, got {args.seeds}")
     t0 = time.perf_counter()
-    exps = run_all(args.plant, args.seed, args.workers)
-    fnd = findings(exps)
+    seeds: list[int | None] = [args.seed]
+    if args.seeds:
+        seeds += [s for s in range(1, args.seeds + 1) if s != args.seed]
+    cases = paper.cases(args.plant, seeds)
+    rows = run_cases(cases, scheduler=args.scheduler, workers=args.workers)
+    bad = [f"{r['case_id']}: {r['error']}" for r in rows if r.get("error")]
+    if bad:
+        from hil.errors import SnorkelError
+
+        raise SnorkelError(f"{len(bad)} of {len(rows)} paper runs failed: " + "; ".join(bad[:3]))
+    single = [r for r in rows if r["seed"] == args.seed]
+    exps = paper.experiments_from_rows(single)
+    fnd = paper.findings(exps)
+    spread = paper.seed_spread([r for r in rows if r["seed"] is not None and r["seed"] in range(1, (args.seeds or 0) + 1)]) \
+        if args.seeds else None
     wall = time.perf_counter() - t0
     if args.plots:
         from hil.plots import write_paper_plots
 
-        write_paper_plots(args.plots, args.plant, args.seed)
+        write_paper_plots(args.plots, args.plant, args.seed, workers=args.workers, scheduler=args.scheduler)
     if args.json:
-        print(json.dumps({"experiments": exps, "findings": fnd, "wall_s": wall}, indent=2))
+        out = {"experiments": exps, "findings": fnd, "wall_s": wall}
+        if spread is not None:
+            out["seeds"] = {"n": args.seeds, "findings": spread}
+        print(json.dumps(out, indent=2))
         return 0
     print(f"{'experiment':<20}{'dof':<6}{'controller':<10}{'pos_err':>10}{'vel_err':>10}{'effort_N':>10}{'sat_frac':>10}")
     for e in exps:
@@ -36,8 +64,14 @@ def run(args: argparse.Namespace) -> int:
             print(f"{e['id']:<20}{dof:<6}{c:<10}{m['position_error']:>10.4f}{m['velocity_error']:>10.4f}"
                   f"{m['effort']:>10.3f}{m['saturated_fraction']:>10.3f}")
     print()
-    for f in fnd:
+    for i, f in enumerate(fnd):
         tag = "REPORTED" if f.get("reported_only") else ("HOLDS" if f["holds"] else "DOES NOT HOLD")
-        print(f"[{tag:>13}] {f['experiment']}: {f['claim']}")
-    print(f"\n20 runs in {wall:.1f} s wall")
+        found = f" (found: {f['winner']})" if "winner" in f else ""
+        line = f"[{tag:>13}] {f['experiment']}: {f['claim']}{found}  ratio {f['ratio']:.3f}"
+        if spread is not None:
+            s = spread[i]
+            line += (f"  | {args.seeds} seeds: mean {s['ratio_mean']:.3f} [5-95 %: {s['ratio_p05']:.3f}, "
+                     f"{s['ratio_p95']:.3f}], holds in {100 * s['holds_fraction']:.0f} %")
+        print(line)
+    print(f"\n{len(rows)} runs in {wall:.1f} s wall")
     return 0
