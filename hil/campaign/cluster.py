@@ -51,6 +51,11 @@ def code_identity() -> dict[str, str]:
     return {"version": ver, "revision": rev, "host": socket.gethostname(), "pid": str(os.getpid())}
 
 
+def worker_identity() -> dict[str, str]:
+    """code_identity() as a worker computes it (pickled by reference: runs the worker's own code)."""
+    return code_identity()
+
+
 def _is_loopback(host: str) -> bool:
     if host == "localhost":
         return True
@@ -92,7 +97,7 @@ class Cluster:
 def verify_workers(client) -> int:
     """Refuse workers that run other code than this process; the number of workers."""
     mine = code_identity()
-    theirs = client.run(code_identity)
+    theirs = client.run(worker_identity)
     if not theirs:
         raise ClusterError("the scheduler has no workers")
     for addr, ident in sorted(theirs.items()):
@@ -124,9 +129,11 @@ def open_cluster(scheduler: str | None = None, workers: int | None = None,
             n = workers or os.cpu_count() or 1
             if n < 1:
                 raise ClusterError(f"--workers: expected >= 1, got {n}")
+            # dashboard off; the scheduler's remaining HTTP routes (health, metrics) on a random
+            # loopback port rather than Dask's default 8787
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   scheduler_port=0, dashboard_address=None, worker_dashboard_address=None,
-                                   silence_logs=40)
+                                   scheduler_port=0, dashboard_address="127.0.0.1:0", worker_dashboard_address=None,
+                                   scheduler_kwargs={"dashboard": False}, silence_logs=40)
             try:
                 with Client(cluster) as client:
                     verify_workers(client)

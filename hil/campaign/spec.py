@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
 from hil import config as C
 from hil.errors import ConfigError
@@ -60,6 +60,12 @@ class Sample(C.Frozen):
                 name = f"{key}.{dof}" if dof else key
                 if not lo <= hi:
                     raise ValueError(f"key 'sample.range.{name}': expected low <= high, found [{lo}, {hi}]")
+                for end in (lo, hi):   # both ends must be valid truth values (hil.config.TruthProfile)
+                    try:
+                        C.TruthProfile.model_validate({key: {dof: end} if dof else end})
+                    except ValidationError as err:
+                        raise ValueError(f"key 'sample.range.{name}': {end} is outside the truth profile's range: "
+                                         f"{err.errors()[0]['msg']}") from None
         return v
 
 
@@ -98,7 +104,7 @@ class CampaignFile(C.Frozen):
     description: str = ""
     scenarios: Annotated[tuple[str, ...], Field(min_length=1)]
     controllers: Annotated[tuple[str, ...], Field(min_length=1)]
-    seeds: Union[Annotated[tuple[Annotated[int, Field(ge=0)], ...], Field(min_length=1)], SeedRange, None] = None
+    seeds: Union[tuple[int, ...], SeedRange, None] = None
     plants: Annotated[tuple[str, ...], Field(min_length=1)] | None = None
     sample: Sample | None = None
     transport: Literal["inproc", "lockstep"] = "inproc"
@@ -106,6 +112,23 @@ class CampaignFile(C.Frozen):
     check: tuple[Check, ...] = ()
     findings: Literal["paper"] | None = None
     findings_checked: bool = True
+
+    @field_validator("seeds", mode="before")
+    @classmethod
+    def _seeds(cls, v: Any) -> Any:
+        """A list of seeds >= 0, or {from, count}."""
+        if isinstance(v, dict):
+            try:
+                return SeedRange.model_validate(v)
+            except ValidationError as err:
+                e = err.errors()[0]
+                raise ValueError(f"key 'seeds.{'.'.join(map(str, e['loc']))}': {e['msg']} (found {e.get('input')!r})") from None
+        if not isinstance(v, (list, tuple)) or not v:
+            raise ValueError(f"key 'seeds': expected a non-empty list of seeds or {{from, count}}, found {v!r}")
+        for x in v:
+            if not isinstance(x, int) or isinstance(x, bool) or x < 0:
+                raise ValueError(f"key 'seeds': expected integers >= 0, found {x!r}")
+        return tuple(v)
 
     @model_validator(mode="after")
     def _plants(self) -> "CampaignFile":

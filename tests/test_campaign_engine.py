@@ -1,0 +1,214 @@
+"""The campaign engine on Dask: identical metrics to the bit in every set-up, --resume after a
+SIGKILL, failed cases recorded (never lost), junit.xml valid against the JUnit XSD, unsafe
+schedulers and workers with other code refused. Tiny campaigns of 20 s runs."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from hil.campaign import cluster as K
+from hil.campaign.engine import run_campaign, run_cases
+from hil.campaign.spec import load_campaign
+from hil.errors import SnorkelError
+
+SHORT = Path(__file__).resolve().parents[1] / "configs" / "campaigns" / "scenarios" / "square-yaw-20s.toml"
+XSD = Path(__file__).parent / "data" / "junit-10.xsd"
+BIN = Path(sys.executable).parent
+METRIC_COLS = [f"{d}.{m}" for d in ("surge", "heave", "yaw") for m in
+               ("position_error", "velocity_error", "effort", "saturated_fraction", "position_error_rms",
+                "velocity_error_rms")]
+
+
+def _campaign(tmp_path, name="tiny", seeds="[1, 2]", extra="", scenario=SHORT, controllers='["pi", "afsm"]'):
+    p = tmp_path / f"{name}.toml"
+    p.write_text(f'name = "{name}"\nscenarios = ["{scenario}"]\ncontrollers = {controllers}\nseeds = {seeds}\n'
+                 f'plants = ["tank"]\n{extra}')
+    return p
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _end(p: subprocess.Popen) -> None:
+    if p.poll() is None:
+        os.killpg(p.pid, signal.SIGTERM)
+        try:
+            p.wait(10)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait(10)
+
+
+def _metrics(rows):
+    return {r["case_id"]: tuple(r[k] for k in METRIC_COLS) for r in rows}
+
+
+def test_metrics_identical_to_the_bit_embedded_external_and_one_process(tmp_path):
+    cases = list(load_campaign(str(_campaign(tmp_path))).cases)
+    one = run_cases(cases, workers=0)
+    embedded = run_cases(cases, workers=2)
+    port = _free_port()
+    env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "True"}
+    sched = subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                              "--no-dashboard", "--dashboard-address", "127.0.0.1:0", "--no-show"], cwd=tmp_path, env=env, start_new_session=True,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    worker = None
+    try:
+        worker = subprocess.Popen([str(BIN / "dask"), "worker", f"tcp://127.0.0.1:{port}", "--host", "127.0.0.1",
+                                   "--nworkers", "1", "--nthreads", "1", "--no-dashboard",
+                                   "--dashboard-address", "127.0.0.1:0",
+                                   "--local-directory", str(tmp_path / "dask-worker")], cwd=tmp_path, env=env,
+                                  start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        with K.open_cluster(f"tcp://127.0.0.1:{port}", workers=1, wait_s=60) as c:
+            assert c.workers == 1
+            external = run_cases(cases, cluster=c)
+    finally:
+        for p in (worker, sched):
+            if p is not None:
+                _end(p)
+    assert all(r["error"] is None for r in one + embedded + external)
+    assert len({r["worker"] for r in external}) == 1 and external[0]["worker"] != one[0]["worker"]
+    assert _metrics(one) == _metrics(embedded) == _metrics(external)   # exact float equality
+    assert len(_metrics(one)) == 4 and all(v[METRIC_COLS.index("yaw.velocity_error")] > 0 for v in _metrics(one).values())
+
+
+def _journal_lines(out: Path) -> int:
+    j = out / "journal.jsonl"
+    return j.read_bytes().count(b"\n") if j.exists() else 0
+
+
+def test_resume_after_sigkill_completes_with_no_duplicate_and_no_missing_row(tmp_path):
+    path = _campaign(tmp_path, "killed", seeds="{ from = 1, count = 6 }")   # 12 cases
+    out = tmp_path / "out"
+    cmd = [str(BIN / "snorkel-hil"), "campaign", str(path), "--workers", "1", "--out", str(out), "--json"]
+    p = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while _journal_lines(out) < 3 and p.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert p.poll() is None, "campaign ended before it could be killed"
+        os.killpg(p.pid, signal.SIGKILL)    # the campaign, its scheduler and its worker, mid-run
+        p.wait(10)
+    finally:
+        _end(p)
+    before = _journal_lines(out)
+    assert 3 <= before < 12
+    assert not (out / "summary.json").exists()
+    r = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert set(summary) == {"campaign", "cases", "done", "resumed", "failed", "wall_s", "workers", "scheduler",
+                            "findings", "checks"}
+    assert summary["cases"] == summary["done"] == 12 and summary["failed"] == 0
+    assert summary["resumed"] >= before
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    ids = [row["case_id"] for row in rows]
+    assert sorted(ids) == sorted(c.case_id for c in load_campaign(str(path)).cases)
+    assert len(ids) == len(set(ids)) == 12
+    # a second --resume runs nothing and changes nothing
+    again = json.loads(subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=120, check=True).stdout)
+    assert again["resumed"] == 12 and pq.read_table(out / "results.parquet").num_rows == 12
+
+
+def _validate_junit(path: Path) -> None:
+    import xmlschema
+
+    xmlschema.XMLSchema(str(XSD)).validate(str(path))
+
+
+def test_raising_case_is_failed_with_its_message_in_parquet_and_junit(tmp_path):
+    import xml.etree.ElementTree as ET
+
+    broken = tmp_path / "broken.toml"
+    broken.write_text(SHORT.read_text().replace('name = "square-yaw-20s"', 'name = "broken"'))
+    path = tmp_path / "c.toml"
+    path.write_text(f'name = "c"\nscenarios = ["{SHORT}", "{broken}"]\ncontrollers = ["pi"]\nseeds = [1]\n'
+                    '[[check]]\nmetric = "yaw.velocity_error"\nmax = 0.02\n')
+    campaign = load_campaign(str(path))
+    broken.write_text(broken.read_text().replace("duration_s = 20.0", "duration_s = -3.0"))   # goes bad after the campaign was loaded: the run raises
+    res = run_campaign(campaign, tmp_path / "out", workers=1)
+    assert not res.ok
+    assert res.summary["failed"] == 1 and res.summary["done"] == 2
+    assert res.summary["checks"] == {"passed": 1, "failed": 1}
+    rows = {r["scenario"]: r for r in pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()}
+    bad = rows[str(broken)]
+    assert bad["error"].startswith("ConfigError: ") and str(broken) in bad["error"] and "duration_s" in bad["error"]
+    assert rows[str(SHORT)]["error"] is None
+    junit = tmp_path / "out" / "junit.xml"
+    _validate_junit(junit)
+    errors = ET.parse(junit).getroot().findall(".//testcase/error")
+    assert len(errors) == 1 and errors[0].get("type") == "ConfigError" and "duration_s" in errors[0].get("message")
+    failures = ET.parse(junit).getroot().findall(".//testcase/failure")
+    assert len(failures) == 1 and "run failed" in failures[0].get("message")
+
+
+def test_timeout_and_failed_check_are_failures_with_the_mcap_of_each_failing_case(tmp_path):
+    import xml.etree.ElementTree as ET
+
+    path = _campaign(tmp_path, "strict", seeds="[1]", extra='[[check]]\nmetric = "yaw.velocity_error"\nmax = 1e-9\n')
+    res = run_campaign(load_campaign(str(path)), tmp_path / "a", workers=0)
+    assert not res.ok and res.summary["checks"] == {"passed": 0, "failed": 2} and res.summary["failed"] == 0
+    logs = sorted((tmp_path / "a" / "failing").glob("*.mcap"))
+    assert len(logs) == 2 and all(p.read_bytes()[:8] == b"\x89MCAP0\r\n" for p in logs)
+    _validate_junit(tmp_path / "a" / "junit.xml")
+    assert len(ET.parse(tmp_path / "a" / "junit.xml").getroot().findall(".//testcase/failure")) == 2
+
+    slow = _campaign(tmp_path, "slow", seeds="[1]", controllers='["pi"]', extra="timeout_s = 1e-6\n")
+    res = run_campaign(load_campaign(str(slow)), tmp_path / "b", workers=0)
+    row = res.rows[0]
+    assert row["error"].startswith("CaseTimeout: ") and "timeout_s" in row["error"]
+    assert res.summary["failed"] == 1 and not res.ok
+    assert len(list((tmp_path / "b" / "failing").glob("*.mcap"))) == 1   # the partial log up to the timeout
+
+
+def test_out_folder_of_another_campaign_is_not_resumed(tmp_path):
+    run_campaign(load_campaign(str(_campaign(tmp_path, "one", seeds="[1]", controllers='["pi"]'))), tmp_path / "o",
+                 workers=0)
+    other = load_campaign(str(_campaign(tmp_path, "one", seeds="[2]", controllers='["pi"]')))
+    with pytest.raises(SnorkelError, match="other cases or keys"):
+        run_campaign(other, tmp_path / "o", workers=0, resume=True)
+    with pytest.raises(SnorkelError, match="pass --resume"):
+        run_campaign(other, tmp_path / "o", workers=0)
+
+
+@pytest.mark.parametrize("address", ["tcp://10.1.2.3:8786", "tcp://example.org:8786", "0.0.0.0:8786"])
+def test_plain_tcp_is_refused_off_loopback(address):
+    with pytest.raises(K.ClusterError, match="allowed only on loopback"):
+        K.check_address(address)
+
+
+def test_loopback_tcp_and_any_tls_address_are_accepted_and_junk_is_named():
+    assert K.check_address("tcp://127.0.0.1:8786") == "tcp"
+    assert K.check_address("tls://10.1.2.3:8786") == "tls"
+    with pytest.raises(K.ClusterError, match="expected tcp://HOST:PORT"):
+        K.check_address("ucx://127.0.0.1")
+
+
+def test_worker_running_other_code_is_refused_by_name(monkeypatch):
+    real = K.code_identity()
+    monkeypatch.setattr(K, "code_identity", lambda: {**real, "revision": "0" * 40})   # this process only
+    with pytest.raises(K.ClusterError, match=r"worker tcp://127\.0\.0\.1:\d+ .* revision"):
+        with K.open_cluster(None, workers=1):
+            pass
+
+
+def test_embedded_cluster_listens_on_loopback_only():
+    with K.open_cluster(None, workers=1) as c:
+        pids = {os.getpid(), *c.client.run(os.getpid).values()}
+        ss = subprocess.run(["ss", "-ltnpH"], capture_output=True, text=True, check=True).stdout
+    mine = [line.split() for line in ss.splitlines() if any(f"pid={p}," in line for p in pids)]
+    assert len(mine) >= 3   # scheduler comm, its HTTP routes, the worker (and its nanny)
+    assert all(fields[3].startswith("127.0.0.1:") for fields in mine), mine
+    assert not any(fields[3] == "127.0.0.1:8787" for fields in mine)   # no default dashboard port
