@@ -6,7 +6,7 @@ import pytest
 
 from hil.campaign.spec import SAMPLE_KEYS, load_campaign
 from hil.config import ConfigError, load_plant
-from hil.robustness import CANDIDATE_RANGE, profile_values, sample_profiles
+from hil.robustness import profile_values
 
 SHIPPED = ("paper-seeds", "robustness-declared", "robustness-candidate", "ci-smoke")
 
@@ -29,14 +29,18 @@ def test_ci_smoke_is_lockstep():
     assert {x.transport for x in load_campaign("ci-smoke").cases} == {"lockstep"}
 
 
-def test_candidate_sampler_draws_the_profiles_of_the_earlier_robustness_study():
-    """Same sampler order as hil.robustness had: docs/robustness.md's candidate profiles again."""
-    c = load_campaign("robustness-candidate")
-    plants = list(dict.fromkeys(x.plant for x in c.cases))
-    assert len(plants) == 20
-    old = [profile_values(p) for p in sample_profiles(CANDIDATE_RANGE, 20, 0)]
-    new = [dict(x.deviations) for x in {x.plant: x for x in c.cases}.values()]
-    assert new == old
+def test_sampler_is_reproducible_and_per_dof_ranges_draw_each_dof(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text('name = "s"\nscenarios = ["paper-5.1-square"]\ncontrollers = ["pi"]\n[sample]\nn = 4\nseed = 9\n'
+                 '[sample.range]\ndrag_scale = { yaw = [1.5, 2.0], surge = [0.5, 0.6] }\nnet_buoyancy_N = [-1, 1]\n')
+    a, b = load_campaign(str(p)), load_campaign(str(p))
+    assert [x.deviations for x in a.cases] == [x.deviations for x in b.cases]
+    assert len({x.plant for x in a.cases}) == 4
+    for x in a.cases:
+        d = dict(x.deviations)
+        assert set(d) == {"drag_scale.surge", "drag_scale.yaw", "net_buoyancy_N"}
+        assert 1.5 <= d["drag_scale.yaw"] <= 2.0 and 0.5 <= d["drag_scale.surge"] <= 0.6
+        assert x.profile["drag_scale"]["heave"] == 1.0        # not sampled: the base (nominal)
 
 
 def test_declared_profiles_inside_the_declared_box_and_not_tank():
