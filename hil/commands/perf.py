@@ -1,4 +1,4 @@
-"""`snorkel-hil perf [--suite core|can|link|tui|log|all] [--json]`: benchmarks, one JSON object.
+"""`snorkel-hil perf [--suite core|can|link|tui|log|campaign|all] [--json]`: benchmarks, one JSON object.
 
 Suites are registered by name -> "module:function" and imported lazily (style.md #3); each
 function takes no arguments and returns a dict of JSON keys, all merged into one object. A later
@@ -23,6 +23,7 @@ SUITES: dict[str, str] = {
     "link": "hil.perf_link:run",
     "tui": "station.perf_tui:run",
     "log": "hil.commands.perf:log_suite",
+    "campaign": "hil.campaign.perf:run",
 }
 
 
