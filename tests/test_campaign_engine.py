@@ -212,3 +212,49 @@ def test_embedded_cluster_listens_on_loopback_only():
     assert len(mine) >= 3   # scheduler comm, its HTTP routes, the worker (and its nanny)
     assert all(fields[3].startswith("127.0.0.1:") for fields in mine), mine
     assert not any(fields[3] == "127.0.0.1:8787" for fields in mine)   # no default dashboard port
+
+
+def test_tls_cluster_with_the_bench_ca_runs_cases(tmp_path):
+    """A scheduler and worker speaking tls:// with certificates of the bench CA (secrets/ as the
+    Zenoh link's); the campaign connects with the same CA and its own certificate."""
+    from drivers.link.security import ensure_bench_secrets
+
+    s = ensure_bench_secrets(tmp_path / "secrets")
+    tls = ["--tls-ca-file", str(s.ca_cert), "--tls-cert", str(s.vehicle_cert), "--tls-key", str(s.vehicle_key)]
+    port = _free_port()
+    sched = subprocess.Popen([str(BIN / "dask"), "scheduler", "--protocol", "tls", "--host", "127.0.0.1", "--port",
+                              str(port), "--no-dashboard", "--dashboard-address", "127.0.0.1:0", "--no-show", *tls],
+                             cwd=tmp_path, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    worker = None
+    try:
+        worker = subprocess.Popen([str(BIN / "dask"), "worker", f"tls://127.0.0.1:{port}", "--host", "127.0.0.1",
+                                   "--nworkers", "1", "--nthreads", "1", "--no-dashboard", "--dashboard-address",
+                                   "127.0.0.1:0", "--local-directory", str(tmp_path / "w"), *tls], cwd=tmp_path,
+                                  start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        with K.open_cluster(f"tls://127.0.0.1:{port}", workers=1, secrets_dir=tmp_path / "secrets") as c:
+            addrs = list(c.client.scheduler_info()["workers"])
+            rows = run_cases(list(load_campaign(str(_campaign(tmp_path, seeds="[1]", controllers='["pi"]'))).cases),
+                             cluster=c)
+    finally:
+        for p in (worker, sched):
+            if p is not None:
+                _end(p)
+    assert addrs and all(a.startswith("tls://127.0.0.1:") for a in addrs)
+    assert rows[0]["error"] is None and rows[0]["yaw.velocity_error"] > 0
+
+
+@pytest.mark.hil
+def test_ci_smoke_lockstep_cases_on_workers_match_inproc(tmp_path):
+    """ci-smoke's lockstep cases run on the workers as `run --transport lockstep` processes, each in
+    its own network namespace and bus port (needs root), and give the in-process metrics."""
+    from dataclasses import replace
+
+    campaign = load_campaign("ci-smoke")
+    res = run_campaign(campaign, tmp_path / "smoke", workers=2)
+    assert res.ok, res.summary
+    assert res.summary["checks"]["passed"] == len(campaign.cases) * len(campaign.spec.check)
+    inproc = run_cases([replace(c, transport="inproc") for c in campaign.cases], workers=0)
+    for bus, ref in zip(res.rows, inproc):
+        assert bus["bus_frames"] > 0
+        for k in METRIC_COLS:
+            assert bus[k] == pytest.approx(ref[k], abs=1e-9, rel=0), (bus["case_id"], k)
