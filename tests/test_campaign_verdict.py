@@ -71,3 +71,28 @@ def test_reported_findings_are_skipped_not_failed_in_a_valid_junit(tmp_path):
     root = ET.parse(path).getroot()
     assert not root.findall(".//failure") and len(root.findall(".//testcase")) == 20 + 9
     assert len(root.findall(".//skipped")) == sum(not f.holds for f in gf) > 0
+
+
+def test_report_has_finding_and_deviation_plots_for_a_sampled_campaign(tmp_path):
+    from hil.campaign.report import write_report
+
+    spec = CampaignFile.model_validate({
+        "name": "r", "scenarios": list(paper.EXPERIMENTS), "controllers": list(paper.CONTROLLERS), "findings": "paper",
+        "sample": {"n": 3, "seed": 1, "range": {"drag_scale": [1.0, 2.0], "net_buoyancy_N": [-5.0, 5.0]}}})
+    c = expand(spec)
+    plants = sorted({x.plant for x in c.cases})
+    rows = _rows(c, {None: 0.8})
+    for r, case in zip(rows, c.cases):
+        r.update({f"dev.{k}": v for k, v in case.deviations})
+        r["plant"] = case.plant
+    gf = group_findings(c, rows)
+    assert {f.group[0] for f in gf} == set(plants)
+    summary = {"cases": len(c.cases), "done": len(rows), "resumed": 0, "failed": 0, "wall_s": 1.0, "workers": 1,
+               "scheduler": "x", "checks": {"passed": 0, "failed": 0}}
+    md = write_report(c, rows, gf, summarize_findings(gf), summary, tmp_path).read_text()
+    pngs = sorted(p.name for p in tmp_path.glob("*.png"))
+    assert pngs == ["findings.png", "metric-effort.png", "metric-position_error.png",
+                    "metric-saturated_fraction.png", "metric-velocity_error.png"]
+    assert all((tmp_path / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
+    assert all(f"]({p})" in md for p in pngs)
+    assert md.count("| r-s1-") == 3        # one line per (profile, seed) group in the ratio table

@@ -109,7 +109,8 @@ def plot_metric(campaign: Campaign, rows: list[dict], metric: str, path: Path) -
             if j == 0:
                 ax.set_ylabel(f"{sc.replace('paper-', '')}\n{dof}.{metric}", fontsize=7)
             ax.tick_params(labelsize=6)
-    axs[0][0].legend(fontsize=6)
+    if axs[0][0].get_legend_handles_labels()[0]:
+        axs[0][0].legend(fontsize=6)
     fig.suptitle(f"{metric} of the test DOF against each sampled deviation")
     fig.tight_layout()
     fig.savefig(path, dpi=80)

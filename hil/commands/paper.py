@@ -30,9 +30,15 @@ def run(args: argparse.Namespace) -> int:
     if args.seeds is not None and not 1 <= args.seeds <= 10_000:
         raise ConfigError(f"--seeds: expected 1..10000, got {args.seeds}")
     t0 = time.perf_counter()
-    seeds: list[int | None] = [args.seed]
+    single_seed = args.seed
+    if single_seed is None:   # each scenario's own seed: one number if they share it (the paper's do: 1)
+        from hil.config import load_scenario
+
+        own = {load_scenario(e).seed for e in paper.EXPERIMENTS}
+        single_seed = own.pop() if len(own) == 1 else None
+    seeds: list[int | None] = [single_seed]
     if args.seeds:
-        seeds += [s for s in range(1, args.seeds + 1) if s != args.seed]
+        seeds += [s for s in range(1, args.seeds + 1) if s != single_seed]
     cases = paper.cases(args.plant, seeds)
     rows = run_cases(cases, scheduler=args.scheduler, workers=args.workers)
     bad = [f"{r['case_id']}: {r['error']}" for r in rows if r.get("error")]
@@ -40,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
         from hil.errors import SnorkelError
 
         raise SnorkelError(f"{len(bad)} of {len(rows)} paper runs failed: " + "; ".join(bad[:3]))
-    single = [r for r in rows if r["seed"] == args.seed]
+    single = [r for r in rows if r["seed"] == single_seed]
     exps = paper.experiments_from_rows(single)
     fnd = paper.findings(exps)
     spread = paper.seed_spread([r for r in rows if r["seed"] is not None and r["seed"] in range(1, (args.seeds or 0) + 1)]) \
