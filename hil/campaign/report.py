@@ -124,7 +124,9 @@ def _fmt(v) -> str:
 
 def group_table(campaign: Campaign, rows: list[dict], gf: list[GroupFinding]) -> str:
     """Markdown: one line per (plant, seed) group, its sampled deviations, each finding's ratio
-    (**bold** = a checked finding fails) and whether all checked findings hold."""
+    (**bold** = the finding fails; the 5.2 "pi wins" lines are never bold: reported only) and
+    whether all the others hold (whether the campaign checks them or only reports them)."""
+    reported = {(f["experiment"], f["claim"]) for f in _template_findings() if f.get("reported_only")}
     keys: list[tuple[str, str]] = []
     for f in gf:
         if (f.experiment, f.claim) not in keys:
@@ -134,7 +136,7 @@ def group_table(campaign: Campaign, rows: list[dict], gf: list[GroupFinding]) ->
     dev_of = {}
     for r in rows:
         dev_of.setdefault((r["plant"], "scenario" if r["seed"] is None else str(r["seed"])), {d: r.get(d) for d in devs})
-    head = ["plant", "seed"] + [d[len("dev."):] for d in devs] + [short_name(*k) for k in keys] + ["all checked"]
+    head = ["plant", "seed"] + [d[len("dev."):] for d in devs] + [short_name(*k) for k in keys] + ["all"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for g in groups:
         fs = {(f.experiment, f.claim): f for f in gf if f.group == g}
@@ -142,8 +144,8 @@ def group_table(campaign: Campaign, rows: list[dict], gf: list[GroupFinding]) ->
         for k in keys:
             f = fs[k]
             txt = _fmt(f.ratio)
-            cells.append(f"**{txt}**" if f.checked and not f.holds else txt)
-        ok = all(f.holds for f in fs.values() if f.checked)
+            cells.append(f"**{txt}**" if k not in reported and not f.holds else txt)
+        ok = all(f.holds for k, f in fs.items() if k not in reported)
         cells.append("holds" if ok else "FAIL")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
