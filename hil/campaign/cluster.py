@@ -123,8 +123,8 @@ def open_cluster(scheduler: str | None = None, workers: int | None = None,
     import dask
     from distributed import Client, LocalCluster
 
-    with dask.config.set({"distributed.worker.daemon": True, "distributed.scheduler.work-stealing": True,
-                          "distributed.admin.tick.limit": "30s"}):
+    # a loaded machine (runs on every core) delays the event loop's ticks: warn at 30 s, not 3 s
+    with dask.config.set({"distributed.admin.tick.limit": "30s"}):
         if scheduler is None:
             n = workers or os.cpu_count() or 1
             if n < 1:
