@@ -8,4 +8,5 @@ One Dask task per run (docs/campaigns.md):
     engine.py    submit, collect, resume; the one way the bench runs many runs
     verdict.py   per-case checks and the paper's findings per (plant, seed) group
     junit.py     junit.xml;  report.py  report.md with PNG plots
+    perf.py      `perf --suite campaign`
 """

@@ -11,7 +11,7 @@ import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Callable
 
 from hil.campaign import journal as J
 from hil.campaign.case import run_case, run_case_logged
@@ -229,7 +229,3 @@ def _verdicts(campaign: Campaign, rows: list[dict], out: Path, resumed: int, wal
     write_junit(campaign, checks, gf, by, out / "junit.xml")
     write_report(campaign, rows, gf, findings, summary, out)
     return Outcome(summary, ok, out, rows)
-
-
-def iter_rows(out: Path) -> Iterable[dict]:
-    return J.read_results(Path(out))
