@@ -145,7 +145,7 @@ def open_cluster(scheduler: str | None = None, workers: int | None = None,
         scheme = check_address(scheduler)
         security = tls_security(secrets_dir) if scheme == "tls" else None
         try:
-            client = Client(scheduler, security=security, timeout=wait_s)
+            client = Client(scheduler, security=security, timeout=min(wait_s, 10.0))
         except (OSError, TimeoutError) as err:
             raise ClusterError(f"--scheduler {scheduler}: cannot connect ({err})") from err
         try:

@@ -117,7 +117,8 @@ def _prepare_out(campaign: Campaign, out: Path, resume: bool) -> list[dict]:
     fp = fingerprint(campaign)
     if meta.exists():
         old = json.loads(meta.read_text())
-        if not resume:
+        nothing_yet = not (out / J.JOURNAL).exists() and not (out / J.RESULTS).exists()
+        if not resume and not (nothing_yet and old.get("fingerprint") == fp):   # e.g. the scheduler was down
             raise CampaignError(f"{out}: already holds a run of campaign {old.get('name')}: pass --resume to continue "
                                 "it, or another --out")
         if old.get("fingerprint") != fp:
@@ -154,10 +155,10 @@ def run_campaign(campaign: Campaign, out: Path, scheduler: str | None = None, wo
     resumed = sum(1 for c in campaign.cases if c.case_id in done_ids)
     order = [c.case_id for c in campaign.cases]
     state = {"n": 0}
-    jr = J.Journal(out)
+    jr: list[J.Journal] = []   # opened once the cluster is up: a refused scheduler leaves no journal
 
     def on_row(row):
-        jr.append(row)
+        jr[0].append(row)
         state["n"] += 1
         if progress is not None:
             progress(f"[{resumed + state['n']}/{len(campaign.cases)}] {row['case_id']}: "
@@ -166,12 +167,13 @@ def run_campaign(campaign: Campaign, out: Path, scheduler: str | None = None, wo
     info = {"scheduler": "this process" if workers == 0 else "embedded", "workers": 1 if workers == 0 else 0}
 
     def body(c):
+        jr.append(J.Journal(out))
         if c is not None:
             info.update(scheduler=c.scheduler, workers=c.workers)
         try:
             run_cases(todo, campaign.spec.timeout_s, cluster=c, on_row=on_row)
         finally:
-            jr.close()
+            jr[0].close()
             J.compact(out, order)
         rows = J.read_results(out)
         failing = _failing_cases(campaign, rows)
