@@ -70,8 +70,10 @@ def campaign_section(name: str, out: Path) -> tuple[str, bool]:
     reported = {(f["experiment"], f["claim"]) for f in _template_findings() if f.get("reported_only")}
     failing = sorted({f.group for f in gf if not f.holds and (f.experiment, f.claim) not in reported})
     head = (f"`{name}` ({campaign.path.name}): {sp.n if sp else 0} profiles, sampler seed {sp.seed if sp else '-'}, "
-            f"{ranges}; seeds {sorted({r['seed'] for r in rows}, key=str)}; {summary['cases']} runs, "
-            f"{summary['failed']} failed, {summary['wall_s']:.0f} s wall on {summary['workers']} worker(s). "
+            f"{ranges}; seeds {', '.join(sorted({'scenario' if r['seed'] is None else str(r['seed']) for r in rows}))}; "
+            f"{summary['cases']} runs, "
+            f"{summary['failed']} failed, {sum(r['wall_s'] for r in rows):.0f} s of run time on "
+            f"{len({r['worker'] for r in rows})} worker process(es). "
             f"Findings {'checked' if campaign.spec.findings_checked else 'reported, not checked'}: "
             f"**{len(failing)} of {len(groups)} (profile, seed) groups fail at least one finding** "
             "(the 5.2 'pi wins' lines are reported in every campaign).")

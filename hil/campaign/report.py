@@ -14,6 +14,8 @@ import numpy as np
 from hil.campaign.spec import Campaign
 from hil.campaign.verdict import GroupFinding, _template_findings
 
+SHORT_DEV = {"added_mass_scale": "M_a", "drag_scale": "drag", "thrust_coefficient_scale": "C_t",
+             "advance_speed_loss": "adv", "tether_drag_N_per_m_s": "tether", "net_buoyancy_N": "buoy"}
 COLOURS = {"pi": "tab:blue", "sm": "tab:orange", "afsm": "tab:green", "afsm-aw": "tab:red"}
 PLOT_METRICS = ("position_error", "velocity_error", "effort", "saturated_fraction")
 
@@ -136,7 +138,7 @@ def group_table(campaign: Campaign, rows: list[dict], gf: list[GroupFinding]) ->
     dev_of = {}
     for r in rows:
         dev_of.setdefault((r["plant"], "scenario" if r["seed"] is None else str(r["seed"])), {d: r.get(d) for d in devs})
-    head = ["plant", "seed"] + [d[len("dev."):] for d in devs] + [short_name(*k) for k in keys] + ["all"]
+    head = ["plant", "seed"] + [SHORT_DEV.get(d[len("dev."):], d[len("dev."):]) for d in devs] + [short_name(*k) for k in keys] + ["all"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for g in groups:
         fs = {(f.experiment, f.claim): f for f in gf if f.group == g}
