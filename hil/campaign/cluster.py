@@ -123,8 +123,11 @@ def open_cluster(scheduler: str | None = None, workers: int | None = None,
     import dask
     from distributed import Client, LocalCluster
 
-    # a loaded machine (runs on every core) delays the event loop's ticks: warn at 30 s, not 3 s
-    with dask.config.set({"distributed.admin.tick.limit": "30s"}):
+    # a loaded machine (runs on every core) delays the event loop's ticks: warn at 30 s, not 3 s.
+    # Dask's statistical profiler samples every worker thread's stack each 10 ms under the GIL;
+    # a run is pure Python, so that costs it measurably: off (the embedded workers get this
+    # config through their nanny; external workers: DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False)
+    with dask.config.set({"distributed.admin.tick.limit": "30s", "distributed.worker.profile.enabled": False}):
         if scheduler is None:
             n = workers or os.cpu_count() or 1
             if n < 1:

@@ -1,5 +1,8 @@
-"""Results as runs finish: one JSON line per run appended to journal.jsonl and fsync'd, so a
-SIGKILL loses at most the line being written (a torn last line is dropped on reading).
+"""Results as runs finish: one JSON line per run appended to journal.jsonl and flushed to the
+kernel at once, so a SIGKILL of the campaign loses at most the line being written (a torn last
+line is dropped on reading): what a killed process wrote is in the page cache. fsync is left to
+close() (it costs ~3 ms a row here, 3 % of a 20 s run): only a crash of the OS itself could lose
+the rows since the last fsync, and --resume runs those again.
 A Parquet file cannot be appended and is unreadable after a kill; compact() rewrites
 results.parquet from parquet + journal atomically (temp file + rename), then empties the journal.
 A case id appears in the results at most once: the first row written for it wins.
@@ -40,9 +43,10 @@ class Journal:
     def append(self, row: dict) -> None:
         self._f.write(json.dumps(_clean(row), separators=(",", ":")) + "\n")
         self._f.flush()
-        os.fsync(self._f.fileno())
 
     def close(self) -> None:
+        self._f.flush()
+        os.fsync(self._f.fileno())
         self._f.close()
 
 
