@@ -258,3 +258,16 @@ def test_ci_smoke_lockstep_cases_on_workers_match_inproc(tmp_path):
         assert bus["bus_frames"] > 0
         for k in METRIC_COLS:
             assert bus[k] == pytest.approx(ref[k], abs=1e-9, rel=0), (bus["case_id"], k)
+
+
+def test_cli_exit_1_on_a_failed_check_and_2_with_one_line_on_a_bad_file(tmp_path):
+    path = _campaign(tmp_path, "cli", seeds="[1]", controllers='["pi"]',
+                     extra='[[check]]\nmetric = "yaw.effort"\nmax = 1e-9\n')
+    cmd = [str(BIN / "snorkel-hil"), "campaign", str(path), "--workers", "0", "--out", str(tmp_path / "o"), "--json"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1, r.stderr
+    assert json.loads(r.stdout)["checks"] == {"passed": 0, "failed": 1}
+    path.write_text(path.read_text().replace('max = 1e-9', 'max = "low"'))
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and r.stdout == ""
+    assert r.stderr.count("\n") == 1 and str(path) in r.stderr and "check" in r.stderr and "max" in r.stderr
