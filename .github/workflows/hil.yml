@@ -39,3 +39,14 @@ jobs:
       - name: CAN tests (codec, bus, netns)
         if: always()
         run: sudo -E env "PATH=$PATH" SNORKEL_BUS=vcan .venv/bin/python -m pytest tests/test_can_codec.py tests/test_can_bus.py -q -ra
+
+      - name: campaign ci-smoke (lockstep cases on an embedded Dask cluster; junit.xml for the reporter)
+        if: always()
+        run: sudo -E env "PATH=$PATH" SNORKEL_BUS=vcan .venv/bin/snorkel-hil campaign ci-smoke --workers 2 --out logs/campaigns/ci-smoke
+
+      - name: campaign results
+        if: always()
+        uses: actions/upload-artifact@v4
+        with:
+          name: campaign-ci-smoke
+          path: logs/campaigns/ci-smoke/
