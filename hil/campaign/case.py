@@ -3,8 +3,8 @@ campaign, `paper` and the robustness study submit, one call per run.
 
 - inproc: hil.runner.run_inproc in the worker itself; the timeout is checked at every control
   period (the run raises CaseTimeout past it).
-- lockstep: `snorkel-hil run --transport lockstep --json` as a child process, which puts itself
-  into a private network namespace with its own bus port, as `run` does (needs root). Dask
+- lockstep: `snorkel-hil run --transport lockstep --bus udp --json` as a child process, which puts
+  itself into a private network namespace with its own bus port, as `run` does (needs root). Dask
   workers are daemonic and cannot own process pools; a plain child process is fine.
 
 A run that raises or times out returns a row with `error` set: a failed case, never a lost one.
@@ -79,7 +79,10 @@ def _lockstep(case: Case, timeout_s: float, log_path: str | None) -> dict:
 
     with tempfile.TemporaryDirectory(prefix="snorkel-case-") as d:
         plant = _profile_file(case, d)
-        argv = snorkel_command() + ["run", case.scenario_ref, "--transport", "lockstep", "--json", "--plant", plant]
+        # always the udp bus, each run in a namespace of its own: parallel runs on one shared vcan0
+        # would read each other's frames
+        argv = snorkel_command() + ["run", case.scenario_ref, "--transport", "lockstep", "--bus", "udp", "--json",
+                                    "--plant", plant]
         # the same controllers as inproc: a bare name on the test DOF only
         from hil.config import load_scenario
 
