@@ -271,3 +271,15 @@ def test_cli_exit_1_on_a_failed_check_and_2_with_one_line_on_a_bad_file(tmp_path
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and r.stdout == ""
     assert r.stderr.count("\n") == 1 and str(path) in r.stderr and "check" in r.stderr and "max" in r.stderr
+
+
+def test_every_task_checks_its_worker_runs_the_campaigns_code(tmp_path):
+    """A worker that joined after the start-up check and runs other code fails its cases, named."""
+    from dataclasses import replace
+
+    cases = list(load_campaign(str(_campaign(tmp_path, seeds="[1]", controllers='["pi"]'))).cases)
+    with K.open_cluster(None, workers=1) as c:
+        assert run_cases(cases, cluster=c)[0]["error"] is None
+        rows = run_cases(cases, cluster=replace(c, code={**c.code, "revision": "f" * 40}))
+    assert rows[0]["error"].startswith("ClusterError: worker ") and "revision" in rows[0]["error"]
+    assert f"pid {rows[0]['worker'].rsplit(':', 1)[1]}" in rows[0]["error"]

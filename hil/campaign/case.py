@@ -102,13 +102,18 @@ def _lockstep(case: Case, timeout_s: float, log_path: str | None) -> dict:
         return json.loads(p.stdout)
 
 
-def run_case(case: Case, timeout_s: float = 900.0, log_path: str | None = None) -> dict:
-    """Run one case; the results row: case keys, every metric of `run --json`, wall_s, worker, error."""
+def run_case(case: Case, timeout_s: float = 900.0, log_path: str | None = None, code: dict | None = None) -> dict:
+    """Run one case; the results row: case keys, every metric of `run --json`, wall_s, worker, error.
+    `code`: the campaign's code identity; a worker running other code fails the case, named."""
     t0 = time.perf_counter()
     row: dict = {"case_id": case.case_id, "scenario": case.scenario, "controller": case.controller,
                  "plant": case.plant, "seed": case.seed, "transport": case.transport}
     row.update({f"dev.{k}": v for k, v in case.deviations})
     try:
+        if code is not None:
+            from hil.campaign.cluster import check_same_code
+
+            check_same_code(code)
         res = (_inproc if case.transport == "inproc" else _lockstep)(case, timeout_s, log_path)
         row.update(flatten(res))
         row["run_seed"] = res["seed"]
@@ -120,10 +125,10 @@ def run_case(case: Case, timeout_s: float = 900.0, log_path: str | None = None) 
     return row
 
 
-def run_case_logged(case: Case, timeout_s: float = 900.0) -> tuple[dict, bytes | None]:
+def run_case_logged(case: Case, timeout_s: float = 900.0, code: dict | None = None) -> tuple[dict, bytes | None]:
     """Run a (failing) case again with its MCAP log; the log's bytes travel back to the client, so
     a worker on another host needs no shared folder."""
     with tempfile.TemporaryDirectory(prefix="snorkel-case-log-") as d:
         path = Path(d) / "run.mcap"
-        row = run_case(case, timeout_s, str(path))
+        row = run_case(case, timeout_s, str(path), code)
         return row, (path.read_bytes() if path.exists() else None)

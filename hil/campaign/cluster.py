@@ -6,11 +6,13 @@
   scheduler runs code: plain tcp:// is refused unless the host is a loopback address; any other
   host needs tls:// with the bench CA's certificates (drivers.link.security, `secrets/`);
 - every worker must run the same code: package version and git revision (with a digest of any
-  uncommitted change) are compared with this process's, and a mismatch is refused by name.
+  uncommitted change) are compared with this process's, and a mismatch is refused by name; each
+  task checks again (check_same_code), which covers workers that join later.
 """
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import ipaddress
 import os
@@ -49,6 +51,22 @@ def code_identity() -> dict[str, str]:
         except (OSError, subprocess.SubprocessError) as err:
             rev = f"git failed: {err}"
     return {"version": ver, "revision": rev, "host": socket.gethostname(), "pid": str(os.getpid())}
+
+
+@functools.lru_cache(maxsize=1)
+def cached_identity() -> tuple[tuple[str, str], ...]:
+    """code_identity() once per process (what every task on a worker compares with the campaign's)."""
+    return tuple(sorted(code_identity().items()))
+
+
+def check_same_code(expected: dict[str, str]) -> None:
+    """In a task: refuse to run on a worker whose code differs from the campaign's (a worker that
+    joined after the start-up check), naming it."""
+    mine = dict(cached_identity())
+    for key in ("version", "revision"):
+        if mine[key] != expected[key]:
+            raise ClusterError(f"worker {mine['host']} pid {mine['pid']} runs snorkel-hil {key} {mine[key]!r}, "
+                               f"the campaign {expected[key]!r}: install the same code on every worker")
 
 
 def worker_identity() -> dict[str, str]:
@@ -90,13 +108,13 @@ def tls_security(secrets_dir: str | Path | None = None):
 @dataclass
 class Cluster:
     client: object
-    scheduler: str        # address, or "embedded"/"this process"
+    scheduler: str        # address, or "embedded"
     workers: int
+    code: dict[str, str]  # the campaign's code_identity(), which every task checks again
 
 
-def verify_workers(client) -> int:
-    """Refuse workers that run other code than this process; the number of workers."""
-    mine = code_identity()
+def verify_workers(client, mine: dict[str, str]) -> int:
+    """Refuse workers that run other code than `mine`; the number of workers."""
     theirs = client.run(worker_identity)
     if not theirs:
         raise ClusterError("the scheduler has no workers")
@@ -139,9 +157,10 @@ def open_cluster(scheduler: str | None = None, workers: int | None = None,
                                    scheduler_kwargs={"dashboard": False}, silence_logs=40)
             try:
                 with Client(cluster) as client:
-                    verify_workers(client)
+                    code = code_identity()
+                    verify_workers(client, code)
                     client.run(_warm)
-                    yield Cluster(client, "embedded", n)
+                    yield Cluster(client, "embedded", n, code)
             finally:
                 cluster.close()
             return
@@ -154,8 +173,9 @@ def open_cluster(scheduler: str | None = None, workers: int | None = None,
         try:
             if workers:
                 client.wait_for_workers(workers, timeout=wait_s)
-            n = verify_workers(client)
+            code = code_identity()
+            n = verify_workers(client, code)
             client.run(_warm)
-            yield Cluster(client, scheduler, n)
+            yield Cluster(client, scheduler, n, code)
         finally:
             client.close()

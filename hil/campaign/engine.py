@@ -92,7 +92,8 @@ def run_cases(cases: list[Case], timeout_s: float = 900.0, scheduler: str | None
         if on_row is not None:
             on_row(row)
 
-    _with_cluster(lambda c: _map(c, run_case, list(cases), done, timeout_s), scheduler, workers, cluster)
+    _with_cluster(lambda c: _map(c, run_case, list(cases), done, timeout_s, None, c.code if c else None),
+                  scheduler, workers, cluster)
     return [r for r in rows if r is not None]
 
 
@@ -205,7 +206,7 @@ def _write_failing_logs(campaign: Campaign, failing: list[Case], out: Path, clus
         if isinstance(res, tuple) and res[1] is not None:
             (folder / f"{_safe(todo[i].case_id)}.mcap").write_bytes(res[1])
 
-    _map(cluster, run_case_logged, todo, done, campaign.spec.timeout_s)
+    _map(cluster, run_case_logged, todo, done, campaign.spec.timeout_s, cluster.code if cluster else None)
 
 
 def _verdicts(campaign: Campaign, rows: list[dict], out: Path, resumed: int, wall_s: float, info: dict) -> Outcome:
