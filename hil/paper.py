@@ -29,24 +29,30 @@ def experiments_from_rows(rows: list[dict]) -> list[dict]:
                     dof, _, m = k.partition(".")
                     if dof in ("surge", "heave", "yaw") and m:
                         dofs.setdefault(dof, {})[m] = v
-                ctrls[r["controller"]] = {"scenario": exp, "controller": r["controller"], "seed": r.get("run_seed"),
-                                          "plant": r["plant"], "sim_s": r.get("sim_s"), "dofs": dofs}
+                ctrls[r["controller"]] = {"scenario": exp, "controller": r["controller"], "transport": r["transport"],
+                                          "seed": r.get("run_seed"), "plant": r["plant"], "sim_s": r.get("sim_s"),
+                                          "wall_s": r.get("run_wall_s"), "worker": r.get("worker"), "dofs": dofs}
         out.append({"id": exp, "controllers": ctrls})
     return out
 
 
-def run_all(plant: str | None = None, seed: int | None = None, workers: int | None = None,
-            scheduler: str | None = None) -> list[dict]:
-    """The 20 runs through the campaign engine (one Dask task per run): experiments with results."""
+def run_rows(case_list: list, scheduler: str | None = None, workers: int | None = None) -> list[dict]:
+    """Result rows of the cases through the campaign engine (one Dask task per run); a failed run
+    is an error here, since a paper table with a hole in it is no result."""
     from hil.campaign.engine import run_cases
+    from hil.errors import SnorkelError
 
-    rows = run_cases(cases(plant, [seed]), scheduler=scheduler, workers=workers)
+    rows = run_cases(case_list, scheduler=scheduler, workers=workers)
     bad = [f"{r['case_id']}: {r['error']}" for r in rows if r.get("error")]
     if bad:
-        from hil.errors import SnorkelError
-
         raise SnorkelError(f"{len(bad)} of {len(rows)} paper runs failed: " + "; ".join(bad[:3]))
-    return experiments_from_rows(rows)
+    return rows
+
+
+def run_all(plant: str | None = None, seed: int | None = None, workers: int | None = None,
+            scheduler: str | None = None) -> list[dict]:
+    """The 20 runs through the campaign engine: experiments with results."""
+    return experiments_from_rows(run_rows(cases(plant, [seed]), scheduler, workers))
 
 
 def findings(experiments: list[dict]) -> list[dict]:

@@ -24,7 +24,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from hil import paper
-    from hil.campaign.engine import run_cases
     from hil.errors import ConfigError
 
     if args.seeds is not None and not 1 <= args.seeds <= 10_000:
@@ -40,12 +39,7 @@ def run(args: argparse.Namespace) -> int:
     if args.seeds:
         seeds += [s for s in range(1, args.seeds + 1) if s != single_seed]
     cases = paper.cases(args.plant, seeds)
-    rows = run_cases(cases, scheduler=args.scheduler, workers=args.workers)
-    bad = [f"{r['case_id']}: {r['error']}" for r in rows if r.get("error")]
-    if bad:
-        from hil.errors import SnorkelError
-
-        raise SnorkelError(f"{len(bad)} of {len(rows)} paper runs failed: " + "; ".join(bad[:3]))
+    rows = paper.run_rows(cases, args.scheduler, args.workers)
     single = [r for r in rows if r["seed"] == single_seed]
     exps = paper.experiments_from_rows(single)
     fnd = paper.findings(exps)
