@@ -94,18 +94,14 @@ def findings(experiments: list[dict]) -> list[dict]:
 
 
 def seed_spread(rows: list[dict]) -> list[dict]:
-    """Each finding over the seed groups of `rows` (one plant): holds_fraction and the decisive
-    ratio's mean and 5-95 % range, in findings() order."""
-    import numpy as np
+    """Each finding over the seed groups of `rows` (one plant), in findings() order: groups,
+    holds_fraction and the decisive ratio's mean and 5-95 % range (hil.campaign.verdict)."""
+    from hil.campaign.verdict import GroupFinding, summarize_findings
 
     by_seed: dict = {}
     for r in rows:
         by_seed.setdefault(r["seed"], []).append(r)
-    per = [findings(experiments_from_rows(g)) for _, g in sorted(by_seed.items())]
-    out = []
-    for i, f in enumerate(per[0]):
-        r = np.array([p[i]["ratio"] for p in per])
-        out.append({"experiment": f["experiment"], "claim": f["claim"], "groups": len(per),
-                    "holds_fraction": sum(bool(p[i]["holds"]) for p in per) / len(per), "ratio_mean": float(r.mean()),
-                    "ratio_p05": float(np.percentile(r, 5)), "ratio_p95": float(np.percentile(r, 95))})
-    return out
+    gf = [GroupFinding((g[0]["plant"], str(seed)), f["experiment"], f["claim"], not f.get("reported_only"),
+                       bool(f["holds"]), float(f["ratio"]), "")
+          for seed, g in sorted(by_seed.items()) for f in findings(experiments_from_rows(g))]
+    return summarize_findings(gf)
