@@ -29,7 +29,7 @@ def _rows(campaign, afsm_scale):
     for c in campaign.cases:
         v = afsm_scale[c.seed] if c.controller == "afsm" else err[c.controller]
         r = {"case_id": c.case_id, "scenario": c.scenario, "controller": c.controller, "plant": c.plant,
-             "seed": c.seed, "error": None}
+             "seed": c.seed, "transport": c.transport, "error": None}
         for dof in ("surge", "heave", "yaw"):
             r[f"{dof}.position_error"] = v
             r[f"{dof}.velocity_error"] = v
