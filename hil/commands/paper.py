@@ -49,7 +49,10 @@ def run(args: argparse.Namespace) -> int:
     seeds: list[int | None] = [single_seed]
     if args.seeds:
         seeds += [s for s in range(1, args.seeds + 1) if s != single_seed]
-    with command_line_names():  # --plant
+    with command_line_names():  # --plant names a profile before any run starts
+        from hil.config import load_plant
+
+        load_plant(args.plant or "tank")
         cases = paper.cases(args.plant, seeds)
     rows = paper.run_rows(cases, args.scheduler, args.workers)
     single = [r for r in rows if r["seed"] == single_seed]
