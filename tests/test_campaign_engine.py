@@ -21,7 +21,7 @@ from hil.campaign.spec import load_campaign
 from hil.errors import SnorkelError
 
 SHORT = Path(__file__).resolve().parents[1] / "configs" / "campaigns" / "scenarios" / "square-yaw-20s.toml"
-XSD = Path(__file__).parent / "data" / "junit-10.xsd"
+XSD = Path(__file__).parent / "data" / "junit.xsd"
 BIN = Path(sys.executable).parent
 METRIC_COLS = [f"{d}.{m}" for d in ("surge", "heave", "yaw") for m in
                ("position_error", "velocity_error", "effort", "saturated_fraction", "position_error_rms",

@@ -13,7 +13,7 @@ from hil.campaign.junit import write_junit
 from hil.campaign.spec import CampaignFile, expand
 from hil.campaign.verdict import case_checks, group_findings, summarize_findings
 
-XSD = Path(__file__).parent / "data" / "junit-10.xsd"
+XSD = Path(__file__).parent / "data" / "junit.xsd"
 
 
 def _campaign(checked=True, seeds=(1, 2)):
@@ -96,3 +96,21 @@ def test_report_has_finding_and_deviation_plots_for_a_sampled_campaign(tmp_path)
     assert all((tmp_path / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
     assert all(f"]({p})" in md for p in pngs)
     assert md.count("| r-s1-") == 3        # one line per (profile, seed) group in the ratio table
+
+
+def test_junit_schema_rejects_malformed_reports():
+    """The schema has teeth: a testcase without a name, an unknown outcome, a negative count."""
+    import xmlschema
+
+    schema = xmlschema.XMLSchema(str(XSD))
+    good = '<testsuites><testsuite name="s" tests="1"><testcase name="a" classname="c"/></testsuite></testsuites>'
+    assert schema.is_valid(good)
+    for bad in (
+        '<testsuites><testsuite name="s" tests="1"><testcase classname="c"/></testsuite></testsuites>',
+        '<testsuites><testsuite name="s" tests="1"><testcase name="a" classname="c"><oops/></testcase>'
+        '</testsuite></testsuites>',
+        '<testsuites><testsuite name="s" tests="-1"/></testsuites>',
+        '<testsuites><testsuite name="s" tests="1"><testcase name="a" classname="c"><error/><failure/>'
+        '</testcase></testsuite></testsuites>',
+    ):
+        assert not schema.is_valid(bad), bad

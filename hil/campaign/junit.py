@@ -1,5 +1,5 @@
-"""junit.xml for CI test reporters (the Surefire/Ant JUnit format; tests validate it against the
-Jenkins xUnit plugin's junit-10.xsd): one testsuite of runs (a testcase "completes" per run, one
+"""junit.xml for CI test reporters (the Ant/Surefire JUnit format; tests validate it against
+tests/data/junit.xsd): one testsuite of runs (a testcase "completes" per run, one
 per check that applies to it) and one of findings (a testcase per finding and group). A run that
 raised is an <error> with its message; a failed check or finding a <failure>; a finding reported,
 not checked, that does not hold is <skipped> with the reason, so it is visible but not red."""
