@@ -98,6 +98,13 @@ class ReferenceGenerator:
             self._y = self.x_d if spec.kind == "position" else self.v_d
         self.spec = spec
 
+    def hold_at(self, position: float) -> ReferencePoint:
+        """Restart the reference model at rest at ``position`` (the vehicle while disarmed:
+        nothing integrates, the next step filters from here towards the shape)."""
+        self.x_d, self.v_d, self.a_d = position, 0.0, 0.0
+        self._y = position if self.is_position else 0.0
+        return ReferencePoint(position, 0.0, 0.0, position)
+
     def step(self, t_s: float) -> ReferencePoint:
         r = self._shape(t_s)
         if not self._started:

@@ -31,12 +31,18 @@ class VehicleSoftware:
     surface: zero horizontal thrust, depth reference to the surface) until the operator re-arms."""
 
     def __init__(self, inputs: VehicleInputs, pilot: Autopilot, periods_s: dict[str, float],
-                 health: HealthConfig = HealthConfig(), mode: str = "armed", failsafe_action: str = "hold_depth"):
+                 health: HealthConfig = HealthConfig(), mode: str = "armed", failsafe_action: str = "hold_depth",
+                 node_ids: dict[str, int] | None = None):
         if failsafe_action not in FAILSAFE_ACTIONS:
             raise ValueError(f"failsafe_action must be one of {FAILSAFE_ACTIONS}, got {failsafe_action!r}")
         self.inputs = inputs
         self.pilot = pilot
         self.periods = periods_s
+        self.node_ids = dict(node_ids or {})       # node -> CANopen node id (the DBC's NodeId)
+        self.health_now_s = 0.0                    # the health clock of the last step (node ages)
+        self.scenario_time_s = 0.0                 # the references' clock: stands still while disarmed
+        self._held_s = 0.0                         # time spent disarmed (not in the scenario's clock)
+        self._last_t_s: float | None = None
         self.health = health
         self.safe = SafeState()
         self.mode = mode
@@ -92,12 +98,23 @@ class VehicleSoftware:
         return out
 
     def step(self, t_s: float, health_now_s: float | None = None) -> VehicleOutput:
-        """Control at scenario time t_s; node ages judged at health_now_s (default t_s)."""
+        """Control at control instant t_s; node ages judged at health_now_s (default t_s).
+
+        While disarmed the references hold (docs/station.md "References while disarmed"): the
+        scenario's clock (``scenario_time_s``, what the reference shapes see) stands still, and
+        each DOF's reference is re-seeded at the measured position with zero velocity, so
+        nothing integrates and the error is zero until the operator arms."""
         dt = getattr(self.pilot, "dt", None)
-        states = self.node_states(t_s if health_now_s is None else health_now_s,
-                                  round(t_s / dt) if dt else None)
+        self.health_now_s = t_s if health_now_s is None else health_now_s
+        states = self.node_states(self.health_now_s, round(t_s / dt) if dt else None)
         self.safe = safe_action(states, self.data_faults)
-        cs = self.pilot.step(t_s, self.inputs.sensors)
+        if self.mode == "disarmed" and self._last_t_s is not None:
+            self._held_s += t_s - self._last_t_s
+        self._last_t_s = t_s
+        self.scenario_time_s = t_s - self._held_s
+        cs = self.pilot.step(self.scenario_time_s, self.inputs.sensors)
+        if self.mode == "disarmed":
+            self._hold_references(cs)
         sp = cs.setpoints_N
         if self.safe.horizontal == "zero":
             sp = (0.0, 0.0, sp[2], sp[3])
@@ -112,3 +129,8 @@ class VehicleSoftware:
                 sp = (0.0, 0.0, sp[2], sp[3])
         cs.setpoints_N = sp
         return VehicleOutput(cs, sp, self.safe, states)
+
+    def _hold_references(self, cs) -> None:
+        """Disarmed: every reference generator restarts from the measured position, at rest."""
+        for d, ch in self.pilot.channels.items():
+            cs.refs[d] = ch.reference.hold_at(cs.positions[d])

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from typing import Callable
 
 import zenoh
 
@@ -32,6 +33,10 @@ class VehicleLink:
                  failsafe_action: str = "hold_depth", config: dict | None = None,
                  lease_ms: int = 500, world_timeout_s: float = 1.0):
         self.vehicle_id = vehicle_id
+        # wall clock of every stamp (SIL snapshot tests inject a fixed one); tap(kind, msg) sees every
+        # message published (SIL tests read what the station would receive, without the network's timing)
+        self.wall_ns: Callable[[], int] = time.time_ns
+        self.tap: Callable[[str, object], None] | None = None
         self.lock = threading.RLock()
         self.vehicle = None
         self.station_mode = station_mode
@@ -87,21 +92,28 @@ class VehicleLink:
             fields = {f.name: v for f, v in getattr(cmd, kind).ListFields()}
             try:
                 if kind == "start_scenario":
-                    sc, note = operator.start_scenario(self.vehicle, cmd.start_scenario.name, self._sim_time_s)
-                    self.scenario, self._scenario_start_s, self._scenario_s = sc.name, self._sim_time_s, sc.duration_s
+                    # on the references' clock, which stands still while disarmed (hil/vehicle.py)
+                    now = self.vehicle.scenario_time_s
+                    sc, note = operator.start_scenario(self.vehicle, cmd.start_scenario.name, now)
+                    self.scenario, self._scenario_start_s, self._scenario_s = sc.name, now, sc.duration_s
                 elif kind == "stop_scenario":
                     note = operator.stop_scenario(self.vehicle)
                     self.scenario = ""
                 else:
                     note = operator.apply(self.vehicle, kind, fields)
             except operator.Rejected as err:
-                return False, str(err)
+                return self._rejected(cmd, kind, str(err))
             except (ValueError, TypeError) as err:
-                return False, f"invalid {kind}: {err}"
+                return self._rejected(cmd, kind, f"invalid {kind}: {err}")
         self._event(f"command {cmd.id} {kind}: {note}")
         if kind in ("arm", "disarm", "emergency_stop", "rearm", "start_scenario", "stop_scenario"):
             self._publish_mode()
         return True, note
+
+    def _rejected(self, cmd, kind: str, reason: str) -> tuple[bool, str]:
+        """Every command leaves an event, a rejected one too (the operator's reply says the same)."""
+        self._event(f"command {cmd.id} {kind}: rejected ({reason})", severity="warning")
+        return False, reason
 
     def _inject_fault(self, cmd) -> tuple[bool, str]:
         """Validated here, applied by the world (bench): the reply says applied only if it was."""
@@ -111,7 +123,7 @@ class VehicleLink:
         try:
             fault_command_spec(f.node, f.kind, f.value, f.duration_s)
         except ValueError as err:
-            return False, str(err)
+            return self._rejected(cmd, "inject_fault", str(err))
         applied, reason = forward_fault(self.session, self.vehicle_id, f, self.world_timeout_s)
         self._event(f"command {cmd.id} inject_fault {f.kind} on {f.node}: "
                     f"{'applied' if applied else 'rejected'} ({reason})", severity="info" if applied else "warning")
@@ -119,24 +131,27 @@ class VehicleLink:
 
     def _event(self, text: str, source: str = "vehicle", severity: str = "info") -> None:
         self.events.append(text)
-        self._put("events", E.Event(stamp_ns=time.time_ns(), sim_time_s=self._sim_time_s, source=source,
+        self._put("events", E.Event(stamp_ns=self.wall_ns(), sim_time_s=self._sim_time_s, source=source,
                                     severity=severity, text=text))
 
     def _put(self, kind: str, msg) -> None:
         if kind != "events":
             self._last[kind] = msg
+        if self.tap is not None:
+            self.tap(kind, msg)
         self.pub.put(kind, msg)
 
     def _mode_msg(self) -> T.Mode:
         v = self.vehicle
         progress = 0.0
-        if self.scenario and self._scenario_s > 0:
-            progress = min(1.0, max(0.0, (self._sim_time_s - self._scenario_start_s) / self._scenario_s))
+        if self.scenario and self._scenario_s > 0 and v is not None:
+            # the scenario's clock waits while disarmed (hil/vehicle.py): so does its progress
+            progress = min(1.0, max(0.0, (v.scenario_time_s - self._scenario_start_s) / self._scenario_s))
         if v is None:
-            return T.Mode(stamp_ns=time.time_ns(), mode="disarmed" if self.station_mode else "armed",
+            return T.Mode(stamp_ns=self.wall_ns(), mode="disarmed" if self.station_mode else "armed",
                           reason="waiting for the first CAN step", scenario=self.scenario,
                           failsafe_action=self.failsafe_action)
-        return T.Mode(stamp_ns=time.time_ns(), sim_time_s=self._sim_time_s, mode=v.mode, reason=v.mode_reason,
+        return T.Mode(stamp_ns=self.wall_ns(), sim_time_s=self._sim_time_s, mode=v.mode, reason=v.mode_reason,
                       scenario=self.scenario, scenario_progress=progress, failsafe_action=v.failsafe_action)
 
     def _publish_mode(self) -> None:
@@ -167,7 +182,7 @@ class VehicleLink:
 
     def snapshot(self) -> VehicleSnapshot:
         with self.lock:
-            snap = VehicleSnapshot(stamp_ns=time.time_ns(), vehicle_id=self.vehicle_id,
+            snap = VehicleSnapshot(stamp_ns=self.wall_ns(), vehicle_id=self.vehicle_id,
                                    config_toml=self.config_toml(), software_version=_version())
             snap.mode.CopyFrom(self._mode_msg())
             for kind, field in (("control", "control"), ("state", "state"), ("thrusters", "thrusters"),
@@ -209,7 +224,7 @@ class VehicleLink:
             elif v.mode == "armed" and now - self._station_lost_at > self.failsafe_s:
                 with self.lock:
                     v.set_mode("failsafe", f"station link lost for more than {self.failsafe_s:g} s")
-                wall = time.time_ns() / 1e9
+                wall = self.wall_ns() / 1e9
                 self._event(f"FAILSAFE: {v.mode_reason}; action {v.failsafe_action} (wall {wall:.3f}: silent since "
                             f"{wall - (now - self._station_lost_at):.3f}, noticed {wall - (now - self._station_noticed_at):.3f})",
                             severity="warning")
@@ -220,7 +235,7 @@ class VehicleLink:
             return
         # control, state, thrusters, nodes from the one builder the logs use too; mode from
         # _mode_msg (it knows the running scenario's progress)
-        for kind, msg in vehicle_messages(v, out, k, n_steps, sim_time_s, time.time_ns(), self.scenario):
+        for kind, msg in vehicle_messages(v, out, k, n_steps, sim_time_s, self.wall_ns(), self.scenario):
             if kind != "mode":
                 self._put(kind, msg)
         self._publish_mode()
@@ -236,7 +251,7 @@ class VehicleLink:
             if total > 0:  # the DBC's frame mix, scaled to the measured frame rate (rx + tx)
                 load = p.codec.bus_load_percent(nominal) * rate / total
         self._bus_prev = (now, frames)
-        self._put("bus", T.BusStats(stamp_ns=time.time_ns(), sim_time_s=sim_time_s, frames_rx=p.received,
+        self._put("bus", T.BusStats(stamp_ns=self.wall_ns(), sim_time_s=sim_time_s, frames_rx=p.received,
                                     frames_tx=p.sent, bad_frames_by_kind={k: int(n) for k, n in p.bad.as_dict().items()},
                                     bus_load_percent=load, transport=self.transport))
 

@@ -129,12 +129,14 @@ def test_every_valid_command_kind_is_applied(rig):
     assert ok, note
     ctl = vehicle.pilot.channels["yaw"].controllers["afsm"]
     assert ctl.lam == 0.7
+    t_scenario = vehicle.scenario_time_s   # the references' clock: it stood still while disarmed
     ok, note = _send(cli, start_scenario=C.StartScenario(name="paper-5.2-square:yaw=sm"))
     assert ok, note
     step(1)
     ch = vehicle.pilot.channels["yaw"]
     assert ch.active == "sm" and ch.reference.spec.kind == "position" and ch.reference.spec.shape == "square"
-    assert ch.reference.spec.start_s == pytest.approx(11 * bench.ctrl.control_period_s)
+    assert ch.reference.spec.start_s == pytest.approx(t_scenario)
+    assert 0.0 < t_scenario < 11 * bench.ctrl.control_period_s   # 11 steps disarmed, then armed
     assert link.scenario == "paper-5.2-square"
     ok, note = _send(cli, stop_scenario=C.StopScenario())
     assert ok, note
