@@ -23,6 +23,17 @@ FAULT_STUCK = 2
 FAULT_TIMEOUT = 4
 
 FAULT_KINDS = ("silence", "stuck", "noise", "bias", "delay", "prop_dead", "prop_stuck", "clear")
+#: One line per fault kind (the operator's fault dialog shows them); ``value`` as the kind reads it.
+FAULT_MEANINGS = {
+    "silence": "the node sends nothing, heartbeat included (-> stale, then lost)",
+    "stuck": "data frames repeat the last value (a noisy sensor -> fault)",
+    "noise": "extra Gaussian noise, value = std in each signal's own unit",
+    "bias": "value added to every non-counter signal",
+    "delay": "every frame delayed by value seconds",
+    "prop_dead": "thruster nodes: the propeller stops (fault bit DEAD)",
+    "prop_stuck": "thruster nodes: the propeller keeps its speed (fault bit STUCK)",
+    "clear": "every fault of the node ends",
+}
 
 Frame = tuple[str, dict[str, float]]
 

@@ -9,18 +9,31 @@ from hil.controllers import NAMES as CONTROLLERS
 from hil.vehicle import VehicleSoftware
 
 DEG = math.pi / 180.0
-# Table 10 presets: (dof, kind, shape, amplitude SI, offset SI, frequency Hz)
-PRESETS: dict[str, tuple[str, str, str, float, float, float]] = {
-    "yaw-rate-square": ("yaw", "velocity", "square", 10 * DEG, 0.0, 0.025),
-    "yaw-rate-triangle": ("yaw", "velocity", "triangle", 10 * DEG, 0.0, 0.025),
-    "yaw-square": ("yaw", "position", "square", 50 * DEG, 70 * DEG, 0.025),
-    "yaw-triangle": ("yaw", "position", "triangle", 50 * DEG, 70 * DEG, 0.025),
-    "depth-square": ("heave", "position", "square", 0.3, 0.7, 0.025),
-}
-# the same presets under the scenario names the station shows (configs/scenarios/paper-*.toml)
-PRESETS.update({"paper-5.1-square": PRESETS["yaw-rate-square"], "paper-5.1-triangle": PRESETS["yaw-rate-triangle"],
-                "paper-5.2-square": PRESETS["yaw-square"], "paper-5.2-triangle": PRESETS["yaw-triangle"],
-                "paper-5.3-square": PRESETS["depth-square"]})
+#: Table 10 presets, one per paper scenario of configs/scenarios/ (paper-*.toml, the one source of
+#: the numbers): name -> (dof, kind, shape, amplitude SI, offset SI, frequency Hz) of its test DOF.
+PRESET_SCENARIOS = ("paper-5.1-square", "paper-5.1-triangle", "paper-5.2-square", "paper-5.2-triangle",
+                    "paper-5.3-square")
+#: Short names kept for scripts written before the presets were named like the scenarios.
+PRESET_ALIASES = {"yaw-rate-square": "paper-5.1-square", "yaw-rate-triangle": "paper-5.1-triangle",
+                  "yaw-square": "paper-5.2-square", "yaw-triangle": "paper-5.2-triangle",
+                  "depth-square": "paper-5.3-square"}
+
+
+def _load_presets() -> tuple[dict[str, tuple[str, str, str, float, float, float]], dict[str, str]]:
+    from hil import config as C
+
+    presets, labels = {}, {}
+    for name in PRESET_SCENARIOS:
+        sc = C.load_scenario(name)
+        r = sc.reference_for(sc.test_dof)
+        presets[name] = (sc.test_dof, r.kind, r.shape, r.amplitude, r.offset, r.frequency_hz)
+        labels[name] = sc.description
+    for alias, name in PRESET_ALIASES.items():
+        presets[alias] = presets[name]
+    return presets, labels
+
+
+PRESETS, PRESET_LABELS = _load_presets()
 SHAPES = ("square", "triangle", "sine", "step", "ramp", "constant")
 # amplitude limits per (dof, kind), SI
 LIMITS = {("yaw", "velocity"): 0.7, ("yaw", "position"): math.pi, ("heave", "position"): 0.75,

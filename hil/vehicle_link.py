@@ -168,6 +168,7 @@ class VehicleLink:
                        "lease_ms": int(self.lease_s * 1000), "running_scenario": self.scenario}
         v = self.vehicle
         if v is not None:
+            cfg["vehicle"] = self.describe()
             live = {}
             for d, ch in v.pilot.channels.items():
                 ctl = ch.controllers[ch.active]
@@ -179,6 +180,24 @@ class VehicleLink:
                                                                          "frequency_hz", "start_s")}}
             cfg["live"] = live
         return to_toml(cfg)
+
+    def describe(self) -> dict:
+        """What a station needs to know about this vehicle (docs/station.md "One source"): its
+        DOFs, controllers, reference shapes, Table 10 presets and scenarios it accepts, thrusters
+        and their limit, and its CAN nodes (id and heartbeat period from the DBC)."""
+        from hil import config as C
+        from hil.controllers import NAMES as CONTROLLERS
+        from hil.thrusters import DOF_THRUSTERS, NAMES
+
+        v = self.vehicle
+        return {"dofs": list(v.pilot.channels), "controllers": list(CONTROLLERS),
+                "shapes": list(operator.SHAPES), "scenarios": C.scenario_names(),
+                "thrust_max_N": float(v.pilot.alloc.thrust_max_N), "thrusters": list(NAMES),
+                "dof_thrusters": {d: [NAMES[i] for i in ix] for d, ix in DOF_THRUSTERS.items()},
+                "presets": [{"name": n, "dof": operator.PRESETS[n][0], "label": label}
+                            for n, label in operator.PRESET_LABELS.items()],
+                "nodes": [{"name": n, "node_id": v.node_ids.get(n, 0), "heartbeat_period_s": float(p)}
+                          for n, p in v.periods.items() if n in v.node_ids and n not in ("vehicle", "world")]}
 
     def snapshot(self) -> VehicleSnapshot:
         with self.lock:

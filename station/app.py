@@ -34,11 +34,12 @@ from textual.widgets import Footer, Static
 
 from drivers import proto
 from drivers.link.config import LinkConfig
+from drivers.nodes import FAULT_KINDS, FAULT_MEANINGS
 from station.link_client import (
     CommandDone, CommandSent, LinkClient, LinkFailed, PresenceChanged, RecordingChanged, RttMeasured,
-    TelemetryBatch,
+    TelemetryBatch, VehicleDescribed,
 )
-from station.model import CONTROLLERS, DOF_UNITS, DOFS, PRESETS, LinkView, VehicleModel
+from station.model import DOF_UNITS, DOFS, LinkView, VehicleDescription, VehicleModel
 from station.widgets.banner import LinkBanner
 from station.widgets.dialogs import ConfirmScreen, FaultScreen, HelpScreen, PickScreen, ReferenceScreen
 from station.widgets.dof_panel import DofPanel
@@ -48,10 +49,8 @@ from station.widgets.mode_panel import ModePanel
 from station.widgets.nodes import NodesTable
 from station.widgets.thrusters import ThrustersTable
 
-SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "configs" / "scenarios"
-FAULT_KINDS = ["dropout", "stuck", "bias", "noise", "thruster-fail"]
-DEFAULT_NODES = ["thruster_port", "thruster_stbd", "thruster_vfwd", "thruster_vaft", "gyro", "hmr3000",
-                 "pressure", "dvl"]
+#: The fault dialog's first kind: a silenced node is what an operator sees first (ok -> stale -> lost).
+DEFAULT_FAULT_KIND = "silence"
 
 HELP = """\
 # Operator station keys
@@ -241,7 +240,16 @@ class StationApp(App[None]):
         else:
             self.model.command_done(msg.summary, msg.reply.applied, msg.reply.reason, msg.rtt_ms)
 
-    def on_rtt_measured(self, msg: RttMeasured) -> None:
+    def on_vehicle_described(self, msg: VehicleDescribed) -> None:
+        self.model.describe(msg.description)
+
+    def _described(self, what: str) -> VehicleDescription | None:
+        """The vehicle's description, or None (and one line saying why ``what`` cannot be offered)."""
+        d = self.model.description
+        if d is None:
+            self.model.log("error", "station", f"{what}: the vehicle has not described itself yet "
+                                               "(no late-joiner snapshot received)")
+        return d
         self.model.set_rtt(msg.rtt_ms)
 
     def on_recording_changed(self, msg: RecordingChanged) -> None:
@@ -286,9 +294,12 @@ class StationApp(App[None]):
             if choice:
                 self.send(proto.Command(select_controller=proto.SelectController(dof=dof, controller=choice)))
 
+        d = self._described("controller")
+        if d is None:
+            return
         current = self.model.controller_of(dof)
         self.push_screen(PickScreen(f"Controller for {dof} (now {current})",
-                                    [(c, c.upper()) for c in CONTROLLERS], current), done)
+                                    [(c, c.upper()) for c in d.controllers], current), done)
 
     def action_reference(self) -> None:
         dof = self.selected_dof
@@ -297,19 +308,27 @@ class StationApp(App[None]):
             if ref is not None:
                 self.send(proto.Command(set_reference=ref))
 
-        self.push_screen(ReferenceScreen(dof, DOF_UNITS[dof][0]), done)
+        d = self._described("reference")
+        if d is not None:
+            self.push_screen(ReferenceScreen(dof, DOF_UNITS[dof][0], d.shapes), done)
 
     def action_preset(self) -> None:
+        d = self._described("preset")
+        if d is None:
+            return
+        presets = {p.name: p for p in d.presets}
+
         def done(name: str | None) -> None:
             if name:
-                p = PRESETS[name]
-                self.send(proto.Command(set_reference=proto.SetReference(dof=p.dof, preset=name)))
+                self.send(proto.Command(set_reference=proto.SetReference(dof=presets[name].dof, preset=name)))
 
-        self.push_screen(PickScreen("Table 10 preset", [(p.name, f"{p.name}: {p.label}") for p in PRESETS.values()]),
-                         done)
+        self.push_screen(PickScreen("Table 10 preset", [(p.name, f"{p.name}: {p.label}") for p in d.presets]), done)
 
     def action_scenario_start(self) -> None:
-        names = sorted(p.stem for p in SCENARIOS_DIR.glob("*.toml"))
+        d = self._described("scenario")
+        if d is None:
+            return
+        names = list(d.scenarios)
 
         def done(name: str | None) -> None:
             if name:
@@ -321,13 +340,20 @@ class StationApp(App[None]):
         self.send(proto.Command(stop_scenario=proto.StopScenario()))
 
     def action_fault(self) -> None:
-        nodes = [r.name for r in self.model.node_rows()] or DEFAULT_NODES
+        """Nodes as the vehicle reports them; kinds exactly what the world accepts (drivers.nodes)."""
+        nodes = [r.name for r in self.model.node_rows()]
+        if not nodes and self.model.description is not None:
+            nodes = [n.name for n in self.model.description.nodes]
+        if not nodes:
+            self.model.log("error", "station", "fault: no CAN node known yet (no nodes telemetry, no snapshot)")
+            return
 
         def done(fault: proto.InjectFault | None) -> None:
             if fault is not None:
                 self.send(proto.Command(inject_fault=fault))
 
-        self.push_screen(FaultScreen(nodes, FAULT_KINDS), done)
+        kinds = [(k, FAULT_MEANINGS[k]) for k in FAULT_KINDS]
+        self.push_screen(FaultScreen(nodes, kinds, DEFAULT_FAULT_KIND), done)
 
     def action_record(self) -> None:
         if self.client is None:

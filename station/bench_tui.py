@@ -56,7 +56,7 @@ def run_station(vehicle_id: str, tether_ep: str, procs: list[Any], runner: threa
     factory = app_factory or StationApp
     try:
         link = LinkConfig("station", vehicle_id, connect=(tether_ep,), security=security)
-        app = factory(vehicle_id, link=link, log_dir=str(log_dir), **({"run_log": run_log} if run_log else {}))
+        app = factory(vehicle_id, link=link, log_dir=str(log_dir), **({"run_log": run_log} if run_log is not None else {}))
         (run or (lambda a: a.run()))(app)
     finally:
         stop_processes(procs, runner)

@@ -12,13 +12,20 @@ and delivered as one ``TelemetryBatch`` every ``batch_period_s`` (latest sample
 per kind; every control sample, for the plots), so a 50 Hz vehicle costs the
 UI thread 20-50 messages a second whatever the number of keys.
 
-Nothing here knows whether a real vehicle or ``station.fake_vehicle`` is on the
-other end: only the keys and protobuf messages of docs/link.md matter.
+Every command and its reply go into the log (the station's own recording when it is on, and
+the bench's run log when one is given) under one topic name, ``snorkel/<id>/station/cmd`` and
+``snorkel/<id>/station/reply``; a command that got no reply is recorded on the reply topic as a
+``CommandReply`` with ``applied=false``, ``vehicle_time_ns=0`` (the vehicle never handled it)
+and a reason beginning ``NO REPLY``.
+
+Nothing here knows whether the vehicle is on a bench (HIL), in software in the loop or in
+the water: only the keys and protobuf messages of docs/link.md matter.
 """
 from __future__ import annotations
 
 import threading
 import time
+import tomllib
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,10 +40,18 @@ from drivers.link.commands import CommandClient, command_kind, new_command_id
 from drivers.link.config import LinkConfig, open_session
 from drivers.link.presence import PresenceWatcher, declare_presence
 from drivers.link.telemetry import TelemetrySubscriber
+from station.model import VehicleDescription
 
 #: Keys the station subscribes to (bench-only truth and the debug CAN mirror are left out).
 TELEMETRY_KINDS: tuple[str, ...] = ("state", "control", "thrusters", "nodes", "bus", "mode", "events")
 COMMAND_TIMEOUT_S = 2.0
+#: Where commands and replies are logged, under the vehicle's key root (module docstring).
+COMMAND_TOPIC, REPLY_TOPIC = "station/cmd", "station/reply"
+
+
+def log_topic(vehicle_id: str, name: str) -> str:
+    """``snorkel/<vehicle_id>/<name>``: the one topic name of a station record in every log."""
+    return f"{keys.root(vehicle_id)}/{name}"
 MAX_CONTROL_PER_BATCH = 200
 
 
@@ -75,6 +90,14 @@ class CommandDone(Message):
         self.reply = reply
         self.error = error
         self.rtt_ms = rtt_ms
+
+
+class VehicleDescribed(Message):
+    """The vehicle's description from its late-joiner snapshot (station.model.VehicleDescription)."""
+
+    def __init__(self, description: Any) -> None:
+        super().__init__()
+        self.description = description
 
 
 class RttMeasured(Message):
@@ -141,6 +164,7 @@ class LinkClient:
         self.failure: BaseException | None = None
         self.received = 0
         self._snapshot_seen = False
+        self._described = False
 
     # ---- lifecycle -----------------------------------------------------------------------------
 
@@ -233,7 +257,7 @@ class LinkClient:
                 if reply.ok is not None:
                     rx = time.monotonic()
                     self._post(RttMeasured((rx - t0) * 1e3))
-                    if not self._snapshot_seen:
+                    if not (self._snapshot_seen and self._described):
                         self._late_join(reply.ok.payload.to_bytes(), rx)
                     return
         except Exception:  # noqa: BLE001 - a closing session during shutdown; the next ping retries
@@ -245,6 +269,18 @@ class LinkClient:
         try:
             snap.ParseFromString(payload)
         except Exception:  # noqa: BLE001 - not a snapshot: nothing to seed, pings still give the RTT
+            return
+        if not self._described:
+            try:
+                desc = VehicleDescription.from_config(tomllib.loads(snap.config_toml))
+            except (tomllib.TOMLDecodeError, KeyError, TypeError, ValueError) as err:
+                self._described = True   # said once; the station goes on without it
+                self._post(LinkFailed(f"the vehicle's snapshot has no usable [vehicle] table: {err}"))
+            else:
+                if desc is not None:    # None: the vehicle has not run its first step yet; next ping
+                    self._described = True
+                    self._post(VehicleDescribed(desc))
+        if self._snapshot_seen:
             return
         self._snapshot_seen = True
         samples = [(kind, getattr(snap, kind), rx)
@@ -262,7 +298,7 @@ class LinkClient:
             cmd.stamp_ns = time.time_ns()
         summary = summarize(cmd)
         self._post(CommandSent(cmd, summary))
-        self._record("station/cmd", cmd)
+        self._record(COMMAND_TOPIC, cmd)
         try:
             self._pool.submit(self._send, cmd, summary, timeout_s)
         except RuntimeError:  # pool shut down: the app is closing
@@ -271,15 +307,20 @@ class LinkClient:
     def _send(self, cmd: proto.Command, summary: str, timeout_s: float) -> None:
         t0 = time.monotonic()
         if not self._ready.wait(timeout_s) or self._commands is None:
-            self._post(CommandDone(cmd, summary, None, "link not open", None))
+            self._no_reply(cmd, summary, "link not open")
             return
         try:
             reply = self._commands.send(cmd, max(0.1, timeout_s - (time.monotonic() - t0)))
         except Exception as err:  # noqa: BLE001 - LinkError or a closed session: shown as "no reply"
-            self._post(CommandDone(cmd, summary, None, str(err), None))
+            self._no_reply(cmd, summary, str(err))
             return
-        self._record("station/reply", reply)
+        self._record(REPLY_TOPIC, reply)
         self._post(CommandDone(cmd, summary, reply, reply.reason, (time.monotonic() - t0) * 1e3))
+
+    def _no_reply(self, cmd: proto.Command, summary: str, why: str) -> None:
+        """A command without a reply is recorded too (module docstring), then shown as NO REPLY."""
+        self._record(REPLY_TOPIC, proto.CommandReply(id=cmd.id, applied=False, reason=f"NO REPLY: {why}"))
+        self._post(CommandDone(cmd, summary, None, why, None))
 
     # ---- recording ---------------------------------------------------------------------------------
 
@@ -313,13 +354,13 @@ class LinkClient:
         rec.queue.close()
         self._post(RecordingChanged(False, str(rec.path)))
 
-    def _record(self, topic: str, msg: PbMessage) -> None:
-        now = time.time_ns()
+    def _record(self, name: str, msg: PbMessage) -> None:
+        now, topic = time.time_ns(), log_topic(self.vehicle_id, name)
         rec = self._recording
         if rec is not None:
             rec.queue.put(topic, msg, now)
         if self._run_log is not None:
-            self._run_log.put(f"snorkel/{self.vehicle_id}/{topic}", msg, now)
+            self._run_log.put(topic, msg, now)
 
 
 def _quietly(fn: Callable[[], Any]) -> None:

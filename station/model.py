@@ -23,9 +23,9 @@ from google.protobuf.message import Message
 
 from drivers import proto
 
+#: The DOF panels of the layout (station.tcss); what the vehicle controls comes from its snapshot
+#: (``VehicleDescription.dofs``), and a DOF the vehicle does not report shows "-".
 DOFS: tuple[str, ...] = ("surge", "heave", "yaw")
-CONTROLLERS: tuple[str, ...] = ("pi", "sm", "afsm", "afsm-aw")
-SHAPES: tuple[str, ...] = ("constant", "step", "square", "triangle", "sine")
 #: Units of each DOF's position / velocity as shown (SI on the link, degrees for yaw on screen).
 DOF_UNITS: dict[str, tuple[str, str]] = {"surge": ("m", "m/s"), "heave": ("m", "m/s"), "yaw": ("deg", "deg/s")}
 #: Telemetry older than this marks the link down even while the presence token is alive.
@@ -33,30 +33,51 @@ TELEMETRY_STALE_S = 0.6
 #: Seconds of history kept per DOF for the plots.
 HISTORY_S = 30.0
 
+_D = math.pi / 180.0
+
 
 @dataclass(frozen=True)
-class Preset:
-    """A Table 10 reference (SI: rad, rad/s, m); ``kind`` says which signal the shape drives."""
+class PresetInfo:
+    """A Table 10 preset as the vehicle names it (its numbers stay on the vehicle: configs/scenarios)."""
 
     name: str
     dof: str
-    kind: str        # "velocity" (yaw rate) or "position"
-    shape: str
-    amplitude: float
-    offset: float
-    frequency_hz: float
     label: str
 
 
-_D = math.pi / 180.0
-#: Table 10 presets, named like the scenarios in configs/scenarios/ (the vehicle resolves the name).
-PRESETS: dict[str, Preset] = {p.name: p for p in (
-    Preset("paper-5.1-square", "yaw", "velocity", "square", 10 * _D, 0.0, 0.025, "yaw rate 10 deg/s square 0.025 Hz"),
-    Preset("paper-5.1-triangle", "yaw", "velocity", "triangle", 10 * _D, 0.0, 0.025, "yaw rate 10 deg/s triangle 0.025 Hz"),
-    Preset("paper-5.2-square", "yaw", "position", "square", 50 * _D, 70 * _D, 0.025, "yaw 50 deg, offset 70 deg, square 0.025 Hz"),
-    Preset("paper-5.2-triangle", "yaw", "position", "triangle", 50 * _D, 70 * _D, 0.025, "yaw 50 deg, offset 70 deg, triangle 0.025 Hz"),
-    Preset("paper-5.3-square", "heave", "position", "square", 0.3, 0.7, 0.025, "depth 0.3 m, offset 0.7 m, square 0.025 Hz"),
-)}
+@dataclass(frozen=True)
+class NodeInfo:
+    name: str
+    node_id: int
+    heartbeat_period_s: float
+
+
+@dataclass(frozen=True)
+class VehicleDescription:
+    """What the vehicle says about itself in its late-joiner snapshot (``[vehicle]`` of its
+    config TOML, hil/vehicle_link.py ``describe``): the station keeps no copy of its own."""
+
+    dofs: tuple[str, ...] = ()
+    controllers: tuple[str, ...] = ()
+    shapes: tuple[str, ...] = ()
+    scenarios: tuple[str, ...] = ()
+    presets: tuple[PresetInfo, ...] = ()
+    nodes: tuple[NodeInfo, ...] = ()
+    thrusters: tuple[str, ...] = ()
+    thrust_max_N: float = math.nan
+
+    @staticmethod
+    def from_config(cfg: dict) -> "VehicleDescription | None":
+        """From the snapshot's parsed config TOML; None when it has no ``[vehicle]`` table."""
+        v = cfg.get("vehicle")
+        if not isinstance(v, dict):
+            return None
+        return VehicleDescription(
+            tuple(v.get("dofs", ())), tuple(v.get("controllers", ())), tuple(v.get("shapes", ())),
+            tuple(v.get("scenarios", ())),
+            tuple(PresetInfo(p["name"], p["dof"], p.get("label", "")) for p in v.get("presets", ())),
+            tuple(NodeInfo(n["name"], int(n["node_id"]), float(n["heartbeat_period_s"])) for n in v.get("nodes", ())),
+            tuple(v.get("thrusters", ())), float(v.get("thrust_max_N", math.nan)))
 
 
 def to_display(dof: str, value: float) -> float:
@@ -173,6 +194,7 @@ class VehicleModel:
         self._traces = {d: _Trace() for d in DOFS}
         self._steps: deque[int] = deque(maxlen=200)
         self._node_states: dict[str, str] = {}
+        self.description: VehicleDescription | None = None   # from the vehicle's snapshot
 
     # ---- input ---------------------------------------------------------------------------------
 
@@ -237,6 +259,13 @@ class VehicleModel:
             self.log(sev, "vehicle", f"mode {prev.mode if prev else '?'} -> {msg.mode}{why}")
         if prev is not None and prev.scenario != msg.scenario:
             self.log("info", "vehicle", f"scenario {prev.scenario or '-'} -> {msg.scenario or '-'}")
+
+    def describe(self, description: VehicleDescription) -> None:
+        """The vehicle's own description (late-joiner snapshot): dialogs offer what it accepts."""
+        if self.description is None:
+            self.log("info", "vehicle", f"vehicle described itself: {len(description.dofs)} DOFs, "
+                                        f"{len(description.nodes)} CAN nodes, {len(description.presets)} presets")
+        self.description = description
 
     def presence(self, present: bool) -> None:
         if present != self.present:

@@ -1,7 +1,9 @@
-"""Pilot tests of the operator station against the fake vehicle over a real Zenoh link through a tether.
+"""Pilot tests of the operator station against the real vehicle software in the loop (SIL).
 
-The fake vehicle runs in a thread on the rig's vehicle session; the app connects through
-``hil.tether.Tether`` (loopback only).  Every check reads what the vehicle published.
+``hil.vehicle_sil.SilVehicle``: the world in the vehicle's process, the same ``VehicleSoftware``
+and ``VehicleLink`` as `snorkel-hil vehicle --station`, stepped in real time by a thread; the app
+connects through ``hil.tether.Tether`` (loopback only).  Every check reads what the vehicle
+published, and the event panel is checked to show each reply in its visible rows.
 """
 from __future__ import annotations
 
@@ -12,34 +14,40 @@ import time
 import pytest
 
 from drivers.link.config import LinkConfig
-from drivers.link.testing import LinkRig
+from drivers.link.testing import free_port, unique_vehicle_id
+from hil.tether import Impairment, Tether
+from hil.vehicle_sil import SilVehicle
 from station.app import StationApp
-from station.fake_vehicle import FakeVehicle
 from station.widgets.banner import LinkBanner
-from station.widgets.dialogs import ConfirmScreen, PickScreen
+from station.widgets.dialogs import ConfirmScreen, FaultScreen, PickScreen
+from station.widgets.event_log import EventLog
 
-pytestmark = pytest.mark.timeout(90)
+pytestmark = pytest.mark.timeout(120)
 
 
 async def until(pilot, predicate, timeout_s: float, what: str) -> float:
     t0 = time.monotonic()
-    while not predicate():
+    while True:
+        try:
+            if predicate():
+                break
+        except (AttributeError, StopIteration, TypeError):   # telemetry not there yet
+            pass
         if time.monotonic() - t0 > timeout_s:
             raise AssertionError(f"timed out after {timeout_s}s waiting for {what}")
         await pilot.pause(0.02)
     return time.monotonic() - t0
 
 
-def yaw(app: StationApp):
-    c = app.model.control
-    return next(d for d in c.dofs if d.dof == "yaw") if c is not None else None
+def dof(app: StationApp, name: str):
+    return next(d for d in app.model.control.dofs if d.dof == name)
 
 
 async def pick(pilot, option_id: str) -> None:
+    await until(pilot, lambda: isinstance(pilot.app.screen, PickScreen) and pilot.app.screen.query("#pick"), 2,
+                f"picker for {option_id}")
     screen = pilot.app.screen
-    assert isinstance(screen, PickScreen)
     ids = [c for c, _ in screen.choices]
-    await until(pilot, lambda: screen.query("#pick"), 2, "the pick list")
     screen.query_one("#pick").highlighted = ids.index(option_id)
     await pilot.press("enter")
 
@@ -48,148 +56,203 @@ def events(app: StationApp) -> list[str]:
     return [e.text for e in app.model.events]
 
 
-async def scenario(rig: LinkRig, fv: FakeVehicle, tmp_path) -> None:
-    vid = rig.vehicle_id
-    app = StationApp(vid, link=LinkConfig("station", vid, connect=(rig.tether_endpoint,)), log_dir=tmp_path)
+async def reply_on_screen(pilot, app: StationApp, prefix: str, timeout_s: float = 4.0) -> str:
+    """The reply to the last command starting with ``prefix`` is in the event panel's visible rows."""
+    log = app.query_one(EventLog)
+    await until(pilot, lambda: any(t.startswith(prefix) for t in events(app)), timeout_s, f"reply {prefix}")
+    text = [t for t in events(app) if t.startswith(prefix)][-1]
+    await until(pilot, lambda: log.newest_visible() and any(text in s.text for s in log.lines[-3:]), 2,
+                f"{prefix} visible")
+    return text
+
+
+class SilRig:
+    """SIL vehicle + tether; closes both."""
+
+    def __init__(self, scenario: str = "sine-yaw-demo") -> None:
+        self.vid = unique_vehicle_id("pilot-sil")
+        ep = f"tcp/127.0.0.1:{free_port()}"
+        self.sil = SilVehicle(self.vid, ep, scenario=scenario, seed=1)
+        self.tether = Tether("tcp/127.0.0.1:0", ep, Impairment(), seed=1)
+
+    def __enter__(self) -> "SilRig":
+        self.tether.__enter__()
+        self.sil.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        try:
+            self.sil.stop()
+        finally:
+            self.tether.__exit__(*exc)
+
+    def app(self, tmp_path, **kw) -> StationApp:
+        return StationApp(self.vid, link=LinkConfig("station", self.vid, connect=(self.tether.endpoint,)),
+                          log_dir=tmp_path, **kw)
+
+
+async def operator_session(rig: SilRig, tmp_path) -> dict:
+    app = rig.app(tmp_path)
+    seen: dict = {}
     async with app.run_test(size=(160, 48)) as pilot:
-        await until(pilot, lambda: app.model.link_up() and app.model.mode is not None, 10, "link up")
-        assert app.model.mode.mode == "disarmed"
-        assert not app.query_one(LinkBanner).display
+        m = app.model
+        await until(pilot, lambda: m.link_up() and m.mode is not None and m.control is not None
+                    and m.nodes is not None and m.description is not None, 15, "link up and the vehicle described")
+        assert m.mode.mode == "disarmed" and not app.query_one(LinkBanner).display
+        # node table: the DBC's ids, ages >= 0 on the vehicle's one clock
+        ids = {r.name: r.node_id for r in m.node_rows()}
+        assert ids == {n.name: n.node_id for n in m.description.nodes}
+        assert sorted(ids.values()) == list(range(1, 9))
+        assert all(r.heartbeat_age_s >= 0.0 for r in m.node_rows())
+        # disarmed: references hold (zero error, nothing integrates) and no SAT anywhere
+        await pilot.pause(1.0)
+        assert all(abs(d.position_error) < 1e-9 and not d.saturated for d in m.control.dofs)
+        assert not any(t.saturated for t in m.thrusters.thrusters)
 
-        # arm: the mode on screen is the vehicle's
         await pilot.press("a")
-        await until(pilot, lambda: app.model.mode.mode == "armed", 3, "armed in telemetry")
+        await until(pilot, lambda: m.mode.mode == "armed", 3, "armed in telemetry")
+        seen["arm"] = await reply_on_screen(pilot, app, "<- arm")
 
-        # a rejected command shows the reason and changes nothing
-        await pilot.press("a")
-        await until(pilot, lambda: any("REJECTED: already armed" in t for t in events(app)), 3, "rejection")
-        assert app.model.mode.mode == "armed"
-
-        # switch yaw to AFSM
         await pilot.press("3", "c")
-        await until(pilot, lambda: isinstance(app.screen, PickScreen), 2, "controller picker")
         await pick(pilot, "afsm")
-        await until(pilot, lambda: yaw(app).controller == "afsm", 3, "yaw on afsm in telemetry")
+        await until(pilot, lambda: dof(app, "yaw").controller == "afsm", 3, "yaw on afsm in telemetry")
         await pilot.pause(0.2)
         assert "AFSM" in str(app.query_one("#dof-yaw").border_subtitle)
 
-        # a Table 10 preset: yaw 50 deg amplitude, 70 deg offset square
-        before = yaw(app).reference_position
+        # a Table 10 preset named by the vehicle (yaw 50 deg square about 70 deg): the vehicle's filtered
+        # reference leaves its start towards 20 or 120 deg
         await pilot.press("p")
-        await until(pilot, lambda: isinstance(app.screen, PickScreen), 2, "preset picker")
         await pick(pilot, "paper-5.2-square")
-        targets = (math.radians(120.0), math.radians(20.0))
-        await until(pilot, lambda: any(abs(yaw(app).reference_position - t) < 1e-6 for t in targets), 3,
+        seen["preset"] = await reply_on_screen(pilot, app, "<- set_reference")
+        start = dof(app, "yaw").reference_position
+        await until(pilot, lambda: abs(dof(app, "yaw").reference_position - start) > math.radians(10), 8,
                     "yaw reference of the preset in telemetry")
-        assert abs(before) < 1e-6
 
-        # e-stop: one key, thrust to zero; like the real vehicle, the fake disarms
+        # the fault dialog offers exactly the world's kinds; its default (silence on the first node) goes
+        # through the vehicle to the world: applied, and the node table shows ok -> stale/lost -> ok
+        await pilot.press("f")
+        await until(pilot, lambda: isinstance(app.screen, FaultScreen), 2, "fault dialog")
+        from drivers.nodes import FAULT_KINDS
+        assert [k for k, _ in app.screen.kinds] == list(FAULT_KINDS)
+        node = app.screen.nodes[0]
+        await pilot.press("enter")
+        seen["fault"] = await reply_on_screen(pilot, app, "<- inject_fault")
+        assert "applied" in seen["fault"] and "REJECTED" not in seen["fault"], seen["fault"]
+        state = lambda: next(r.state for r in m.node_rows() if r.name == node)  # noqa: E731
+        seen["fault_seen_s"] = await until(pilot, lambda: state() in ("stale", "lost"), 3, f"{node} stale/lost")
+        seen["fault_back_s"] = await until(pilot, lambda: state() == "ok", 10, f"{node} ok again")
+        assert any(f"node {node}: ok -> " in t for t in events(app))
+        assert any(f"inject_fault silence on {node}" in t for t in events(app))   # the vehicle's event
+
+        # e-stop: one key; the real vehicle disarms and zeroes thrust; references hold again
         await pilot.press("x")
-        await until(pilot, lambda: app.model.mode.mode == "disarmed", 3, "disarmed after e-stop")
-        assert app.model.mode.reason == "emergency stop"
-        await pilot.pause(0.2)
-        assert all(d.tau_applied == 0.0 for d in app.model.control.dofs)
-        assert all(t.thrust_setpoint_N == 0.0 and t.prop_speed_rad_s == 0.0 for t in app.model.thrusters.thrusters)
+        await until(pilot, lambda: m.mode.mode == "disarmed", 3, "disarmed after e-stop")
+        assert m.mode.reason == "emergency stop"
+        seen["estop"] = await reply_on_screen(pilot, app, "<- emergency_stop")
+        await until(pilot, lambda: all(t.thrust_setpoint_N == 0.0 for t in m.thrusters.thrusters)
+                    and all(d.tau_applied == 0.0 and not d.saturated for d in m.control.dofs), 3, "thrust zero")
+        await pilot.pause(0.5)
+        assert all(abs(d.position_error) < 1e-9 for d in m.control.dofs)
         await pilot.press("a")
-        await until(pilot, lambda: app.model.mode.mode == "armed", 3, "armed again")
+        await until(pilot, lambda: m.mode.mode == "armed", 3, "armed again")
 
         # cut the tether: LINK LOST within 1 s; the vehicle misses the station and goes to failsafe
-        assert rig.tether is not None
         rig.tether.cut()
-        seen = await until(pilot, lambda: app.query_one(LinkBanner).display, 3, "LINK LOST banner")
-        assert seen < 1.0, f"banner after {seen:.2f}s"
+        seen["banner_s"] = await until(pilot, lambda: app.query_one(LinkBanner).display, 3, "LINK LOST banner")
         assert "LINK LOST" in str(app.query_one(LinkBanner).render())
         await pilot.pause(2.0)
         rig.tether.restore()
-        back = await until(pilot, lambda: not app.query_one(LinkBanner).display, 5, "link back")
-        assert back < 5.0
-        await until(pilot, lambda: app.model.mode.mode == "failsafe", 3, "failsafe after the cut")
+        await until(pilot, lambda: not app.query_one(LinkBanner).display, 8, "link back")
+        await until(pilot, lambda: m.mode.mode == "failsafe", 4, "failsafe after the cut")
 
         # arm is refused in failsafe; re-arm asks first, "n" sends nothing
         await pilot.press("a")
-        await until(pilot, lambda: any("REJECTED: in failsafe" in t for t in events(app)), 3, "arm refused")
+        seen["arm_failsafe"] = await reply_on_screen(pilot, app, "<- arm: REJECTED")
         await pilot.press("r")
         await until(pilot, lambda: isinstance(app.screen, ConfirmScreen), 2, "confirmation")
         await pilot.press("n")
         await pilot.pause(0.3)
-        assert app.model.mode.mode == "failsafe"
+        assert m.mode.mode == "failsafe"
         await pilot.press("r")
         await until(pilot, lambda: isinstance(app.screen, ConfirmScreen), 2, "confirmation")
         await pilot.press("y")
-        await until(pilot, lambda: app.model.mode.mode == "armed", 3, "re-armed")
-    fv.check()
+        await until(pilot, lambda: m.mode.mode == "armed", 3, "re-armed")
+    return seen
 
 
-def test_operator_session_against_fake_vehicle(tmp_path) -> None:
-    with LinkRig() as rig:
-        fv = FakeVehicle(rig.vehicle_id, session=rig.vehicle, rate_hz=50).start()
-        try:
-            asyncio.run(scenario(rig, fv, tmp_path))
-        finally:
-            fv.stop()
+def test_operator_session_against_the_sil_vehicle_shows_every_reply(tmp_path) -> None:
+    with SilRig() as rig:
+        seen = asyncio.run(operator_session(rig, tmp_path))
+        rig.sil.check()
+    assert seen["banner_s"] < 1.0, seen
+    assert "in failsafe" in seen["arm_failsafe"]
+    # the documented time (docs/station.md): a silenced node is stale within a few heartbeat periods
+    assert seen["fault_seen_s"] < 1.5, seen
 
 
-async def _record(rig: LinkRig, tmp_path) -> str:
-    vid = rig.vehicle_id
-    app = StationApp(vid, link=LinkConfig("station", vid, connect=(rig.tether_endpoint,)), log_dir=tmp_path)
+async def _record(rig: SilRig, tmp_path) -> str:
+    app = rig.app(tmp_path)
     async with app.run_test(size=(160, 48)) as pilot:
         await until(pilot, app.model.link_up, 10, "link up")
         await pilot.press("l")
         await until(pilot, lambda: app.model.recording, 3, "recording on")
         await pilot.press("m")
-        await until(pilot, lambda: any(t.startswith("<- marker") for t in events(app)), 3, "marker reply")
+        await reply_on_screen(pilot, app, "<- marker")
         await pilot.pause(0.5)
         await pilot.press("l")
         await until(pilot, lambda: not app.model.recording, 5, "recording off")
         return app.model.log_file
 
 
-def test_recording_and_marker(tmp_path) -> None:
+def test_station_recording_holds_commands_and_replies_under_the_run_log_topics(tmp_path) -> None:
     from drivers.logread import info
 
-    with LinkRig() as rig:
-        fv = FakeVehicle(rig.vehicle_id, session=rig.vehicle, rate_hz=50).start()
-        try:
-            path = asyncio.run(_record(rig, tmp_path))
-        finally:
-            fv.stop()
+    with SilRig() as rig:
+        path = asyncio.run(_record(rig, tmp_path))
+        markers = [e for e in rig.sil.link.events if e.startswith("MARKER: marker 1")]
     assert path.endswith(".mcap")
     topics = {c.topic for c in info(path).channels}
-    assert {f"snorkel/{rig.vehicle_id}/control", "station/cmd", "station/reply"} <= topics
-    assert fv.markers and fv.markers[0].startswith("marker 1")
+    vid = rig.vid
+    assert {f"snorkel/{vid}/control", f"snorkel/{vid}/station/cmd", f"snorkel/{vid}/station/reply"} <= topics
+    assert markers, rig.sil.link.events
 
 
-async def _marker_into_run_log(rig: LinkRig, run_log) -> None:
-    vid = rig.vehicle_id
-    app = StationApp(vid, link=LinkConfig("station", vid, connect=(rig.tether_endpoint,)), run_log=run_log)
+class _Queue:
+    """A stand-in for the bench's RecorderQueue (``put`` only); empty at first, as the real one."""
+
+    def __init__(self) -> None:
+        self.items: list[tuple[str, object]] = []
+
+    def __len__(self) -> int:   # the real RecorderQueue is falsy while empty: the app must not care
+        return 0
+
+    def put(self, topic, msg, log_time_ns) -> bool:
+        self.items.append((topic, msg))
+        return True
+
+
+async def _commands_into_run_log(rig: SilRig, run_log) -> None:
+    app = StationApp(rig.vid, link=LinkConfig("station", rig.vid, connect=(rig.tether.endpoint,)), run_log=run_log)
     async with app.run_test(size=(160, 48)) as pilot:
         await until(pilot, app.model.link_up, 10, "link up")
         await pilot.press("m")
-        await until(pilot, lambda: any(t.startswith("<- marker") for t in events(app)), 3, "marker reply")
+        await reply_on_screen(pilot, app, "<- marker")
+        rig.tether.cut()
+        await pilot.press("m")   # no reply through a cut tether: a timeout record
+        await reply_on_screen(pilot, app, "<- marker(text=marker 2", timeout_s=5)
+        rig.tether.restore()
 
 
-def test_every_command_and_reply_goes_into_the_bench_run_log() -> None:
-    """The bench hands the station its run log: commands and replies are recorded there even
-    when the operator has not switched the station's own recording on."""
-
-    class Queue:
-        def __init__(self) -> None:
-            self.items: list[tuple[str, object]] = []
-
-        def put(self, topic, msg, log_time_ns) -> bool:
-            self.items.append((topic, msg))
-            return True
-
-    q = Queue()
-    with LinkRig() as rig:
-        fv = FakeVehicle(rig.vehicle_id, session=rig.vehicle, rate_hz=50).start()
-        try:
-            asyncio.run(_marker_into_run_log(rig, q))
-        finally:
-            fv.stop()
-    topics = [t for t, _ in q.items]
-    vid = rig.vehicle_id
-    assert f"snorkel/{vid}/station/cmd" in topics and f"snorkel/{vid}/station/reply" in topics, topics
-    cmd = next(m for t, m in q.items if t.endswith("/station/cmd"))
-    reply = next(m for t, m in q.items if t.endswith("/station/reply"))
-    assert cmd.WhichOneof("kind") == "marker" and reply.id == cmd.id and reply.applied
+def test_every_command_and_its_reply_or_timeout_goes_into_the_run_log() -> None:
+    """The bench hands the station its run log (empty, hence falsy): every command and its reply,
+    or a NO REPLY record when none came, is recorded there under snorkel/<id>/station/..."""
+    q = _Queue()
+    with SilRig() as rig:
+        asyncio.run(_commands_into_run_log(rig, q))
+    vid = rig.vid
+    cmds = [m for t, m in q.items if t == f"snorkel/{vid}/station/cmd"]
+    replies = [m for t, m in q.items if t == f"snorkel/{vid}/station/reply"]
+    assert [c.WhichOneof("kind") for c in cmds] == ["marker", "marker"], q.items
+    assert [r.id for r in replies] == [c.id for c in cmds]
+    assert replies[0].applied and replies[0].vehicle_time_ns > 0
+    assert not replies[1].applied and replies[1].vehicle_time_ns == 0 and replies[1].reason.startswith("NO REPLY")

@@ -9,7 +9,7 @@ from textual.widgets import Button, Input, Label, Markdown, OptionList, Select
 from textual.widgets.option_list import Option
 
 from drivers import proto
-from station.model import SHAPES, from_display
+from station.model import from_display
 
 _FLOAT = r"[0-9.eE+-]*"
 
@@ -72,17 +72,19 @@ class ReferenceScreen(ModalScreen["proto.SetReference | None"]):
 
     BINDINGS = [Binding("escape", "cancel", "cancel")]
 
-    def __init__(self, dof: str, unit: str) -> None:
+    def __init__(self, dof: str, unit: str, shapes: tuple[str, ...] | list[str]) -> None:
         super().__init__(classes="dialog-screen")
         self.dof = dof
         self.unit = unit
+        self.shapes = list(shapes)   # the vehicle's (its snapshot), never a station copy
 
     def compose(self) -> ComposeResult:
         with Vertical(classes="dialog"):
             yield Label(f"Reference for {self.dof} (position, {self.unit})", classes="dialog-title")
             with Grid(classes="form"):
                 yield Label("shape")
-                yield Select([(s, s) for s in SHAPES], value="square", allow_blank=False, id="shape")
+                yield Select([(s, s) for s in self.shapes],
+                             value="square" if "square" in self.shapes else self.shapes[0], allow_blank=False, id="shape")
                 yield Label(f"amplitude {self.unit}")
                 yield Input("0", restrict=_FLOAT, id="amplitude")
                 yield Label(f"offset {self.unit}")
@@ -120,14 +122,21 @@ class ReferenceScreen(ModalScreen["proto.SetReference | None"]):
 
 
 class FaultScreen(ModalScreen["proto.InjectFault | None"]):
-    """Inject a fault into one node: kind, value, duration."""
+    """Inject a fault into one node: kind (each with its one-line meaning), value, duration.
+
+    ``kinds``: (kind, meaning) pairs, exactly the kinds the world accepts (drivers.nodes)."""
 
     BINDINGS = [Binding("escape", "cancel", "cancel")]
 
-    def __init__(self, nodes: list[str], kinds: list[str]) -> None:
+    def __init__(self, nodes: list[str], kinds: list[tuple[str, str]], default_kind: str | None = None) -> None:
         super().__init__(classes="dialog-screen")
         self.nodes = nodes
         self.kinds = kinds
+        ids = [k for k, _ in kinds]
+        self.default_kind = default_kind if default_kind in ids else ids[0]
+
+    def meaning(self, kind: str) -> str:
+        return dict(self.kinds).get(kind, "")
 
     def compose(self) -> ComposeResult:
         with Vertical(classes="dialog"):
@@ -136,23 +145,39 @@ class FaultScreen(ModalScreen["proto.InjectFault | None"]):
                 yield Label("node")
                 yield Select([(n, n) for n in self.nodes], value=self.nodes[0], allow_blank=False, id="node")
                 yield Label("kind")
-                yield Select([(k, k) for k in self.kinds], value=self.kinds[0], allow_blank=False, id="kind")
+                yield Select([(f"{k}: {m}", k) for k, m in self.kinds], value=self.default_kind, allow_blank=False,
+                             id="kind")
                 yield Label("value")
                 yield Input("0", restrict=_FLOAT, id="value")
                 yield Label("duration s")
                 yield Input("5", restrict=_FLOAT, id="duration")
+            yield Label(self.meaning(self.default_kind), id="fault-meaning")
             with Horizontal(classes="dialog-buttons"):
                 yield Button("Inject", variant="error", id="send")
                 yield Button("Cancel", id="cancel")
+
+    def on_select_changed(self, event: Select.Changed) -> None:
+        if event.select.id == "kind":
+            self.query_one("#fault-meaning", Label).update(self.meaning(str(event.value)))
+
+    def on_mount(self) -> None:
+        self.query_one("#send", Button).focus()   # f then Enter injects the default
 
     def on_button_pressed(self, event: Button.Pressed) -> None:
         if event.button.id == "cancel":
             self.dismiss(None)
             return
+        self.submit()
+
+    def on_input_submitted(self, _event: Input.Submitted) -> None:
+        self.submit()
+
+    def submit(self) -> None:
         try:
             value = float(self.query_one("#value", Input).value or "0")
             duration = float(self.query_one("#duration", Input).value or "0")
-        except ValueError:
+        except ValueError as err:
+            self.query_one("#fault-meaning", Label).update(f"not a number: {err}")
             return
         self.dismiss(proto.InjectFault(node=str(self.query_one("#node", Select).value),
                                        kind=str(self.query_one("#kind", Select).value),

@@ -1,4 +1,8 @@
-"""Event log: commands sent and their replies, faults, mode changes (newest at the bottom)."""
+"""Event log: commands sent and their replies, faults, mode changes (newest at the bottom).
+
+It follows the newest line (no animation: a reply written while an animated scroll is under way
+was left below the visible rows) unless the operator has scrolled back; scrolling to the
+end again resumes following."""
 from __future__ import annotations
 
 import time
@@ -31,11 +35,24 @@ class EventLog(RichLog):
         self._pending = events[-new:] if new <= len(events) else events
         self.seq = seq
 
+    @property
+    def following(self) -> bool:
+        """At the newest line (or nothing to scroll): new lines keep it there."""
+        return self.max_scroll_y == 0 or self.scroll_offset.y >= self.max_scroll_y
+
+    def newest_visible(self) -> bool:
+        """Is the newest written line inside the visible rows?"""
+        return self.scroll_offset.y + self.scrollable_content_region.height >= len(self.lines)
+
     def watch_seq(self, seq: int) -> None:
+        follow = self.following
         for e in self._pending:
             stamp = time.strftime("%H:%M:%S", time.gmtime(e.wall_s))
             style = SEVERITY_STYLE.get(e.severity, "")
             text = e.text.replace("[", r"\[")
-            self.write(f"[{style}]{stamp} {e.source:>8} {text}[/]" if style else f"{stamp} {e.source:>8} {text}")
+            self.write(f"[{style}]{stamp} {e.source:>8} {text}[/]" if style else f"{stamp} {e.source:>8} {text}",
+                       scroll_end=False)
+        if follow:
+            self.scroll_end(animate=False, immediate=False, x_axis=False)
         self._pending = []
         self._written = seq
