@@ -32,9 +32,13 @@ class SilVehicle:
 
     def __init__(self, vehicle_id: str, listen: str, *, scenario: str = "sine-yaw-demo",
                  controllers: str | None = None, seed: int | None = None, station_mode: bool = True,
+                 control_period_s: float | None = None,
                  telemetry_hz: float | None = None, failsafe_s: float = 1.0, lease_ms: int = 500,
                  security: Any = None, fault_wait_s: float = 0.5) -> None:
         self.bench = bench = Bench.load(scenario, controllers, None, seed)
+        if control_period_s is not None:   # as `snorkel-hil vehicle --control-period` (validated the same way)
+            bench.ctrl = type(bench.ctrl).model_validate({**bench.ctrl.model_dump(by_alias=True),
+                                                          "control_period_s": control_period_s})
         self.period_s = period = bench.ctrl.control_period_s
         self.codec = codec = CanCodec()
         self.world = bench.make_world(codec)

@@ -4,8 +4,9 @@ Against the REAL vehicle when this machine can give it a private network namespa
 ``unshare``): `snorkel-hil world` and `snorkel-hil vehicle` processes on the udp bus with
 ``--control-period 0.02 --telemetry-hz 50`` (the paper's 100 ms loop would give only 10 Hz), the
 vehicle armed (headless link: no failsafe), the app connected straight to the vehicle's endpoint.
-Otherwise the fake vehicle (station/fake_vehicle.py) at 50 Hz in its own process; the JSON key
-``tui_vehicle`` says which ("real-50hz" / "fake-50hz").  Either way the vehicle's CPU is not
+Otherwise (or with ``SNORKEL_PERF_TUI_SIL=1``) the same vehicle software in the loop
+(hil/vehicle_sil.py: the world in the vehicle's process, no bus) at 50 Hz in its own process; the
+JSON key ``tui_vehicle`` says which ("real-50hz" / "sil-50hz").  Either way the vehicle's CPU is not
 counted; the station app runs headless in the measuring process via ``App.run_test`` with its real
 ``LinkClient``.  Measured over ``budget_s`` (capped at 60 s, set-up included):
 
@@ -83,16 +84,19 @@ async def _measure(vid: str, endpoint: str, seconds: float, warmup_budget_s: flo
     }
 
 
-def _run_fake(budget_s: float) -> dict[str, Any]:
+def _run_sil(budget_s: float) -> dict[str, Any]:
+    """The real vehicle software in the loop (world in its process, no bus) at a 20 ms loop and
+    50 Hz telemetry, in a child process (its CPU is not this process's)."""
     vid = unique_vehicle_id("perf-tui")
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    proc = subprocess.Popen([sys.executable, "-m", "station.fake_vehicle", "--vehicle", vid, "--listen", endpoint,
-                             "--rate", "50", "--armed"], cwd=ROOT, env=env, stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(_snorkel_hil() + ["sil", "--vehicle-id", vid, "--link-listen", endpoint,
+                                              "--control-period", "0.02", "--telemetry-hz", "50"],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         line = proc.stdout.readline() if proc.stdout else ""
-        if "fake vehicle" not in line:
-            raise RuntimeError(f"perf tui: the fake vehicle did not start (exit {proc.poll()})")
+        if not line.startswith("sil vehicle"):
+            err = proc.stderr.read() if proc.stderr and proc.poll() is not None else ""
+            raise RuntimeError(f"perf tui: the SIL vehicle did not start (exit {proc.poll()}): {err[-500:]}")
         seconds = max(3.0, budget_s - 8.0)
         out = asyncio.run(_measure(vid, endpoint, seconds))
     finally:
@@ -103,8 +107,19 @@ def _run_fake(budget_s: float) -> dict[str, Any]:
             proc.kill()
             proc.wait()
     out["tui_telemetry_rate_hz"] = 50.0
-    out["tui_vehicle"] = "fake-50hz"
+    out["tui_vehicle"] = "sil-50hz"
     return out
+
+
+def _snorkel_hil() -> list[str]:
+    """The `snorkel-hil` command next to this interpreter (a program, not a module of another layer)."""
+    import shutil
+
+    exe = Path(sys.executable).parent / "snorkel-hil"
+    found = str(exe) if exe.exists() else shutil.which("snorkel-hil")
+    if not found:
+        raise RuntimeError("perf tui: the snorkel-hil command is not installed next to this Python")
+    return [found]
 
 
 def _run_real(budget_s: float) -> dict[str, Any]:
@@ -160,8 +175,8 @@ def run(budget_s: float = 60.0) -> dict[str, Any]:
     from drivers import netns
 
     budget_s = min(60.0, budget_s)
-    if os.environ.get("SNORKEL_PERF_TUI_FAKE") or not _real_possible():
-        return _run_fake(budget_s)
+    if os.environ.get("SNORKEL_PERF_TUI_SIL") or not _real_possible():
+        return _run_sil(budget_s)
     if netns.in_private_netns():
         return _run_real(budget_s)
     t0 = time.monotonic()
@@ -171,7 +186,7 @@ def run(budget_s: float = 60.0) -> dict[str, Any]:
     r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT, timeout=budget_s + 30)
     line = [ln for ln in r.stdout.splitlines() if ln.startswith("{")]
     if r.returncode != 0 or not line:
-        out = _run_fake(max(10.0, budget_s - (time.monotonic() - t0)))
+        out = _run_sil(max(10.0, budget_s - (time.monotonic() - t0)))
         out["tui_real_vehicle_error"] = (r.stderr.strip().splitlines() or [f"exit {r.returncode}"])[-1]
         return out
     return json.loads(line[-1])

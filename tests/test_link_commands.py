@@ -9,8 +9,9 @@ from hil.errors import LinkError
 pytestmark = pytest.mark.timeout(60)
 
 
-class FakeVehicle:
-    """Applies arm / select_controller; rejects unknown controllers without changing anything."""
+class RecordingHandler:
+    """A command handler for the transport test (not a vehicle: the station is tested against the real
+    one): records what it applied, rejects one made-up case, raises on another."""
 
     def __init__(self):
         self.applied = []
@@ -31,7 +32,7 @@ class FakeVehicle:
 
 @pytest.fixture
 def link():
-    fake = FakeVehicle()
+    fake = RecordingHandler()
     with LinkRig() as rig:
         server = CommandServer(rig.vehicle, rig.vehicle_id, fake.handle)
         client = CommandClient(rig.open("station"), rig.vehicle_id)
