@@ -145,8 +145,7 @@ class FaultScreen(ModalScreen["proto.InjectFault | None"]):
                 yield Label("node")
                 yield Select([(n, n) for n in self.nodes], value=self.nodes[0], allow_blank=False, id="node")
                 yield Label("kind")
-                yield Select([(f"{k}: {m}", k) for k, m in self.kinds], value=self.default_kind, allow_blank=False,
-                             id="kind")
+                yield Select([(k, k) for k, _ in self.kinds], value=self.default_kind, allow_blank=False, id="kind")
                 yield Label("value")
                 yield Input("0", restrict=_FLOAT, id="value")
                 yield Label("duration s")
