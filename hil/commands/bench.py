@@ -1,6 +1,7 @@
 """`snorkel-hil bench`: world, vehicle, tether (and station TUI or a headless recorder) locally.
 
-Headless (`--headless`, what CI and scripts use): the vehicle starts armed on the scenario, the
+Headless (`--headless`, what CI and scripts use): the vehicle starts armed on the scenario (AFSM on
+the scenario's test DOF, PI on the others, unless --controller says otherwise), the
 link failsafe is off, the run is recorded to logs/<UTC start>-<scenario>.mcap (hil/run_log.py:
 telemetry through the tether, the world's truth on its bench-only key, the vehicle's CAN frames,
 run metadata and config files), and the metrics are printed at the end (`--json`: the
@@ -68,6 +69,9 @@ def run(args: argparse.Namespace) -> int:
     elif args.secrets:
         raise ConfigError("--secrets and --insecure: expected one of them, but got both")
     bench = Bench.load(args.scenario, args.controller, args.plant, args.seed)
+    if args.headless and args.controller is None:
+        # the paper's subject: AFSM on the DOF under test (the others hold with PI); `paper` compares all four
+        bench.controllers = {**bench.controllers, bench.scenario.test_dof: "afsm"}
     vid = args.vehicle_id or unique_vehicle_id("bench")
     log = Path(args.log) if args.log else Path("logs") / (
         dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ") + f"-{bench.scenario.name}.mcap")
@@ -99,5 +103,11 @@ def run(args: argparse.Namespace) -> int:
         {"name": "recorder", "pid": os.getpid(), "exit_code": 0 if log_ok else 1, "in_process": True}]
     out["log"] = str(log) if rb.recorder is not None else None
     out["recorded"] = dict(rb.counts)
-    print(json.dumps(out, indent=2) if args.json else metrics_table(out) + f"\nlog: {out['log']}")
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        print(metrics_table(out) + f"\nlog: {out['log']}\n"
+              f"{bench.scenario.test_dof} on {bench.controllers[bench.scenario.test_dof]}; the paper's comparison "
+              "(PI / SM / AFSM / AFSM-AW on each Section 5 experiment): snorkel-hil paper  "
+              "(this run in Rerun: snorkel-hil review " + str(out['log']) + ")")
     return 0 if log_ok else 1
