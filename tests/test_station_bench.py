@@ -90,68 +90,165 @@ def _alive(pid: int, cmdline: str) -> bool:
     return state != "Z" and now == cmdline
 
 
-@pytest.mark.skipif(shutil.which("unshare") is None, reason="needs unshare (util-linux) for a private namespace")
-def test_bench_tui_quits_cleanly_on_a_terminal(tmp_path) -> None:
-    import fcntl
-    import os
-    import select
-    import struct
-    import termios
-    import time
+class Terminal:
+    """`snorkel-hil bench` on a pseudo-terminal of the README's 160x48, read as the operator sees it
+    (pyte: a VT100 screen fed with everything the TUI wrote)."""
 
-    from drivers.link.testing import unique_vehicle_id
-    from hil.transport.bus_run import snorkel_command
+    COLS, ROWS = 160, 48
 
-    vid = unique_vehicle_id("tui-quit")
-    master, slave = os.openpty()
-    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 48, 160, 0, 0))
-    env = dict(os.environ, TERM="xterm-256color", COLUMNS="160", LINES="48")
-    env.pop("SNORKEL_NETNS", None)
-    bench = subprocess.Popen(snorkel_command() + ["bench", "--bus", "udp", "--scenario", "sine-yaw-demo",
-                                                  "--vehicle-id", vid, "--log", str(tmp_path / "bench.mcap")],
-                             stdin=slave, stdout=slave, stderr=slave, env=env, cwd=tmp_path, start_new_session=True)
-    os.close(slave)
-    screen = bytearray()
-    seen: dict[int, str] = {}
+    def __init__(self, argv: list[str], cwd: Path) -> None:
+        import fcntl
+        import os
+        import struct
+        import termios
 
-    def pump(seconds: float) -> None:
+        import pyte
+
+        self.master, slave = os.openpty()
+        fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", self.ROWS, self.COLS, 0, 0))
+        env = dict(os.environ, TERM="xterm-256color", COLUMNS=str(self.COLS), LINES=str(self.ROWS))
+        env.pop("SNORKEL_NETNS", None)
+        self.proc = subprocess.Popen(argv, stdin=slave, stdout=slave, stderr=slave, env=env, cwd=cwd,
+                                     start_new_session=True)
+        os.close(slave)
+        self.screen = pyte.Screen(self.COLS, self.ROWS)
+        self.stream = pyte.ByteStream(self.screen)
+        self.raw = bytearray()
+
+    def pump(self, seconds: float) -> None:
+        import os
+        import select
+        import time
+
         end = time.monotonic() + seconds
         while time.monotonic() < end:
-            r, _, _ = select.select([master], [], [], 0.05)
+            r, _, _ = select.select([self.master], [], [], 0.05)
             if r:
                 try:
-                    chunk = os.read(master, 65536)
+                    chunk = os.read(self.master, 65536)
                 except OSError:   # EIO: the terminal's last writer is gone
                     return
                 if not chunk:
                     return
-                screen.extend(chunk)
+                self.raw.extend(chunk)
+                self.stream.feed(chunk)
+
+    def text(self) -> str:
+        return "\n".join(self.screen.display)
+
+    def wait(self, predicate, timeout_s: float, what: str) -> float:
+        import time
+
+        t0 = time.monotonic()
+        while not predicate(self.text()):
+            if time.monotonic() - t0 > timeout_s:
+                raise AssertionError(f"timed out after {timeout_s}s waiting for {what}; screen:\n{self.text()}")
+            assert self.proc.poll() is None, f"bench exited {self.proc.returncode}:\n{self.text()}"
+            self.pump(0.1)
+        return time.monotonic() - t0
+
+    def press(self, keys: bytes) -> None:
+        import os
+
+        os.write(self.master, keys)
+
+    def close(self) -> None:
+        import os
+
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, 9)
+        os.close(self.master)
+
+
+def node_state(text: str, node: str, node_id: int) -> str | None:
+    """The state cell of ``node``'s row in the nodes table (None when the row is not on screen)."""
+    for line in text.splitlines():
+        cells = line.replace("│", " ").split()
+        if node in cells and f"0x{node_id:02x}" in cells:
+            i = cells.index(f"0x{node_id:02x}")
+            return cells[i + 1] if cells[i - 1] == node else None
+    return None
+
+
+@pytest.mark.skipif(shutil.which("unshare") is None, reason="needs unshare (util-linux) for a private namespace")
+def test_bench_tui_operator_walkthrough_on_a_terminal(tmp_path) -> None:
+    """`snorkel-hil bench` with its TUI, driven as an operator would: arm, the fault dialog's default
+    (silence on the first node), e-stop, quit.  On screen: every reply in the event panel, the node
+    table's ok -> stale/lost -> ok; in the run's MCAP: each command and its reply under
+    snorkel/<id>/station/..., the DBC's node ids, ages >= 0; after quitting: no process left."""
+    import time
+
+    from drivers.can_codec import CanCodec
+    from drivers.link.testing import unique_vehicle_id
+    from drivers.logread import iter_messages
+    from hil.transport.bus_run import snorkel_command
+
+    vid = unique_vehicle_id("tui-walk")
+    log = tmp_path / "bench.mcap"
+    term = Terminal(snorkel_command() + ["bench", "--bus", "udp", "--scenario", "sine-yaw-demo", "--vehicle-id", vid,
+                                         "--log", str(log)], tmp_path)
+    ids = {n: CanCodec().node_id(n) for n in ("gyro", "hmr3000", "pressure", "dvl", "thruster_port",
+                                              "thruster_stbd", "thruster_vfwd", "thruster_vaft")}
+    seen: dict[int, str] = {}
+    marks: dict[str, float] = {}
+
+    def procs() -> None:
+        seen.update({p: c for p, c in _descendants(term.proc.pid).items() if "snorkel-hil" in c or "hil.cli" in c})
 
     try:
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < 60:
-            pump(0.2)
-            seen.update({p: c for p, c in _descendants(bench.pid).items() if "snorkel-hil" in c or "hil.cli" in c})
-            if b"DISARMED" in screen and len(seen) >= 3:
-                break
-            assert bench.poll() is None, bytes(screen[-3000:]).decode(errors="replace")
-        assert b"DISARMED" in screen, f"the TUI never showed the vehicle's mode; started: {seen}"
-        pump(1.0)
-        seen.update({p: c for p, c in _descendants(bench.pid).items() if "snorkel-hil" in c or "hil.cli" in c})
+        term.wait(lambda t: "DISARMED" in t and node_state(t, "gyro", ids["gyro"]) == "ok", 60,
+                  "the vehicle's DISARMED and its nodes")
+        procs()
+        text = term.text()
+        assert all(node_state(text, n, i) == "ok" for n, i in ids.items()), text   # the DBC's ids on screen
+
+        term.press(b"a")
+        term.wait(lambda t: "<- arm: applied" in t and "ARMED " in t, 5, "the arm's reply and ARMED")
+
+        term.press(b"f")
+        term.wait(lambda t: "Inject a fault" in t and "silence" in t, 3, "the fault dialog with its default")
+        term.press(b"\r")
+        term.wait(lambda t: "<- inject_fault(node=gyro, kind=silence" in t, 5, "the fault's reply")
+        assert "REJECTED" not in term.text() and "NO REPLY" not in term.text(), term.text()
+        marks["down_s"] = term.wait(lambda t: node_state(t, "gyro", ids["gyro"]) in ("stale", "lost"), 3,
+                                    "gyro stale or lost")
+        marks["back_s"] = term.wait(lambda t: node_state(t, "gyro", ids["gyro"]) == "ok", 10, "gyro ok again")
+
+        term.press(b"x")
+        term.wait(lambda t: "<- emergency_stop: applied" in t and "DISARMED  emergency stop" in t, 5,
+                  "the e-stop's reply and DISARMED")
+        procs()
         names = sorted(c.split("snorkel-hil", 1)[-1].split()[0] for c in seen.values() if "snorkel-hil" in c)
         assert {"tether", "world", "vehicle"} <= set(names), seen
-        os.write(master, b"q")
+
+        term.press(b"q")
         t_quit = time.monotonic()
-        while bench.poll() is None and time.monotonic() - t_quit < 30:
-            pump(0.2)
-        quit_s = time.monotonic() - t_quit
-        assert bench.poll() is not None, f"bench still running {quit_s:.0f}s after q"
-        pump(0.5)
+        while term.proc.poll() is None and time.monotonic() - t_quit < 30:
+            term.pump(0.2)
+        assert term.proc.poll() is not None, f"bench still running {time.monotonic() - t_quit:.0f}s after q"
+        term.pump(0.5)
     finally:
-        if bench.poll() is None:
-            os.killpg(bench.pid, 9)
-        os.close(master)
+        term.close()
     left = {p: c for p, c in seen.items() if _alive(p, c)}
-    print(f"bench exit {bench.returncode} {quit_s:.2f}s after q; started {sorted(names)}; left over {left}")
+    print(f"bench exit {term.proc.returncode}; gyro down after {marks.get('down_s', -1):.2f} s, back after "
+          f"{marks.get('back_s', -1):.2f} s; started {sorted(names)}; left over {left}")
     assert not left, f"processes left after quitting the TUI: {left}"
-    assert bench.returncode == 0, bytes(screen[-2000:]).decode(errors="replace")
+    assert term.proc.returncode == 0, bytes(term.raw[-2000:]).decode(errors="replace")
+
+    cmds, replies, events, bad_nodes, nodes_seen = [], [], [], [], 0
+    for m in iter_messages(log):
+        kind = m.topic.removeprefix(f"snorkel/{vid}/")
+        if kind == "station/cmd":
+            cmds.append(m.message)
+        elif kind == "station/reply":
+            replies.append(m.message)
+        elif kind == "events":
+            events.append(m.message.text)
+        elif kind == "nodes":
+            nodes_seen += 1
+            bad_nodes += [(n.name, n.node_id, n.heartbeat_age_s) for n in m.message.nodes
+                          if n.node_id != ids[n.name] or n.heartbeat_age_s < 0]
+    assert [c.WhichOneof("kind") for c in cmds] == ["arm", "inject_fault", "emergency_stop"], cmds
+    assert [r.id for r in replies] == [c.id for c in cmds] and all(r.applied for r in replies), replies
+    assert any("inject_fault silence on gyro: applied" in e for e in events), events
+    assert nodes_seen > 50 and not bad_nodes, bad_nodes[:5]

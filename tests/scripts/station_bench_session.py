@@ -81,7 +81,8 @@ async def session(vid: str, tether_ep: str, ctl_port: int, log_dir: Path) -> Non
     APP.append(app)
     async with app.run_test(size=(160, 48)) as pilot:
         m = app.model
-        await until(pilot, lambda: m.link_up() and m.mode is not None and m.control is not None, 30, "link up")
+        await until(pilot, lambda: m.link_up() and m.mode is not None and m.control is not None
+                    and m.description is not None, 30, "link up and the vehicle described")
         out["mode_at_start"] = m.mode.mode
         out["banner_at_start"] = bool(app.query_one(LinkBanner).display)
 
