@@ -193,6 +193,7 @@ class VehicleLink:
         return {"dofs": list(v.pilot.channels), "controllers": list(CONTROLLERS),
                 "shapes": list(operator.SHAPES), "scenarios": C.scenario_names(),
                 "thrust_max_N": float(v.pilot.alloc.thrust_max_N), "thrusters": list(NAMES),
+                "while_disarmed": "refs held, scenario clock waits",   # hil/vehicle.py VehicleSoftware.step
                 "dof_thrusters": {d: [NAMES[i] for i in ix] for d, ix in DOF_THRUSTERS.items()},
                 "presets": [{"name": n, "dof": operator.PRESETS[n][0], "label": label}
                             for n, label in operator.PRESET_LABELS.items()],

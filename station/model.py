@@ -65,6 +65,7 @@ class VehicleDescription:
     nodes: tuple[NodeInfo, ...] = ()
     thrusters: tuple[str, ...] = ()
     thrust_max_N: float = math.nan
+    while_disarmed: str = ""     # what the vehicle does with its references while disarmed
 
     @staticmethod
     def from_config(cfg: dict) -> "VehicleDescription | None":
@@ -77,7 +78,7 @@ class VehicleDescription:
             tuple(v.get("scenarios", ())),
             tuple(PresetInfo(p["name"], p["dof"], p.get("label", "")) for p in v.get("presets", ())),
             tuple(NodeInfo(n["name"], int(n["node_id"]), float(n["heartbeat_period_s"])) for n in v.get("nodes", ())),
-            tuple(v.get("thrusters", ())), float(v.get("thrust_max_N", math.nan)))
+            tuple(v.get("thrusters", ())), float(v.get("thrust_max_N", math.nan)), str(v.get("while_disarmed", "")))
 
 
 def to_display(dof: str, value: float) -> float:
@@ -104,6 +105,7 @@ class DofView:
     t: tuple[float, ...] = ()
     ref_series: tuple[float, ...] = ()
     meas_series: tuple[float, ...] = ()
+    note: str = ""     # while disarmed: the vehicle's word on its references (VehicleDescription.while_disarmed)
 
 
 @dataclass(frozen=True)
@@ -350,10 +352,12 @@ class VehicleModel:
         ts = tuple(tt[i] - t0 for i in reversed(idx))
         ref = tuple(rr[i] for i in reversed(idx))
         meas = tuple(mm[i] for i in reversed(idx))
+        d, mode = self.description, self.mode
+        note = d.while_disarmed if d is not None and mode is not None and mode.mode == "disarmed" else ""
         return DofView(
             dof, dc.controller or "-", to_display(dof, dc.reference_position), to_display(dof, dc.measured_position),
             to_display(dof, dc.position_error), dc.tau_demand, dc.tau_applied, dc.saturated,
-            dc.theta_f_norm, dc.g_hat, ts, ref, meas,
+            dc.theta_f_norm, dc.g_hat, ts, ref, meas, note,
         )
 
     def controller_of(self, dof: str) -> str:

@@ -108,10 +108,15 @@ async def operator_session(rig: SilRig, tmp_path) -> dict:
         await pilot.pause(1.0)
         assert all(abs(d.position_error) < 1e-9 and not d.saturated for d in m.control.dofs)
         assert not any(t.saturated for t in m.thrusters.thrusters)
+        # ... and the screen says so, in the vehicle's words (its snapshot)
+        assert m.description.while_disarmed and all(m.description.while_disarmed in str(p.border_subtitle)
+                                                    for p in app.query("DofPanel"))
 
         await pilot.press("a")
         await until(pilot, lambda: m.mode.mode == "armed", 3, "armed in telemetry")
         seen["arm"] = await reply_on_screen(pilot, app, "<- arm")
+        await pilot.pause(0.2)
+        assert not any(m.description.while_disarmed in str(p.border_subtitle) for p in app.query("DofPanel"))
 
         await pilot.press("3", "c")
         await pick(pilot, "afsm")

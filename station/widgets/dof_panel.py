@@ -38,8 +38,9 @@ class DofPanel(Vertical):
             return
         pos, _vel = DOF_UNITS[self.dof]
         ctl = view.controller.upper()
-        if self.border_subtitle != ctl:   # setting it always repaints the whole panel, plot included
-            self.border_subtitle = ctl
+        subtitle = f"{ctl} · {view.note}" if view.note else ctl   # disarmed: what the vehicle does with the refs
+        if self.border_subtitle != subtitle:   # setting it always repaints the whole panel, plot included
+            self.border_subtitle = subtitle
         self.set_class(view.saturated, "-saturated")
         spec = "+.1f" if pos == "deg" else "+.3f"
         line1 = (f"[b]{ctl:<7}[/b] ref {fmt(view.reference, spec)}  meas {fmt(view.measured, spec)}  "
