@@ -93,3 +93,21 @@ def test_sil_screen_data_is_the_vehicles_and_deterministic() -> None:
     assert rows["gyro"].state in ("stale", "lost") and rows["gyro"].heartbeat_age_s >= 1.0
     d = sil_model("disarmed")
     assert all(abs(c.position_error) < 1e-12 and not c.saturated for c in d.control.dofs)
+
+
+def test_thruster_rows_pair_the_commanded_thrust_with_the_nodes_answer_to_it() -> None:
+    """A thrusters row is one instant: the demanded propeller speed the node reports is its law applied
+    to the thrust in the same row (up to the DBC's quantisation), also at the arm and while the depth
+    controller alternates signs (paper-5.3: a one-period lag gave 0 rad/s beside 1.71 N)."""
+    rows = []
+    with SilVehicle(unique_vehicle_id("rows"), f"tcp/127.0.0.1:{free_port()}", scenario="paper-5.3-square",
+                    seed=1) as sil:
+        sil.link.tap = lambda kind, msg: rows.extend(msg.thrusters) if kind == "thrusters" else None
+        sil.step(10)
+        assert sil.link._handle(proto.Command(id="rows-arm", arm=proto.Arm()))[0]
+        sil.step(200)
+        law = sil.vehicle.pilot.alloc.speed_setpoint
+    moving = [t for t in rows if abs(t.thrust_setpoint_N) > 0.5]
+    assert len(moving) > 100
+    worst = max(abs(law(t.thrust_setpoint_N) - t.prop_speed_setpoint_rad_s) for t in moving)
+    assert worst < 5.0, worst   # quantisation only; the lag was ~100 rad/s
