@@ -116,6 +116,7 @@ class VehicleSoftware:
         self._last_t_s = t_s
         self.scenario_time_s = t_s - self._held_s
         cs = self.pilot.step(self.scenario_time_s, self.inputs.sensors)
+        cs.t_s = t_s   # the record's time is the control instant, not the references' clock
         if self.mode == "disarmed":
             self._hold_references(cs)
         sp = cs.setpoints_N
