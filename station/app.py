@@ -250,6 +250,8 @@ class StationApp(App[None]):
             self.model.log("error", "station", f"{what}: the vehicle has not described itself yet "
                                                "(no late-joiner snapshot received)")
         return d
+
+    def on_rtt_measured(self, msg: RttMeasured) -> None:
         self.model.set_rtt(msg.rtt_ms)
 
     def on_recording_changed(self, msg: RecordingChanged) -> None:
