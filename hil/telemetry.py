@@ -36,17 +36,14 @@ def vehicle_messages(vehicle: Any, out: Any, k: int, n_steps: int, sim_time_s: f
     state = T.VehicleState(stamp_ns=stamp, sim_time_s=sim_time_s, u_m_s=s.surge_m_s, v_m_s=s.sway_m_s,
                            w_m_s=s.heave_velocity_m_s, r_rad_s=s.yaw_rate_rad_s, depth_m=s.depth_m,
                            heading_rad=s.heading_rad, yaw_unwrapped_rad=cs.positions["yaw"])
-    # one row = one instant of the thruster: the node's status frames received at this step answer the
-    # setpoints sent the step before, so the row carries those (not this step's, one period newer than
-    # the propeller speeds beside them: "0 rad/s demanded beside 1.71 N commanded" on the first step)
+    # thrust_setpoint_N: this step's command (the log's contract, station/log_metrics.py); the node's
+    # prop speeds beside it are its last status, which answers the command of the step before
     th = T.Thrusters(stamp_ns=stamp, sim_time_s=sim_time_s)
-    sent = v.previous_setpoints_N
-    sent_at_limit = alloc.saturated(sent)
     for i, n in enumerate(NAMES):
         st = v.inputs.thrusters[i]
-        th.thrusters.add(name=n, thrust_setpoint_N=sent[i], prop_speed_rad_s=st.prop_speed_rad_s,
+        th.thrusters.add(name=n, thrust_setpoint_N=out.setpoints_N[i], prop_speed_rad_s=st.prop_speed_rad_s,
                          prop_speed_setpoint_rad_s=st.prop_speed_setpoint_rad_s, current_A=st.current_A,
-                         saturated=sent_at_limit[i], fault_bits=st.fault_bits)
+                         saturated=at_limit[i], fault_bits=st.fault_bits)
     nh = T.NodeHealth(stamp_ns=stamp, sim_time_s=sim_time_s)
     now = v.health_now_s   # the clock the heartbeats were stamped on (simulated in lockstep, wall otherwise)
     for n, state_name in out.node_states.items():

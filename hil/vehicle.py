@@ -43,9 +43,6 @@ class VehicleSoftware:
         self.scenario_time_s = 0.0                 # the references' clock: stands still while disarmed
         self._held_s = 0.0                         # time spent disarmed (not in the scenario's clock)
         self._last_t_s: float | None = None
-        # the setpoints of the step before: what the thruster nodes' status frames of this step answer to
-        self.previous_setpoints_N: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
-        self._sent_N: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
         self.health = health
         self.safe = SafeState()
         self.mode = mode
@@ -132,7 +129,6 @@ class VehicleSoftware:
             else:
                 sp = (0.0, 0.0, sp[2], sp[3])
         cs.setpoints_N = sp
-        self.previous_setpoints_N, self._sent_N = self._sent_N, sp
         return VehicleOutput(cs, sp, self.safe, states)
 
     def _hold_references(self, cs) -> None:

@@ -95,19 +95,22 @@ def test_sil_screen_data_is_the_vehicles_and_deterministic() -> None:
     assert all(abs(c.position_error) < 1e-12 and not c.saturated for c in d.control.dofs)
 
 
-def test_thruster_rows_pair_the_commanded_thrust_with_the_nodes_answer_to_it() -> None:
-    """A thrusters row is one instant: the demanded propeller speed the node reports is its law applied
-    to the thrust in the same row (up to the DBC's quantisation), also at the arm and while the depth
-    controller alternates signs (paper-5.3: a one-period lag gave 0 rad/s beside 1.71 N)."""
+def test_thruster_node_speeds_answer_the_command_one_control_period_before() -> None:
+    """What the thrusters table says (docs/station.md): `cmd N` is this step's command, the node's
+    demanded speed beside it its last status, which answers the command of the step before: the node's
+    law applied to the previous row's thrust gives it (up to the DBC's quantisation), also at the arm
+    and while the depth controller alternates signs (paper-5.3: "0 rad/s beside 1.71 N")."""
     rows = []
     with SilVehicle(unique_vehicle_id("rows"), f"tcp/127.0.0.1:{free_port()}", scenario="paper-5.3-square",
                     seed=1) as sil:
-        sil.link.tap = lambda kind, msg: rows.extend(msg.thrusters) if kind == "thrusters" else None
+        sil.link.tap = lambda kind, msg: rows.append(list(msg.thrusters)) if kind == "thrusters" else None
         sil.step(10)
         assert sil.link._handle(proto.Command(id="rows-arm", arm=proto.Arm()))[0]
         sil.step(200)
         law = sil.vehicle.pilot.alloc.speed_setpoint
-    moving = [t for t in rows if abs(t.thrust_setpoint_N) > 0.5]
-    assert len(moving) > 100
-    worst = max(abs(law(t.thrust_setpoint_N) - t.prop_speed_setpoint_rad_s) for t in moving)
-    assert worst < 5.0, worst   # quantisation only; the lag was ~100 rad/s
+    pairs = [(a, b) for prev, now in zip(rows, rows[1:]) for a, b in zip(prev, now) if abs(a.thrust_setpoint_N) > 0.5]
+    assert len(pairs) > 100
+    answered = max(abs(law(a.thrust_setpoint_N) - b.prop_speed_setpoint_rad_s) for a, b in pairs)
+    same_row = max(abs(law(b.thrust_setpoint_N) - b.prop_speed_setpoint_rad_s) for a, b in pairs)
+    assert answered < 5.0, answered     # quantisation only
+    assert same_row > 50.0, same_row    # not the same instant: the table must say which is which
