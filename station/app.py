@@ -39,7 +39,7 @@ from station.link_client import (
     CommandDone, CommandSent, LinkClient, LinkFailed, PresenceChanged, RecordingChanged, RttMeasured,
     TelemetryBatch, VehicleDescribed,
 )
-from station.model import DOF_UNITS, DOFS, LinkView, VehicleDescription, VehicleModel
+from station.model import LinkView, VehicleDescription, VehicleModel, dof_units
 from station.widgets.banner import LinkBanner
 from station.widgets.dialogs import ConfirmScreen, FaultScreen, HelpScreen, PickScreen, ReferenceScreen
 from station.widgets.dof_panel import DofPanel
@@ -131,7 +131,9 @@ class StationApp(App[None]):
         yield Static(f" snorkel-hil station   vehicle [b]{self.vehicle_id}[/b]", id="titlebar")
         yield LinkBanner(id="banner")
         with Horizontal(id="dofs"):
-            for dof in DOFS:
+            # the vehicle's DOFs (its snapshot); mounted when it describes itself, if not known yet
+            d = self.model.description
+            for dof in d.dofs if d is not None else ():
                 yield DofPanel(dof)
         with Horizontal(id="status"):
             yield ThrustersTable(id="thrusters")
@@ -180,6 +182,8 @@ class StationApp(App[None]):
         m = self.model
         plot = self.redraws % self.plot_every == 0
         for panel in self._w_panels:
+            if not panel.is_mounted:   # mounted after the vehicle described its DOFs: next redraw
+                continue
             view = m.dof_view(panel.dof, max_points=self.plot_points if plot else 0)
             panel.view = view
             if plot:
@@ -242,6 +246,15 @@ class StationApp(App[None]):
 
     def on_vehicle_described(self, msg: VehicleDescribed) -> None:
         self.model.describe(msg.description)
+        shown = [p.dof for p in self._w_panels]
+        if shown != list(msg.description.dofs):   # the panels are the vehicle's DOFs, in its order
+            box = self.query_one("#dofs", Horizontal)
+            box.remove_children()
+            self._w_panels = [DofPanel(d) for d in msg.description.dofs]
+            box.mount(*self._w_panels)
+            if self.selected_dof not in msg.description.dofs and msg.description.dofs:
+                self.selected_dof = msg.description.dofs[-1]
+            self.call_after_refresh(self.watch_selected_dof, self.selected_dof)
 
     def _described(self, what: str) -> VehicleDescription | None:
         """The vehicle's description, or None (and one line saying why ``what`` cannot be offered)."""
@@ -287,6 +300,9 @@ class StationApp(App[None]):
         self.push_screen(ConfirmScreen("Re-arm the vehicle after failsafe? Thrusters will run."), done)
 
     def action_select_dof(self, dof: str) -> None:
+        if dof not in (p.dof for p in self._w_panels):
+            self.model.log("error", "station", f"the vehicle has no DOF {dof!r}")
+            return
         self.selected_dof = dof
 
     def action_controller(self) -> None:
@@ -312,7 +328,7 @@ class StationApp(App[None]):
 
         d = self._described("reference")
         if d is not None:
-            self.push_screen(ReferenceScreen(dof, DOF_UNITS[dof][0], d.shapes), done)
+            self.push_screen(ReferenceScreen(dof, dof_units(dof)[0], d.shapes), done)
 
     def action_preset(self) -> None:
         d = self._described("preset")

@@ -23,11 +23,14 @@ from google.protobuf.message import Message
 
 from drivers import proto
 
-#: The DOF panels of the layout (station.tcss); what the vehicle controls comes from its snapshot
-#: (``VehicleDescription.dofs``), and a DOF the vehicle does not report shows "-".
-DOFS: tuple[str, ...] = ("surge", "heave", "yaw")
-#: Units of each DOF's position / velocity as shown (SI on the link, degrees for yaw on screen).
-DOF_UNITS: dict[str, tuple[str, str]] = {"surge": ("m", "m/s"), "heave": ("m", "m/s"), "yaw": ("deg", "deg/s")}
+#: How the station shows a DOF's position / velocity (SI on the link; yaw in degrees on screen). Which
+#: DOFs there are comes from the vehicle (``VehicleDescription.dofs``); a name not listed here is
+#: shown in SI.
+DISPLAY_UNITS: dict[str, tuple[str, str]] = {"surge": ("m", "m/s"), "heave": ("m", "m/s"), "yaw": ("deg", "deg/s")}
+
+
+def dof_units(dof: str) -> tuple[str, str]:
+    return DISPLAY_UNITS.get(dof, ("SI", "SI/s"))
 #: Telemetry older than this marks the link down even while the presence token is alive.
 TELEMETRY_STALE_S = 0.6
 #: Seconds of history kept per DOF for the plots.
@@ -193,7 +196,7 @@ class VehicleModel:
         self.log_file = ""
         self.events: deque[EventLine] = deque(maxlen=max_events)
         self.event_seq = 0             # bumps on every new event line (widgets redraw on change)
-        self._traces = {d: _Trace() for d in DOFS}
+        self._traces: dict[str, _Trace] = {}   # per DOF the vehicle reports, created on its first sample
         self._steps: deque[int] = deque(maxlen=200)
         self._node_states: dict[str, str] = {}
         self.description: VehicleDescription | None = None   # from the vehicle's snapshot
@@ -229,7 +232,7 @@ class VehicleModel:
         for dc in msg.dofs:
             tr = self._traces.get(dc.dof)
             if tr is None:
-                continue
+                tr = self._traces[dc.dof] = _Trace()
             if prev is not None and msg.sim_time_s < (tr.t[-1] if tr.t else -math.inf):
                 tr.t.clear(); tr.ref.clear(); tr.meas.clear()   # vehicle restarted its clock
             tr.t.append(msg.sim_time_s)

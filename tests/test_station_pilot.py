@@ -99,6 +99,8 @@ async def operator_session(rig: SilRig, tmp_path) -> dict:
         await until(pilot, lambda: m.link_up() and m.mode is not None and m.control is not None
                     and m.nodes is not None and m.description is not None, 15, "link up and the vehicle described")
         assert m.mode.mode == "disarmed" and not app.query_one(LinkBanner).display
+        # the DOF panels are the vehicle's DOFs, in its order (its snapshot), not a station list
+        await until(pilot, lambda: [p.dof for p in app.query("DofPanel")] == list(m.description.dofs), 2, "panels")
         # the RTT comes from the late-joiner query every second, before any command was sent
         await until(pilot, lambda: not math.isnan(m.rtt_ms), 3, "RTT from the config query")
         # node table: the DBC's ids, ages >= 0 on the vehicle's one clock

@@ -8,7 +8,7 @@ from textual.containers import Vertical
 from textual.reactive import reactive
 from textual.widgets import Static
 
-from station.model import DOF_UNITS, DofView
+from station.model import DofView, dof_units
 from station.widgets.plot import MEAS_STYLE, REF_STYLE, BraillePlot
 
 
@@ -36,7 +36,7 @@ class DofPanel(Vertical):
     def watch_view(self, view: DofView | None) -> None:
         if view is None:
             return
-        pos, _vel = DOF_UNITS[self.dof]
+        pos, _vel = dof_units(self.dof)
         ctl = view.controller.upper()
         subtitle = f"{ctl} · {view.note}" if view.note else ctl   # disarmed: what the vehicle does with the refs
         if self.border_subtitle != subtitle:   # setting it always repaints the whole panel, plot included
