@@ -77,7 +77,60 @@ def rig_sigstop(params: dict, tmp: Path) -> dict:
         pair.stop()
 
 
-RIGS = {"sigstop": rig_sigstop}
+def rig_late_syncs(params: dict, tmp: Path) -> dict:
+    """Short SIGSTOPs of the *world* (longer than the vehicle's 1.5-period timer, shorter than its
+    stall threshold): each SYNC then comes after the vehicle ran that step on its timer.  A third
+    listener records, for every THR_SETPOINT_PORT, its step minus the newest SYNC step."""
+    from drivers.bus import open_bus
+    from drivers.can_codec import CanCodec, FrameError
+
+    codec = CanCodec()
+    scen = short_scenario("paper-5.1-square", tmp, params["duration_s"], name="late-syncs-realtime")
+    pair = Pair(scen, "yaw=afsm", "realtime", tmp)
+    bus = open_bus(TRANSPORT, port=pair.port)
+    lead: list = []
+    done = threading.Event()
+    sync_id, sp_id = codec.frame_id("SYNC"), codec.frame_id("THR_SETPOINT_PORT")
+
+    def listen():
+        sync = None
+        while not done.is_set():
+            m = bus.recv(0.1)
+            if m is None or m.is_extended_id or m.arbitration_id not in (sync_id, sp_id):
+                continue
+            try:
+                name, sig = codec.decode(m.arbitration_id, bytes(m.data))
+            except FrameError:
+                continue
+            if name == "SYNC":
+                sync = int(sig["step"]) & 0xFFFF
+            elif sync is not None:
+                lead.append((time.monotonic(), ((int(sig["step"]) - sync + 0x8000) & 0xFFFF) - 0x8000))
+
+    th = threading.Thread(target=listen, daemon=True)
+    th.start()
+    try:
+        t_start = time.monotonic()
+        while not lead and time.monotonic() - t_start < 20:
+            time.sleep(0.05)
+        time.sleep(2.0)
+        for _ in range(params["late"]):
+            pair.procs["world"].send_signal(signal.SIGSTOP)
+            time.sleep(params["stopped_s"])
+            pair.procs["world"].send_signal(signal.SIGCONT)
+            time.sleep(0.7)
+        t_end = time.monotonic()
+        rcs = pair.wait(params["duration_s"] + 30)
+        done.set()
+        th.join(2)
+        return {"rc": rcs, "t_end": t_end, "lead": lead, "stderr": {s: pair.stderr(s) for s in pair.procs}}
+    finally:
+        done.set()
+        bus.shutdown()
+        pair.stop()
+
+
+RIGS = {"sigstop": rig_sigstop, "late_syncs": rig_late_syncs}
 
 
 _RUN: dict = {}
@@ -151,6 +204,24 @@ def test_sigstop_vehicle_notices_gap_and_resumes(record_property):
     record_property("vehicle_events", json.dumps(ev))
     assert any("stalled" in e for e in ev), ev
     assert r["stats"]["vehicle"]["steps"] == 240
+
+
+@pytest.mark.hil
+@needs_bus
+def test_vehicle_stays_on_the_worlds_step_when_syncs_come_late(record_property):
+    """A slow world (a loaded machine) sends a SYNC after the vehicle ran that step on its timer: the
+    vehicle must not run it again (it did, one step ahead of the world for good at each late SYNC,
+    and after three the delayed-data check marked every sensor `fault`: issue 9)."""
+    say_transport(record_property)
+    r = rig(__file__, "late_syncs", {"duration_s": 14.0, "late": 6, "stopped_s": 0.25}, timeout=120)
+    assert r["rc"] == {"vehicle": 0, "world": 0}, r["stderr"]
+    start = sorted(d for t, d in r["lead"][:40])[20]
+    after = sorted(d for t, d in r["lead"] if t > r["t_end"] + 0.5)
+    record_property("setpoint_step_minus_sync_step", json.dumps({"start": start, "end": sorted(set(after))}))
+    print("setpoint step - SYNC step: start", start, "end", sorted(set(after)))
+    assert after, "setpoints after the late SYNCs"
+    # the same lead as at the start (a timer step before a late SYNC leads by one for a moment: median)
+    assert after[len(after) // 2] == start, (start, sorted(set(after)))
 
 
 if __name__ == "__main__":

@@ -43,6 +43,11 @@ def _drain(port: FramePort, budget_s: float = 0.5) -> int:
     return n
 
 
+def already_run(sync_k: int, k: int) -> bool:
+    """Is SYNC step ``sync_k`` one this loop, now at step ``k`` (the next it will run), has run?"""
+    return 0 < ((k - sync_k) & 0xFFFF) < 0x8000
+
+
 def run_vehicle(bench, port: FramePort, clock: str, n_steps: int, silent_s: float = 1.0, stop=lambda: False,
                 on_step=None, link=None):
     """Returns (RunRecord with the control half, stats)."""
@@ -104,6 +109,12 @@ def run_vehicle(bench, port: FramePort, clock: str, n_steps: int, silent_s: floa
                 started = True
                 need = int(sig["frames_in_step"])
                 sync_k = int(sig["step"])
+                if clock == "realtime" and already_run(sync_k, k):
+                    # a late SYNC (a slow world) for a step this loop already ran on its timer, on the
+                    # data it had: take its frames, do not run that step again.  Running it again put the
+                    # vehicle one step ahead of the world at every late SYNC, for good, until the
+                    # delayed-data check marked every sensor `fault` (issue 9, a loaded machine).
+                    need, count = None, 0
                 if clock == "realtime" and sync_k > k and last_cs is not None:
                     # the world is ahead (stall, lost frames): the steps in between had no control
                     for j in range(k, min(sync_k, n_steps)):
