@@ -84,7 +84,7 @@ class SilVehicle:
             self.k, self.out = k + 1, out
         return self.out
 
-    def start(self, rate: float = 1.0) -> "SilVehicle":
+    def start(self, rate: float = 1.0) -> SilVehicle:
         """Step in a thread at ``rate`` x real time (a failure is kept in ``failure``; ``check()``)."""
         def run() -> None:
             t0 = time.monotonic()
@@ -116,7 +116,7 @@ class SilVehicle:
             pass
         self.link.close()
 
-    def __enter__(self) -> "SilVehicle":
+    def __enter__(self) -> SilVehicle:
         return self
 
     def __exit__(self, *_exc: object) -> None:
