@@ -263,6 +263,9 @@ class ReferenceSpec(Frozen):
     offset: Finite
     frequency_hz: NonNeg = 0.0
     start_s: NonNeg = 0.0
+    # "propulsion": position reference integrated from a velocity reference saturated to the
+    # thrusters' capability (Section 5.3's remedy, hil/reference.py); "none": Table 5's filter only
+    velocity_limit: Literal["none", "propulsion"] = "none"
 
 
 def parse_reference(dof: str, raw: dict[str, Any]) -> ReferenceSpec:
@@ -270,6 +273,7 @@ def parse_reference(dof: str, raw: dict[str, Any]) -> ReferenceSpec:
     shape = raw.pop("shape", None)
     freq = raw.pop("frequency_hz", 0.0)
     start = raw.pop("start_s", 0.0)
+    limit = raw.pop("velocity_limit", "none")
     amp_keys = [k for k in raw if k.startswith("amplitude_")]
     off_keys = [k for k in raw if k.startswith("offset_")]
     if len(amp_keys) != 1:
@@ -278,6 +282,10 @@ def parse_reference(dof: str, raw: dict[str, Any]) -> ReferenceSpec:
     if unit not in UNITS[dof]:
         raise ValueError(f"unit '{unit}' of {amp_keys[0]} is not one of {list(UNITS[dof])} for {dof}")
     kind, factor = UNITS[dof][unit]
+    if limit not in ("none", "propulsion"):
+        raise ValueError(f"velocity_limit must be 'none' or 'propulsion', got {limit!r}")
+    if limit != "none" and kind != "position":
+        raise ValueError(f"velocity_limit applies to position references, not to {amp_keys[0]}")
     off_key = f"offset_{unit}"
     if off_keys and off_keys != [off_key]:
         raise ValueError(f"offset key must be '{off_key}' to match {amp_keys[0]}, got {off_keys}")
@@ -285,7 +293,8 @@ def parse_reference(dof: str, raw: dict[str, Any]) -> ReferenceSpec:
     if extra:
         raise ValueError(f"unknown keys {sorted(extra)}")
     return ReferenceSpec(shape=shape, kind=kind, amplitude=float(raw[amp_keys[0]]) * factor,
-                         offset=float(raw.get(off_key, 0.0)) * factor, frequency_hz=freq, start_s=start)
+                         offset=float(raw.get(off_key, 0.0)) * factor, frequency_hz=freq, start_s=start,
+                         velocity_limit=limit)
 
 
 class Conditions(Frozen):

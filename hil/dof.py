@@ -14,6 +14,7 @@ from hil.controllers import DofOutput, make
 from hil.controllers.base import DofController
 from hil.controllers.context import ControllerContext
 from hil.angles import wrap_angle
+from hil.nominal import nominal_dof
 from hil.reference import ReferenceGenerator, ReferencePoint
 
 
@@ -28,7 +29,7 @@ class DofChannel:
         self.active = controller
         self._get(controller)
         self.reference = ReferenceGenerator(spec, ctx.cfg.reference_model[f"{dof}_time_constant_s"], self.dt,
-                                            initial_position)
+                                            initial_position, nominal_dof(ctx.nominal, dof))
         self.bump_offset_si = 0.0
         self._bump_decay = math.exp(-self.dt / ctx.cfg.bumpless_time_constant_s)
         self._pending_switch: str | None = None
@@ -57,7 +58,7 @@ class DofChannel:
                tau_max_si: float) -> tuple[float, DofOutput, ReferencePoint]:
         """Demand (N or N m, before allocation limits) at control instant t_s."""
         reference = self.reference
-        ref = reference.step(t_s)
+        ref = reference.step(t_s, tau_max_si)
         e = position - ref.x_d
         if self.angular and reference.is_position:      # position_from_heading
             e = wrap_angle(e)

@@ -52,9 +52,13 @@ def run_all(plant: str | None = None, seed: int | None = None, workers: int | No
 def findings(experiments: list[dict]) -> list[dict]:
     """The findings as checked (issue 2), comparing afsm with pi and sm; afsm-aw with pi in 5.2.
 
-    Each has `ratio`, the number that decides it: afsm / min(pi, sm) (holds if <= 1.05 for the
-    5.1 velocity error, < 1 for position errors), afsm-aw / pi (< 1), and for the reported 5.2
-    winner pi / min(sm, afsm) (< 1 if pi wins, as the paper found)."""
+    Each has `ratio`, the number that decides it, and `measure`, the metric it is taken on:
+    afsm / min(pi, sm) (holds if <= 1.05 for the 5.1 velocity error, < 1 for position errors),
+    afsm-aw / pi (< 1), and for the reported 5.2 winner pi / min(sm, afsm) (< 1 if pi wins, as the
+    paper found). The 5.1 position findings are decided as the paper measured them (Section 5.1:
+    the integral of the measured rate against the integral of the reference,
+    `position_error_measured`); `truth_ratio` beside them is the same ratio against the true yaw
+    angle, which also carries the gyro's residual-bias drift no controller can see (issue 15)."""
     by = {e["id"]: e["controllers"] for e in experiments}
     out = []
 
@@ -65,41 +69,57 @@ def findings(experiments: list[dict]) -> list[dict]:
         best = min(m(exp, "pi", "yaw", "velocity_error"), m(exp, "sm", "yaw", "velocity_error"))
         v = m(exp, "afsm", "yaw", "velocity_error")
         out.append({"experiment": exp, "claim": "afsm yaw.velocity_error within 5 % of min(pi, sm)",
-                    "holds": v <= 1.05 * best, "ratio": v / best, "ratio_limit": 1.05, "values": {"afsm": v, "best_of_pi_sm": best}})
-        p = {c: m(exp, c, "yaw", "position_error") for c in ("pi", "sm", "afsm")}
+                    "measure": "yaw.velocity_error", "holds": v <= 1.05 * best, "ratio": v / best, "ratio_limit": 1.05,
+                    "values": {"afsm": v, "best_of_pi_sm": best}})
+        p = {c: m(exp, c, "yaw", "position_error_measured") for c in ("pi", "sm", "afsm")}
+        pt = {c: m(exp, c, "yaw", "position_error") for c in ("pi", "sm", "afsm")}
         out.append({"experiment": exp, "claim": "afsm yaw.position_error strictly smaller than pi and sm",
-                    "holds": p["afsm"] < p["pi"] and p["afsm"] < p["sm"], "ratio": p["afsm"] / min(p["pi"], p["sm"]), "ratio_limit": 1.0,
-                    "values": p})
+                    "measure": "yaw.position_error_measured", "holds": p["afsm"] < p["pi"] and p["afsm"] < p["sm"],
+                    "ratio": p["afsm"] / min(p["pi"], p["sm"]), "ratio_limit": 1.0, "values": p,
+                    "truth_ratio": pt["afsm"] / min(pt["pi"], pt["sm"]), "truth_values": pt})
     exp = "paper-5.3-square"
     p = {c: m(exp, c, "heave", "position_error") for c in ("pi", "sm", "afsm")}
     out.append({"experiment": exp, "claim": "afsm heave.position_error strictly smaller than pi and sm",
-                "holds": p["afsm"] < p["pi"] and p["afsm"] < p["sm"], "ratio": p["afsm"] / min(p["pi"], p["sm"]), "ratio_limit": 1.0,
-                "values": p})
+                "measure": "heave.position_error", "holds": p["afsm"] < p["pi"] and p["afsm"] < p["sm"],
+                "ratio": p["afsm"] / min(p["pi"], p["sm"]), "ratio_limit": 1.0, "values": p})
     for exp in ("paper-5.2-square", "paper-5.2-triangle"):
         p = {c: m(exp, c, "yaw", "position_error") for c in CONTROLLERS}
         winner = min(("pi", "sm", "afsm"), key=lambda c: p[c])
         out.append({"experiment": exp, "claim": "pi has the smallest yaw.position_error of pi/sm/afsm (as the paper found)",
-                    "holds": winner == "pi", "reported_only": True, "winner": winner,
+                    "measure": "yaw.position_error", "holds": winner == "pi", "reported_only": True, "winner": winner,
                     "ratio": p["pi"] / min(p["sm"], p["afsm"]), "ratio_limit": 1.0, "values": p})
         out.append({"experiment": exp, "claim": "afsm-aw yaw.position_error below pi's",
-                    "holds": p["afsm-aw"] < p["pi"], "ratio": p["afsm-aw"] / p["pi"], "ratio_limit": 1.0,
-                    "values": {"afsm-aw": p["afsm-aw"], "pi": p["pi"]}})
+                    "measure": "yaw.position_error", "holds": p["afsm-aw"] < p["pi"], "ratio": p["afsm-aw"] / p["pi"],
+                    "ratio_limit": 1.0, "values": {"afsm-aw": p["afsm-aw"], "pi": p["pi"]}})
     return out
 
 
 def seed_spread(rows: list[dict]) -> list[dict]:
-    """Each finding over the seed groups of `rows` (one plant): holds_fraction and the decisive
-    ratio's mean and 5-95 % range, in findings() order."""
+    """Each finding over the seed groups of `rows` (one plant), in findings() order: the decisive
+    ratio's min, median and max (and mean, 5-95 %), the truth ratio's where the finding has one,
+    `holds_all` (a finding holds when it holds on every seed of the set), holds_fraction and the
+    seeds on which it does not hold."""
     import numpy as np
 
     by_seed: dict = {}
     for r in rows:
         by_seed.setdefault(r["seed"], []).append(r)
-    per = [findings(experiments_from_rows(g)) for _, g in sorted(by_seed.items())]
+    seeds = sorted(by_seed)
+    per = [findings(experiments_from_rows(by_seed[s])) for s in seeds]
     out = []
     for i, f in enumerate(per[0]):
         r = np.array([p[i]["ratio"] for p in per])
-        out.append({"experiment": f["experiment"], "claim": f["claim"], "groups": len(per),
-                    "holds_fraction": sum(bool(p[i]["holds"]) for p in per) / len(per), "ratio_mean": float(r.mean()),
-                    "ratio_p05": float(np.percentile(r, 5)), "ratio_p95": float(np.percentile(r, 95))})
+        failing = [s for s, p in zip(seeds, per) if not p[i]["holds"]]
+        row = {"experiment": f["experiment"], "claim": f["claim"], "measure": f["measure"], "groups": len(per),
+               "reported_only": bool(f.get("reported_only")), "holds_all": not failing, "failing_seeds": failing,
+               "holds_fraction": 1.0 - len(failing) / len(per), "ratio_limit": f["ratio_limit"],
+               "ratio_min": float(r.min()), "ratio_median": float(np.median(r)), "ratio_max": float(r.max()),
+               "ratio_mean": float(r.mean()), "ratio_p05": float(np.percentile(r, 5)),
+               "ratio_p95": float(np.percentile(r, 95))}
+        if "truth_ratio" in f:
+            tr = np.array([p[i]["truth_ratio"] for p in per])
+            row.update({"truth_ratio_min": float(tr.min()), "truth_ratio_median": float(np.median(tr)),
+                        "truth_ratio_max": float(tr.max()),
+                        "truth_failing_seeds": [s for s, p in zip(seeds, per) if not p[i]["truth_ratio"] < 1.0]})
+        out.append(row)
     return out

@@ -91,5 +91,6 @@ class RunRecord:
             xs, vs = (f"{d}.x_meas", f"{d}.v_meas") if measured else (f"{d}.x", f"{d}.v")
             out[d] = dof_metrics(t, c[f"{d}.x_d"], c[f"{d}.v_d"], c[xs], c[vs], sp, self.thrust_max_N, d,
                                  self.scenario.adaptation_window_s,
-                                 angular_position=(d == "yaw" and self.position_kind[d] == "position"))
+                                 angular_position=(d == "yaw" and self.position_kind[d] == "position"),
+                                 x_meas=c[f"{d}.x_meas"])
         return out

@@ -5,6 +5,18 @@ period as the paper integrates (Section 3 notes):  y_k = y_{k-1} + (dt / T) (r_k
 Position references: the filter gives x_d; backward differences give v_d and a_d.
 Velocity references: the filter gives v_d, a backward difference a_d, and x_d is the Euler
 integral of v_d (Section 5.1).
+
+Saturated position references (`velocity_limit = "propulsion"`, Section 5.3's remedy: "obtain
+the position references from the integration of velocity references, which could be saturated
+to reasonable values for the propulsion system"): the filter's output y is followed by x_d, the
+Euler integral of a velocity reference v_d held within what the DOF's thrusters can give on the
+nominal model (Table 3), from the DOF's thrust capacity F (N or N m, both thrusters at their
+limit, as the allocation hands it each period):
+    v_max = sqrt(F / X)     terminal speed at full thrust against the square drag X
+    a_max = F / m           acceleration from rest at full thrust, m = mass incl. added mass
+v_d moves towards the speed that reaches y within a step, never faster than v_max nor than the
+speed from which a_max can still stop at y (sqrt(2 a_max |y - x_d|)), and changes by at most
+a_max dt per step. Nothing here is tuned: F, X and m are the configs' thruster limits and Table 3.
 """
 from __future__ import annotations
 
@@ -12,6 +24,7 @@ import math
 from dataclasses import dataclass
 
 from hil.config import ReferenceSpec
+from hil.nominal import NominalDof
 
 
 def shape_value(spec: ReferenceSpec, t_s: float) -> float:
@@ -72,7 +85,9 @@ def shape_function(spec: ReferenceSpec):
 class ReferenceGenerator:
     """One DOF's reference model state (Table 5). Call `step(t)` once per control period."""
 
-    def __init__(self, spec: ReferenceSpec, time_constant_s: float, dt_s: float, initial_position: float):
+    def __init__(self, spec: ReferenceSpec, time_constant_s: float, dt_s: float, initial_position: float,
+                 nominal: NominalDof | None = None):
+        self.nominal = nominal
         self.spec = spec
         self.alpha = min(dt_s / time_constant_s, 1.0)
         self.dt = dt_s
@@ -90,6 +105,9 @@ class ReferenceGenerator:
     def spec(self, spec: ReferenceSpec) -> None:
         self._spec = spec
         self.is_position = spec.kind == "position"
+        self.is_saturated = spec.velocity_limit == "propulsion"
+        if self.is_saturated and self.nominal is None:
+            raise ValueError("velocity_limit = 'propulsion' needs the DOF's nominal model (mass, drag)")
         self._shape = shape_function(spec)
 
     def replace(self, spec: ReferenceSpec) -> None:
@@ -98,7 +116,14 @@ class ReferenceGenerator:
             self._y = self.x_d if spec.kind == "position" else self.v_d
         self.spec = spec
 
-    def step(self, t_s: float) -> ReferencePoint:
+    def saturation_limits(self, force_max_si: float) -> tuple[float, float]:
+        """(v_max, a_max) of the saturated position reference for a thrust capacity F (module doc)."""
+        n = self.nominal
+        return math.sqrt(force_max_si / n.drag), force_max_si / n.mass
+
+    def step(self, t_s: float, force_max_si: float | None = None) -> ReferencePoint:
+        """The reference at control instant t_s; force_max_si: the DOF's thrust capacity (N or
+        N m) this period, used by saturated position references only."""
         r = self._shape(t_s)
         if not self._started:
             self._started = True
@@ -107,6 +132,8 @@ class ReferenceGenerator:
         y_prev = self._y
         y = self._y = y_prev + self.alpha * (r - y_prev)
         dt = self.dt
+        if self.is_saturated:
+            return self._saturated_step(y, r, force_max_si)
         if self.is_position:
             v_new = (y - self.x_d) / dt             # backward difference
             self.a_d = a_d = (v_new - self.v_d) / dt
@@ -117,3 +144,17 @@ class ReferenceGenerator:
         self.v_d = y
         self.x_d = x_d = self.x_d + dt * y              # Euler integral (Section 5.1)
         return ReferencePoint(x_d, y, a_d, r)
+
+    def _saturated_step(self, y: float, r: float, force_max_si: float | None) -> ReferencePoint:
+        if force_max_si is None or force_max_si <= 0.0:
+            raise ValueError(f"a saturated reference needs the DOF's thrust capacity > 0, got {force_max_si}")
+        dt = self.dt
+        v_max, a_max = self.saturation_limits(force_max_si)
+        e = y - self.x_d
+        speed = min(abs(e) / dt, math.sqrt(2.0 * a_max * abs(e)), v_max)
+        v_want = math.copysign(speed, e)
+        dv = min(max(v_want - self.v_d, -a_max * dt), a_max * dt)
+        self.a_d = a_d = dv / dt
+        self.v_d = v = self.v_d + dv
+        self.x_d = x_d = self.x_d + dt * v           # Euler integral of the saturated v_d
+        return ReferencePoint(x_d, v, a_d, r)

@@ -33,6 +33,7 @@ def _rows(campaign, afsm_scale):
         for dof in ("surge", "heave", "yaw"):
             r[f"{dof}.position_error"] = v
             r[f"{dof}.velocity_error"] = v
+            r[f"{dof}.position_error_measured"] = v
         rows.append(r)
     return rows
 

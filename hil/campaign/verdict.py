@@ -91,7 +91,8 @@ def _checked(campaign: Campaign, f: dict) -> bool:
 
 def _template_findings() -> list[dict]:
     """The list of findings (experiment, claim, reported_only) without running anything."""
-    fake = {"dofs": {d: {"position_error": 1.0, "velocity_error": 1.0} for d in ("surge", "heave", "yaw")}}
+    fake = {"dofs": {d: {"position_error": 1.0, "velocity_error": 1.0, "position_error_measured": 1.0}
+                     for d in ("surge", "heave", "yaw")}}
     return paper.findings([{"id": e, "controllers": {c: fake for c in paper.CONTROLLERS}} for e in paper.EXPERIMENTS])
 
 

@@ -2,7 +2,8 @@
 
 The 20 runs (x `--seeds N`) go through the campaign engine (hil.campaign.engine, one Dask task
 per run), as `campaign paper-seeds` does. With --seeds N each finding's decisive ratio over the
-N seed groups (mean, 5-95 %) is printed beside the single-seed verdict."""
+N seed groups (min, median, max) is printed beside the single-seed one, and the verdict is the
+seeds' (a finding holds when it holds on every seed of the set)."""
 from __future__ import annotations
 
 import argparse
@@ -71,13 +72,33 @@ def run(args: argparse.Namespace) -> int:
                   f"{m['effort']:>10.3f}{m['saturated_fraction']:>10.3f}")
     print()
     for i, f in enumerate(fnd):
-        tag = "REPORTED" if f.get("reported_only") else ("HOLDS" if f["holds"] else "DOES NOT HOLD")
-        found = f" (found: {f['winner']})" if "winner" in f else ""
-        line = f"[{tag:>13}] {f['experiment']}: {f['claim']}{found}  ratio {f['ratio']:.3f}"
-        if spread is not None:
-            s = spread[i]
-            line += (f"  | {args.seeds} seeds: mean {s['ratio_mean']:.3f} [5-95 %: {s['ratio_p05']:.3f}, "
-                     f"{s['ratio_p95']:.3f}], holds in {100 * s['holds_fraction']:.0f} %")
-        print(line)
+        print(finding_line(f, spread[i] if spread is not None else None))
     print(f"\n{len(rows)} runs in {wall:.1f} s wall")
     return 0
+
+
+def finding_line(f: dict, spread: dict | None) -> str:
+    """One finding: verdict, experiment, claim, measure, the single-seed ratio (and truth ratio
+    where the finding has one) and, with a spread over seeds, its min / median / max."""
+    if spread is None:
+        ok = f["holds"]
+    else:
+        ok = spread["holds_all"]
+    tag = "REPORTED" if f.get("reported_only") else ("HOLDS" if ok else "DOES NOT HOLD")
+    found = f" (found: {f['winner']})" if "winner" in f else ""
+    line = f"[{tag:>13}] {f['experiment']}: {f['claim']}{found}\n    measure {f['measure']}, ratio {f['ratio']:.3f}"
+    if "truth_ratio" in f:
+        line += f" (against the true state: {f['truth_ratio']:.3f})"
+    if spread is not None:
+        s = spread
+        line += (f"\n    {s['groups']} seeds: min {s['ratio_min']:.3f}  median {s['ratio_median']:.3f}  "
+                 f"max {s['ratio_max']:.3f} (limit {s['ratio_limit']:g}); holds on {s['groups'] - len(s['failing_seeds'])}"
+                 f" of {s['groups']}")
+        if s["failing_seeds"]:
+            line += f", not on seeds {', '.join(map(str, s['failing_seeds']))}"
+        if "truth_ratio_min" in s:
+            line += (f"\n    against the true state: min {s['truth_ratio_min']:.3f}  median {s['truth_ratio_median']:.3f}"
+                     f"  max {s['truth_ratio_max']:.3f}")
+            if s["truth_failing_seeds"]:
+                line += f", above 1 on seeds {', '.join(map(str, s['truth_failing_seeds']))}"
+    return line
