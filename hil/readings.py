@@ -76,6 +76,31 @@ def measure_table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def declared_table(out_dir: Path) -> str:
+    """Markdown: each finding over the (profile, seed) groups of the declared-box campaign with
+    seeds (robustness-declared-spread): min / median / max ratio and the groups where it fails."""
+    from hil.campaign.journal import read_results
+    from hil.campaign.spec import load_campaign
+    from hil.campaign.verdict import group_findings
+
+    campaign = load_campaign("robustness-declared-spread")
+    gf = group_findings(campaign, read_results(out_dir))
+    out = ["| experiment | finding | min | median | max | holds in | fails in (profile, seed) |", "|---|---|---|---|---|---|---|"]
+    order: list[tuple[str, str]] = []
+    for f in gf:
+        if (f.experiment, f.claim) not in order:
+            order.append((f.experiment, f.claim))
+    for exp, claim in order:
+        fs = [f for f in gf if (f.experiment, f.claim) == (exp, claim)]
+        r = np.array([f.ratio for f in fs])
+        bad = [f"{f.group[0]}, {f.group[1]}" for f in fs if not f.holds]
+        shown = "; ".join(bad[:6]) + (f"; ... ({len(bad)})" if len(bad) > 6 else "")
+        tag = " (reported)" if not fs[0].checked else ""
+        out.append(f"| {exp} | {claim}{tag} | {np.nanmin(r):.3f} | {np.nanmedian(r):.3f} | {np.nanmax(r):.3f} | "
+                   f"{len(fs) - len(bad)} of {len(fs)} | {shown or '-'} |")
+    return "\n".join(out)
+
+
 # ------------------------------------------------------------------ remedy and saturation
 def _median(rows: list[dict], scenario: str, ctl: str, key: str) -> float:
     v = [r[key] for r in rows if r["scenario"] == scenario and r["controller"] == ctl and not r.get("error")]
@@ -178,8 +203,11 @@ def buoyancy_figure(rows: list[dict], path: Path) -> Path:
 
 
 # ------------------------------------------------------------------ 5.3 chattering
-def chatter_series(scenario: str, ctl: str, noise_scale: float | None = None, seed: int = 1) -> dict:
-    """One 5.3 run's heave columns and AFSM's eq. 7 terms (N, two thrusters together)."""
+def chatter_series(scenario: str, ctl: str, noise_scale: float | None = None, seed: int = 1,
+                   r2: float | None = None) -> dict:
+    """One 5.3 run's heave columns and AFSM's eq. 7 terms (N, two thrusters together).
+    noise_scale replaces the scenario's depth_noise_scale; r2 (a diagnostic outside Table 7)
+    replaces the heave g adaptation rate."""
     from hil.runner import Bench, run_inproc
 
     b = Bench.load(scenario, None, None, seed)
@@ -187,6 +215,10 @@ def chatter_series(scenario: str, ctl: str, noise_scale: float | None = None, se
     if noise_scale is not None:
         cond = b.scenario.conditions.model_copy(update={"depth_noise_scale": noise_scale})
         b.scenario = b.scenario.model_copy(update={"conditions": cond})
+    if r2 is not None:
+        ad = dict(b.ctrl.adaptation)
+        ad["heave"] = ad["heave"].model_copy(update={"r2": r2})
+        b.ctrl = b.ctrl.model_copy(update={"adaptation": ad})
     rec, _ = run_inproc(b)
     t, c, sp = rec.arrays()
     sg = b.ctrl.sliding["heave"]
@@ -205,13 +237,14 @@ def chatter_series(scenario: str, ctl: str, noise_scale: float | None = None, se
 
 def chatter_table(runs: dict[str, dict]) -> str:
     out = ["| run | heave velocity noise std (m/s) | s std | g_hat median | " + " | ".join(
-        f"{k} std (N)" for k in next(iter(runs.values()))["terms"]) + " | saturated fraction | position error (m) |",
-        "|---" * 10 + "|"]
+        f"{k} std (N)" for k in next(iter(runs.values()))["terms"]) + " | saturated fraction | position error (m) | effort (N) |",
+        "|---" * 11 + "|"]
     for name, r in runs.items():
         m = r["t"] >= r["window"] - 1e-9
         cells = " | ".join(f"{v[m].std():.1f}" for v in r["terms"].values())
         out.append(f"| {name} | {r['v_err'][m].std():.3f} | {r['s'][m].std():.3f} | {np.median(r['g_hat'][m]):.4f} | "
-                   f"{cells} | {r['metrics']['saturated_fraction']:.3f} | {r['metrics']['position_error']:.3f} |")
+                   f"{cells} | {r['metrics']['saturated_fraction']:.3f} | {r['metrics']['position_error']:.3f} | "
+                   f"{r['metrics']['effort']:.2f} |")
     return "\n".join(out)
 
 
@@ -273,6 +306,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m hil.readings", description=__doc__.split("\n")[0])
     ap.add_argument("--seeds-dir", default="logs/campaigns/i15-paper-seeds", help="paper-seeds campaign folder")
     ap.add_argument("--remedy-dir", default="logs/campaigns/i15-reference-remedy", help="reference-remedy campaign folder")
+    ap.add_argument("--declared-dir", default="logs/campaigns/i15-robustness-declared-spread",
+                    help="robustness-declared-spread campaign folder")
     ap.add_argument("--workers", type=int, default=1, help="embedded Dask workers for the buoyancy sweep")
     ap.add_argument("--figures", default=str(FIGURES))
     a = ap.parse_args(argv)
@@ -292,7 +327,9 @@ def main(argv: list[str] | None = None) -> int:
             "afsm, depth noise x1": chatter_series("paper-5.3-square", "afsm", 1.0),
             "afsm, no added depth noise (quantisation only)": chatter_series("paper-5.3-square", "afsm", 0.0),
             "afsm, saturated-velocity reference": chatter_series("paper-5.3-square-saturated", "afsm"),
-            "sm, 5.3 as specified": chatter_series("paper-5.3-square", "sm")}
+            "sm, 5.3 as specified": chatter_series("paper-5.3-square", "sm"),
+            "diagnostic, outside Table 7: afsm with r_2 = 0 (g_hat frozen)": chatter_series("paper-5.3-square", "afsm",
+                                                                                           r2=0.0)}
     rd = replace_block(rd, "chatter", chatter_table(runs))
     chatter_figure(chatter_series("paper-5.3-square", "pi"), runs["afsm, 5.3 as specified (depth noise x2)"],
                    figs / "5.3-chattering.png")
@@ -306,6 +343,7 @@ def main(argv: list[str] | None = None) -> int:
     READINGS.write_text(rd)
     rb = ROBUSTNESS.read_text()
     rb = replace_block(rb, "spread", spread_table(seeds) + f"\n\nSeeds 1-{n} on `tank` (campaign `paper-seeds`).")
+    rb = replace_block(rb, "declared-spread", declared_table(Path(a.declared_dir)))
     ROBUSTNESS.write_text(rb)
     print(f"wrote {READINGS}, {ROBUSTNESS}, {figs}/5.3-chattering.png, {figs}/5.3-buoyancy.png")
     return 0
