@@ -49,7 +49,8 @@ def spread_table(rows: list[dict]) -> str:
     for s in sp:
         n_ok = s["groups"] - len(s["failing_seeds"])
         verdict = "reported" if s["reported_only"] else ("holds" if s["holds_all"] else "**does not hold**")
-        fail = f" (not: {', '.join(map(str, s['failing_seeds']))})" if s["failing_seeds"] else ""
+        fs = s["failing_seeds"]
+        fail = f" (not: {', '.join(map(str, fs))})" if fs and len(fs) < s["groups"] else ""
         out.append(f"| {s['experiment']} | {s['claim']} | `{s['measure']}` | {s['ratio_limit']:g} | {_f(s['ratio_min'])} | "
                    f"{_f(s['ratio_median'])} | {_f(s['ratio_max'])} | {n_ok} of {s['groups']}{fail} | {verdict} |")
         if "truth_ratio_min" in s:
@@ -293,10 +294,10 @@ def chatter_figure(pi: dict, afsm: dict, path: Path) -> Path:
 # ------------------------------------------------------------------ documents
 def replace_block(text: str, name: str, body: str) -> str:
     """Replace the generated block `name` in text (it must exist: the prose places it)."""
-    pat = re.compile(rf"(<!-- hil.readings:{re.escape(name)} -->\n).*?(\n<!-- /hil.readings:{re.escape(name)} -->)", re.S)
+    pat = re.compile(rf"(<!-- hil.readings:{re.escape(name)} -->\n).*?(<!-- /hil.readings:{re.escape(name)} -->)", re.S)
     if not pat.search(text):
         raise ValueError(f"no block '<!-- hil.readings:{name} -->' ... '<!-- /hil.readings:{name} -->' in the document")
-    return pat.sub(lambda m: m.group(1) + body + m.group(2), text)
+    return pat.sub(lambda m: m.group(1) + body.rstrip("\n") + "\n" + m.group(2), text)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -307,7 +308,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds-dir", default="logs/campaigns/i15-paper-seeds", help="paper-seeds campaign folder")
     ap.add_argument("--remedy-dir", default="logs/campaigns/i15-reference-remedy", help="reference-remedy campaign folder")
     ap.add_argument("--declared-dir", default="logs/campaigns/i15-robustness-declared-spread",
-                    help="robustness-declared-spread campaign folder")
+                    help="robustness-declared-spread campaign folder ('': leave its block as it is)")
     ap.add_argument("--workers", type=int, default=1, help="embedded Dask workers for the buoyancy sweep")
     ap.add_argument("--figures", default=str(FIGURES))
     a = ap.parse_args(argv)
@@ -343,7 +344,10 @@ def main(argv: list[str] | None = None) -> int:
     READINGS.write_text(rd)
     rb = ROBUSTNESS.read_text()
     rb = replace_block(rb, "spread", spread_table(seeds) + f"\n\nSeeds 1-{n} on `tank` (campaign `paper-seeds`).")
-    rb = replace_block(rb, "declared-spread", declared_table(Path(a.declared_dir)))
+    if a.declared_dir:
+        rb = replace_block(rb, "declared-spread", declared_table(Path(a.declared_dir)))
+    else:
+        print("--declared-dir '': the declared-spread block of docs/robustness.md left as it was", file=sys.stderr)
     ROBUSTNESS.write_text(rb)
     print(f"wrote {READINGS}, {ROBUSTNESS}, {figs}/5.3-chattering.png, {figs}/5.3-buoyancy.png")
     return 0
