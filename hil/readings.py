@@ -156,6 +156,35 @@ def aw_lines(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def saturation_share(scenario: str, ctl: str = "afsm", seed: int = 1) -> tuple[float, float, float]:
+    """(saturated fraction, share of the yaw position error accumulated while a horizontal
+    thruster is at its limit, the same share counting also the Table 5 time constant after each
+    saturated period) of one run after the adaptation window: how much error hedging can touch."""
+    from hil.runner import Bench, run_inproc
+
+    b = Bench.load(scenario, None, None, seed)
+    b.controllers["yaw"] = ctl
+    rec, _ = run_inproc(b)
+    t, c, sp = rec.arrays()
+    m = t >= b.scenario.adaptation_window_s - 1e-9
+    e = np.abs((c["yaw.x_d"] - c["yaw.x"] + np.pi) % (2 * np.pi) - np.pi)[m]
+    sat = (np.maximum(np.abs(sp[:, 0]), np.abs(sp[:, 1])) >= b.thrusters.thrust_max_N - 1e-6)[m]
+    after = int(round(b.ctrl.reference_model["yaw_time_constant_s"] / b.ctrl.control_period_s))
+    near = sat.copy()
+    for k in np.flatnonzero(sat):
+        near[k:k + after + 1] = True
+    return float(sat.mean()), float(e[sat].sum() / e.sum()), float(e[near].sum() / e.sum())
+
+
+def share_lines(scenarios: tuple[str, ...] = ("paper-5.2-square", "bench-5.2-triangle-fast")) -> str:
+    out = ["| experiment (afsm, seed 1) | saturated fraction | share of position error while saturated | "
+           "same, + T = 1.66 s after each saturated period |", "|---|---|---|---|"]
+    for scen in scenarios:
+        f, s0, s1 = saturation_share(scen)
+        out.append(f"| {scen} | {f:.3f} | {s0:.2f} | {s1:.2f} |")
+    return "\n".join(out)
+
+
 # ------------------------------------------------------------------ 5.3 buoyancy sweep
 def buoyancy_rows(workers: int | None) -> list[dict]:
     """5.3 on tank with net_buoyancy_N in BUOYANCY_N (5.3's own -6 N on top), pi/sm/afsm, seed 1."""
@@ -323,7 +352,7 @@ def main(argv: list[str] | None = None) -> int:
     rd = replace_block(rd, "measure-5.1", measure_table(seeds) + f"\n\nMedian [min, max] over seeds 1-{n}.")
     rd = replace_block(rd, "remedy", remedy_table(remedy))
     rd = replace_block(rd, "goal", goal_lines(remedy))
-    rd = replace_block(rd, "aw", aw_lines(remedy))
+    rd = replace_block(rd, "aw", aw_lines(remedy) + "\n\n" + share_lines())
     runs = {"afsm, 5.3 as specified (depth noise x2)": chatter_series("paper-5.3-square", "afsm"),
             "afsm, depth noise x1": chatter_series("paper-5.3-square", "afsm", 1.0),
             "afsm, no added depth noise (quantisation only)": chatter_series("paper-5.3-square", "afsm", 0.0),
