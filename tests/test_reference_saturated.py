@@ -145,3 +145,22 @@ def test_paper_prints_measure_spread_and_verdict_for_a_finding():
     assert line.startswith("[DOES NOT HOLD]") and "measure yaw.position_error_measured" in line
     assert "min 0.500  median 0.850  max 1.200" in line and "holds on 1 of 2, not on seeds 2" in line
     assert "against the true state" in line
+
+
+def test_readings_replace_only_their_block_and_name_a_missing_one():
+    from hil.readings import replace_block
+
+    doc = "prose\n<!-- hil.readings:t -->\nold\n<!-- /hil.readings:t -->\nmore prose\n"
+    new = replace_block(doc, "t", "| a |\n")
+    assert new == "prose\n<!-- hil.readings:t -->\n| a |\n<!-- /hil.readings:t -->\nmore prose\n"
+    assert replace_block(new, "t", "x") == "prose\n<!-- hil.readings:t -->\nx\n<!-- /hil.readings:t -->\nmore prose\n"
+    with pytest.raises(ValueError, match="no block '<!-- hil.readings:u -->'"):
+        replace_block(doc, "u", "x")
+
+
+def test_spread_table_gives_a_verdict_per_finding_from_every_seed():
+    from hil.readings import spread_table
+
+    md = spread_table(_rows(1, 0.5) + _rows(2, 1.2))
+    line = [ln for ln in md.splitlines() if ln.startswith("| paper-5.1-square | afsm yaw.position_error")][0]
+    assert "| 0.500 | 0.850 | 1.200 | 1 of 2 (not: 2) | **does not hold** |" in line
