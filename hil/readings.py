@@ -95,7 +95,7 @@ def declared_table(out_dir: Path) -> str:
         fs = [f for f in gf if (f.experiment, f.claim) == (exp, claim)]
         r = np.array([f.ratio for f in fs])
         bad = [f"{f.group[0]}, {f.group[1]}" for f in fs if not f.holds]
-        shown = "; ".join(bad[:6]) + (f"; ... ({len(bad)})" if len(bad) > 6 else "")
+        shown = "all" if bad and len(bad) == len(fs) else "; ".join(bad[:6]) + (f"; ... ({len(bad)})" if len(bad) > 6 else "")
         tag = " (reported)" if not fs[0].checked else ""
         out.append(f"| {exp} | {claim}{tag} | {np.nanmin(r):.3f} | {np.nanmedian(r):.3f} | {np.nanmax(r):.3f} | "
                    f"{len(fs) - len(bad)} of {len(fs)} | {shown or '-'} |")
