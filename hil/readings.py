@@ -123,6 +123,37 @@ def remedy_table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def _run_columns(scenario: str, dof: str, ctl: str, seed: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t, x_d, true x) of the test DOF, one in-process run (the campaign's inproc case)."""
+    from hil.runner import Bench, run_inproc
+
+    b = Bench.load(scenario, None, None, seed)
+    b.controllers[dof] = ctl
+    rec, _ = run_inproc(b)
+    t, c, _ = rec.arrays()
+    return t, c[f"{dof}.x_d"], c[f"{dof}.x"]
+
+
+def common_reference_table(seed: int = 1, window_s: float = 40.0) -> str:
+    """Markdown: each law's position error against Table 5's x_d, with Table 5's reference and
+    with the saturated-velocity one (which it then does not track): the same trajectory for both."""
+    out = ["| experiment (seed 1) | controller | error vs Table 5 x_d, Table 5 reference | "
+           "error vs Table 5 x_d, saturated-velocity reference | ratio |", "|---|---|---|---|---|"]
+    for base, dof in REMEDY_PAIRS:
+        for c in paper.CONTROLLERS:
+            t, x_d5, x_a = _run_columns(base, dof, c, seed)
+            _, _, x_b = _run_columns(base + "-saturated", dof, c, seed)
+            m = t >= window_s - 1e-9
+            err = []
+            for x in (x_a, x_b):
+                e = x_d5[m] - x[m]
+                if dof == "yaw":
+                    e = (e + np.pi) % (2 * np.pi) - np.pi
+                err.append(float(np.mean(np.abs(e))))
+            out.append(f"| {base} | {c} | {err[0]:.4f} | {err[1]:.4f} | {err[1] / err[0]:.3f} |")
+    return "\n".join(out)
+
+
 def goal_lines(rows: list[dict]) -> str:
     """The 5.3 goal checked on every configuration of the remedy campaign: beats pi and sm on
     heave.position_error, saturated_fraction <= 0.10, effort <= 1.3 x pi's (per seed, all seeds)."""
@@ -352,6 +383,7 @@ def main(argv: list[str] | None = None) -> int:
     rd = replace_block(rd, "measure-5.1", measure_table(seeds) + f"\n\nMedian [min, max] over seeds 1-{n}.")
     rd = replace_block(rd, "remedy", remedy_table(remedy))
     rd = replace_block(rd, "goal", goal_lines(remedy))
+    rd = replace_block(rd, "remedy-common", common_reference_table())
     rd = replace_block(rd, "aw", aw_lines(remedy) + "\n\n" + share_lines())
     runs = {"afsm, 5.3 as specified (depth noise x2)": chatter_series("paper-5.3-square", "afsm"),
             "afsm, depth noise x1": chatter_series("paper-5.3-square", "afsm", 1.0),
