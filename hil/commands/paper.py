@@ -3,7 +3,8 @@
 The 20 runs (x `--seeds N`) go through the campaign engine (hil.campaign.engine, one Dask task
 per run), as `campaign paper-seeds` does. With --seeds N each finding's decisive ratio over the
 N seed groups (min, median, max) is printed beside the single-seed one, and the verdict is the
-seeds' (a finding holds when it holds on every seed of the set)."""
+seeds' (a finding holds when it holds on every seed of the set). pos_err is against the true
+state, pos_meas against the vehicle's own measured position (the paper's 5.1 measure)."""
 from __future__ import annotations
 
 import argparse
@@ -63,12 +64,14 @@ def run(args: argparse.Namespace) -> int:
             out["seeds"] = {"n": args.seeds, "findings": spread}
         print(json.dumps(out, indent=2))
         return 0
-    print(f"{'experiment':<20}{'dof':<6}{'controller':<10}{'pos_err':>10}{'vel_err':>10}{'effort_N':>10}{'sat_frac':>10}")
+    print(f"{'experiment':<20}{'dof':<6}{'controller':<10}{'pos_err':>10}{'pos_meas':>10}{'vel_err':>10}{'effort_N':>10}"
+          f"{'sat_frac':>10}")
     for e in exps:
         for c, r in e["controllers"].items():
             dof = "heave" if "5.3" in e["id"] else "yaw"
             m = r["dofs"][dof]
-            print(f"{e['id']:<20}{dof:<6}{c:<10}{m['position_error']:>10.4f}{m['velocity_error']:>10.4f}"
+            print(f"{e['id']:<20}{dof:<6}{c:<10}{m['position_error']:>10.4f}{m['position_error_measured']:>10.4f}"
+                  f"{m['velocity_error']:>10.4f}"
                   f"{m['effort']:>10.3f}{m['saturated_fraction']:>10.3f}")
     print()
     for i, f in enumerate(fnd):
@@ -94,7 +97,7 @@ def finding_line(f: dict, spread: dict | None) -> str:
         line += (f"\n    {s['groups']} seeds: min {s['ratio_min']:.3f}  median {s['ratio_median']:.3f}  "
                  f"max {s['ratio_max']:.3f} (limit {s['ratio_limit']:g}); holds on {s['groups'] - len(s['failing_seeds'])}"
                  f" of {s['groups']}")
-        if s["failing_seeds"]:
+        if s["failing_seeds"] and len(s["failing_seeds"]) < s["groups"]:
             line += f", not on seeds {', '.join(map(str, s['failing_seeds']))}"
         if "truth_ratio_min" in s:
             line += (f"\n    against the true state: min {s['truth_ratio_min']:.3f}  median {s['truth_ratio_median']:.3f}"
