@@ -114,7 +114,8 @@ def _rows(seed: int, afsm_measured: float) -> list[dict]:
     rows = []
     for e in paper.EXPERIMENTS:
         for c in paper.CONTROLLERS:
-            r = {"scenario": e, "controller": c, "plant": "tank", "seed": seed, "run_seed": seed, "error": None}
+            r = {"scenario": e, "controller": c, "plant": "tank", "seed": seed, "run_seed": seed, "error": None,
+                 "transport": "inproc"}
             for dof in ("surge", "heave", "yaw"):
                 r[f"{dof}.position_error"] = 1.0 if c != "afsm" else 0.5
                 r[f"{dof}.velocity_error"] = 1.0
