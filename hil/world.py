@@ -21,6 +21,7 @@ from drivers.nodes import Frame, SensorNode, ThrusterNode
 from hil import plant as P
 from hil.config import Scenario, SensorsConfig, ThrustersConfig, TruthProfile, VehicleConfig
 from hil.faults import FaultSchedule, undo
+from hil.kernel.plant_rk4 import integrate, pack
 from hil.sensors import DvlModel, GyroModel, HmrModel, Noise, PressureModel
 from hil.thrusters import NAMES, Allocation
 
@@ -50,6 +51,7 @@ class World:
         self.n_sub = max(1, round(control_period_s / plant_dt_s))
         self.dt = control_period_s / self.n_sub
         self.params = P.PlantParams.build(vehicle, truth, thrusters, scenario.conditions)
+        self._packed = pack(self.params)      # the compiled kernel's view of the same numbers
         self.alloc = Allocation.from_config(thrusters)
         self.state = P.PlantState(depth=scenario.initial_depth_m, psi=math.radians(scenario.initial_heading_deg))
         self.contact = P.Contact()
@@ -71,6 +73,8 @@ class World:
             "dvl": SensorNode("dvl", "HEARTBEAT_DVL", hb("dvl"), self._read_dvl, Noise(seeds[7])),
         }
         self._period_sub = {n: max(1, round(per[n] / self.dt)) for n in SENSOR_NODES}
+        lcm = math.lcm(*self._period_sub.values())   # sub-steps at which some sensor samples, mod lcm
+        self._due = tuple(any(j % k == 0 for k in self._period_sub.values()) for j in range(lcm))
         v_bus = thrusters.model.bus_voltage_V
         npw = thrusters.limits.thrust_per_watt_N_per_W
         current = lambda t: min(abs(t) / npw / v_bus, 12.75)
@@ -204,31 +208,44 @@ class World:
         self.omega_cmd = tuple(cmd)  # type: ignore[assignment]
         return self._watchdog_deadline()
 
+    def _sample_due(self, sub_total: int) -> bool:
+        return self._due[sub_total % len(self._due)]
+
     def advance(self) -> list[Frame]:
-        """Integrate one control period and return the frames sampled during it (step k+1)."""
+        """Integrate one control period and return the frames sampled during it (step k+1).
+
+        The plant's sub-steps run in the compiled kernel (hil/kernel/plant_rk4.py) in segments:
+        a segment ends where a sensor samples inside the period or a thruster watchdog fires, so
+        nodes see the state of that very sub-step, as if stepped one by one.
+        """
         t0 = self.t_s
-        om = self.state.omega
-        self.omega_cmd = tuple(n.speed_command(t0, om[i]) for i, n in enumerate(self.thruster_nodes))  # type: ignore[assignment]
+        om = tuple(float(o) for o in self.state.omega)
+        self.omega_cmd = tuple(float(n.speed_command(t0, om[i])) for i, n in enumerate(self.thruster_nodes))  # type: ignore[assignment]
         frames: list[Frame] = []
         base = self.step_index * self.n_sub
-        p, st, dt = self.params, self.state, self.dt
-        contact_any = [False, False, False]
+        p, dt, n_sub = self._packed, self.dt, self.n_sub
+        s = tuple(float(x) for x in self.state[:8])
+        surface = floor = wall = False
         wd = self._watchdog_deadline()
-        for j in range(1, self.n_sub + 1):
+        j = 1
+        while j <= n_sub:
             if j > 1 and t0 + (j - 1) * dt > wd:       # a thruster watchdog fires inside the period
-                wd = self._watchdog_fire(t0 + (j - 1) * dt, st.omega)
-            st, c = P.step(p, st, self.omega_cmd, dt)
-            self.surge_distance_m += dt * st.u
-            contact_any = [a or b for a, b in zip(contact_any, c)]
-            self.state = st
-            if j < self.n_sub:
-                sub_total = base + j
-                if any(sub_total % k == 0 for k in self._period_sub.values()):
-                    frames += self._sample_all(t0 + j * dt, sub_total)
-        self.contact = P.Contact(*contact_any)
+                wd = self._watchdog_fire(t0 + (j - 1) * dt, om)
+            j_end = j
+            while j_end < n_sub and not self._sample_due(base + j_end) and not t0 + j_end * dt > wd:
+                j_end += 1
+            s, om, c_s, c_f, c_w, self.surge_distance_m = integrate(
+                p, s, om, tuple(float(c) for c in self.omega_cmd), dt, j_end - j + 1, self.surge_distance_m)
+            surface, floor, wall = surface or c_s, floor or c_f, wall or c_w
+            self.state = P.PlantState(*s, omega=om)
+            if j_end < n_sub and self._sample_due(base + j_end):
+                frames += self._sample_all(t0 + j_end * dt, base + j_end)
+            j = j_end + 1
+        st = self.state
+        self.contact = P.Contact(bool(surface), bool(floor), bool(wall))
         self.step_index += 1
         u, w, r = st.u, st.w, st.r
-        self.thrust_N = P.body_forces(p, u, w, r, st.omega)[3]  # type: ignore[assignment]
+        self.thrust_N = P.body_forces(self.params, u, w, r, st.omega)[3]  # type: ignore[assignment]
         self._apply_faults(self.t_s)
         frames += self._sample_all(self.t_s, base + self.n_sub)
         frames += self._periodic(self.t_s)

@@ -11,7 +11,7 @@ import pytest
 
 from drivers.can_codec import CanCodec
 from drivers.nodes import FAULT_TIMEOUT
-from hil import plant as P
+from hil import world as W
 from hil.runner import Bench
 
 
@@ -25,15 +25,16 @@ def test_watchdog_fires_at_the_first_substep_past_the_timeout(monkeypatch):
     timeout = bench.thrusters.model.setpoint_timeout_s
     assert timeout == pytest.approx(0.3)
     calls: list[tuple[float, tuple]] = []
-    real = P.step
+    real = W.integrate
     t = [0.0]
 
-    def spy(p, st, omega_cmd, dt):
-        calls.append((round(t[0], 6), tuple(omega_cmd)))
-        t[0] += dt
-        return real(p, st, omega_cmd, dt)
+    def spy(p, s, om, omega_cmd, dt, n, dist):      # the kernel runs n sub-steps at one command
+        for _ in range(n):
+            calls.append((round(t[0], 6), tuple(omega_cmd)))
+            t[0] += dt
+        return real(p, s, om, omega_cmd, dt, n, dist)
 
-    monkeypatch.setattr(P, "step", spy)
+    monkeypatch.setattr(W, "integrate", spy)
     world.start()
     world.apply_setpoints({0: 20.0, 1: -15.0, 2: 10.0, 3: 5.0}, 0.0)   # then the controller freezes
     status = {}
