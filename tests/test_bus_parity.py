@@ -1,5 +1,5 @@
 """Every paper experiment, AFSM on its test DOF: `run --transport lockstep` over the bus gives the
-same metrics as the in-process run (hil.runner.run_scenario) to within 1e-9.
+same metrics as the in-process run (hil.runner.run_scenario), exactly (same kernels, same order).
 
 The lockstep run is the real CLI: `snorkel-hil run NAME --transport lockstep --bus TRANSPORT --json`
 re-executes itself into a private namespace (udp) and starts world and vehicle as processes.
@@ -47,6 +47,6 @@ def test_lockstep_matches_inproc(name, record_property):
         assert bus["dofs"][dof].keys() == m.keys()
         for k, v in m.items():
             worst = max(worst, abs(bus["dofs"][dof][k] - v))
-            assert bus["dofs"][dof][k] == pytest.approx(v, abs=1e-9, rel=0), (dof, k)
+            assert bus["dofs"][dof][k] == v, (dof, k)
     record_property("max_abs_diff", worst)
     print(f"{name}: max |lockstep - inproc| = {worst:.3g}, wall {bus['wall_s']:.2f} s, {bus['bus_frames']} frames")

@@ -108,10 +108,17 @@ def test_switch_back_keeps_the_afsm_estimator():
     assert not np.array_equal(ch.controllers["afsm"].theta_f, np.zeros_like(theta))
 
 
+def _close(a, b, rel=1e-12, floor=1e-15) -> bool:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return bool(np.all(np.abs(a - b) <= np.maximum(rel * np.abs(b), floor)))
+
+
 @pytest.mark.parametrize("dof", DOFS)
-def test_afsm_fused_step_is_bit_identical_to_eq_7_then_the_plain_adaptation_steps(dof):
-    """AfsmController.step (the hot path) against law's eq. 7 and step_theta_f/g, bit for bit,
-    over a sequence that drives theta onto the spheres and theta_g onto eps."""
+def test_afsm_compiled_step_agrees_with_eq_7_then_the_plain_adaptation_steps_within_1e_12(dof):
+    """AfsmController.step (the compiled kernel, hil/kernel/afsm_law.py) against law's eq. 7 and
+    step_theta_f/g (numpy, the clear version) within 1e-12 relative, absolute floor 1e-15 (the
+    kernel's dot products sum left to right, BLAS's in its own order), over a sequence that drives
+    theta onto the spheres and theta_g onto eps."""
     from hil.adaptation import step_theta_f, step_theta_g
     from hil.controllers.base import sat
 
@@ -130,9 +137,10 @@ def test_afsm_fused_step_is_bit_identical_to_eq_7_then_the_plain_adaptation_step
         tau = (-f_hat + a_d - sg.lam * de - sg.eta * sat(sg.B * s)) / g_hat
         tf = step_theta_f(tf, s, zf, ad.r1, ad.M_f, CFG.control_period_s)
         tg = step_theta_g(tg, s, zg, tau, ad.r2, ad.M_g, ad.eps, CFG.control_period_s)
-        assert (out.tau, out.s, out.f_hat, out.g_hat) == (tau, s, f_hat, g_hat), k
-        assert out.theta_f_norm == np.sqrt(float(tf @ tf)) and out.theta_g_norm == np.sqrt(float(tg @ tg)), k
-        assert np.array_equal(c.theta_f, tf) and np.array_equal(c.theta_g, tg), k
+        assert _close([out.tau, out.s, out.f_hat, out.g_hat], [tau, s, f_hat, g_hat]), k
+        assert _close([out.theta_f_norm, out.theta_g_norm], [np.sqrt(float(tf @ tf)), np.sqrt(float(tg @ tg))]), k
+        assert _close(c.theta_f, tf) and _close(c.theta_g, tg), k
+        tf, tg = c.theta_f.copy(), c.theta_g.copy()     # one step's agreement at a time, not drift
     assert np.sqrt(float(tf @ tf)) >= ad.M_f * (1 - 1e-9) and float(tg.min()) <= ad.eps * (1 + 1e-9)
 
 

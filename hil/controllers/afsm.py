@@ -11,10 +11,11 @@ import math
 
 import numpy as np
 
-from hil.adaptation import advance_f, advance_g, advance_g_lists
+from hil.adaptation import advance_f, advance_g
 from hil.controllers.base import DofController, DofOutput, DofSample, sat
 from hil.controllers.context import ControllerContext
 from hil.fuzzy import basis_for
+from hil.kernel.afsm_law import afsm_step, pack_basis
 
 
 class AfsmController(DofController):
@@ -36,9 +37,10 @@ class AfsmController(DofController):
         self._tf_seen: np.ndarray | None = None
         self._tg_seen: np.ndarray | None = None
         self._n2_f = self._n2_g = 0.0
-        # theta_g as a Python list, for the element-wise part of eq. 12b-c (same identity rule)
-        self._tgl_seen: np.ndarray | None = None
-        self._tg_list: list[float] = []
+        # the compiled kernel's view of the same constants (hil/kernel/afsm_law.py)
+        self._gains = tuple(float(g) for g in (self.lam, self.eta, self.B, self.r1, self.r2, self.m_f, self.m_g,
+                                               self.eps))
+        self._basis_f, self._basis_g = pack_basis(self.basis_f), pack_basis(self.basis_g)
 
     def law(self, x: DofSample, s: float) -> tuple[float, float, float, np.ndarray, np.ndarray]:
         """eq. 7 with the fuzzy estimates; returns (tau, f_hat, g_hat, zeta_f, zeta_g)."""
@@ -69,30 +71,19 @@ class AfsmController(DofController):
 
     def step(self, e: float, de: float, a_d: float, xi: tuple[float, float, float, float], tau_max_si: float,
              dt_s: float) -> DofOutput:
-        """law() then adapt(), operation for operation (bit-identical), in one call: the small g
-        basis stays a Python list (one array, for its dot product), and so does theta_g."""
-        lam = self.lam
-        s = de + lam * e
+        """law() then adapt() in one call of the compiled kernel (hil/kernel/afsm_law.py, the same
+        equations; tests/test_kernel_afsm.py holds it to law() + adapt() within 1e-12 relative)."""
         theta_f, theta_g = self.theta_f, self.theta_g
-        zf = self.basis_f.zeta(xi)
-        zgl = self.basis_g.zeta_list(xi)
-        zg = _fromiter(zgl, float, len(zgl))
-        f_hat = float(theta_f.dot(zf))     # eq. 11
-        g_hat = float(theta_g.dot(zg))     # eq. 11, >= eps > 0 by the projection
-        tau = (-f_hat + a_d - lam * de - self.eta * sat(self.B * s)) / g_hat   # eq. 7
         if theta_f is not self._tf_seen:                # _norms2(), inline
             self._tf_seen, self._n2_f = theta_f, float(theta_f.dot(theta_f))
         if theta_g is not self._tg_seen:
             self._tg_seen, self._n2_g = theta_g, float(theta_g.dot(theta_g))
-        n2f, n2g = self._n2_f, self._n2_g
-        if theta_g is not self._tgl_seen:
-            self._tgl_seen, self._tg_list = theta_g, theta_g.tolist()
-        self.theta_f, n2f = advance_f(theta_f, n2f, s, zf, self.r1, self.m_f, dt_s)                   # 12a
-        self.theta_g, self._tg_list, n2g = advance_g_lists(theta_g, self._tg_list, n2g, s, zgl, tau, self.r2,
-                                                           self.m_g, self.eps, dt_s)                    # 12b-c
-        self._tf_seen, self._tg_seen, self._tgl_seen = self.theta_f, self.theta_g, self.theta_g
+        x0, x1, x2, x3 = xi
+        tau, s, f_hat, g_hat, tf, tg, n2f, n2g = afsm_step(
+            float(e), float(de), float(a_d), float(x0), float(x1), float(x2), float(x3), self._gains,
+            self._basis_f, self._basis_g, theta_f, theta_g, self._n2_f, self._n2_g, float(dt_s))
+        self.theta_f, self.theta_g = self._tf_seen, self._tg_seen = tf, tg
         self._n2_f, self._n2_g = n2f, n2g
         return DofOutput(tau, s, f_hat, g_hat, math.sqrt(n2f), math.sqrt(n2g))
 
 
-_fromiter = np.fromiter
