@@ -26,7 +26,7 @@ class DofChannel:
         self.angular = angular
         self.controllers: dict[str, DofController] = {}
         self.active = controller
-        self._get(controller)
+        self._ctrl = self._get(controller)          # the active law (self.controllers[self.active])
         self.reference = ReferenceGenerator(spec, ctx.cfg.reference_model[f"{dof}_time_constant_s"], self.dt,
                                             initial_position)
         self.bump_offset_si = 0.0
@@ -66,15 +66,14 @@ class DofChannel:
         if pending is not None and pending != self.active:
             new = self.controllers[pending]
             new.on_activate()
-            self.active = pending
+            self.active, self._ctrl = pending, new
             out = new.step(e, de, ref.a_d, xi, tau_max_si, self.dt)
             self.bump_offset_si = self.last_tau_si - out.tau * new.si_per_unit
         else:
-            ctrl = self.controllers[self.active]
-            out = ctrl.step(e, de, ref.a_d, xi, tau_max_si, self.dt)
+            out = self._ctrl.step(e, de, ref.a_d, xi, tau_max_si, self.dt)
             self.bump_offset_si *= self._bump_decay
         self._pending_switch = None
-        tau_si = out.tau * self.controllers[self.active].si_per_unit + self.bump_offset_si
+        tau_si = out.tau * self._ctrl.si_per_unit + self.bump_offset_si
         self.last_tau_si = tau_si
         self.last_output = out
         self.last_ref = ref

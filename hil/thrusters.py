@@ -37,7 +37,9 @@ class Allocation:
     def limit(self, thrusts: tuple[float, ...]) -> tuple[float, float, float, float]:
         """Clip each thruster to +-thrust_max (the saturation of Section 5.2)."""
         m = self.thrust_max_N
-        return tuple(m if t > m else (-m if t < -m else t) for t in thrusts)  # type: ignore[return-value]
+        a, b, c, d = thrusts        # unrolled: this runs at every control period
+        return (m if a > m else (-m if a < -m else a), m if b > m else (-m if b < -m else b),
+                m if c > m else (-m if c < -m else c), m if d > m else (-m if d < -m else d))
 
     def forces(self, thrusts: tuple[float, ...]) -> tuple[float, float, float]:
         """Per-thruster thrusts -> (tau_u N, tau_w N, tau_r N m)."""

@@ -97,8 +97,9 @@ def _dot(a, b):
 
 
 @njit(cache=True)
-def _advance_f(theta, n2, s, zf, r1, m_f, dt):
-    """adaptation.advance_f: eq. 12a, P{.} on the sphere, Euler step, projection onto |theta| <= M_f."""
+def _advance_f(theta, n2, s, zf, r1, m_f, dt, t):
+    """adaptation.advance_f into t: eq. 12a, P{.} on the sphere, Euler step, projection onto
+    |theta| <= M_f; returns |t|^2."""
     n = theta.shape[0]
     rate = (r1 * s) * zf
     if n2 >= m_f * m_f * (1.0 - 1e-12):
@@ -107,7 +108,6 @@ def _advance_f(theta, n2, s, zf, r1, m_f, dt):
             q = outward / n2
             for i in range(n):
                 rate[i] = rate[i] - theta[i] * q
-    t = np.empty(n)
     for i in range(n):
         t[i] = theta[i] + dt * rate[i]
     n2 = _dot(t, t)
@@ -117,12 +117,12 @@ def _advance_f(theta, n2, s, zf, r1, m_f, dt):
         for i in range(n):
             t[i] = t[i] * c
         n2 = _dot(t, t)
-    return t, n2
+    return n2
 
 
 @njit(cache=True)
 def _project_g(t, m_g, eps):
-    """adaptation._project_g on an array of our own (modified in place); returns |t|^2."""
+    """adaptation._project_g on t in place; returns |t|^2."""
     n = t.shape[0]
     if t.min() <= eps:
         for i in range(n):
@@ -148,8 +148,9 @@ def _project_g(t, m_g, eps):
 
 
 @njit(cache=True)
-def _advance_g(theta, n2, s, zg, tau, r2, m_g, eps, dt):
-    """adaptation.advance_g: eq. 12b-c, P{.} on the sphere, Euler step, projection (>= eps, <= M_g)."""
+def _advance_g(theta, n2, s, zg, tau, r2, m_g, eps, dt, t):
+    """adaptation.advance_g into t: eq. 12b-c, P{.} on the sphere, Euler step, projection
+    (>= eps, <= M_g); returns |t|^2."""
     n = theta.shape[0]
     c = r2 * s * tau
     rate = c * zg
@@ -159,7 +160,6 @@ def _advance_g(theta, n2, s, zg, tau, r2, m_g, eps, dt):
             q = outward / n2
             for i in range(n):
                 rate[i] = rate[i] - theta[i] * q
-    t = np.empty(n)
     for i in range(n):
         r = rate[i]
         ti = theta[i]
@@ -167,17 +167,40 @@ def _advance_g(theta, n2, s, zg, tau, r2, m_g, eps, dt):
         t[i] = eps if v < eps else v
     n2 = _dot(t, t)
     if n2 <= m_g * m_g:
-        return t, n2
-    return t, _project_g(t, m_g, eps)
+        return n2
+    return _project_g(t, m_g, eps)
+
+
+GAINS = ("lam", "eta", "B", "r1", "r2", "m_f", "m_g", "eps")
+HEAD = len(GAINS) + 3          # gains, n_f, n_g, length of the packed f basis
+
+
+def pack_constants(gains: tuple[float, ...], basis_f, basis_g) -> np.ndarray:
+    """One float64 array of a DOF's AFSM constants: GAINS, the rule counts, both packed bases."""
+    bf, bg = pack_basis(basis_f), pack_basis(basis_g)
+    head = [float(g) for g in gains] + [float(basis_f.n_rules), float(basis_g.n_rules), float(bf.size)]
+    return np.concatenate([np.array(head), bf, bg])
+
+
+def pack_state(theta_f: np.ndarray, n2f: float, theta_g: np.ndarray, n2g: float) -> np.ndarray:
+    """The adapted parameters as one array: [|theta_f|^2, |theta_g|^2, theta_f..., theta_g...]."""
+    return np.concatenate([np.array([n2f, n2g]), theta_f, theta_g])
 
 
 @njit(cache=True)
-def afsm_step(e, de, a_d, x0, x1, x2, x3, gains, basis_f, basis_g, theta_f, theta_g, n2f, n2g, dt):
-    """One control period of one DOF: (tau, s, f_hat, g_hat, theta_f', theta_g', |theta_f'|^2, |theta_g'|^2).
+def afsm_step(e, de, a_d, x0, x1, x2, x3, consts, state, dt):
+    """One control period of one DOF: (tau, s, f_hat, g_hat, |theta_f'|, |theta_g'|, new state) for the errors e = x - x_d,
+    de = v - v_d and the reference acceleration a_d (SI), xi = (x0..x3), step dt (s).
 
-    gains = (lambda, eta_D, B, r1, r2, M_f, M_g, eps) of Tables 6-7; theta_f, theta_g are not modified.
+    consts from pack_constants, state from pack_state (not modified: the new state is a new array).
     """
-    lam, eta, b, r1, r2, m_f, m_g, eps = gains
+    lam, eta, b, r1, r2, m_f, m_g, eps = consts[0], consts[1], consts[2], consts[3], consts[4], consts[5], \
+        consts[6], consts[7]
+    nf, ng, lf = int(consts[8]), int(consts[9]), int(consts[10])
+    basis_f = consts[HEAD:HEAD + lf]
+    basis_g = consts[HEAD + lf:]
+    theta_f = state[2:2 + nf]
+    theta_g = state[2 + nf:2 + nf + ng]
     s = de + lam * e
     zf = zeta(basis_f, x0, x1, x2, x3)
     zg = zeta(basis_g, x0, x1, x2, x3)
@@ -186,6 +209,7 @@ def afsm_step(e, de, a_d, x0, x1, x2, x3, gains, basis_f, basis_g, theta_f, thet
     bs = b * s
     sat = 1.0 if bs > 1.0 else (-1.0 if bs < -1.0 else bs)
     tau = (-f_hat + a_d - lam * de - eta * sat) / g_hat            # eq. 7
-    tf, n2f = _advance_f(theta_f, n2f, s, zf, r1, m_f, dt)         # 12a
-    tg, n2g = _advance_g(theta_g, n2g, s, zg, tau, r2, m_g, eps, dt)   # 12b-c
-    return tau, s, f_hat, g_hat, tf, tg, n2f, n2g
+    out = np.empty_like(state)
+    out[0] = _advance_f(theta_f, state[0], s, zf, r1, m_f, dt, out[2:2 + nf])              # 12a
+    out[1] = _advance_g(theta_g, state[1], s, zg, tau, r2, m_g, eps, dt, out[2 + nf:2 + nf + ng])   # 12b-c
+    return tau, s, f_hat, g_hat, math.sqrt(out[0]), math.sqrt(out[1]), out
