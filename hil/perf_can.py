@@ -1,8 +1,11 @@
 """`snorkel-hil perf --suite can`: the CAN bus path, measured on this machine (issue 3).
 
-- lockstep_realtime_factor: simulated s / wall s of `snorkel-hil run paper-5.1-square --transport
-  lockstep --json` as a subprocess, wall clock around it: namespace re-exec, starting and stopping
-  world and vehicle included (target >= 50); lockstep_transport says which bus (lockstep-udp/-vcan).
+- lockstep_realtime_factor: simulated s / wall s of the stepping of `snorkel-hil run paper-5.1-square
+  --transport lockstep --json` (a subprocess), from the world's first SYNC to the end of its last step
+  (target >= 100); lockstep_realtime_factor_baseline: the in-process run of the same scenario in this
+  suite (hil.perf_core.realtime_factor); lockstep_start_s: start-up of both processes up to the first
+  SYNC (target <= 0.6 s); lockstep_end_to_end_factor: simulated s / wall s of the whole command,
+  namespace re-exec, start-up and shutdown included; lockstep_transport says which bus.
 - bus_frames_per_s: frames per second one FramePort receives and decodes while another process
   sends through FramePort as fast as it can (encode -> python-can -> kernel -> python-can -> decode);
   bus_send_frames_per_s and bus_blast_lost (sent - received: kernel drops) alongside.
@@ -186,31 +189,31 @@ def lockstep_factor(scenario: str = SCENARIO, controller: str = CONTROLLER, bus:
     if p.returncode != 0:
         raise RuntimeError(f"perf can: lockstep run failed ({p.returncode}): {p.stderr.strip()[-500:]}")
     res = json.loads(p.stdout)
-    return {"lockstep_realtime_factor": res["sim_s"] / wall, "lockstep_transport": res["transport"],
+    ph = res["phases_s"]
+    return {"lockstep_realtime_factor": res["sim_s"] / ph["steps_s"], "lockstep_start_s": ph["start_s"],
+            "lockstep_end_to_end_factor": res["sim_s"] / wall, "lockstep_shutdown_s": ph["end_s"],
+            "lockstep_transport": res["transport"],
             "lockstep_wall_s": wall, "lockstep_run_wall_s": res["wall_s"], "lockstep_sim_s": res["sim_s"],
-            "lockstep_bus_frames": res["bus_frames"], "lockstep_bus_frames_per_s": res["bus_frames"] / res["wall_s"]}
+            "lockstep_bus_frames": res["bus_frames"], "lockstep_bus_frames_per_s": res["bus_frames"] / ph["steps_s"]}
 
 
-def run(budget_s: float = 60.0) -> dict:
-    """All figures of the suite; parts that would exceed `budget_s` are skipped and named."""
+def run() -> dict:
+    """All figures of the suite (perf stops it at its budget: no partial figures)."""
     from drivers import netns
     from drivers.bus import resolve_kind
+    from hil.perf_core import realtime_factor
 
     t0 = time.perf_counter()
     out: dict = {}
     out.update(lockstep_factor())
+    out["lockstep_realtime_factor_baseline"] = realtime_factor(repeats=2)[0]
     out.update(inproc_latency())
-    left = budget_s - (time.perf_counter() - t0)
-    need = REALTIME_S + BLAST_S + 12
-    if left < need:
-        out["skipped"] = f"bus throughput and real-time latency: {left:.0f} s of the {budget_s:.0f} s budget left"
-        return out
     kind = resolve_kind("auto")
     cmd = [sys.executable, "-m", "hil.perf_can", "--inner", json.dumps({"bus": kind, "realtime_s": REALTIME_S,
                                                                          "blast_s": BLAST_S})]
     if kind == "udp" and not netns.in_private_netns():
         cmd = netns.private_netns_command(cmd)
-    p = subprocess.run(cmd, capture_output=True, text=True, timeout=max(10.0, left),
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=120,
                        env=dict(os.environ, **({netns.ENV_MARK: "1"} if kind == "udp" else {})))
     if p.returncode != 0:
         raise RuntimeError(f"perf can: bus measurements failed ({p.returncode}): {p.stderr.strip()[-800:]}")

@@ -1,17 +1,25 @@
-"""`perf --suite core`: the vehicle's own control call and the in-process real-time factor (issue 2).
+"""`perf --suite core`: the vehicle's own control call and the in-process real-time factor (issues 2, 13).
 
     afsm_step_us_p50 / _p99   Autopilot.step with all three DOFs under AFSM, fresh SensorValues
                               every call (so no cache of the last input can help), microseconds
-    pi_step_us_p50 / _p99     the same call with all three DOFs under PI (the baseline)
+    pi_step_us_p50 / _p99     the same call with all three DOFs under PI (a baseline)
     afsm_vs_pi_p99_ratio      afsm_step_us_p99 / pi_step_us_p99
-    inproc_realtime_factor    160 s of paper-5.1-square (yaw AFSM) / wall time of run_inproc
+    inproc_realtime_factor    160 s of paper-5.1-square (yaw AFSM) / wall time of run_inproc: world,
+                              sensors, nodes, DBC encode/decode, vehicle and record included, one core
+    <figure>_baseline         afsm_step_us_p50/_p99 and inproc_realtime_factor with the kernels as
+                              plain Python (the same source under NUMBA_DISABLE_JIT=1, in a child
+                              process of this run): what the compiled kernels buy
 
-A benchmark, not a timed test: the numbers depend on the machine. Everything inside one budget
-(default 30 s): the step loops stop at their share of it even if not all calls are done.
+A benchmark, not a timed test: the numbers depend on the machine. Every loop runs its full count
+(perf stops a suite that overruns its budget and reports it, rather than keep partial figures).
 """
 from __future__ import annotations
 
+import json
 import math
+import os
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -21,6 +29,7 @@ from hil.config import DOFS, load_controllers, load_scenario, load_thrusters, lo
 from hil.thrusters import Allocation
 
 SCENARIO = "paper-5.1-square"
+CALLS = 20_000
 
 
 def _fresh_inputs(n: int, seed: int) -> list[SensorValues]:
@@ -42,34 +51,30 @@ def _pilot(controller: str) -> Autopilot:
                      {d: controller for d in DOFS}, refs, SensorValues(depth_m=1.0))
 
 
-def time_steps(controller: str, n: int = 20_000, budget_s: float = 8.0, seed: int = 0) -> np.ndarray:
-    """Wall time (us) of each of up to n Autopilot.step calls with fresh inputs, within budget_s."""
+def time_steps(controller: str, n: int = CALLS, seed: int = 0) -> np.ndarray:
+    """Wall time (us) of each of n Autopilot.step calls with fresh inputs (after a warm-up)."""
     pilot = _pilot(controller)
     inputs = _fresh_inputs(n, seed)
     dt = pilot.dt
-    for k in range(min(200, n)):            # warm up (imports, allocator, branch caches)
+    for k in range(min(200, n)):            # warm up (imports, kernels, allocator, branch caches)
         pilot.step(k * dt, inputs[k])
     pilot = _pilot(controller)
     out = np.empty(n)
     clock = time.perf_counter_ns
-    deadline = time.perf_counter() + budget_s
     step = pilot.step
-    i = 0
     for i in range(n):
         s = inputs[i]
         t0 = clock()
         step(i * dt, s)
         out[i] = clock() - t0
-        if (i & 255) == 255 and time.perf_counter() > deadline:
-            i += 1
-            return out[:i] * 1e-3
     return out * 1e-3
 
 
-def realtime_factor(repeats: int = 2) -> tuple[float, float]:
+def realtime_factor(repeats: int = 3) -> tuple[float, float]:
     """(sim_s / best wall_s, sim_s) of run_inproc on the paper scenario with yaw under AFSM."""
     from hil.runner import Bench, run_inproc
 
+    run_inproc(Bench.load(SCENARIO, "yaw=afsm"))      # warm-up: kernels loaded, configs cached
     best = math.inf
     sim_s = 0.0
     for _ in range(repeats):
@@ -81,24 +86,49 @@ def realtime_factor(repeats: int = 2) -> tuple[float, float]:
     return sim_s / best, sim_s
 
 
-def run(budget_s: float = 30.0) -> dict[str, float]:
+def _figures(calls: int, repeats: int) -> dict[str, float]:
+    afsm = time_steps("afsm", calls)
+    rtf, sim_s = realtime_factor(repeats)
+    a50, a99 = (float(x) for x in np.percentile(afsm, [50, 99]))
+    return {"afsm_step_us_p50": a50, "afsm_step_us_p99": a99, "inproc_realtime_factor": rtf, "inproc_sim_s": sim_s,
+            "afsm_step_calls": int(afsm.size)}
+
+
+def plain_python_figures(calls: int = 5_000, repeats: int = 1) -> dict[str, float]:
+    """_figures in a child process with numba's JIT disabled: the kernels' source as plain Python."""
+    p = subprocess.run([sys.executable, "-m", "hil.perf_core", "--plain", str(calls), str(repeats)],
+                       capture_output=True, text=True, env=dict(os.environ, NUMBA_DISABLE_JIT="1"), timeout=120)
+    if p.returncode != 0:
+        raise RuntimeError(f"perf core: the plain-Python baseline failed ({p.returncode}): {p.stderr.strip()[-500:]}")
+    return json.loads(p.stdout)
+
+
+def run() -> dict[str, float]:
     """The core suite's JSON keys (see module docstring)."""
     t_start = time.perf_counter()
-    afsm = time_steps("afsm", budget_s=0.3 * budget_s)
-    pi = time_steps("pi", budget_s=0.15 * budget_s)
-    left = budget_s - (time.perf_counter() - t_start)
-    rtf, sim_s = realtime_factor(repeats=2 if left > 8.0 else 1)
-    a50, a99 = (float(x) for x in np.percentile(afsm, [50, 99]))
+    out = _figures(CALLS, 3)
+    pi = time_steps("pi")
     p50, p99 = (float(x) for x in np.percentile(pi, [50, 99]))
-    return {
-        "afsm_step_us_p50": a50,
-        "afsm_step_us_p99": a99,
+    plain = plain_python_figures()
+    out.update({
         "pi_step_us_p50": p50,
         "pi_step_us_p99": p99,
-        "afsm_vs_pi_p99_ratio": a99 / p99,
-        "afsm_step_calls": int(afsm.size),
+        "afsm_vs_pi_p99_ratio": out["afsm_step_us_p99"] / p99,
         "pi_step_calls": int(pi.size),
-        "inproc_realtime_factor": rtf,
-        "inproc_sim_s": sim_s,
+        "afsm_step_us_p50_baseline": plain["afsm_step_us_p50"],
+        "afsm_step_us_p99_baseline": plain["afsm_step_us_p99"],
+        "inproc_realtime_factor_baseline": plain["inproc_realtime_factor"],
         "core_wall_s": time.perf_counter() - t_start,
-    }
+    })
+    return out
+
+
+if __name__ == "__main__":
+    if len(sys.argv) == 4 and sys.argv[1] == "--plain":
+        from hil.kernel import JIT_DISABLED
+
+        if not JIT_DISABLED:
+            sys.exit("hil.perf_core --plain: run with NUMBA_DISABLE_JIT=1")
+        print(json.dumps(_figures(int(sys.argv[2]), int(sys.argv[3]))))
+    else:
+        print(json.dumps(run(), indent=2))

@@ -159,6 +159,8 @@ def result_json(bench: Bench, record: RunRecord, info: dict, measured: bool = Fa
     }
     if info["transport"] != "inproc":
         out["bus_frames"] = info["bus_frames"]
+        if info.get("phases_s"):
+            out["phases_s"] = info["phases_s"]     # start-up to the first SYNC, stepping, shutdown (wall s)
     return out
 
 

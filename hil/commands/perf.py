@@ -1,28 +1,41 @@
-"""`snorkel-hil perf [--suite core|can|link|tui|log|all] [--json]`: benchmarks, one JSON object.
+"""`snorkel-hil perf [--suite NAME|all] [--json] [--compare OLD.json]`: benchmarks, one JSON object.
 
-Suites are registered by name -> "module:function" and imported lazily (style.md #3); each
-function takes no arguments and returns a dict of JSON keys, all merged into one object. A later
-issue adds its suite with one line here. With no suite (or `all`) every suite runs; a suite
-whose module is not there yet is reported as {"skipped": reason}. Naming such a suite with
---suite is an error (exit 2, one line). Numbers are measurements of this machine, not checks.
+Suites are registered by name -> ("module:function", time budget s) and imported lazily
+(style.md #3); each function takes no arguments and returns a dict of JSON keys, all merged into
+one object. Every suite runs in a child process of its own (`python -m hil.commands.perf --child
+NAME`), so one suite's imports, caches and threads never flatter or slow the next, and a suite
+that overruns its budget is stopped there (its whole process group) instead of returning partial
+figures. Each suite's outcome is under "suites": {name: {"status": ok | failed | missing |
+over_budget, "wall_s", "budget_s", "error"}}; any outcome but ok makes the exit status 1, with no
+suite as with one. A real-time factor's baseline, measured in the same run, is the key
+`<figure>_baseline`. Numbers are measurements of this machine, not checks.
+
+--compare OLD.json (the --json output of an earlier run, e.g. of the parent commit on the same
+machine): after the run, every numeric figure beside the stored one and their ratio now/stored.
 """
 from __future__ import annotations
 
 import argparse
 import importlib
 import json
+import math
+import os
+import signal
+import subprocess
 import sys
 import time
+from pathlib import Path
 from typing import Any, Callable
 
 from hil.errors import SnorkelError
 
-SUITES: dict[str, str] = {
-    "core": "hil.perf_core:run",
-    "can": "hil.perf_can:run",
-    "link": "hil.perf_link:run",
-    "tui": "station.perf_tui:run",
-    "log": "hil.commands.perf:log_suite",
+SUITES: dict[str, tuple[str, float]] = {
+    "core": ("hil.perf_core:run", 60.0),
+    "jit": ("hil.perf_jit:run", 150.0),
+    "can": ("hil.perf_can:run", 120.0),
+    "link": ("hil.perf_link:run", 60.0),
+    "tui": ("station.perf_tui:run", 75.0),
+    "log": ("hil.commands.perf:log_suite", 60.0),
 }
 
 
@@ -43,7 +56,7 @@ def log_suite() -> dict[str, float]:
 
 
 def resolve(name: str) -> Callable[[], dict[str, Any]]:
-    target = SUITES[name]
+    target = SUITES[name][0]
     mod_name, _, func = target.partition(":")
     try:
         mod = importlib.import_module(mod_name)
@@ -61,39 +74,157 @@ def resolve(name: str) -> Callable[[], dict[str, Any]]:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--suite", choices=(*SUITES, "all"), default="all",
-                   help="one suite, or all (default); missing suites are reported as skipped under all")
+                   help="one suite, or all (default); a failed, missing or over-budget suite exits 1")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--compare", default=None, metavar="OLD.json",
+                   help="print every figure beside the one stored in OLD.json (perf --json output) and the ratio")
 
 
-def run_suites(names: list[str], strict: bool) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for name in names:
+# --------------------------------------------------------------------------- one suite, in a child
+def _child(name: str, result_path: str) -> int:
+    """Run suite `name` in this process and write {"status", "figures"|"error"} to result_path."""
+    try:
+        fn = resolve(name)
+    except SuiteUnavailable as err:
+        res: dict[str, Any] = {"status": "missing", "error": str(err)}
+    else:
         try:
-            fn = resolve(name)
-        except SuiteUnavailable as err:
-            if strict:
-                raise
-            out[name] = {"skipped": str(err)}
-            continue
+            res = {"status": "ok", "figures": fn()}
+        except Exception as err:  # noqa: BLE001 - the suite's failure is its result, reported by the parent
+            res = {"status": "failed", "error": f"{type(err).__name__}: {err}"}
+    Path(result_path).write_text(json.dumps(res))
+    return 0
+
+
+def run_suite(name: str, budget_s: float | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(figures, outcome) of one suite run in a child process within its budget (default: SUITES')."""
+    import tempfile
+
+    budget = SUITES[name][1] if budget_s is None else budget_s
+    with tempfile.TemporaryDirectory(prefix="snorkel-perf-") as d:
+        result = Path(d) / "result.json"
         t0 = time.perf_counter()
-        res = fn()
-        out.update(res)
-        out[f"{name}_suite_wall_s"] = time.perf_counter() - t0
+        p = subprocess.Popen([sys.executable, "-m", "hil.commands.perf", "--child", name, str(result)],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        try:
+            _, err = p.communicate(timeout=budget)
+        except subprocess.TimeoutExpired:
+            _stop_group(p)
+            wall = time.perf_counter() - t0
+            return {}, {"status": "over_budget", "wall_s": wall, "budget_s": budget,
+                        "error": f"stopped after {wall:.1f} s: over its {budget:.0f} s budget (no figures kept)"}
+        except BaseException:                       # Ctrl-C / SIGTERM of perf: its suite stops too
+            _stop_group(p)
+            raise
+        wall = time.perf_counter() - t0
+        _stop_group(p)                              # whatever the suite left running in its group
+        outcome: dict[str, Any] = {"wall_s": wall, "budget_s": budget}
+        if not result.exists():
+            last = err.strip().splitlines()[-1] if err.strip() else ""
+            outcome.update(status="failed", error=f"suite process exited {p.returncode} without a result: {last}")
+            return {}, outcome
+        res = json.loads(result.read_text())
+    outcome["status"] = res["status"]
+    if res["status"] != "ok":
+        outcome["error"] = res["error"]
+        return {}, outcome
+    return res["figures"], outcome
+
+
+def _stop_group(p: subprocess.Popen) -> None:
+    try:
+        os.killpg(p.pid, signal.SIGTERM)
+    except ProcessLookupError:
+        return
+    try:
+        p.wait(5)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.wait()
+
+
+def run_suites(names: list[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    suites: dict[str, Any] = {}
+    for name in names:
+        figures, outcome = run_suite(name)
+        out.update(figures)
+        if outcome["status"] == "ok":
+            out[f"{name}_suite_wall_s"] = outcome["wall_s"]
+        suites[name] = outcome
+    out["suites"] = suites
     return out
 
 
+# --------------------------------------------------------------------------- comparison
+def load_stored(path: str) -> dict[str, Any]:
+    try:
+        data = json.loads(Path(path).read_text())
+    except OSError as err:
+        raise SnorkelError(f"--compare: cannot read {path}: {err.strerror or err}") from err
+    except json.JSONDecodeError as err:
+        raise SnorkelError(f"--compare: {path} is not JSON (expected `perf --json` output): {err}") from err
+    if not isinstance(data, dict):
+        raise SnorkelError(f"--compare: {path}: expected a JSON object of figures, got {type(data).__name__}")
+    return data
+
+
+def _number(v: Any) -> float | None:
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
+
+
+def compare(now: dict[str, Any], stored: dict[str, Any]) -> list[tuple[str, float | None, float | None, float | None]]:
+    """(figure, now, stored, now/stored) for every numeric figure in either; None where absent."""
+    rows = []
+    for key in list(now) + [k for k in stored if k not in now]:
+        a, b = _number(now.get(key)), _number(stored.get(key))
+        if a is None and b is None:
+            continue
+        ratio = a / b if a is not None and b not in (None, 0.0) else None
+        rows.append((key, a, b, ratio))
+    return rows
+
+
+def _fmt(v: float | None) -> str:
+    if v is None:
+        return "-"
+    return f"{v:.4g}" if math.isfinite(v) else str(v)
+
+
+# --------------------------------------------------------------------------- command
 def run(args: argparse.Namespace) -> int:
     names = list(SUITES) if args.suite == "all" else [args.suite]
-    out = run_suites(names, strict=args.suite != "all")
-    if args.json:
+    stored = load_stored(args.compare) if args.compare else None     # a bad file fails before the run
+    out = run_suites(names)
+    if args.suite != "all" and out["suites"][args.suite]["status"] == "missing":
+        raise SuiteUnavailable(out["suites"][args.suite]["error"])
+    bad = {n: o for n, o in out["suites"].items() if o["status"] != "ok"}
+    if args.json and stored is None:
         print(json.dumps(out, indent=2))
-        return 0
-    for k, v in out.items():
-        if isinstance(v, dict):
-            print(f"{k:<32} skipped: {v.get('skipped', v)}")
-        elif isinstance(v, float):
-            print(f"{k:<32} {v:>14.3f}")
+    elif stored is not None:
+        if args.json:
+            print(json.dumps({"now": out, "compare": [dict(figure=k, now=a, stored=b, ratio=r)
+                                                      for k, a, b, r in compare(out, stored)]}, indent=2))
         else:
-            print(f"{k:<32} {v!s:>14}")
+            print(f"{'figure':<40} {'now':>12} {'stored':>12} {'now/stored':>11}")
+            for k, a, b, r in compare(out, stored):
+                print(f"{k:<40} {_fmt(a):>12} {_fmt(b):>12} {_fmt(r):>11}")
+    else:
+        for k, v in out.items():
+            if k == "suites":
+                continue
+            if isinstance(v, float):
+                print(f"{k:<40} {v:>14.3f}")
+            else:
+                print(f"{k:<40} {v!s:>14}")
+    for name, o in bad.items():
+        print(f"perf: suite '{name}' {o['status'].replace('_', ' ')}: {o.get('error', '')}", file=sys.stderr)
     sys.stdout.flush()
-    return 0
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    if len(sys.argv) == 4 and sys.argv[1] == "--child":
+        sys.exit(_child(sys.argv[2], sys.argv[3]))
+    print("usage: snorkel-hil perf (this module's --child is for perf itself)", file=sys.stderr)
+    sys.exit(2)

@@ -16,3 +16,24 @@ from numba import njit
 JIT_DISABLED = os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0")
 
 __all__ = ["JIT_DISABLED", "njit"]
+
+
+def warm_up() -> float:
+    """Load (or, on the first run after install, compile) every kernel with the argument types the
+    bench calls them with; returns the seconds it took. A process calls it while it waits for its
+    peer anyway (world_loop, vehicle_loop), so no control step pays for it."""
+    import time
+
+    import numpy as np
+
+    from hil.fuzzy import FuzzyBasis, GaussianSet
+    from hil.kernel.afsm_law import afsm_step, pack_constants, pack_state
+    from hil.kernel.plant_rk4 import PARAMS, integrate
+
+    t0 = time.perf_counter()
+    p = (1.0,) * len(PARAMS)
+    integrate(p, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0), (0.0,) * 4, (0.0,) * 4, 0.01, 1, 0.0)
+    basis = FuzzyBasis((GaussianSet("surge", (-1.0, 0.0, 1.0), 0.5),))
+    consts = pack_constants((1.0, 1.0, 1.0, 1.0, 1.0, 10.0, 10.0, 0.1), basis, basis)
+    afsm_step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, consts, pack_state(np.zeros(3), 0.0, np.ones(3), 3.0), 0.1)
+    return time.perf_counter() - t0

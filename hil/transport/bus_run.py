@@ -52,6 +52,7 @@ def run_over_bus(bench, transport: str, bus: str = "auto", argv: list[str] | Non
         raise SnorkelError("udp bus outside a private network namespace: run as root via the CLI "
                            "(it re-executes into `unshare --net`), or use vcan")
     t0 = time.perf_counter()
+    t0_unix_s = time.time()
     port = free_udp_port() if kind == "udp" else None
     tmp = Path(tempfile.mkdtemp(prefix="snorkel-run-"))
     base = child_args if child_args is not None else bench_args(bench)
@@ -105,7 +106,12 @@ def run_over_bus(bench, transport: str, bus: str = "auto", argv: list[str] | Non
                     p.kill()
         shutil.rmtree(tmp, ignore_errors=True)
     wall = time.perf_counter() - t0
-    info = {"transport": f"{transport}-{kind}", "wall_s": wall,
+    w = stats.get("world", {})
+    phases = {}
+    if "first_sync_unix_s" in w:    # start-up (both processes up to the first SYNC), stepping, the rest
+        phases = {"start_s": w["first_sync_unix_s"] - t0_unix_s, "steps_s": w["end_unix_s"] - w["first_sync_unix_s"]}
+        phases["end_s"] = wall - phases["start_s"] - phases["steps_s"]
+    info = {"transport": f"{transport}-{kind}", "wall_s": wall, "phases_s": phases,
             "bus_frames": sum(st["sent"] for st in stats.values()), "stats": stats,
             "processes": [{"name": s, "pid": p.pid, "exit_code": p.returncode} for s, p in procs.items()]}
     if child_args is not None:

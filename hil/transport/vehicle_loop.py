@@ -63,6 +63,11 @@ def run_vehicle(bench, port: FramePort, clock: str, n_steps: int, silent_s: floa
     started = False
     t0 = time.monotonic()
     last_cs = None
+    warm_s = 0.0
+    if any(c.startswith("afsm") for c in bench.controllers.values()):
+        from hil.kernel import warm_up
+
+        warm_s = warm_up()       # before the boot-up heartbeat: loads while the world starts, not in step 0
     clk = (lambda: k * period) if clock == "lockstep" else (lambda: time.monotonic() - t0)
     while k < n_steps and not stop():
         now = time.monotonic()
@@ -145,4 +150,5 @@ def run_vehicle(bench, port: FramePort, clock: str, n_steps: int, silent_s: floa
         need, count = None, 0
         last_step_wall = time.monotonic()
     return record, {"sent": port.sent, "received": port.received, "bad_frames": port.bad.as_dict(),
-                    "latency_ms": latencies_ms, "events": events, "steps": k}
+                    "latency_ms": latencies_ms, "events": events, "steps": k,
+                    "kernel_warm_up_s": warm_s}

@@ -4,6 +4,7 @@ from __future__ import annotations
 import time
 
 from hil.errors import LockstepTimeout
+from hil.kernel import warm_up
 from hil.runner import SETPOINT_MESSAGES, Bench
 from hil.transport.frames import FramePort
 
@@ -34,9 +35,11 @@ def run_world(bench: Bench, port: FramePort, clock: str, timeout_s: float = 5.0,
     record = bench.make_record()
     period = bench.ctrl.control_period_s
     period_ms = int(round(period * 1000))
+    warm_s = warm_up()                      # the kernels load while the vehicle starts, not in step 0
     wait_for_vehicle(port, max(timeout_s, 10.0))
     frames = world.start()
     t_start = time.monotonic()
+    first_sync_unix_s = time.time()         # wall clock: the parent compares it with its own (perf)
     for k in range(bench.n_steps):
         if stop():
             break
@@ -75,4 +78,5 @@ def run_world(bench: Bench, port: FramePort, clock: str, timeout_s: float = 5.0,
                     world.apply_setpoints({SP_INDEX[r[0]]: r[1]["thrust_setpoint_N"]}, world.t_s)
         frames = world.advance()
     return record, {"sent": port.sent, "received": port.received, "bad_frames": port.bad.as_dict(),
-                    "events": port.events}
+                    "events": port.events, "first_sync_unix_s": first_sync_unix_s, "end_unix_s": time.time(),
+                    "kernel_warm_up_s": warm_s}
