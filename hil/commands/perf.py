@@ -55,8 +55,9 @@ def log_suite() -> dict[str, float]:
     return out
 
 
-def resolve(name: str) -> Callable[[], dict[str, Any]]:
-    target = SUITES[name][0]
+def resolve(name: str, target: str | None = None) -> Callable[[], dict[str, Any]]:
+    """The function of suite `name` ("module:function", default: its SUITES entry)."""
+    target = target or SUITES[name][0]
     mod_name, _, func = target.partition(":")
     try:
         mod = importlib.import_module(mod_name)
@@ -81,10 +82,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 # --------------------------------------------------------------------------- one suite, in a child
-def _child(name: str, result_path: str) -> int:
-    """Run suite `name` in this process and write {"status", "figures"|"error"} to result_path."""
+def _child(name: str, target: str, result_path: str) -> int:
+    """Run suite `name` (its "module:function") here; write {"status", "figures"|"error"} to result_path."""
     try:
-        fn = resolve(name)
+        fn = resolve(name, target)
     except SuiteUnavailable as err:
         res: dict[str, Any] = {"status": "missing", "error": str(err)}
     else:
@@ -104,7 +105,7 @@ def run_suite(name: str, budget_s: float | None = None) -> tuple[dict[str, Any],
     with tempfile.TemporaryDirectory(prefix="snorkel-perf-") as d:
         result = Path(d) / "result.json"
         t0 = time.perf_counter()
-        p = subprocess.Popen([sys.executable, "-m", "hil.commands.perf", "--child", name, str(result)],
+        p = subprocess.Popen([sys.executable, "-m", "hil.commands.perf", "--child", name, SUITES[name][0], str(result)],
                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
         try:
             _, err = p.communicate(timeout=budget)
@@ -224,7 +225,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) == 4 and sys.argv[1] == "--child":
-        sys.exit(_child(sys.argv[2], sys.argv[3]))
+    if len(sys.argv) == 5 and sys.argv[1] == "--child":
+        sys.exit(_child(sys.argv[2], sys.argv[3], sys.argv[4]))
     print("usage: snorkel-hil perf (this module's --child is for perf itself)", file=sys.stderr)
     sys.exit(2)
