@@ -255,8 +255,9 @@ RIGS = {"signal": rig_signal, "run_sigterm": rig_run_sigterm}
 # ------------------------------------------------------------------ tests
 def test_vehicle_side_never_imports_the_plant():
     """The controller process knows only what arrives on CAN: importing the vehicle side
-    (vehicle loop, VehicleSoftware, inputs, health) must not import hil.plant or hil.world."""
-    code = ("import sys; import hil.transport.vehicle_loop, hil.vehicle, hil.vehicle_inputs, hil.health; "
+    (vehicle loop, VehicleSoftware, inputs, health, and the Bench the vehicle process loads its
+    configs with) must not import hil.plant or hil.world."""
+    code = ("import sys; import hil.transport.vehicle_loop, hil.vehicle, hil.vehicle_inputs, hil.health, hil.runner; "
             "print(sorted(m for m in ('hil.plant', 'hil.world', 'hil.sensors') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ENV, cwd=ROOT, check=True)
     assert out.stdout.strip() == "[]", out.stdout
