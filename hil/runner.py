@@ -110,14 +110,18 @@ def run_inproc(bench: Bench, codec: CanCodec | None = None, on_step=None, on_out
     sp_ids = [fid[m] for m in SETPOINT_MESSAGES]
     frames_n = 0
 
+    ingest = inputs.ingest
+
     def deliver(frames, t_s):
         nonlocal frames_n
-        for name, sig in frames:
-            data = enc(name, sig)
-            if on_frame is not None:
+        if on_frame is None:
+            for name, sig in frames:
+                ingest(*dec(fid[name], enc(name, sig)), t_s)
+        else:
+            for name, sig in frames:
+                data = enc(name, sig)
                 on_frame(fid[name], data, t_s, "rx")
-            n, s = dec(fid[name], data)
-            inputs.ingest(n, s, t_s)
+                ingest(*dec(fid[name], data), t_s)
         frames_n += len(frames)
 
     deliver(world.start(), 0.0)

@@ -22,6 +22,13 @@ class VehicleOutput:
 
 
 MODES = ("disarmed", "armed", "failsafe")
+
+
+def _latest(a: float | None, b: float | None) -> float | None:
+    """The later of two times, either of which may be missing (None)."""
+    if a is None:
+        return b
+    return a if b is None or a >= b else b
 FAILSAFE_ACTIONS = ("hold_depth", "zero_thrust", "surface")
 
 
@@ -82,13 +89,12 @@ class VehicleSoftware:
         inp = self.inputs
         self.data_faults = self._check_data(step_k)
         out = {}
-        for n in (*SENSOR_NODES, *THRUSTER_NODES):
-            last = max((x for x in (inp.last_data_s.get(n), inp.last_heartbeat_s.get(n)) if x is not None),
-                       default=None)
-            faulted = n in self.data_faults
-            if n.startswith("thruster_"):
-                faulted = bool(inp.thrusters[THRUSTER_NODES.index(n)].fault_bits & 0b1011)
-            out[n] = node_state(now_s, last, self.periods.get(n, 0.1), faulted, self.health)
+        data, beat, periods, faults, health = inp.last_data_s, inp.last_heartbeat_s, self.periods, self.data_faults, self.health
+        for n in SENSOR_NODES:
+            out[n] = node_state(now_s, _latest(data.get(n), beat.get(n)), periods.get(n, 0.1), n in faults, health)
+        for i, n in enumerate(THRUSTER_NODES):
+            out[n] = node_state(now_s, _latest(data.get(n), beat.get(n)), periods.get(n, 0.1),
+                                bool(inp.thrusters[i].fault_bits & 0b1011), health)
         return out
 
     def step(self, t_s: float, health_now_s: float | None = None) -> VehicleOutput:

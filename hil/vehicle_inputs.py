@@ -3,12 +3,14 @@ per-node heartbeat bookkeeping. No I/O: the transport hands in decoded frames wi
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from operator import itemgetter
 
 from hil.autopilot import SensorValues
 
 SENSOR_MESSAGES = {"GYRO_RATES": "gyro", "HMR3000_ATTITUDE": "hmr3000", "PRESSURE_DEPTH": "pressure",
                    "DVL_VELOCITY": "dvl"}
 THRUSTER_STATUS = {"THR_STATUS_PORT": 0, "THR_STATUS_STBD": 1, "THR_STATUS_VFWD": 2, "THR_STATUS_VAFT": 3}
+THRUSTER_NODE = {m: f"thruster_{m[len('THR_STATUS_'):].lower()}" for m in THRUSTER_STATUS}
 
 
 @dataclass
@@ -32,6 +34,7 @@ class VehicleInputs:
     data_step: dict[str, int] = field(default_factory=dict)     # sensor node -> step stamp of its newest frame
     _last_values: dict[str, tuple] = field(default_factory=dict)
     _last_step: dict[str, int] = field(default_factory=dict)
+    _values_of: dict[str, itemgetter] = field(default_factory=dict)   # message -> its signals but "step"
 
     def _newer(self, name: str, sig: dict[str, float]) -> bool:
         """Frames of one message may arrive out of order (several sockets): keep the newest step."""
@@ -63,7 +66,7 @@ class VehicleInputs:
             th.prop_speed_setpoint_rad_s = sig["prop_speed_setpoint_rad_s"]
             th.current_A = sig["current_A"]
             th.fault_bits = int(sig["fault_bits"])
-            self.last_data_s[f"thruster_{name[len('THR_STATUS_'):].lower()}"] = t_s
+            self.last_data_s[THRUSTER_NODE[name]] = t_s
             return
         elif name.startswith("HEARTBEAT_"):
             node = name[len("HEARTBEAT_"):].lower()
@@ -73,7 +76,10 @@ class VehicleInputs:
         else:
             return
         node = SENSOR_MESSAGES[name]
-        vals = tuple(v for k, v in sig.items() if k != "step")
+        get = self._values_of.get(name)
+        if get is None:     # the signals of a message come in the DBC's order, every frame the same
+            get = self._values_of[name] = itemgetter(*(k for k in sig if k != "step"))
+        vals = get(sig)
         self.same_run[node] = self.same_run.get(node, 0) + 1 if self._last_values.get(node) == vals else 1
         self._last_values[node] = vals
         self.data_frames[node] = self.data_frames.get(node, 0) + 1

@@ -219,12 +219,12 @@ class World:
         nodes see the state of that very sub-step, as if stepped one by one.
         """
         t0 = self.t_s
-        om = tuple(float(o) for o in self.state.omega)
-        self.omega_cmd = tuple(float(n.speed_command(t0, om[i])) for i, n in enumerate(self.thruster_nodes))  # type: ignore[assignment]
+        om = tuple(map(float, self.state.omega))      # floats: the kernel's one compiled signature
+        self.omega_cmd = tuple([float(n.speed_command(t0, om[i])) for i, n in enumerate(self.thruster_nodes)])  # type: ignore[assignment]
         frames: list[Frame] = []
         base = self.step_index * self.n_sub
         p, dt, n_sub = self._packed, self.dt, self.n_sub
-        s = tuple(float(x) for x in self.state[:8])
+        s = tuple(map(float, self.state[:8]))
         surface = floor = wall = False
         wd = self._watchdog_deadline()
         j = 1
@@ -235,7 +235,7 @@ class World:
             while j_end < n_sub and not self._sample_due(base + j_end) and not t0 + j_end * dt > wd:
                 j_end += 1
             s, om, c_s, c_f, c_w, self.surge_distance_m = integrate(
-                p, s, om, tuple(float(c) for c in self.omega_cmd), dt, j_end - j + 1, self.surge_distance_m)
+                p, s, om, tuple(map(float, self.omega_cmd)), dt, j_end - j + 1, self.surge_distance_m)
             surface, floor, wall = surface or c_s, floor or c_f, wall or c_w
             self.state = P.PlantState(*s, omega=om)
             if j_end < n_sub and self._sample_due(base + j_end):
