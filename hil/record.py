@@ -12,6 +12,14 @@ from hil.config import DOFS, Scenario
 from hil.metrics import dof_metrics
 
 
+# column names, in the order add_truth / add_control append their values
+TRUTH_KEYS = ("t", *(f"{d}.x" for d in DOFS), "surge.v", "heave.v", "yaw.v",
+              *(k for i in range(4) for k in (f"thrust{i}.true", f"omega{i}")))
+CONTROL_KEYS = ("t", *(f"{d}.{k}" for d in DOFS for k in ("x_d", "v_d", "x_meas", "v_meas", "tau", "s", "f_hat",
+                                                              "g_hat")),
+                *(f"setpoint{i}" for i in range(4)))
+
+
 @dataclass
 class RunRecord:
     scenario: Scenario
@@ -22,43 +30,33 @@ class RunRecord:
     _origin: dict[str, float] = field(default_factory=dict)
 
     @staticmethod
-    def _put(cols: dict[str, list[float]], key: str, v: float) -> None:
-        cols.setdefault(key, []).append(v)
+    def _put_row(cols: dict[str, list[float]], keys: tuple[str, ...], values) -> None:
+        """Append one value per column (columns created on first use, in the order of keys)."""
+        for k, v in zip(keys, values):
+            cols.setdefault(k, []).append(v)
 
     def add_truth(self, truth) -> None:
         """World side: the true state at a control instant (a hil.world.TruthSample)."""
         st = truth.state
-        pos = {"surge": truth.surge_distance_m, "heave": st.depth, "yaw": st.psi}
+        pos = (truth.surge_distance_m, st.depth, st.psi)          # in DOFS order
         if not self._origin:
-            self._origin = dict(pos)
-        c = self.truth_cols
-        self._put(c, "t", truth.t_s)
-        for d in DOFS:
-            x = pos[d] if self.position_kind[d] == "position" else pos[d] - self._origin[d]
-            self._put(c, f"{d}.x", x)
-        self._put(c, "surge.v", st.u)
-        self._put(c, "heave.v", st.w)
-        self._put(c, "yaw.v", st.r)
+            self._origin = dict(zip(DOFS, pos))
+        row = [truth.t_s]
+        for d, x in zip(DOFS, pos):
+            row.append(x if self.position_kind[d] == "position" else x - self._origin[d])
+        row += (st.u, st.w, st.r)
         for i in range(4):
-            self._put(c, f"thrust{i}.true", truth.thrust_N[i])
-            self._put(c, f"omega{i}", st.omega[i])
+            row += (truth.thrust_N[i], st.omega[i])
+        self._put_row(self.truth_cols, TRUTH_KEYS, row)
 
     def add_control(self, cs: ControlStep) -> None:
         """Vehicle side: what the controller decided at a control instant."""
-        c = self.control_cols
-        self._put(c, "t", cs.t_s)
+        row = [cs.t_s]
         for d in DOFS:
             ref, out = cs.refs[d], cs.outputs[d]
-            self._put(c, f"{d}.x_d", ref.x_d)
-            self._put(c, f"{d}.v_d", ref.v_d)
-            self._put(c, f"{d}.x_meas", cs.positions[d])
-            self._put(c, f"{d}.v_meas", cs.velocities[d])
-            self._put(c, f"{d}.tau", cs.tau_si[d])
-            self._put(c, f"{d}.s", out.s)
-            self._put(c, f"{d}.f_hat", out.f_hat)
-            self._put(c, f"{d}.g_hat", out.g_hat)
-        for i in range(4):
-            self._put(c, f"setpoint{i}", cs.setpoints_N[i])
+            row += (ref.x_d, ref.v_d, cs.positions[d], cs.velocities[d], cs.tau_si[d], out.s, out.f_hat, out.g_hat)
+        row += cs.setpoints_N[:4]
+        self._put_row(self.control_cols, CONTROL_KEYS, row)
 
     def add(self, truth, cs: ControlStep) -> None:
         self.add_truth(truth)
