@@ -97,17 +97,24 @@ def _dot(a, b):
 
 
 @njit(cache=True)
+def _tangential(theta, rate, m, n2):
+    """adaptation._tangential in place on rate: P{rate} = rate - theta theta^T rate / |theta|^2 when
+    theta is on (or beyond) the sphere |theta| = M and the rate points outward."""
+    if n2 >= m * m * (1.0 - 1e-12):
+        outward = _dot(theta, rate)
+        if outward > 0.0:
+            q = outward / n2
+            for i in range(theta.shape[0]):
+                rate[i] = rate[i] - theta[i] * q
+
+
+@njit(cache=True)
 def _advance_f(theta, n2, s, zf, r1, m_f, dt, t):
     """adaptation.advance_f into t: eq. 12a, P{.} on the sphere, Euler step, projection onto
     |theta| <= M_f; returns |t|^2."""
     n = theta.shape[0]
     rate = (r1 * s) * zf
-    if n2 >= m_f * m_f * (1.0 - 1e-12):
-        outward = _dot(theta, rate)
-        if outward > 0.0:
-            q = outward / n2
-            for i in range(n):
-                rate[i] = rate[i] - theta[i] * q
+    _tangential(theta, rate, m_f, n2)
     for i in range(n):
         t[i] = theta[i] + dt * rate[i]
     n2 = _dot(t, t)
@@ -154,12 +161,7 @@ def _advance_g(theta, n2, s, zg, tau, r2, m_g, eps, dt, t):
     n = theta.shape[0]
     c = r2 * s * tau
     rate = c * zg
-    if n2 >= m_g * m_g * (1.0 - 1e-12):
-        outward = _dot(theta, rate)
-        if outward > 0.0:
-            q = outward / n2
-            for i in range(n):
-                rate[i] = rate[i] - theta[i] * q
+    _tangential(theta, rate, m_g, n2)
     for i in range(n):
         r = rate[i]
         ti = theta[i]
