@@ -75,6 +75,7 @@ class World:
         self._period_sub = {n: max(1, round(per[n] / self.dt)) for n in SENSOR_NODES}
         lcm = math.lcm(*self._period_sub.values())   # sub-steps at which some sensor samples, mod lcm
         self._due = tuple(any(j % k == 0 for k in self._period_sub.values()) for j in range(lcm))
+        self._stops_at: dict[int, tuple[int, ...]] = {}
         v_bus = thrusters.model.bus_voltage_V
         npw = thrusters.limits.thrust_per_watt_N_per_W
         current = lambda t: min(abs(t) / npw / v_bus, 12.75)
@@ -208,8 +209,16 @@ class World:
         self.omega_cmd = tuple(cmd)  # type: ignore[assignment]
         return self._watchdog_deadline()
 
-    def _sample_due(self, sub_total: int) -> bool:
-        return self._due[sub_total % len(self._due)]
+    def _stops(self, base: int) -> tuple[int, ...]:
+        """Sub-steps j in 1..n_sub-1 of the period starting at sub-step `base` after which some
+        sensor samples, then n_sub (the period's end): where World.advance's segments end."""
+        key = base % len(self._due)
+        stops = self._stops_at.get(key)
+        if stops is None:
+            due = self._due
+            stops = self._stops_at[key] = tuple(j for j in range(1, self.n_sub) if due[(base + j) % len(due)]) \
+                + (self.n_sub,)
+        return stops
 
     def advance(self) -> list[Frame]:
         """Integrate one control period and return the frames sampled during it (step k+1).
@@ -228,19 +237,22 @@ class World:
         surface = floor = wall = False
         wd = self._watchdog_deadline()
         j = 1
-        while j <= n_sub:
-            if j > 1 and t0 + (j - 1) * dt > wd:       # a thruster watchdog fires inside the period
-                wd = self._watchdog_fire(t0 + (j - 1) * dt, om)
-            j_end = j
-            while j_end < n_sub and not self._sample_due(base + j_end) and not t0 + j_end * dt > wd:
-                j_end += 1
-            s, om, c_s, c_f, c_w, self.surge_distance_m = integrate(
-                p, s, om, tuple(map(float, self.omega_cmd)), dt, j_end - j + 1, self.surge_distance_m)
-            surface, floor, wall = surface or c_s, floor or c_f, wall or c_w
-            self.state = P.PlantState(*s, omega=om)
-            if j_end < n_sub and self._sample_due(base + j_end):
-                frames += self._sample_all(t0 + j_end * dt, base + j_end)
-            j = j_end + 1
+        for stop in self._stops(base):              # sub-steps after which sensors sample, then n_sub
+            while j <= stop:
+                if j > 1 and t0 + (j - 1) * dt > wd:   # a thruster watchdog fires inside the period
+                    wd = self._watchdog_fire(t0 + (j - 1) * dt, om)
+                j_end = stop
+                if t0 + (stop - 1) * dt > wd:          # ... before `stop`: the segment ends where it fires
+                    j_end = j
+                    while j_end < stop and not t0 + j_end * dt > wd:
+                        j_end += 1
+                s, om, c_s, c_f, c_w, self.surge_distance_m = integrate(
+                    p, s, om, tuple(map(float, self.omega_cmd)), dt, j_end - j + 1, self.surge_distance_m)
+                surface, floor, wall = surface or c_s, floor or c_f, wall or c_w
+                self.state = P.PlantState(*s, omega=om)
+                if j_end == stop < n_sub:
+                    frames += self._sample_all(t0 + j_end * dt, base + j_end)
+                j = j_end + 1
         st = self.state
         self.contact = P.Contact(bool(surface), bool(floor), bool(wall))
         self.step_index += 1
