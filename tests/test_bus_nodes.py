@@ -93,15 +93,17 @@ def test_external_nodes_lockstep_parity(name, nodes, record_property):
 @pytest.mark.hil
 @needs_bus
 def test_killed_node_is_lost_in_realtime(record_property):
-    say_transport(record_property, "kill -9 `snorkel-hil node gyro` at 5 s, realtime")
-    r = rig(__file__, "kill_node", {"clock": "realtime", "duration_s": 10.0, "kill_after_s": 5.0}, timeout=90)
+    say_transport(record_property, "kill -9 `snorkel-hil node gyro` at 7 s, realtime")
+    # 7 s: start-up (three processes, numba's kernels loaded by world and vehicle) may take up to
+    # 4.5 s on a loaded machine and the board must still be heard for 2.5 s of scenario time
+    r = rig(__file__, "kill_node", {"clock": "realtime", "duration_s": 12.0, "kill_after_s": 7.0}, timeout=90)
     assert r["alive_before"] and r["node_rc"] == -signal.SIGKILL
     i = r["cmdline"].index("node")          # ps shows `snorkel-hil node gyro ...`
     assert r["cmdline"][i + 1] == "gyro" and r["cmdline"][i - 1].endswith(("snorkel-hil", "hil.cli")), r["cmdline"]
     assert r["rc"] == {"vehicle": 0, "world": 0}, r["stderr"]
     h = r["health"]
-    assert len(h) == 100
-    # the kill comes 5 s after start-up began, i.e. at ~4 s of scenario time (the processes start first)
+    assert len(h) == 120
+    # the kill comes 7 s after start-up began, i.e. at 2.5-5.5 s of scenario time (the processes start first)
     ok_before = [x for x in h if x["t"] < 2.5]
     assert ok_before and all(x["states"]["gyro"] == "ok" for x in ok_before), "the external board was heard"
     lost = [x["t"] for x in h if x["states"]["gyro"] == "lost"]

@@ -5,7 +5,7 @@ from hil.commands.perf import SUITES
 
 
 def test_perf_link_suite_keys():
-    assert SUITES["link"] == "hil.perf_link:run"
+    assert SUITES["link"][0] == "hil.perf_link:run"
     from hil.perf_link import run
 
     out = run()

@@ -104,7 +104,7 @@ def metrics_equal_run_json(log: Path, result: dict) -> None:
     assert p.returncode == 0, p.stderr
     assert "warning" not in p.stderr, p.stderr                                # nothing approximated or assumed
     recomputed = json.loads(p.stdout)
-    extra = {k: v for k, v in result.items() if k in ("processes", "log", "recorded")}
+    extra = {k: v for k, v in result.items() if k in ("processes", "log", "recorded", "phases_s")}   # phases: wall clock
     assert_same({k: v for k, v in result.items() if k not in extra}, recomputed)
 
 
