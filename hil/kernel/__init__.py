@@ -18,22 +18,33 @@ JIT_DISABLED = os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0")
 __all__ = ["JIT_DISABLED", "njit"]
 
 
-def warm_up() -> float:
-    """Load (or, on the first run after install, compile) every kernel with the argument types the
-    bench calls them with; returns the seconds it took. A process calls it while it waits for its
-    peer anyway (world_loop, vehicle_loop), so no control step pays for it."""
+KERNELS = ("plant", "afsm")
+
+
+def warm_up(*kernels: str) -> float:
+    """Load (or, on the first run after install, compile) the named kernels (default: all of
+    KERNELS) with the argument types the bench calls them with; returns the seconds it took. A
+    process calls it for the kernels it uses while it waits for its peer anyway (the world for
+    "plant" in world_loop, the vehicle for "afsm" in vehicle_loop), so no control step pays for it."""
     import time
 
     import numpy as np
 
-    from hil.fuzzy import FuzzyBasis, GaussianSet
-    from hil.kernel.afsm_law import afsm_step, pack_constants, pack_state
-    from hil.kernel.plant_rk4 import PARAMS, integrate
-
+    unknown = set(kernels) - set(KERNELS)
+    if unknown:
+        raise ValueError(f"warm_up: unknown kernels {sorted(unknown)} (expected some of {KERNELS})")
+    kernels = kernels or KERNELS
     t0 = time.perf_counter()
-    p = (1.0,) * len(PARAMS)
-    integrate(p, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0), (0.0,) * 4, (0.0,) * 4, 0.01, 1, 0.0)
-    basis = FuzzyBasis((GaussianSet("surge", (-1.0, 0.0, 1.0), 0.5),))
-    consts = pack_constants((1.0, 1.0, 1.0, 1.0, 1.0, 10.0, 10.0, 0.1), basis, basis)
-    afsm_step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, consts, pack_state(np.zeros(3), 0.0, np.ones(3), 3.0), 0.1)
+    if "plant" in kernels:
+        from hil.kernel.plant_rk4 import PARAMS, integrate
+
+        integrate((1.0,) * len(PARAMS), (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0), (0.0,) * 4, (0.0,) * 4, 0.01, 1,
+                  0.0)
+    if "afsm" in kernels:
+        from hil.fuzzy import FuzzyBasis, GaussianSet
+        from hil.kernel.afsm_law import afsm_step, pack_constants, pack_state
+
+        basis = FuzzyBasis((GaussianSet("surge", (-1.0, 0.0, 1.0), 0.5),))
+        consts = pack_constants((1.0, 1.0, 1.0, 1.0, 1.0, 10.0, 10.0, 0.1), basis, basis)
+        afsm_step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, consts, pack_state(np.zeros(3), 0.0, np.ones(3), 3.0), 0.1)
     return time.perf_counter() - t0

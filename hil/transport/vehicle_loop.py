@@ -67,7 +67,7 @@ def run_vehicle(bench, port: FramePort, clock: str, n_steps: int, silent_s: floa
     if any(c.startswith("afsm") for c in bench.controllers.values()):
         from hil.kernel import warm_up
 
-        warm_s = warm_up()       # before the boot-up heartbeat: loads while the world starts, not in step 0
+        warm_s = warm_up("afsm")       # before the boot-up heartbeat: loads while the world starts, not in step 0
     clk = (lambda: k * period) if clock == "lockstep" else (lambda: time.monotonic() - t0)
     while k < n_steps and not stop():
         now = time.monotonic()

@@ -35,7 +35,7 @@ def run_world(bench: Bench, port: FramePort, clock: str, timeout_s: float = 5.0,
     record = bench.make_record()
     period = bench.ctrl.control_period_s
     period_ms = int(round(period * 1000))
-    warm_s = warm_up()                      # the kernels load while the vehicle starts, not in step 0
+    warm_s = warm_up("plant")               # the kernels load while the vehicle starts, not in step 0
     wait_for_vehicle(port, max(timeout_s, 10.0))
     frames = world.start()
     t_start = time.monotonic()
