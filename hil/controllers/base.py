@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import importlib
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
 
 REGISTRY: dict[str, tuple[str, str]] = {
     "pi": ("hil.controllers.pi", "PiController"),
@@ -32,6 +33,26 @@ class DofSample:
     dt_s: float
 
 
+class _NoExtra(Mapping):
+    """The empty, read-only `DofOutput.extra` of laws with no extra outputs: one shared object,
+    so building an output at every control period allocates no dict."""
+
+    __slots__ = ()
+    __hash__ = object.__hash__      # hashable, so a dataclass may take it as a default
+
+    def __getitem__(self, key: str) -> float:
+        raise KeyError(key)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(())
+
+    def __len__(self) -> int:
+        return 0
+
+
+NO_EXTRA: Mapping[str, float] = _NoExtra()
+
+
 @dataclass(slots=True)
 class DofOutput:
     tau: float            # demand in the controller's own unit (see si_per_unit)
@@ -40,7 +61,7 @@ class DofOutput:
     g_hat: float = 0.0    # estimate of g (1/kg, 1/(kg m^2), or m/(kg m^2) for AFSM yaw)
     theta_f_norm: float = 0.0
     theta_g_norm: float = 0.0
-    extra: dict[str, float] = field(default_factory=dict)
+    extra: Mapping[str, float] = NO_EXTRA    # law-specific values (afsm-aw: its hedge states)
 
 
 class DofController(ABC):
