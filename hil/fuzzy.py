@@ -6,8 +6,9 @@
 Inputs are clipped to the outermost centres of their set, so no membership underflows and
 zeta is never 0/0 (issue 2). Pure: no state besides the fixed centres.
 
-Hot path (the vehicle's control call): per rule base, a straight-line Python function of xi is
-generated once (memberships, then the products in C order, the operands of every operation
+The clear version of the basis (the vehicle's control call runs the compiled one of
+hil/kernel/afsm_law.py, checked bit for bit against this; afsm-aw and the estimators' users run
+this one): per rule base, a straight-line Python function of xi is generated once (memberships, then the products in C order, the operands of every operation
 those of the loop version), so zeta costs no loops and no intermediate lists; numpy's sum
 stays for 8 or more rules. tests/test_fuzzy.py checks it bit for bit against numpy's outer products.
 """
@@ -66,12 +67,6 @@ class FuzzyBasis:
             return _fromiter(self._normalised(xi), float, n)
         arr = _fromiter(self._products(xi), float, n)
         return arr / float(_add_reduce(arr))      # numpy's (pairwise) sum; float(): same value
-
-    def zeta_list(self, xi: tuple[float, ...]) -> list[float]:
-        """zeta(xi).tolist(), without the array when the rule base is small (< 8 rules)."""
-        if self._normalised is not None:
-            return self._normalised(xi)
-        return self.zeta(xi).tolist()
 
 
 def _membership_lines(fast: tuple, ns: dict) -> list[str]:

@@ -51,7 +51,6 @@ def test_zeta_sums_to_one_and_is_finite_and_positive_for_any_input(xi):
 def test_fast_zeta_is_bit_identical_to_the_straightforward_numpy_version(xi):
     for basis in BASES.values():
         assert np.array_equal(basis.zeta(xi), _reference_zeta(basis, xi))
-        assert np.array_equal(np.array(basis.zeta_list(xi)), _reference_zeta(basis, xi))
 
 
 def test_inputs_beyond_the_outermost_centres_fire_like_the_outermost_centre():
