@@ -249,7 +249,34 @@ def rig_run_sigterm(params: dict, tmp: Path) -> dict:
         p.wait()
 
 
-RIGS = {"signal": rig_signal, "run_sigterm": rig_run_sigterm}
+def rig_world_alone(params: dict, tmp: Path) -> dict:
+    """`snorkel-hil world` with no vehicle on the bus: `sig` after `after_s`, while it waits for the
+    vehicle's boot-up heartbeat (or still starts up); how it ends."""
+    scen = short_scenario("paper-5.1-square", tmp, 60.0)
+    port = free_udp_port() if TRANSPORT == "udp" else None
+    p = subprocess.Popen(snorkel() + ["world", scen, "--controller", "afsm", "--bus", TRANSPORT, "--clock", "lockstep"]
+                         + (["--port", str(port)] if port else []) + ["--stats", str(tmp / "world.json")],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=ENV)
+    try:
+        time.sleep(params["after_s"])
+        running = p.poll() is None
+        t0 = time.monotonic()
+        p.send_signal(getattr(signal, params["sig"]))
+        try:
+            _, err = p.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            _, err = p.communicate()
+        stats = tmp / "world.json"
+        return {"running_before": running, "rc": p.returncode, "ended_s": time.monotonic() - t0, "stderr": err[-2000:],
+                "stats": json.loads(stats.read_text()) if stats.exists() else None}
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait(5)
+
+
+RIGS = {"signal": rig_signal, "run_sigterm": rig_run_sigterm, "world_alone": rig_world_alone}
 
 
 # ------------------------------------------------------------------ tests
@@ -282,6 +309,19 @@ def test_processes_end_cleanly_on_signal(sig, clock, record_property):
     if TRANSPORT == "udp":
         assert r["bound_before"] == 2 and r["bound_after"] == 0, r
     record_property("exit_s", r["ended_s"])
+
+
+@pytest.mark.hil
+@needs_bus
+def test_world_waiting_for_its_vehicle_ends_at_once_on_sigterm(record_property):
+    """SIGTERM while the world starts up or waits for the vehicle's boot-up heartbeat (none comes):
+    it exits 0 within seconds with its stats (stopped at step 0), not after the 10 s boot-up timeout."""
+    say_transport(record_property)
+    r = rig(__file__, "world_alone", {"sig": "SIGTERM", "after_s": 2.0}, timeout=60)
+    assert r["running_before"], r
+    assert r["rc"] == 0, r["stderr"]
+    assert r["ended_s"] < 3.0, r
+    assert r["stats"] is not None and r["stats"]["stopped_at_step"] == 0, r
 
 
 @pytest.mark.hil

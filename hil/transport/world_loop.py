@@ -11,13 +11,15 @@ from hil.transport.frames import FramePort
 SP_INDEX = {m: i for i, m in enumerate(SETPOINT_MESSAGES)}
 
 
-def wait_for_vehicle(port: FramePort, timeout_s: float) -> None:
-    """CANopen boot-up: wait for the vehicle's heartbeat before the first SYNC."""
+def wait_for_vehicle(port: FramePort, timeout_s: float, stop=lambda: False) -> bool:
+    """CANopen boot-up: wait for the vehicle's heartbeat before the first SYNC (False: asked to stop)."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
+        if stop():                              # SIGINT/SIGTERM during start-up: end cleanly
+            return False
         got = port.recv_or_report(0.05)
         if got and got[0] == "HEARTBEAT_VEHICLE":
-            return
+            return True
     raise LockstepTimeout(f"no HEARTBEAT_VEHICLE within {timeout_s:.1f} s: is `snorkel-hil vehicle` on this bus?")
 
 
@@ -36,7 +38,9 @@ def run_world(bench: Bench, port: FramePort, clock: str, timeout_s: float = 5.0,
     period = bench.ctrl.control_period_s
     period_ms = int(round(period * 1000))
     warm_s = warm_up("plant")               # the kernels load while the vehicle starts, not in step 0
-    wait_for_vehicle(port, max(timeout_s, 10.0))
+    if not wait_for_vehicle(port, max(timeout_s, 10.0), stop):
+        return record, {"sent": port.sent, "received": port.received, "bad_frames": port.bad.as_dict(),
+                        "stopped_at_step": 0, "kernel_warm_up_s": warm_s}
     frames = world.start()
     t_start = time.monotonic()
     first_sync_unix_s = time.time()         # wall clock: the parent compares it with its own (perf)
