@@ -34,11 +34,12 @@ from textual.widgets import Footer, Static
 
 from drivers import proto
 from drivers.link.config import LinkConfig
+from drivers.nodes import FAULT_KINDS, FAULT_MEANINGS
 from station.link_client import (
     CommandDone, CommandSent, LinkClient, LinkFailed, PresenceChanged, RecordingChanged, RttMeasured,
-    TelemetryBatch,
+    TelemetryBatch, VehicleDescribed,
 )
-from station.model import CONTROLLERS, DOF_UNITS, DOFS, PRESETS, LinkView, VehicleModel
+from station.model import LinkView, VehicleDescription, VehicleModel, dof_units
 from station.widgets.banner import LinkBanner
 from station.widgets.dialogs import ConfirmScreen, FaultScreen, HelpScreen, PickScreen, ReferenceScreen
 from station.widgets.dof_panel import DofPanel
@@ -48,10 +49,8 @@ from station.widgets.mode_panel import ModePanel
 from station.widgets.nodes import NodesTable
 from station.widgets.thrusters import ThrustersTable
 
-SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "configs" / "scenarios"
-FAULT_KINDS = ["dropout", "stuck", "bias", "noise", "thruster-fail"]
-DEFAULT_NODES = ["thruster_port", "thruster_stbd", "thruster_vfwd", "thruster_vaft", "gyro", "hmr3000",
-                 "pressure", "dvl"]
+#: The fault dialog's first kind: a silenced node is what an operator sees first (ok -> stale -> lost).
+DEFAULT_FAULT_KIND = "silence"
 
 HELP = """\
 # Operator station keys
@@ -132,7 +131,9 @@ class StationApp(App[None]):
         yield Static(f" snorkel-hil station   vehicle [b]{self.vehicle_id}[/b]", id="titlebar")
         yield LinkBanner(id="banner")
         with Horizontal(id="dofs"):
-            for dof in DOFS:
+            # the vehicle's DOFs (its snapshot); mounted when it describes itself, if not known yet
+            d = self.model.description
+            for dof in d.dofs if d is not None else ():
                 yield DofPanel(dof)
         with Horizontal(id="status"):
             yield ThrustersTable(id="thrusters")
@@ -181,6 +182,8 @@ class StationApp(App[None]):
         m = self.model
         plot = self.redraws % self.plot_every == 0
         for panel in self._w_panels:
+            if not panel.is_mounted:   # mounted after the vehicle described its DOFs: next redraw
+                continue
             view = m.dof_view(panel.dof, max_points=self.plot_points if plot else 0)
             panel.view = view
             if plot:
@@ -241,6 +244,26 @@ class StationApp(App[None]):
         else:
             self.model.command_done(msg.summary, msg.reply.applied, msg.reply.reason, msg.rtt_ms)
 
+    def on_vehicle_described(self, msg: VehicleDescribed) -> None:
+        self.model.describe(msg.description)
+        shown = [p.dof for p in self._w_panels]
+        if shown != list(msg.description.dofs):   # the panels are the vehicle's DOFs, in its order
+            box = self.query_one("#dofs", Horizontal)
+            box.remove_children()
+            self._w_panels = [DofPanel(d) for d in msg.description.dofs]
+            box.mount(*self._w_panels)
+            if self.selected_dof not in msg.description.dofs and msg.description.dofs:
+                self.selected_dof = msg.description.dofs[-1]
+            self.call_after_refresh(self.watch_selected_dof, self.selected_dof)
+
+    def _described(self, what: str) -> VehicleDescription | None:
+        """The vehicle's description, or None (and one line saying why ``what`` cannot be offered)."""
+        d = self.model.description
+        if d is None:
+            self.model.log("error", "station", f"{what}: the vehicle has not described itself yet "
+                                               "(no late-joiner snapshot received)")
+        return d
+
     def on_rtt_measured(self, msg: RttMeasured) -> None:
         self.model.set_rtt(msg.rtt_ms)
 
@@ -277,6 +300,9 @@ class StationApp(App[None]):
         self.push_screen(ConfirmScreen("Re-arm the vehicle after failsafe? Thrusters will run."), done)
 
     def action_select_dof(self, dof: str) -> None:
+        if dof not in (p.dof for p in self._w_panels):
+            self.model.log("error", "station", f"the vehicle has no DOF {dof!r}")
+            return
         self.selected_dof = dof
 
     def action_controller(self) -> None:
@@ -286,9 +312,12 @@ class StationApp(App[None]):
             if choice:
                 self.send(proto.Command(select_controller=proto.SelectController(dof=dof, controller=choice)))
 
+        d = self._described("controller")
+        if d is None:
+            return
         current = self.model.controller_of(dof)
         self.push_screen(PickScreen(f"Controller for {dof} (now {current})",
-                                    [(c, c.upper()) for c in CONTROLLERS], current), done)
+                                    [(c, c.upper()) for c in d.controllers], current), done)
 
     def action_reference(self) -> None:
         dof = self.selected_dof
@@ -297,19 +326,27 @@ class StationApp(App[None]):
             if ref is not None:
                 self.send(proto.Command(set_reference=ref))
 
-        self.push_screen(ReferenceScreen(dof, DOF_UNITS[dof][0]), done)
+        d = self._described("reference")
+        if d is not None:
+            self.push_screen(ReferenceScreen(dof, dof_units(dof)[0], d.shapes), done)
 
     def action_preset(self) -> None:
+        d = self._described("preset")
+        if d is None:
+            return
+        presets = {p.name: p for p in d.presets}
+
         def done(name: str | None) -> None:
             if name:
-                p = PRESETS[name]
-                self.send(proto.Command(set_reference=proto.SetReference(dof=p.dof, preset=name)))
+                self.send(proto.Command(set_reference=proto.SetReference(dof=presets[name].dof, preset=name)))
 
-        self.push_screen(PickScreen("Table 10 preset", [(p.name, f"{p.name}: {p.label}") for p in PRESETS.values()]),
-                         done)
+        self.push_screen(PickScreen("Table 10 preset", [(p.name, f"{p.name}: {p.label}") for p in d.presets]), done)
 
     def action_scenario_start(self) -> None:
-        names = sorted(p.stem for p in SCENARIOS_DIR.glob("*.toml"))
+        d = self._described("scenario")
+        if d is None:
+            return
+        names = list(d.scenarios)
 
         def done(name: str | None) -> None:
             if name:
@@ -321,13 +358,20 @@ class StationApp(App[None]):
         self.send(proto.Command(stop_scenario=proto.StopScenario()))
 
     def action_fault(self) -> None:
-        nodes = [r.name for r in self.model.node_rows()] or DEFAULT_NODES
+        """Nodes as the vehicle reports them; kinds exactly what the world accepts (drivers.nodes)."""
+        nodes = [r.name for r in self.model.node_rows()]
+        if not nodes and self.model.description is not None:
+            nodes = [n.name for n in self.model.description.nodes]
+        if not nodes:
+            self.model.log("error", "station", "fault: no CAN node known yet (no nodes telemetry, no snapshot)")
+            return
 
         def done(fault: proto.InjectFault | None) -> None:
             if fault is not None:
                 self.send(proto.Command(inject_fault=fault))
 
-        self.push_screen(FaultScreen(nodes, FAULT_KINDS), done)
+        kinds = [(k, FAULT_MEANINGS[k]) for k in FAULT_KINDS]
+        self.push_screen(FaultScreen(nodes, kinds, DEFAULT_FAULT_KIND), done)
 
     def action_record(self) -> None:
         if self.client is None:

@@ -4,7 +4,7 @@ import time
 import pytest
 
 from drivers.link.presence import PresenceWatcher, declare_presence
-from drivers.link.testing import LinkRig
+from link_rig import LinkRig
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -31,7 +31,7 @@ def test_cut_detected_within_1s_and_restore_rejoins(reset):
 
 
 def test_control_socket_cuts_and_restores():
-    from hil.tether import ControlServer, control
+    from drivers.link.tether_control import ControlServer, control
 
     with LinkRig() as rig:
         ctl = ControlServer(rig.tether)

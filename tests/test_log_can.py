@@ -11,7 +11,8 @@ from google.protobuf import descriptor_pb2, descriptor_pool
 from google.protobuf.message_factory import GetMessageClass
 
 from drivers import logread
-from drivers.recorder import Recorder, bench_message_class
+from drivers.recorder import Recorder
+from hil.perf_log import bench_message_class
 from hil.cli import main
 from hil.errors import LogError
 
@@ -106,6 +107,6 @@ def test_cli_export_can_and_errors(log: Path, tmp_path: Path, capsys) -> None:
         rec.write("snorkel/v1/nav", bench_message_class()(seq=1), T0)
     with pytest.raises(LogError, match="no CanFrame channel"):
         logread.export_can(nav_only, "asc", tmp_path / "y.asc")
-    assert main(["log", "export-can", str(nav_only), str(tmp_path / "y.asc")]) == 2
+    assert main(["log", "export-can", str(nav_only), str(tmp_path / "y.asc")]) == 1  # runtime: the log lacks it
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "nav.mcap: no CanFrame channel" in err

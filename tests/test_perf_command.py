@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from hil.commands import perf
-from hil.errors import SnorkelError
+from hil.errors import UsageError
 
 HERE = Path(__file__).resolve().parent
 
@@ -102,7 +102,7 @@ def test_compare_prints_each_figure_beside_the_stored_one_and_the_ratio(fake_sui
 def test_compare_with_a_bad_file_is_one_clear_error_before_any_suite_runs(fake_suites, tmp_path, content, match):
     bad = tmp_path / "bad.json"
     bad.write_text(content)
-    with pytest.raises(SnorkelError, match=match):
+    with pytest.raises(UsageError, match=match):
         perf.run(_args(compare=str(bad)))
-    with pytest.raises(SnorkelError, match="cannot read"):
+    with pytest.raises(UsageError, match="cannot read"):
         perf.run(_args(compare=str(tmp_path / "none.json")))

@@ -26,8 +26,8 @@ from typing import Any, Literal
 
 import zenoh
 
+from drivers.errors import ConfigError, LinkError
 from drivers.link import keys
-from hil.errors import ConfigError, LinkError
 
 Role = Literal["vehicle", "station", "viewer"]
 ROLES: tuple[Role, ...] = ("vehicle", "station", "viewer")

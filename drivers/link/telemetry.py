@@ -8,14 +8,15 @@ never reaches the application.
 from __future__ import annotations
 
 import threading
-from typing import Callable, Generic, TypeVar
+from collections.abc import Callable
+from typing import Generic, TypeVar
 
 import zenoh
 from google.protobuf.message import DecodeError, Message
 
+from drivers.errors import LinkError
 from drivers.link import keys
 from drivers.link.config import DEFAULT_MAX_MESSAGE_BYTES
-from hil.errors import LinkError
 
 M = TypeVar("M", bound=Message)
 
@@ -87,7 +88,7 @@ class TelemetrySubscriber(Generic[M]):
                 self.dropped_garbage += 1
                 return
             self.received += 1
-        self._callback(msg)  # type: ignore[arg-type]
+        self._callback(msg)
 
     def close(self) -> None:
         self._sub.undeclare()

@@ -3,11 +3,11 @@ from __future__ import annotations
 
 import argparse
 import json
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from hil.errors import LogError
+from hil.errors import LogError, UsageError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -47,7 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _t(ns: int | None) -> str:
     if ns is None:
         return "-"
-    return datetime.fromtimestamp(ns / 1e9, tz=timezone.utc).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+    return datetime.fromtimestamp(ns / 1e9, tz=UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
 
 
 def _print_channels(channels: list[Any]) -> None:
@@ -94,7 +94,8 @@ def run(args: argparse.Namespace) -> int:
         out = args.output or args.log.with_suffix(".recovered.mcap")
         res = logread.recover(args.log, out)
         if args.json:
-            print(json.dumps({"src": res.src.to_json(), "dst": res.dst, "messages_written": res.messages_written}, indent=2))
+            print(json.dumps({"src": res.src.to_json(), "dst": res.dst, "messages_written": res.messages_written},
+                             indent=2))
         else:
             print(
                 f"{res.dst}: {res.messages_written} messages on {len(res.src.channels)} channels recovered from "
@@ -111,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
     if cmd == "export-can":
         fmt = args.format or args.out.suffix.lstrip(".").lower()
         if fmt not in logread.CAN_FORMATS:
-            raise LogError(f"{args.out}: cannot tell the format from the suffix; pass --format asc|blf|log")
+            raise UsageError(f"{args.out}: cannot tell the format from the suffix; pass --format asc|blf|log")
         n = logread.export_can(args.log, fmt, args.out, topic=args.topic)
         print(f"{args.out}: {n} CAN frames ({fmt})")
         return 0

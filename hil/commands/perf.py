@@ -24,10 +24,11 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
-from hil.errors import SnorkelError
+from hil.errors import UsageError
 
 SUITES: dict[str, tuple[str, float]] = {
     "core": ("hil.perf_core:run", 60.0),
@@ -36,18 +37,19 @@ SUITES: dict[str, tuple[str, float]] = {
     "link": ("hil.perf_link:run", 60.0),
     "tui": ("station.perf_tui:run", 75.0),
     "log": ("hil.commands.perf:log_suite", 60.0),
+    "campaign": ("hil.campaign.perf:run", 180.0),
 }
 
 
-class SuiteUnavailable(SnorkelError):
+class SuiteUnavailable(UsageError):
     """A registered suite's module or function does not exist (yet)."""
 
 
 def log_suite() -> dict[str, float]:
     """Issue 6 (<= 60 s, ~12 s here): the recorder's throughput against mcap's raw writer on the
-    same messages (drivers.recorder.bench_recorder, 5 s budget) and the time `review` takes for a
+    same messages (hil.perf_log.bench_recorder, 5 s budget) and the time `review` takes for a
     10-minute log (station.review.review_seconds_for_10min: a synthetic 10 min run log -> .rrd)."""
-    from drivers.recorder import bench_recorder
+    from hil.perf_log import bench_recorder
     from station.review import review_seconds_for_10min
 
     out: dict[str, float] = dict(bench_recorder(n=50_000, seconds=5.0))
@@ -162,11 +164,11 @@ def load_stored(path: str) -> dict[str, Any]:
     try:
         data = json.loads(Path(path).read_text())
     except OSError as err:
-        raise SnorkelError(f"--compare: cannot read {path}: {err.strerror or err}") from err
+        raise UsageError(f"--compare: cannot read {path}: {err.strerror or err}") from err
     except json.JSONDecodeError as err:
-        raise SnorkelError(f"--compare: {path} is not JSON (expected `perf --json` output): {err}") from err
+        raise UsageError(f"--compare: {path} is not JSON (expected `perf --json` output): {err}") from err
     if not isinstance(data, dict):
-        raise SnorkelError(f"--compare: {path}: expected a JSON object of figures, got {type(data).__name__}")
+        raise UsageError(f"--compare: {path}: expected a JSON object of figures, got {type(data).__name__}")
     return data
 
 

@@ -5,7 +5,7 @@ import argparse
 import json
 import sys
 
-from hil.commands.common import add_run_arguments, metrics_table
+from hil.commands.common import add_run_arguments, load_bench, metrics_table
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -14,7 +14,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--bus", choices=("auto", "vcan", "udp"), default="auto")
     p.add_argument("--external-nodes", default="", metavar="NODE,...",
                    help="bus transports: run these sensor boards as `snorkel-hil node NAME` processes")
-    p.add_argument("--log", default=None, metavar="PATH", help="record the run to this MCAP file (hil/run_log.py; exit 1 if it could not be written)")
+    p.add_argument("--log", default=None, metavar="PATH",
+                   help="record the run to this MCAP file (hil/run_log.py; exit 1 if it could not be written)")
 
 
 def _run_bus(args: argparse.Namespace) -> int:
@@ -26,9 +27,7 @@ def _run_bus(args: argparse.Namespace) -> int:
                                               ("--seed", args.seed)) if v is not None for a in (k, str(v))]
 
     def load():
-        from hil.runner import Bench
-
-        return Bench.load(args.scenario, args.controller, args.plant, args.seed)
+        return load_bench(args)
 
     record, info = run_over_bus(load, args.transport, args.bus, argv=sys.argv[1:], child_args=child,
                                 external_nodes=[n for n in args.external_nodes.split(",") if n])
@@ -42,9 +41,9 @@ def _run_bus(args: argparse.Namespace) -> int:
 def run(args: argparse.Namespace) -> int:
     if args.transport != "inproc" and not args.log:
         return _run_bus(args)
-    from hil.runner import Bench, result_json, run_inproc
+    from hil.runner import result_json, run_inproc
 
-    bench = Bench.load(args.scenario, args.controller, args.plant, args.seed)
+    bench = load_bench(args)
     log_ok = True
     if args.transport == "inproc" and args.log:
         from hil.run_log import InprocLog
