@@ -19,14 +19,25 @@ REL, ABS_FLOOR = 1e-12, 1e-15
 
 
 def paper_metrics(controllers: tuple[str, ...] | None) -> dict[str, dict]:
-    """{"experiment/controller": dofs metrics} of the paper experiments run in process.
+    """{"experiment/controller": dofs metrics} of `paper`'s own cases (hil.paper.cases), each run
+    here in this process by the campaign's run_case (no cluster: the kernels of this process).
     controllers None: AFSM on each experiment's test DOF only."""
-    from hil.paper import EXPERIMENTS, _one
+    from hil.campaign.case import run_case
+    from hil.paper import cases
 
-    out = {}
-    for exp in EXPERIMENTS:
-        for ctl in (controllers or ("afsm",)):
-            out[f"{exp}/{ctl}"] = _one((exp, ctl, None, None))[2]["dofs"]
+    out: dict[str, dict] = {}
+    for case in cases():
+        if case.controller not in (controllers or ("afsm",)):
+            continue
+        row = run_case(case)
+        if row.get("error"):
+            raise RuntimeError(f"{case.case_id}: {row['error']}")
+        dofs: dict[str, dict] = {}
+        for k, v in row.items():
+            dof, _, metric = k.partition(".")
+            if dof in ("surge", "heave", "yaw") and metric:
+                dofs.setdefault(dof, {})[metric] = v
+        out[f"{case.scenario}/{case.controller}"] = dofs
     return out
 
 
