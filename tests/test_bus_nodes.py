@@ -122,7 +122,8 @@ def test_killed_node_is_lost_in_realtime(record_property):
 @needs_bus
 def test_killed_node_fails_a_lockstep_run(record_property):
     say_transport(record_property, "kill -9 `snorkel-hil node gyro` mid lockstep run")
-    r = rig(__file__, "kill_node", {"clock": "lockstep", "duration_s": 3000.0, "kill_after_s": 4.0, "timeout_s": 5.0},
+    # 6 s: past the start-up even on a loaded machine (numba's kernels load in world and vehicle first)
+    r = rig(__file__, "kill_node", {"clock": "lockstep", "duration_s": 3000.0, "kill_after_s": 6.0, "timeout_s": 5.0},
             timeout=90)
     assert r["rc"] == {"vehicle": 0, "world": 1} and r["node_rc"] == -signal.SIGKILL, r  # 1: runtime error
     assert "no DONE from external node(s) gyro" in r["stderr"]["world"], r["stderr"]["world"]
