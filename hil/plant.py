@@ -215,7 +215,8 @@ def step(p: PlantParams, state: PlantState, omega_cmd: tuple[float, float, float
     d6 = dt / 6.0
     s1 = [si + d6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4) for si, a1, a2, a3, a4 in zip(s0, k1, k2, k3, k4)]
     contact = _bound(p, s1)
-    return PlantState(*s1, omega=om_end), contact
+    u, v, w, r, x, y, depth, psi = s1
+    return PlantState(u, v, w, r, x, y, depth, psi, om_end), contact
 
 
 def kinetic_energy_J(p: PlantParams, s: PlantState) -> float:

@@ -126,6 +126,7 @@ class ReferenceGenerator:
     def saturation_limits(self, force_max_si: float) -> tuple[float, float]:
         """(v_max, a_max) of the saturated position reference for a thrust capacity F (module doc)."""
         n = self.nominal
+        assert n is not None, "checked when the spec was set"
         return math.sqrt(force_max_si / n.drag), force_max_si / n.mass
 
     def step(self, t_s: float, force_max_si: float | None = None) -> ReferencePoint:

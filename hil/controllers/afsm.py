@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from hil.adaptation import advance_f, advance_g
+from hil.config import Dof
 from hil.controllers.base import DofController, DofOutput, DofSample, sat
 from hil.controllers.context import ControllerContext
 from hil.fuzzy import basis_for
@@ -19,7 +20,7 @@ from hil.kernel.afsm_law import afsm_step, pack_constants, pack_state
 class AfsmController(DofController):
     name = "afsm"
 
-    def __init__(self, dof: str, ctx: ControllerContext):
+    def __init__(self, dof: Dof, ctx: ControllerContext):
         cfg = ctx.cfg
         sg, ad = cfg.sliding[dof], cfg.adaptation[dof]
         self.dof = dof

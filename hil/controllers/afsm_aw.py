@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 
+from hil.config import Dof
 from hil.controllers.afsm import AfsmController
 from hil.controllers.base import DofController, DofOutput, DofSample, sat
 
@@ -31,7 +32,7 @@ from hil.controllers.base import DofController, DofOutput, DofSample, sat
 class AfsmAwController(AfsmController):
     name = "afsm-aw"
 
-    def __init__(self, dof: str, ctx):
+    def __init__(self, dof: Dof, ctx):
         super().__init__(dof, ctx)
         self.k_hedge = self.eta * self.B
         self.delta_x = 0.0

@@ -5,6 +5,7 @@ With velocity references, e is the integral of the velocity error (Section 5.1),
 """
 from __future__ import annotations
 
+from hil.config import Dof
 from hil.controllers.base import DofController, DofOutput, DofSample
 from hil.controllers.context import ControllerContext
 from hil.nominal import nominal_dof
@@ -13,7 +14,7 @@ from hil.nominal import nominal_dof
 class PiController(DofController):
     name = "pi"
 
-    def __init__(self, dof: str, ctx: ControllerContext):
+    def __init__(self, dof: Dof, ctx: ControllerContext):
         g = ctx.cfg.pi[dof]
         self.kp, self.ki = g.Kp, g.Ki
         self.g_nominal = nominal_dof(ctx.nominal, dof).g

@@ -5,6 +5,7 @@
 """
 from __future__ import annotations
 
+from hil.config import Dof
 from hil.controllers.base import DofController, DofOutput, DofSample, sat
 from hil.controllers.context import ControllerContext
 from hil.nominal import nominal_dof
@@ -13,7 +14,7 @@ from hil.nominal import nominal_dof
 class SlidingModeController(DofController):
     name = "sm"
 
-    def __init__(self, dof: str, ctx: ControllerContext):
+    def __init__(self, dof: Dof, ctx: ControllerContext):
         sg = ctx.cfg.sliding[dof]
         self.lam, self.eta, self.B = sg.lam, sg.eta, sg.B
         self.model = nominal_dof(ctx.nominal, dof)
