@@ -270,7 +270,9 @@ def test_cli_exit_1_on_a_failed_check_and_2_with_one_line_on_a_bad_file(tmp_path
     path.write_text(path.read_text().replace('max = 1e-9', 'max = "low"'))
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and r.stdout == ""
-    assert r.stderr.count("\n") == 1 and str(path) in r.stderr and "check" in r.stderr and "max" in r.stderr
+    errors = [ln for ln in r.stderr.splitlines() if ln.startswith("snorkel-hil campaign: error:")]
+    assert len(errors) == 1 and r.stderr.splitlines()[0].startswith("usage: "), r.stderr  # argparse's form
+    assert str(path) in errors[0] and "check" in errors[0] and "max" in errors[0]
 
 
 def test_every_task_checks_its_worker_runs_the_campaigns_code(tmp_path):

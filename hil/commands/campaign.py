@@ -27,13 +27,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from hil.campaign.engine import default_out, run_campaign
     from hil.campaign.spec import load_campaign
-    from hil.errors import ConfigError
+    from hil.commands.common import command_line_names
+    from hil.errors import UsageError
 
-    campaign = load_campaign(args.file)
+    with command_line_names():  # the campaign FILE named on the command line: a bad one is exit 2
+        campaign = load_campaign(args.file)
     if args.workers is not None and args.workers < 0:
-        raise ConfigError(f"--workers: expected >= 0, got {args.workers}")
+        raise UsageError(f"--workers: expected >= 0, got {args.workers}")
     if args.workers == 0 and args.scheduler:
-        raise ConfigError("--workers 0 runs in this process: it takes no --scheduler")
+        raise UsageError("--workers 0 runs in this process: it takes no --scheduler")
     out = Path(args.out) if args.out else default_out(campaign.name, args.resume)
     progress = None if args.json else (lambda line: print(line, file=sys.stderr, flush=True))
     res = run_campaign(campaign, out, args.scheduler, args.workers, args.resume, progress=progress)
