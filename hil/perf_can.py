@@ -175,7 +175,7 @@ def _inner(params: dict) -> dict:
 # --------------------------------------------------------------------------- outside
 def _snorkel() -> list[str]:
     exe = Path(sys.executable).parent / "snorkel-hil"
-    return [str(exe)] if exe.exists() else [sys.executable, "-m", "hil.cli"]
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "drivers.cli"]
 
 
 def lockstep_factor(scenario: str = SCENARIO, controller: str = CONTROLLER, bus: str = "auto") -> dict:

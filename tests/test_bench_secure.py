@@ -43,7 +43,7 @@ def test_viewer_reads_but_cannot_command_and_plain_tcp_meets_nothing() -> None:
 @pytest.mark.parametrize("insecure", [False, True])
 def test_headless_bench_cli(tmp_path: Path, insecure: bool) -> None:
     log = tmp_path / "b.mcap"
-    cmd = [sys.executable, "-m", "hil.cli", "bench", "--headless", "--transport", "lockstep",
+    cmd = [sys.executable, "-m", "drivers.cli", "bench", "--headless", "--transport", "lockstep",
            "--scenario", "paper-5.1-square", "--json", "--log", str(log)]
     cmd += ["--insecure"] if insecure else ["--secrets", str(tmp_path / "secrets")]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=200, cwd=HERE.parent)

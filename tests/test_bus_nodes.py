@@ -97,7 +97,7 @@ def test_killed_node_is_lost_in_realtime(record_property):
     r = rig(__file__, "kill_node", {"clock": "realtime", "duration_s": 10.0, "kill_after_s": 5.0}, timeout=90)
     assert r["alive_before"] and r["node_rc"] == -signal.SIGKILL
     i = r["cmdline"].index("node")          # ps shows `snorkel-hil node gyro ...`
-    assert r["cmdline"][i + 1] == "gyro" and r["cmdline"][i - 1].endswith(("snorkel-hil", "hil.cli")), r["cmdline"]
+    assert r["cmdline"][i + 1] == "gyro" and r["cmdline"][i - 1].endswith(("snorkel-hil", "drivers.cli")), r["cmdline"]
     assert r["rc"] == {"vehicle": 0, "world": 0}, r["stderr"]
     h = r["health"]
     assert len(h) == 100

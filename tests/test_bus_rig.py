@@ -41,7 +41,7 @@ needs_bus = pytest.mark.skipif(not CAN_NS_OK, reason="needs vcan0, or root + uns
 
 def snorkel() -> list[str]:
     exe = Path(sys.executable).parent / "snorkel-hil"
-    return [str(exe)] if exe.exists() else [sys.executable, "-m", "hil.cli"]
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "drivers.cli"]
 
 
 def say_transport(record_property, what: str = "") -> None:

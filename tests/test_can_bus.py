@@ -101,7 +101,7 @@ SENDER = textwrap.dedent("""
     assert netns.in_private_netns(), netns.interfaces()
     codec = CanCodec()
     # the receiver: the real command line, a child process in the same namespace
-    dump = subprocess.Popen([sys.executable, "-m", "hil.cli", "candump", "--bus", "udp", "--port", str(port),
+    dump = subprocess.Popen([sys.executable, "-m", "drivers.cli", "candump", "--bus", "udp", "--port", str(port),
                              "--decode", "-n", "4", "--timeout", "10"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert "listening on udp" in dump.stderr.readline()
@@ -178,7 +178,7 @@ def test_two_processes_exchange_frames_in_a_private_namespace(tmp_path):
 def test_candump_reexecs_itself_into_a_private_namespace():
     if netns.in_private_netns():
         pytest.skip("already in a private namespace")
-    r = subprocess.run([sys.executable, "-m", "hil.cli", "candump", "--bus", "udp", "--port", str(free_udp_port()),
+    r = subprocess.run([sys.executable, "-m", "drivers.cli", "candump", "--bus", "udp", "--port", str(free_udp_port()),
                         "--timeout", "0.3"], capture_output=True, text=True, env=ENV, timeout=30, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     assert "entering a private network namespace" in r.stderr and "listening on udp" in r.stderr
@@ -193,7 +193,7 @@ def test_named_namespace_shared_by_two_commands_and_deleted():
         netns.create_named_netns(name)
         netns.create_named_netns(name)  # idempotent
         assert netns.named_netns_exists(name)
-        dump = subprocess.Popen([sys.executable, "-m", "hil.cli", "candump", "--bus", "udp", "--port", str(port),
+        dump = subprocess.Popen([sys.executable, "-m", "drivers.cli", "candump", "--bus", "udp", "--port", str(port),
                                  "--netns", name, "--decode", "-n", "1", "--timeout", "10"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT)
         assert "listening on udp" in dump.stderr.readline()

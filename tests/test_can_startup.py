@@ -32,7 +32,7 @@ def fake_exec(file, args, env):
     sys.stdout.flush()
     os._exit(0)
 os.execvpe = fake_exec
-from hil.cli import main
+from drivers.cli import main
 sys.exit(main(sys.argv[1:]))
 """ % (HEAVY,)
 

@@ -1,6 +1,6 @@
 """`snorkel-hil` exit codes: 0 success, 1 runtime error, 2 usage error (README, "Exit codes").
 
-In-process through hil.cli.main (no bus: inproc runs, log files, the tether's option checks), so
+In-process through drivers.cli.main (no bus: inproc runs, log files, the tether's option checks), so
 each case is cheap; the one-line message must name what was wrong.
 """
 from __future__ import annotations
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from hil.cli import EXIT_OK, EXIT_RUNTIME, EXIT_USAGE, main
+from drivers.cli import EXIT_OK, EXIT_RUNTIME, EXIT_USAGE, main
 
 
 def _last_line(capsys) -> str:

@@ -13,7 +13,7 @@ from google.protobuf.message_factory import GetMessageClass
 from drivers import logread
 from drivers.recorder import Recorder
 from hil.perf_log import bench_message_class
-from hil.cli import main
+from drivers.cli import main
 from hil.errors import LogError
 
 T0 = 1_765_000_000_000_000_000

@@ -9,7 +9,7 @@ import pytest
 from drivers import logread
 from drivers.recorder import Recorder
 from hil.perf_log import bench_message_class
-from hil.cli import main
+from drivers.cli import main
 from hil.errors import LogError
 
 Sample = bench_message_class()

@@ -10,10 +10,10 @@ import pytest
 
 from fixtures_log import run_log, topic
 from drivers import logread
-from hil.cli import main
+from drivers.cli import main
 from hil.errors import LogError
 from hil.metrics import dof_metrics
-from station.log_metrics import DOFS, LogWarning, metrics_from_log
+from hil.log_metrics import DOFS, LogWarning, metrics_from_log
 
 
 def _expected(run) -> dict:

@@ -12,7 +12,7 @@ import pytest
 
 from fixtures_log import run_log, topic
 from drivers import logread
-from hil.cli import main
+from drivers.cli import main
 from hil.errors import LogError
 from station.review import has_display, load_review_data, review
 

@@ -193,7 +193,7 @@ def test_bench_tui_operator_walkthrough_on_a_terminal(tmp_path) -> None:
     marks: dict[str, float] = {}
 
     def procs() -> None:
-        seen.update({p: c for p, c in _descendants(term.proc.pid).items() if "snorkel-hil" in c or "hil.cli" in c})
+        seen.update({p: c for p, c in _descendants(term.proc.pid).items() if "snorkel-hil" in c or "drivers.cli" in c})
 
     try:
         term.wait(lambda t: "DISARMED" in t and node_state(t, "gyro", ids["gyro"]) == "ok", 60,

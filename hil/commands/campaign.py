@@ -1,7 +1,7 @@
 """`snorkel-hil campaign FILE`: many runs as one test plan on Dask distributed (docs/campaigns.md).
 
 Exit 0 when every run completed and every check and every checked finding passed in every
-group; 1 when the campaign ran and something failed; bad input exits 2 (one line, hil.cli)."""
+group; 1 when the campaign ran and something failed; bad input exits 2 (one line, drivers/cli.py)."""
 from __future__ import annotations
 
 import argparse

@@ -121,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
         import warnings
 
         from hil.commands.common import metrics_table
-        from station.log_metrics import metrics_from_log
+        from hil.log_metrics import metrics_from_log
 
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")

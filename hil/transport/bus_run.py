@@ -21,7 +21,7 @@ def snorkel_command() -> list[str]:
     if exe.exists():
         return [str(exe)]
     found = shutil.which("snorkel-hil")
-    return [found] if found else [sys.executable, "-m", "hil.cli"]
+    return [found] if found else [sys.executable, "-m", "drivers.cli"]
 
 
 def bench_args(bench) -> list[str]:

@@ -45,7 +45,8 @@ from __future__ import annotations
 import json
 import os
 import warnings
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
