@@ -250,8 +250,9 @@ def test_perf_suite_log_keys(tmp_path: Path) -> None:
     assert p.returncode == 0, p.stderr
     out = json.loads(p.stdout)
     assert time.monotonic() - t < 60
-    for k in ("recorder_msgs_per_s", "mcap_raw_msgs_per_s", "review_s_per_10min"):
+    for k in ("recorder_msgs_per_s", "mcap_raw_msgs_per_s", "review_s_per_10min", "review_process_wall_s_per_10min"):
         assert out[k] > 0, k
+    assert out["review_process_wall_s_per_10min"] > out["review_s_per_10min"]   # the process includes the review
     assert out["recorder_msgs_per_s"] >= 20_000
 
 

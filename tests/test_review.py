@@ -94,9 +94,9 @@ def test_missing_optional_channels_are_noted(tmp_path: Path) -> None:
     assert not data.pose and "/dof/yaw/true" not in data.series
 
 
-def test_limit_from_config_without_metadata(tmp_path: Path) -> None:
+def test_no_limit_lines_when_the_log_states_no_thrust_limit(tmp_path: Path) -> None:
+    """The review knows the limit only from the log, never from hil's configs."""
     from drivers.recorder import Recorder
-    from hil.config import load_thrusters
 
     src = run_log(tmp_path, 2.0)
     dst = tmp_path / "nolimit.mcap"
@@ -107,8 +107,12 @@ def test_limit_from_config_without_metadata(tmp_path: Path) -> None:
             cls = getattr(proto, m.schema_name.split(".")[-1])
             rec.write(m.topic, cls.FromString(m.message.SerializeToString()), m.log_time_ns)
     data = load_review_data(dst)
-    assert data.thrust_max_N == pytest.approx(load_thrusters().thrust_max_N)
-    assert data.thrust_max_source == "configs/thrusters.toml"
+    assert data.thrust_max_N is None and "no limit lines" in " ".join(data.notes)
+    res = review(dst, tmp_path / "nolimit.rrd", spawn=False)
+    with rr.server.Server(datasets={"d": [str(res.rrd)]}) as srv:
+        names = srv.client().get_dataset("d").reader(index="sim_time").schema().names
+    assert any(n.startswith("/thrust/stbd/") for n in names)
+    assert not any(n.startswith("/thrust/limit/") for n in names), names
 
 
 def test_display_detection() -> None:
