@@ -1,5 +1,7 @@
 """Run logs (issue 6): what every run writes to MCAP, the same channels and messages for every
-transport, so one reader (drivers.logread, station.log_metrics, station.review) serves them all.
+transport, so one reader (drivers.logread, hil.log_metrics, station.review) serves them all.
+The processes of a recorded bus run (world, vehicle, tether, the station's recorder) are started
+by hil/bench_run.py; this module only builds what goes into a log.
 
 Channels (topics are the link keys ``snorkel/<vehicle-id>/<kind>``, drivers.link.keys):
 
@@ -10,7 +12,7 @@ Channels (topics are the link keys ``snorkel/<vehicle-id>/<kind>``, drivers.link
 - ``can`` (``snorkel.CanFrame``, every frame the vehicle sent (tx) or received (rx): raw id and
   data, bus timestamp, and its DBC decoding), what ``snorkel-hil log export-can`` reads.
 
-Metadata records: ``run`` (what station.log_metrics needs: scenario, controller, controllers,
+Metadata records: ``run`` (what hil.log_metrics needs: scenario, controller, controllers,
 transport, adaptation_window_s, position_kind_<dof>, thrust_max_N, control_period_s, seed,
 plant, vehicle_id, n_steps), ``run_end`` (written when the run ends: wall_s, bus_frames, steps),
 ``truth_profile``, ``versions``, ``git``, ``configs`` (sha256 per file); every config file used
@@ -21,10 +23,10 @@ Who writes what:
 - inproc (`run --log`): :class:`InprocLog`, directly from the in-process loop
   (hil.runner.run_inproc hooks); log times are ``t0 + simulated time`` (the run is faster than
   real time; the log then plays back at the run's own pace).
-- bus runs (`run --transport lockstep|realtime --log`, `bench`): :class:`RecordedBusRun`. The
-  station-side :class:`station.recorder_sub.LinkRecorder` subscribes the telemetry (through the
+- bus runs (`run --transport lockstep|realtime --log`, `bench`): ``hil.bench_run.RecordedBusRun``.
+  The station's recorder (`snorkel-hil record`, a process) subscribes the telemetry (through the
   tether) and the truth (the world connects to the recorder's own listen endpoint: bench side,
-  never through the vehicle).  With ``secrets`` (``bench``'s default) the vehicle, tether and
+  never through the vehicle); this module gives it the run's metadata and config files.  With ``secrets`` (``bench``'s default) the vehicle, tether and
   fault endpoints are TLS with usrpwd and the vehicle's ACL; the recorder is the station user and
   its truth endpoint accepts only the world user (docs/link.md "What `snorkel-hil bench` uses"). The vehicle process records its CAN frames itself into
   ``<log stem>.can.mcap`` (:class:`CanTap`, a RecorderQueue: a few microseconds per frame in the
@@ -43,10 +45,9 @@ import os
 import platform
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 from drivers.link import keys
 from drivers.proto import can_pb2, truth_pb2
@@ -183,10 +184,15 @@ def run_end(info: dict, steps: int) -> dict[str, str]:
     return out
 
 
+def attach_paths(bench: Any) -> list[dict[str, str]]:
+    """Every config file of the run as an attachment: name (path from the repo root), path, media type."""
+    return [{"name": _rel(p), "path": str(p), "media_type": "application/toml" if p.suffix == ".toml" else "text/plain"}
+            for p in config_paths(bench)]
+
+
 def attach_configs(q: Any, bench: Any) -> None:
-    for p in config_paths(bench):
-        media = "application/toml" if p.suffix == ".toml" else "text/plain"
-        q.add_attachment(_rel(p), p.read_bytes(), media)
+    for a in attach_paths(bench):
+        q.add_attachment(a["name"], Path(a["path"]).read_bytes(), a["media_type"])
 
 
 def open_queue(path: str | os.PathLike[str], metadata: dict[str, dict[str, str]] | None, what: str) -> Any:
@@ -338,148 +344,3 @@ class TruthLink:
             self.pub.undeclare()
         finally:
             self.session.close()
-
-
-# ---- bus runs: station recorder + processes ------------------------------------------------------
-
-
-class RecordedBusRun:
-    """World, vehicle and tether as processes (hil.transport.bus_run), recorded to ``log``.
-
-    ``during(procs, runner)`` runs while the bus run goes on (default: wait for it).
-    Returns (record, info) from :meth:`run`; ``self.counts`` has the recorded messages per kind.
-    """
-
-    def __init__(self, bench: Any, transport: str, kind: str, log: str | os.PathLike[str] | None, *,
-                 vehicle_id: str | None = None, tether_listen: str | None = None, headless: bool = True,
-                 telemetry_hz: float | None = None, extra_vehicle: Iterable[str] = (),
-                 secrets: Any = None) -> None:
-        from drivers.link.loopback import free_port, unique_vehicle_id
-
-        self.bench = bench
-        self.transport = transport
-        self.kind = kind
-        self.log = Path(log) if log else None
-        self.vid = vehicle_id or unique_vehicle_id("run")
-        # secrets (drivers.link.security.BenchSecrets): TLS + usrpwd + the vehicle's default-deny ACL;
-        # the recorder (and the TUI) are the station user, the world the world user
-        self.secrets = secrets
-        link = "tls" if secrets is not None else "tcp"
-        self.vehicle_ep = f"{link}/127.0.0.1:{free_port()}"
-        self.tether_ep = tether_listen or f"{link}/127.0.0.1:{free_port()}"
-        self.truth_ep = f"tcp/127.0.0.1:{free_port()}"   # bench-side; with secrets: usrpwd, world user only
-        self.fault_ep = f"{link}/127.0.0.1:{free_port()}"   # the world's bench-side fault session (not via the tether)
-        self.headless = headless
-        # every control step on the link, so the log holds control and thrusters at every instant
-        self.telemetry_hz = telemetry_hz or 1.0 / bench.ctrl.control_period_s
-        self.extra_vehicle = list(extra_vehicle)
-        self.counts: dict[str, int] = {}
-        self.tether: Any = None
-        self.recorder: Any = None
-        self.procs: list = []
-
-    def run(self, during: Callable[[list, threading.Thread], None] | None = None) -> tuple[Any, dict]:
-        from drivers.link.config import LinkConfig, open_session
-        from drivers.link.presence import PresenceWatcher
-        from hil.transport.bus_run import run_over_bus, snorkel_command
-        from station.recorder_sub import RECORDED, LinkRecorder
-
-        bench = self.bench
-        self.tether = subprocess.Popen(snorkel_command() + ["tether", "--listen", self.tether_ep,
-                                                            "--forward", self.vehicle_ep],
-                                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-        extra = ["--vehicle-id", self.vid, "--link-listen", f"{self.vehicle_ep},{self.fault_ep}", "--telemetry-hz",
-                 repr(self.telemetry_hz)] + self.extra_vehicle
-        if not self.headless:
-            extra.append("--station")
-        extra_world: list[str] = ["--vehicle-id", self.vid, "--fault-connect", self.fault_ep]  # operator faults
-        if self.secrets is not None:
-            extra += ["--secrets", str(self.secrets.folder)]
-            extra_world += ["--secrets", str(self.secrets.folder)]
-        session = None
-        result: dict = {}
-        can_log = None
-        try:
-            if self.log is not None:
-                session = open_session(LinkConfig("station", self.vid, listen=(self.truth_ep,),
-                                                  connect=(self.tether_ep,),
-                                                  security=None if self.secrets is None else self.secrets.recorder()))
-                meta = run_metadata(bench, f"{self.transport}-{self.kind}", self.vid)
-                try:
-                    self.recorder = LinkRecorder(session, self.vid, str(self.log), meta,
-                                                 kinds=[k for k in RECORDED if k != "truth"],
-                                                 on_error=lambda e: _say(f"error: {e}; the run goes on "
-                                                                         "without recording"))
-                except LogError as err:
-                    _say(f"error: {err}; the run goes on without a log")
-                if self.recorder is not None:
-                    attach_configs(self.recorder.queue, bench)
-                    can_log = can_log_path(self.log)
-                    extra += ["--can-log", str(can_log)]
-                    extra_world += ["--link-connect", self.truth_ep, "--link-wait-s", "20"]
-
-            def bus() -> None:
-                try:
-                    result["run"] = run_over_bus(bench, self.transport, self.kind, extra_vehicle=extra,
-                                                 extra_world=extra_world, keep=self.procs)
-                except BaseException as err:  # noqa: BLE001 - re-raised below
-                    result["error"] = err
-
-            runner = threading.Thread(target=bus, name="bench-bus")
-            runner.start()
-            if self.recorder is not None:
-                # truth last: the world starts stepping when it sees this subscriber, and by then
-                # the telemetry subscriptions have reached the vehicle (its presence came back)
-                PresenceWatcher(session, self.vid, "vehicle").wait(True, 20.0)
-                self.recorder.add("truth")
-            if during is None:
-                runner.join()
-            else:
-                during(self.procs, runner)
-        finally:
-            if self.recorder is not None:
-                if "run" in result:
-                    rec, info = result["run"]
-                    self.recorder.queue.add_metadata("run_end", run_end(info, len(rec.control_cols.get("t", []))))
-                self.recorder.close()
-                self.counts = dict(self.recorder.counts)
-            if session is not None:
-                session.close()
-            self.tether.terminate()
-            try:
-                self.tether.wait(5)
-            except subprocess.TimeoutExpired:
-                self.tether.kill()
-        if "error" in result:
-            raise result["error"]
-        if self.recorder is not None and can_log is not None:
-            if self.recorder.queue.error is None:
-                self._join_can(can_log)
-            elif can_log.exists():
-                _say(f"note: the vehicle's CAN frames are in {can_log} (not joined: {self.log} is incomplete)")
-        return result.get("run", (None, None))
-
-    def station_security(self) -> Any:
-        """The LinkSecurity of a station session of this run (the TUI's), None without secrets."""
-        return None if self.secrets is None else self.secrets.for_role("station")
-
-    def _join_can(self, can_log: Path) -> None:
-        from drivers import logread
-
-        assert self.log is not None
-        if not can_log.exists():
-            _say(f"warning: the vehicle wrote no CAN log ({can_log}); {self.log} has no CAN frames")
-            return
-        tmp = self.log.with_name(self.log.stem + ".merging.mcap")
-        try:
-            inf = logread.merge(self.log, can_log, tmp)
-            os.replace(tmp, self.log)
-            can_log.unlink()
-        except (LogError, OSError) as err:
-            _say(f"error: joining the CAN log failed: {err}; the two parts stay: {self.log} and {can_log} "
-                 f"(join them with `snorkel-hil log merge`)")
-            tmp.unlink(missing_ok=True)
-            return
-        for c in inf.channels:
-            if c.schema_name == "snorkel.CanFrame":
-                self.counts["can"] = c.message_count

@@ -13,7 +13,7 @@ from typing import Callable, Iterable
 from drivers.link import keys
 from drivers.link.telemetry import TelemetrySubscriber
 from drivers.recorder import Recorder, RecorderQueue
-from hil.errors import LogError
+from drivers.errors import LogError
 
 RECORDED = ("state", "control", "thrusters", "nodes", "bus", "mode", "events", "truth", "can")
 

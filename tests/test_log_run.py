@@ -375,7 +375,7 @@ def test_bench_headless_log_equals_the_live_telemetry(tmp_path: Path) -> None:
 @pytest.mark.hil
 @needs_bus
 def test_kill_9_of_a_real_run_keeps_all_but_the_last_second(tmp_path: Path) -> None:
-    """A realtime run (the recorder is in the `run` process), killed with SIGKILL mid-run."""
+    """A realtime run (its recorder a process in the run's process group), killed with SIGKILL mid-run."""
     log = tmp_path / "run.mcap"
     p = subprocess.Popen(snorkel() + ["run", SCEN, "--transport", "realtime", "--bus", TRANSPORT, "--log", str(log)],
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT,

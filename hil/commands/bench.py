@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -49,8 +48,8 @@ def run(args: argparse.Namespace) -> int:
     from drivers import netns
     from drivers.bus import resolve_kind
     from drivers.link.loopback import unique_vehicle_id
+    from hil.bench_run import RecordedBusRun, run_station_process
     from hil.commands.common import metrics_table
-    from hil.run_log import RecordedBusRun
     from hil.runner import Bench, result_json
 
     kind = resolve_kind(args.bus)
@@ -84,24 +83,22 @@ def run(args: argparse.Namespace) -> int:
     during = None
     if not args.headless:
         def during(procs, runner) -> None:
-            # the TUI (issue 5); however it ends, world and vehicle are stopped (station/bench_tui.py)
-            from station.bench_tui import run_station
-
-            # every command the operator sends and its reply go into the run's log too
-            run_station(vid, rb.tether_ep, procs, runner, log_dir=log.parent, security=rb.station_security(),
-                        run_log=rb.recorder.queue if rb.recorder is not None else None)
+            # the TUI (issue 5): `snorkel-hil station` as a process on this terminal; however it ends,
+            # world and vehicle are stopped (hil/bench_run.py); every command the operator sends and its
+            # reply go into the run's log too (the station writes them to a part joined at the end)
+            run_station_process(vid, rb.tether_ep, procs, runner, log_dir=log.parent,
+                                secrets_folder=None if secrets is None else secrets.folder,
+                                run_log=rb.station_log if rb.recording else None)
     record, info = rb.run(during)
-    log_ok = rb.recorder is not None and rb.recorder.queue.error is None
+    log_ok = rb.log_ok
     if record is None:
         return 0 if log_ok else 1
     out = result_json(bench, record, info)
     tether = rb.tether
-    # the recorder runs inside this bench process (a Zenoh subscriber + RecorderQueue thread): listed with
-    # this process's pid and in_process=true rather than pretending it is a process of its own
-    out["processes"] = info["processes"] + [
-        {"name": "tether", "pid": tether.pid, "exit_code": tether.returncode},
-        {"name": "recorder", "pid": os.getpid(), "exit_code": 0 if log_ok else 1, "in_process": True}]
-    out["log"] = str(log) if rb.recorder is not None else None
+    recorder = rb.recorder   # the station's recorder, `snorkel-hil record`, a process of its own
+    out["processes"] = info["processes"] + [{"name": "tether", "pid": tether.pid, "exit_code": tether.returncode}] + (
+        [{"name": "recorder", "pid": recorder.pid, "exit_code": recorder.returncode}] if recorder is not None else [])
+    out["log"] = str(log) if rb.recording else None
     out["recorded"] = dict(rb.counts)
     if args.json:
         print(json.dumps(out, indent=2))

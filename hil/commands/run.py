@@ -60,14 +60,14 @@ def run(args: argparse.Namespace) -> int:
     else:  # a bus transport with --log (without --log, _run_bus above)
         from drivers import netns
         from drivers.bus import resolve_kind
-        from hil.run_log import RecordedBusRun
+        from hil.bench_run import RecordedBusRun
 
         kind = resolve_kind(args.bus)
         if kind == "udp":
             netns.enter_private_netns_or_reexec(sys.argv[1:])
         rb = RecordedBusRun(bench, args.transport, kind, args.log)
         record, info = rb.run()
-        log_ok = rb.recorder is not None and rb.recorder.queue.error is None
+        log_ok = rb.log_ok
     result = result_json(bench, record, info, measured=args.measured)
     print(json.dumps(result, indent=2) if args.json else metrics_table(result))
     return 0 if log_ok else 1   # the run completed; the log (error on stderr) did not

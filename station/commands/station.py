@@ -2,11 +2,14 @@
 
 Connects (as a Zenoh peer, through the tether normally) to the vehicle's link and opens the
 Textual station (station/app.py, docs/station.md).  With --secrets the link uses TLS and the
-station's usrpwd identity from that bench-secrets folder (drivers/link/security.py).
+station's usrpwd identity from that bench-secrets folder (drivers/link/security.py).  With
+--run-log every command the operator sends and its reply are also written to that MCAP (what
+`snorkel-hil bench` joins into the run's log when the station ends).
 """
 from __future__ import annotations
 
 import argparse
+import sys
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -16,9 +19,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--secrets", default=None, metavar="DIR", help="bench secrets folder: TLS + station password")
     p.add_argument("--log-dir", default="logs", help="folder for station recordings (key l)")
     p.add_argument("--redraw-hz", type=float, default=12.0)
+    p.add_argument("--run-log", default=None, metavar="PATH",
+                   help="also write every command and its reply to this MCAP (the bench's run log part)")
 
 
 def run(args: argparse.Namespace) -> int:
+    from drivers.errors import LogError
     from drivers.link.config import LinkConfig
     from station.app import StationApp
 
@@ -28,5 +34,22 @@ def run(args: argparse.Namespace) -> int:
 
         security = ensure_bench_secrets(args.secrets).for_role("station")
     link = LinkConfig("station", args.vehicle, connect=(args.connect,), security=security)
-    StationApp(args.vehicle, link=link, log_dir=args.log_dir, redraw_hz=args.redraw_hz).run()
-    return 0
+    run_log = None
+    if args.run_log is not None:
+        from drivers.recorder import Recorder, RecorderQueue
+
+        def failed(err: LogError) -> None:
+            print(f"error: {err}; the station goes on without recording its commands", file=sys.stderr, flush=True)
+
+        try:
+            run_log = RecorderQueue(Recorder(args.run_log, metadata={"station": {"vehicle_id": args.vehicle}},
+                                             on_error=failed))
+        except LogError as err:
+            print(f"error: {err}; the station goes on without recording its commands", file=sys.stderr, flush=True)
+    try:
+        StationApp(args.vehicle, link=link, log_dir=args.log_dir, redraw_hz=args.redraw_hz,
+                   run_log=run_log).run()
+    finally:
+        if run_log is not None:
+            run_log.close()
+    return 0 if run_log is None or run_log.error is None else 1

@@ -1,5 +1,5 @@
 """`snorkel-hil bench`'s secured link (TLS + usrpwd + the vehicle's default-deny ACL) against the real
-world, vehicle and tether processes (hil.run_log.RecordedBusRun, as `bench --headless` builds it), on
+world, vehicle and tether processes (hil.bench_run.RecordedBusRun, as `bench --headless` builds it), on
 the udp bus: run inside `unshare --net` (tests/test_bench_secure.py); prints one `RESULT {json}` line.
 
 While the run goes on, through the tether: a viewer (viewer credentials) reads telemetry and its
@@ -25,7 +25,7 @@ from drivers.link.presence import PresenceWatcher  # noqa: E402
 from drivers.link.security import ensure_bench_secrets  # noqa: E402
 from drivers.link.telemetry import TelemetrySubscriber  # noqa: E402
 from hil.errors import LinkError  # noqa: E402
-from hil.run_log import RecordedBusRun  # noqa: E402
+from hil.bench_run import RecordedBusRun  # noqa: E402
 from hil.runner import Bench  # noqa: E402
 
 SCENARIO = sys.argv[1] if len(sys.argv) > 1 else "fault-thruster"
