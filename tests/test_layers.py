@@ -15,8 +15,6 @@ import ast
 import re
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("drivers", "hil", "station")
 FORBIDDEN = {"drivers": {"hil", "station"}, "hil": {"station"}, "station": {"hil"}}
@@ -28,7 +26,8 @@ def _docstring_nodes(tree: ast.AST) -> set[int]:
     for node in ast.walk(tree):
         if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
             first = node.body[0]
-            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str):
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) \
+                    and isinstance(first.value.value, str):
                 ids.add(id(first.value))
     return ids
 
@@ -108,40 +107,10 @@ def test_drivers_imports_neither_hil_nor_station():
     assert violations("drivers") == []
 
 
-# RATCHET. The hil <-> station references left, (file, module) pairs, all being removed in
-# parallel work (issue 10 phase 2 and the station rewrite): station still uses hil's errors,
-# config loader, metrics and runner; hil's CLI (hil/commands) and hil/run_log.py start station
-# code.  No new one may appear; when the last goes, the strict xfail below fails (XPASS) and must
-# become a plain test.
-KNOWN_HIL_STATION = {
-    ("hil/commands/bench.py", "station.bench_tui"),
-    ("hil/commands/log.py", "station.log_metrics"),
-    ("hil/commands/perf.py", "station.perf_tui"),
-    ("hil/commands/perf.py", "station.review"),
-    ("hil/commands/review.py", "station.review"),
-    ("hil/commands/station.py", "station.app"),
-    ("hil/run_log.py", "station.recorder_sub"),
-    ("station/log_metrics.py", "hil.errors"),
-    ("station/log_metrics.py", "hil.config"),
-    ("station/log_metrics.py", "hil.metrics"),
-    ("station/perf_tui.py", "hil.runner"),
-    ("station/perf_tui.py", "hil.transport.bus_run"),
-    ("station/recorder_sub.py", "hil.errors"),
-    ("station/review.py", "hil.errors"),
-    ("station/review.py", "hil.config"),
-}
+def test_hil_imports_no_station_code():
+    assert violations("hil") == [], "hil must not import station (start it as a program: `snorkel-hil station ...`)"
 
 
-def _hil_station() -> list[tuple[str, int, str]]:
-    return violations("hil") + violations("station")
-
-
-def test_no_new_hil_station_reference_beyond_the_known_ones():
-    new = [v for v in _hil_station() if (v[0], v[2]) not in KNOWN_HIL_STATION]
-    assert new == [], f"new hil<->station references (forbidden; station has drivers.errors for errors): {new}"
-
-
-@pytest.mark.xfail(strict=True, reason="hil<->station references still exist (KNOWN_HIL_STATION); when this "
-                                       "passes, delete this xfail mark and KNOWN_HIL_STATION: the rule is then hard")
-def test_hil_and_station_never_import_each_other():
-    assert _hil_station() == []
+def test_station_imports_no_hil_code():
+    assert violations("station") == [], ("station must not import hil (errors: drivers.errors; what it shows "
+                                         "about the vehicle: its snapshot or the log)")

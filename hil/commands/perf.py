@@ -22,7 +22,7 @@ SUITES: dict[str, str] = {
     "core": "hil.perf_core:run",
     "can": "hil.perf_can:run",
     "link": "hil.perf_link:run",
-    "tui": "station.perf_tui:run",
+    "tui": "hil.perf_tui:run",
     "log": "hil.commands.perf:log_suite",
     "campaign": "hil.campaign.perf:run",
 }

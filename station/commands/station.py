@@ -4,12 +4,15 @@ Connects (as a Zenoh peer, through the tether normally) to the vehicle's link an
 Textual station (station/app.py, docs/station.md).  With --secrets the link uses TLS and the
 station's usrpwd identity from that bench-secrets folder (drivers/link/security.py).  With
 --run-log every command the operator sends and its reply are also written to that MCAP (what
-`snorkel-hil bench` joins into the run's log when the station ends).
+`snorkel-hil bench` joins into the run's log when the station ends).  With --measure-s S the app runs
+headless, measures itself for S seconds after link-up (station/measure.py) and prints one JSON object
+(what `snorkel-hil perf --suite tui` reads).
 """
 from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -21,6 +24,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--redraw-hz", type=float, default=12.0)
     p.add_argument("--run-log", default=None, metavar="PATH",
                    help="also write every command and its reply to this MCAP (the bench's run log part)")
+    p.add_argument("--measure-s", type=float, default=None, metavar="S",
+                   help="headless: measure the station for S s after link-up, print one JSON object (perf --suite tui)")
+    p.add_argument("--link-wait-s", type=float, default=15.0, metavar="S",
+                   help="with --measure-s: how long to wait for the vehicle's telemetry")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -34,6 +41,8 @@ def run(args: argparse.Namespace) -> int:
 
         security = ensure_bench_secrets(args.secrets).for_role("station")
     link = LinkConfig("station", args.vehicle, connect=(args.connect,), security=security)
+    if args.measure_s is not None:
+        return _measure(args, link)
     run_log = None
     if args.run_log is not None:
         from drivers.recorder import Recorder, RecorderQueue
@@ -53,3 +62,18 @@ def run(args: argparse.Namespace) -> int:
         if run_log is not None:
             run_log.close()
     return 0 if run_log is None or run_log.error is None else 1
+
+
+def _measure(args: argparse.Namespace, link: Any) -> int:
+    import asyncio
+    import json
+
+    from drivers.errors import UsageError
+    from station.measure import measure
+
+    if not args.measure_s > 0 or not args.link_wait_s > 0:
+        raise UsageError(f"--measure-s / --link-wait-s: expected seconds > 0, but got {args.measure_s:g} / "
+                         f"{args.link_wait_s:g}")
+    out = asyncio.run(measure(args.vehicle, link, args.measure_s, warmup_budget_s=args.link_wait_s))
+    print(json.dumps(out), flush=True)
+    return 0
