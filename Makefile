@@ -20,7 +20,7 @@ bench: $(STAMP)
 
 test: $(STAMP)
 	@$(BIN)/python -c "from drivers.bus import vcan_available as v; print('HIL bus for this run:', 'vcan (SocketCAN vcan0)' if v() else 'udp_multicast in a private network namespace (no vcan here)')"
-	$(BIN)/ruff check drivers hil   # lint (config: pyproject.toml); station/ joins once its rewrite lands
+	$(BIN)/ruff check drivers hil station tests   # lint (config: pyproject.toml)
 	$(BIN)/mypy                     # types of drivers/ (config: pyproject.toml)
 	$(BIN)/python -m pytest -q
 

@@ -26,12 +26,14 @@ Who writes what:
 - bus runs (`run --transport lockstep|realtime --log`, `bench`): ``hil.bench_run.RecordedBusRun``.
   The station's recorder (`snorkel-hil record`, a process) subscribes the telemetry (through the
   tether) and the truth (the world connects to the recorder's own listen endpoint: bench side,
-  never through the vehicle); this module gives it the run's metadata and config files.  With ``secrets`` (``bench``'s default) the vehicle, tether and
-  fault endpoints are TLS with usrpwd and the vehicle's ACL; the recorder is the station user and
-  its truth endpoint accepts only the world user (docs/link.md "What `snorkel-hil bench` uses"). The vehicle process records its CAN frames itself into
-  ``<log stem>.can.mcap`` (:class:`CanTap`, a RecorderQueue: a few microseconds per frame in the
-  control loop, no network, independent of the tether's bandwidth); when the run ends the two
-  files are joined into LOG with drivers.logread.merge.
+  never through the vehicle); this module gives it the run's metadata and config files.  With
+  ``secrets`` (``bench``'s default) the vehicle, tether and fault endpoints are TLS with usrpwd and
+  the vehicle's ACL; the recorder is the station user and its truth endpoint accepts only the world
+  user (docs/link.md "What `snorkel-hil bench` uses").  The vehicle process records its CAN frames
+  itself into ``<log stem>.can.mcap`` (:class:`CanTap`, a RecorderQueue: a few microseconds per
+  frame in the control loop, no network, independent of the tether's bandwidth), the TUI's station
+  process the operator's commands into ``<log stem>.station.mcap``; when the run ends the parts are
+  joined into LOG with drivers.logread.merge.
 
 Failures: a log that cannot be opened (unwritable folder, full disk) prints one ``error:`` line
 on stderr and the run goes on without it; a write error later prints one line and the rest of

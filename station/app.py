@@ -23,8 +23,9 @@ The app does not know where telemetry comes from: give it a ``LinkConfig``
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from textual.app import App, ComposeResult
 from textual.binding import Binding
@@ -36,8 +37,15 @@ from drivers import proto
 from drivers.link.config import LinkConfig
 from drivers.nodes import FAULT_KINDS, FAULT_MEANINGS
 from station.link_client import (
-    CommandDone, CommandSent, LinkClient, LinkFailed, PresenceChanged, RecordingChanged, RttMeasured,
-    TelemetryBatch, VehicleDescribed,
+    CommandDone,
+    CommandSent,
+    LinkClient,
+    LinkFailed,
+    PresenceChanged,
+    RecordingChanged,
+    RttMeasured,
+    TelemetryBatch,
+    VehicleDescribed,
 )
 from station.model import LinkView, VehicleDescription, VehicleModel, dof_units
 from station.widgets.banner import LinkBanner
@@ -106,7 +114,7 @@ class StationApp(App[None]):
     def __init__(self, vehicle_id: str = "demo", *, link: LinkConfig | None = None, client: Any = None,
                  model: VehicleModel | None = None, redraw_hz: float = 12.0, log_dir: Path | str = "logs",
                  plot_hz: float | None = 2.0, table_hz: float | None = 4.0,
-                 on_redraw: Callable[["StationApp"], None] | None = None, run_log: Any = None) -> None:
+                 on_redraw: Callable[[StationApp], None] | None = None, run_log: Any = None) -> None:
         super().__init__()
         self.vehicle_id = vehicle_id
         self.model = model if model is not None else VehicleModel(vehicle_id)

@@ -26,10 +26,11 @@ from __future__ import annotations
 import threading
 import time
 import tomllib
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from google.protobuf.message import Message as PbMessage
 from textual.message import Message
@@ -168,7 +169,7 @@ class LinkClient:
 
     # ---- lifecycle -----------------------------------------------------------------------------
 
-    def start(self) -> "LinkClient":
+    def start(self) -> LinkClient:
         self._thread.start()
         return self
 

@@ -16,8 +16,8 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 from google.protobuf.message import Message
 
@@ -71,7 +71,7 @@ class VehicleDescription:
     while_disarmed: str = ""     # what the vehicle does with its references while disarmed
 
     @staticmethod
-    def from_config(cfg: dict) -> "VehicleDescription | None":
+    def from_config(cfg: dict) -> VehicleDescription | None:
         """From the snapshot's parsed config TOML; None when it has no ``[vehicle]`` table."""
         v = cfg.get("vehicle")
         if not isinstance(v, dict):
@@ -234,12 +234,16 @@ class VehicleModel:
             if tr is None:
                 tr = self._traces[dc.dof] = _Trace()
             if prev is not None and msg.sim_time_s < (tr.t[-1] if tr.t else -math.inf):
-                tr.t.clear(); tr.ref.clear(); tr.meas.clear()   # vehicle restarted its clock
+                tr.t.clear()   # vehicle restarted its clock
+                tr.ref.clear()
+                tr.meas.clear()
             tr.t.append(msg.sim_time_s)
             tr.ref.append(to_display(dc.dof, dc.reference_position))
             tr.meas.append(to_display(dc.dof, dc.measured_position))
             while tr.t and tr.t[0] < msg.sim_time_s - self.history_s:
-                tr.t.popleft(); tr.ref.popleft(); tr.meas.popleft()
+                tr.t.popleft()
+                tr.ref.popleft()
+                tr.meas.popleft()
             if prev is not None:
                 old = next((o for o in prev.dofs if o.dof == dc.dof), None)
                 if old is not None and old.controller != dc.controller:

@@ -8,12 +8,12 @@ the sender built it). ``kinds`` are subscribed at once; :meth:`add` subscribes o
 from __future__ import annotations
 
 import time
-from typing import Callable, Iterable
+from collections.abc import Callable, Iterable
 
+from drivers.errors import LogError
 from drivers.link import keys
 from drivers.link.telemetry import TelemetrySubscriber
 from drivers.recorder import Recorder, RecorderQueue
-from drivers.errors import LogError
 
 RECORDED = ("state", "control", "thrusters", "nodes", "bus", "mode", "events", "truth", "can")
 

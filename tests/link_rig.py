@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import socket
 import time
+from collections.abc import Callable
 from contextlib import ExitStack
 from dataclasses import dataclass, field
-from typing import Callable
 
 import zenoh
 
 from drivers.link.config import LinkConfig, LinkSecurity, open_session
-from drivers.link.loopback import free_port, unique_vehicle_id
 from drivers.link.impairment import Impairment
+from drivers.link.loopback import free_port, unique_vehicle_id
 from drivers.link.tether import Tether
 
 
@@ -42,7 +42,7 @@ class LinkRig:
         self.vehicle: zenoh.Session | None = None
         self.tether: Tether | None = None
 
-    def __enter__(self) -> "LinkRig":
+    def __enter__(self) -> LinkRig:
         try:
             self.vehicle = self.open("vehicle", listen=(self.vehicle_endpoint,), security=self.vehicle_security)
             self.tether = Tether(f"{self.proto}/127.0.0.1:0", self.vehicle_endpoint, self.impairment, seed=1)

@@ -115,7 +115,8 @@ def test_adaptation_actually_moves_theta_so_the_bounds_are_exercised():
     for _ in range(200):
         c.update(DofSample(e=5.0, de=5.0, a_d=0.0, xi=(0.0, 0.0, 0.0, 0.7), tau_max_si=100.0, dt_s=0.1))
     np.testing.assert_allclose(math.sqrt(float(c.theta_f @ c.theta_f)), ad.M_f, rtol=1e-9)
-    assert float(c.theta_g.min()) <= ad.eps * (1 + 1e-9) or math.sqrt(float(c.theta_g @ c.theta_g)) >= ad.M_g * (1 - 1e-9)
+    assert float(c.theta_g.min()) <= ad.eps * (1 + 1e-9) \
+        or math.sqrt(float(c.theta_g @ c.theta_g)) >= ad.M_g * (1 - 1e-9)
 
 
 vec = st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=1, max_size=8).map(np.array)

@@ -31,8 +31,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_bus_rig import ENV, ROOT, TRANSPORT, Pair, needs_bus, rig, rig_main, say_transport, snorkel  # noqa: E402
 
 from hil.config import load_scenario  # noqa: E402
-from hil.faults import FaultSchedule, parse_fault  # noqa: E402
 from hil.errors import ConfigError  # noqa: E402
+from hil.faults import FaultSchedule, parse_fault  # noqa: E402
 
 PERIOD = 0.1
 STALE_S, LOST_S = 0.3, 1.0

@@ -103,7 +103,6 @@ def expected_counts(frames, own_ids) -> dict[str, int]:
 
 # ------------------------------------------------------------------ rig (inside the namespace)
 def rig_fuzz(params: dict, tmp: Path) -> dict:
-    import can
 
     from drivers.bus import open_bus
     from drivers.can_codec import CanCodec

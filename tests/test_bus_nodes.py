@@ -19,8 +19,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_bus_rig import (ENV, ROOT, TRANSPORT, Pair, needs_bus, rig, rig_main, say_transport, short_scenario,  # noqa: E402
-                          snorkel)
+from test_bus_rig import ENV, ROOT, TRANSPORT, Pair, needs_bus, rig, rig_main, say_transport, short_scenario, snorkel  # noqa: E402
 
 from drivers.bus import free_udp_port  # noqa: E402
 from hil.runner import run_scenario  # noqa: E402

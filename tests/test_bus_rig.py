@@ -75,7 +75,7 @@ def rig(test_file: str | Path, name: str, params: dict, timeout: float) -> dict:
     except subprocess.TimeoutExpired:
         os.killpg(p.pid, signal.SIGKILL)
         out, err = p.communicate()
-        raise AssertionError(f"rig {name} did not finish within {timeout} s\n{err[-3000:]}")
+        raise AssertionError(f"rig {name} did not finish within {timeout} s\n{err[-3000:]}") from None
     finally:
         if _group_alive(p.pid):
             time.sleep(0.5)

@@ -24,8 +24,8 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_bus_rig import TRANSPORT, Pair, needs_bus, rig, rig_main, say_transport, short_scenario  # noqa: E402
 
-from hil.config import load_thrusters  # noqa: E402
 from drivers.nodes import FAULT_TIMEOUT  # noqa: E402
+from hil.config import load_thrusters  # noqa: E402
 
 NAMES = ("PORT", "STBD", "VFWD", "VAFT")
 JITTER_S = 0.005   # real-time scheduling of the world's and vehicle's loops, as seen by a third listener
@@ -140,7 +140,7 @@ def sigstop_run() -> dict:
     if not _RUN:
         r = rig(__file__, "sigstop", {"duration_s": 24.0, "stop_s": 6.0, "stopped_s": 3.0}, timeout=120)
         assert r["rc"] == {"vehicle": 0, "world": 0}, r["stderr"]
-        log, t_stop, t_cont = r["log"], r["t_stop"], r["t_cont"]
+        log, t_cont = r["log"], r["t_cont"]
         sp_times = [t for t, n, _ in log if n.startswith("THR_SETPOINT")]
         last_sp = max(t for t in sp_times if t < t_cont)
         zero_after, spun_down_after, holds = {}, {}, {}

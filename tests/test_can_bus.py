@@ -19,8 +19,16 @@ import can
 import pytest
 
 from drivers import netns
-from drivers.bus import (BusHandle, OwnIdFilter, bus_transport_name, free_udp_port, open_bus, resolve_kind,
-                         udp_group, vcan_available)
+from drivers.bus import (
+    BusHandle,
+    OwnIdFilter,
+    bus_transport_name,
+    free_udp_port,
+    open_bus,
+    resolve_kind,
+    udp_group,
+    vcan_available,
+)
 from hil.errors import SnorkelError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -82,7 +90,8 @@ def test_udp_in_default_namespace_is_refused():
 
 @needs_netns
 def test_namespace_without_multicast_route_is_not_private():
-    code = "from drivers import netns; from drivers.bus import open_bus; print(netns.in_private_netns()); open_bus('udp', port=45998)"
+    code = ("from drivers import netns; from drivers.bus import open_bus; print(netns.in_private_netns()); "
+            "open_bus('udp', port=45998)")
     r = subprocess.run(["unshare", "--net", "--", sys.executable, "-c", code], capture_output=True, text=True,
                        env=ENV, timeout=30)
     assert r.stdout.strip() == "False" and "refusing" in r.stderr
@@ -165,7 +174,8 @@ def test_two_processes_exchange_frames_in_a_private_namespace(tmp_path):
     assert res["dump_rc"] == 0
     dump = res["dump"]
     assert len(dump) == 4
-    assert "187   [6]  28 00 F3 FF 07 00" in dump[0] and "PRESSURE_DEPTH depth_m=2 heave_velocity_m_s=-0.13 step=7" in dump[0]
+    assert "187   [6]  28 00 F3 FF 07 00" in dump[0]
+    assert "PRESSURE_DEPTH depth_m=2 heave_velocity_m_s=-0.13 step=7" in dump[0]
     assert "SYNC step=7 frames_in_step=3 period_ms=100" in dump[1]
     assert "HEARTBEAT_WORLD state=operational" in dump[2]
     assert "!bad_dlc" in dump[3] and "expected DLC 6, got 7" in dump[3]

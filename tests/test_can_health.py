@@ -30,7 +30,7 @@ def test_stuck_and_delayed_gyro_are_faults_over_exactly_the_stated_steps():
         win = [x for x in h if t_on - 1.0 - EPS <= x[0] < t_off + 1.0 - EPS]
         assert [(t, s["gyro"]) for t, s, _, _ in win] == \
             [(t, "fault" if t_on - EPS <= t < t_off - EPS else "ok") for t, _, _, _ in win]
-        for t, s, horiz, reason in win:
+        for _t, s, horiz, reason in win:
             assert horiz == ("zero" if s["gyro"] == "fault" else "control")
             assert (f"fault: gyro ({why}" in reason) == (s["gyro"] == "fault")
 

@@ -38,7 +38,10 @@ def test_external_boards_send_exactly_the_integrated_frames(scenario):
     b_s, b_o = split(ext.start())
     assert b_s == [] and a_o == b_o
     b_s = played()
-    key = lambda f: (f[0], json.dumps(f[1], sort_keys=True))
+
+    def key(f):
+        return (f[0], json.dumps(f[1], sort_keys=True))
+
     assert sorted(a_s, key=key) == sorted(b_s, key=key)
     n_sensor = 0
     for k in range(bench.n_steps):

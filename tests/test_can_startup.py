@@ -28,13 +28,13 @@ HEAVY = ("numpy", "can", "pydantic", "cantools", "hil.runner", "hil.config", "hi
 PROBE = """
 import json, os, sys
 def fake_exec(file, args, env):
-    print(json.dumps({"exec": args[-len(sys.argv[1:]):], "heavy": sorted(m for m in %r if m in sys.modules)}))
+    print(json.dumps({"exec": args[-len(sys.argv[1:]):], "heavy": sorted(m for m in HEAVY if m in sys.modules)}))
     sys.stdout.flush()
     os._exit(0)
 os.execvpe = fake_exec
 from drivers.cli import main
 sys.exit(main(sys.argv[1:]))
-""" % (HEAVY,)
+""".replace("HEAVY", repr(HEAVY))
 
 
 def test_which_invocations_need_the_namespace(monkeypatch):

@@ -53,7 +53,7 @@ def test_watchdog_fires_at_the_first_substep_past_the_timeout(monkeypatch):
 def test_healthy_setpoints_never_time_out():
     _bench, world = _world()
     world.start()
-    for k in range(50):
+    for _ in range(50):
         world.apply_setpoints({i: 10.0 for i in range(4)}, world.t_s)
         world.advance()
         assert not any(n.timed_out for n in world.thruster_nodes)

@@ -1,9 +1,9 @@
 """Command / reply over the tether: applied, rejected, idempotent, garbage dropped and counted."""
 import pytest
+from link_rig import LinkRig
 
 from drivers import proto
 from drivers.link.commands import CommandClient, CommandServer
-from link_rig import LinkRig
 from hil.errors import LinkError
 
 pytestmark = pytest.mark.timeout(60)

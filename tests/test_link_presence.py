@@ -2,9 +2,9 @@
 import time
 
 import pytest
+from link_rig import LinkRig
 
 from drivers.link.presence import PresenceWatcher, declare_presence
-from link_rig import LinkRig
 
 pytestmark = pytest.mark.timeout(60)
 

@@ -2,12 +2,12 @@
 import time
 
 import pytest
+from link_rig import LinkRig, wait_for
 
 from drivers import proto
+from drivers.link.impairment import Impairment
 from drivers.link.presence import PresenceWatcher, declare_presence
 from drivers.link.telemetry import TelemetryPublisher, TelemetrySubscriber
-from link_rig import LinkRig, wait_for
-from drivers.link.impairment import Impairment
 
 pytestmark = pytest.mark.timeout(60)
 

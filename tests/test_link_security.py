@@ -3,15 +3,15 @@ import dataclasses
 import stat
 
 import pytest
+from link_rig import LinkRig, wait_for
 
 from drivers import proto
 from drivers.link.commands import CommandClient, CommandServer
+from drivers.link.impairment import Impairment
 from drivers.link.presence import PresenceWatcher, declare_presence
 from drivers.link.security import USERS, ensure_bench_secrets
 from drivers.link.telemetry import TelemetryPublisher, TelemetrySubscriber
-from link_rig import LinkRig, wait_for
 from hil.errors import LinkError
-from drivers.link.impairment import Impairment
 
 pytestmark = pytest.mark.timeout(90)
 

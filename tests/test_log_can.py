@@ -11,10 +11,10 @@ from google.protobuf import descriptor_pb2, descriptor_pool
 from google.protobuf.message_factory import GetMessageClass
 
 from drivers import logread
-from drivers.recorder import Recorder
-from hil.perf_log import bench_message_class
 from drivers.cli import main
+from drivers.recorder import Recorder
 from hil.errors import LogError
+from hil.perf_log import bench_message_class
 
 T0 = 1_765_000_000_000_000_000
 
@@ -50,7 +50,8 @@ def _frames() -> list:
     for i in range(200):
         ext = i % 10 == 9
         arb = (0x18FF0000 + i) if ext else (0x180 + i % 0x40)
-        f = CanFrame(stamp_ns=T0 + i * 2_000_000 + 123_000, arbitration_id=arb, data=bytes((i + k) % 256 for k in range(i % 9)),
+        f = CanFrame(stamp_ns=T0 + i * 2_000_000 + 123_000, arbitration_id=arb,
+                     data=bytes((i + k) % 256 for k in range(i % 9)),
                      direction="tx" if i % 4 == 0 else "rx", bus="vcan0", message_name="DEPTH", is_extended_id=ext)
         f.decoded["depth_m"] = i * 0.01
         out.append(f)

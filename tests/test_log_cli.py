@@ -7,10 +7,10 @@ from pathlib import Path
 import pytest
 
 from drivers import logread
-from drivers.recorder import Recorder
-from hil.perf_log import bench_message_class
 from drivers.cli import main
+from drivers.recorder import Recorder
 from hil.errors import LogError
+from hil.perf_log import bench_message_class
 
 Sample = bench_message_class()
 T0 = 1_765_000_000_000_000_000
@@ -84,7 +84,8 @@ def test_cli_info_check_recover_merge(tmp_path: Path, capsys) -> None:
     assert json.loads(capsys.readouterr().out)["message_count"] == 3000  # fixed is a prefix of a: duplicates once
 
 
-@pytest.mark.parametrize("content, problem", [(None, "no such file"), (b"", "empty file"), (b"PK\x03\x04zip", "bad magic")])
+@pytest.mark.parametrize("content, problem",
+                         [(None, "no such file"), (b"", "empty file"), (b"PK\x03\x04zip", "bad magic")])
 def test_cli_bad_input_one_line_error(tmp_path: Path, capsys, content, problem) -> None:
     p = tmp_path / "bad.mcap"
     if content is not None:

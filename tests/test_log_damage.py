@@ -19,8 +19,8 @@ from mcap_protobuf.decoder import DecoderFactory
 
 from drivers import logread
 from drivers.recorder import Recorder
-from hil.perf_log import bench_message_class
 from hil.errors import LogError
+from hil.perf_log import bench_message_class
 
 Sample = bench_message_class()
 T0 = 1_700_000_000_000_000_000

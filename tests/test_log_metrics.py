@@ -5,15 +5,14 @@ import json
 import warnings
 from pathlib import Path
 
-import numpy as np
 import pytest
-
 from fixtures_log import run_log, topic
+
 from drivers import logread
 from drivers.cli import main
 from hil.errors import LogError
-from hil.metrics import dof_metrics
 from hil.log_metrics import DOFS, LogWarning, metrics_from_log
+from hil.metrics import dof_metrics
 
 
 def _expected(run) -> dict:

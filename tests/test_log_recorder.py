@@ -13,8 +13,8 @@ from mcap_protobuf.decoder import DecoderFactory
 
 from drivers import logread
 from drivers.recorder import Recorder, RecorderQueue, RecorderState
-from hil.perf_log import bench_message_class, bench_recorder
 from hil.errors import LogError
+from hil.perf_log import bench_message_class, bench_recorder
 
 Sample = bench_message_class()
 T0 = 1_700_000_000_000_000_000

@@ -205,12 +205,12 @@ def test_the_vehicle_never_subscribes_to_the_truth() -> None:
     matching subscriber (Zenoh matching status; it does find one as soon as a bench-side session
     subscribes, so the check can fail). Static: no vehicle-side module names the truth."""
     import zenoh
+    from link_rig import wait_for
 
     from drivers.link import keys
     from drivers.link.config import LinkConfig, open_session
-    from drivers.link.presence import PresenceWatcher
     from drivers.link.loopback import free_port, unique_vehicle_id
-    from link_rig import wait_for
+    from drivers.link.presence import PresenceWatcher
     from hil.vehicle_link import VehicleLink
 
     vid = unique_vehicle_id("truth")

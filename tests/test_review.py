@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from fixtures_log import run_log, topic
+
 from drivers import logread
 from drivers.cli import main
 from hil.errors import LogError

@@ -31,7 +31,8 @@ def run_session() -> dict:
 def test_station_against_world_vehicle_tether_processes() -> None:
     out = run_session()
     print(json.dumps({k: out.get(k) for k in ("steps", "banner_after_s", "link_back_after_s", "rtt_ms_final")}))
-    assert out["ok"], out.get("error", "") + "\n" + out.get("traceback", "") + "\n" + "\n".join(out.get("events_tail", []))
+    assert out["ok"], (out.get("error", "") + "\n" + out.get("traceback", "") + "\n"
+                       + "\n".join(out.get("events_tail", [])))
     assert out["transport"] == "realtime-udp"
     assert out["mode_at_start"] == "disarmed"
     assert out["yaw_subtitle"] == "AFSM"

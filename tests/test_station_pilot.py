@@ -14,8 +14,8 @@ import time
 import pytest
 
 from drivers.link.config import LinkConfig
-from drivers.link.loopback import free_port, unique_vehicle_id
 from drivers.link.impairment import Impairment
+from drivers.link.loopback import free_port, unique_vehicle_id
 from drivers.link.tether import Tether
 from hil.vehicle_sil import SilVehicle
 from station.app import StationApp
@@ -76,7 +76,7 @@ class SilRig:
         self.sil = SilVehicle(self.vid, ep, scenario=scenario, seed=1)
         self.tether = Tether("tcp/127.0.0.1:0", ep, Impairment(), seed=1)
 
-    def __enter__(self) -> "SilRig":
+    def __enter__(self) -> SilRig:
         self.tether.__enter__()
         self.sil.start()
         return self

@@ -58,7 +58,8 @@ def sil_model(state: str) -> VehicleModel:
             from hil.faults import apply_fault_command
             apply_fault_command(sil.world, proto.InjectFault(node="gyro", kind="silence", duration_s=10))
             step(15)
-        model.set_recording(state != "disarmed", "logs/station-demo-20231114-221320.mcap" if state != "disarmed" else "")
+        model.set_recording(state != "disarmed",
+                            "logs/station-demo-20231114-221320.mcap" if state != "disarmed" else "")
     if state == "link-lost":
         model.presence(False)
         clock[0] += 2.5

@@ -8,14 +8,14 @@ import time
 import tomllib
 
 import pytest
+from link_rig import wait_for
 
 from drivers.can_codec import CanCodec
 from drivers.link.commands import CommandClient
 from drivers.link.config import LinkConfig, open_session
 from drivers.link.fault_relay import FaultRelayServer
-from drivers.link.telemetry import TelemetrySubscriber
 from drivers.link.loopback import free_port, unique_vehicle_id
-from link_rig import wait_for
+from drivers.link.telemetry import TelemetrySubscriber
 from drivers.proto import VehicleSnapshot
 from drivers.proto import command_pb2 as C
 from hil.faults import apply_fault_command
@@ -104,7 +104,11 @@ REJECTS = [
 ]
 
 
-@pytest.mark.parametrize("kw", REJECTS, ids=lambda kw: next(iter(kw)) + ":" + str(next(iter(kw.values()))).replace("\n", " ")[:40])
+def _reject_id(kw) -> str:
+    return next(iter(kw)) + ":" + str(next(iter(kw.values()))).replace("\n", " ")[:40]
+
+
+@pytest.mark.parametrize("kw", REJECTS, ids=_reject_id)
 def test_invalid_commands_are_rejected_and_change_nothing(rig, kw):
     _b, _link, vehicle, _s, cli, _step = rig
     before = _view(vehicle)

@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
         bench.controllers = {**bench.controllers, bench.scenario.test_dof: "afsm"}
     vid = args.vehicle_id or unique_vehicle_id("bench")
     log = Path(args.log) if args.log else Path("logs") / (
-        dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ") + f"-{bench.scenario.name}.mcap")
+        dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ") + f"-{bench.scenario.name}.mcap")
     try:
         log.parent.mkdir(parents=True, exist_ok=True)
     except OSError:

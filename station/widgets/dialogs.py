@@ -84,7 +84,8 @@ class ReferenceScreen(ModalScreen["proto.SetReference | None"]):
             with Grid(classes="form"):
                 yield Label("shape")
                 yield Select([(s, s) for s in self.shapes],
-                             value="square" if "square" in self.shapes else self.shapes[0], allow_blank=False, id="shape")
+                             value="square" if "square" in self.shapes else self.shapes[0], allow_blank=False,
+                             id="shape")
                 yield Label(f"amplitude {self.unit}")
                 yield Input("0", restrict=_FLOAT, id="amplitude")
                 yield Label(f"offset {self.unit}")

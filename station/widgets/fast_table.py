@@ -11,7 +11,7 @@ tests see no difference); a changed shape (a name, a state, a longer number) ren
 """
 from __future__ import annotations
 
-from typing import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 from rich.console import Console, ConsoleOptions, RenderResult
 from rich.segment import Segment

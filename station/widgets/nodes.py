@@ -1,7 +1,7 @@
 """CAN nodes: heartbeat age and state, colour-coded ok / stale / lost / fault."""
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 from station.model import NodeRow
 from station.widgets.row_table import RowTable

@@ -6,7 +6,8 @@ through FastTable with the given varying columns.
 """
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from rich.table import Table
 from textual.reactive import reactive

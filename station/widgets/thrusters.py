@@ -3,7 +3,7 @@ status (demanded and measured propeller speed, fault bits), which answers the co
 before: the two are one control period apart and the headers say whose each column is."""
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 from station.model import ThrusterRow
 from station.widgets.row_table import RowTable

@@ -24,8 +24,8 @@ from drivers.link.config import LinkConfig, open_session  # noqa: E402
 from drivers.link.presence import PresenceWatcher  # noqa: E402
 from drivers.link.security import ensure_bench_secrets  # noqa: E402
 from drivers.link.telemetry import TelemetrySubscriber  # noqa: E402
-from hil.errors import LinkError  # noqa: E402
 from hil.bench_run import RecordedBusRun  # noqa: E402
+from hil.errors import LinkError  # noqa: E402
 from hil.runner import Bench  # noqa: E402
 
 SCENARIO = sys.argv[1] if len(sys.argv) > 1 else "fault-thruster"

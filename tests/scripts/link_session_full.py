@@ -20,19 +20,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: link_rig
 
 import numpy as np  # noqa: E402
+from link_rig import wait_for  # noqa: E402
 
 from drivers.link.commands import CommandClient  # noqa: E402
 from drivers.link.config import LinkConfig, open_session  # noqa: E402
+from drivers.link.impairment import Impairment  # noqa: E402
+from drivers.link.loopback import free_port, unique_vehicle_id  # noqa: E402
 from drivers.link.presence import PresenceWatcher, declare_presence  # noqa: E402
 from drivers.link.telemetry import TelemetrySubscriber  # noqa: E402
-from drivers.link.loopback import free_port, unique_vehicle_id  # noqa: E402
-from link_rig import wait_for  # noqa: E402
+from drivers.link.tether import Tether  # noqa: E402
 from drivers.proto import VehicleSnapshot  # noqa: E402
 from drivers.proto import command_pb2 as C  # noqa: E402
 from hil.config import CONFIG_DIR  # noqa: E402
 from hil.runner import Bench  # noqa: E402
-from drivers.link.impairment import Impairment  # noqa: E402
-from drivers.link.tether import Tether  # noqa: E402
 from hil.transport.bus_run import run_over_bus  # noqa: E402
 
 MODE = sys.argv[1] if len(sys.argv) > 1 else "clean"

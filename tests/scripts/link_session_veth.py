@@ -10,10 +10,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from drivers.link.loopback import free_port, unique_vehicle_id  # noqa: E402
+from drivers.link.tether import Tether  # noqa: E402
 from hil.config import CONFIG_DIR  # noqa: E402
 from hil.link_netns import StationNetns  # noqa: E402
 from hil.runner import Bench  # noqa: E402
-from drivers.link.tether import Tether  # noqa: E402
 from hil.transport.bus_run import run_over_bus  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -22,7 +22,8 @@ veh_ep = f"tcp/127.0.0.1:{free_port()}"
 tmp = Path(tempfile.mkdtemp(prefix="snorkel-veth-"))
 scen = tmp / "veth-run.toml"
 scen.write_text((CONFIG_DIR / "scenarios" / "sine-yaw-demo.toml").read_text()
-                .replace("duration_s = 60.0", "duration_s = 24.0").replace('name = "sine-yaw-demo"', 'name = "veth-run"'))
+                .replace("duration_s = 60.0", "duration_s = 24.0")
+                .replace('name = "sine-yaw-demo"', 'name = "veth-run"'))
 bench = Bench.load(str(scen), "yaw=pi")
 out = {}
 res = {}
@@ -33,7 +34,8 @@ def go():
         # --allow-lan: once the veth exists this namespace no longer looks private (drivers/netns.py
         # wants lo only); the bus's multicast still routes to lo, the veth leads only to the station
         res["r"] = run_over_bus(bench, "realtime", "udp", extra_world=["--allow-lan"],
-                                extra_vehicle=["--allow-lan", "--vehicle-id", vid, "--link-listen", veh_ep, "--station"])
+                                extra_vehicle=["--allow-lan", "--vehicle-id", vid, "--link-listen", veh_ep,
+                                               "--station"])
     except BaseException as err:  # noqa: BLE001
         res["error"] = repr(err)
 

@@ -7,11 +7,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: link_rig
+from link_rig import wait_for  # noqa: E402
+
 from drivers.link.commands import CommandClient  # noqa: E402
 from drivers.link.config import LinkConfig, open_session  # noqa: E402
 from drivers.link.presence import PresenceWatcher, declare_presence  # noqa: E402
 from drivers.link.telemetry import TelemetrySubscriber  # noqa: E402
-from link_rig import wait_for  # noqa: E402
 from drivers.proto import command_pb2 as C  # noqa: E402
 
 vid, ep, direct = sys.argv[1:4]
