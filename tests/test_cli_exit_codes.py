@@ -34,6 +34,15 @@ def test_negative_seed_is_a_usage_error_naming_the_option(capsys):
     (["tether", "--listen", "tcp/127.0.0.1:0", "--forward", "tcp/127.0.0.1:9", "--loss", "2"], "loss"),
     (["tether", "--listen", "nowhere", "--forward", "tcp/127.0.0.1:9"], "'nowhere'"),
     (["log", "export-can", "a.mcap", "out.unknown"], "--format"),
+    # bench (--bus vcan: no namespace to enter; every check runs before any process starts)
+    (["bench", "--bus", "vcan", "--headless", "--seed", "-1"], "--seed"),
+    (["bench", "--bus", "vcan", "--headless", "--secrets", "s", "--insecure"], "--secrets and --insecure"),
+    (["bench", "--bus", "vcan", "--headless", "--tether-listen", "tcp/127.0.0.1:7000"], "--tether-listen"),
+    (["bench", "--bus", "vcan", "--headless", "--scenario", "no-such-scenario"], "no-such-scenario"),
+    (["bench", "--bus", "vcan", "--headless", "--telemetry-hz", "0"], "--telemetry-hz"),
+    (["record", "--vehicle", "v", "--connect", "tcp/127.0.0.1:9", "--out", "x.mcap", "--wait-vehicle-s", "-1"],
+     "--wait-vehicle-s"),
+    (["station", "--measure-s", "0"], "--measure-s"),
     (["no-such-command"], None),
 ])
 def test_wrong_command_lines_exit_2_with_a_message_naming_it(capsys, argv, named):

@@ -22,13 +22,15 @@ import json
 import sys
 from pathlib import Path
 
+from hil.commands.common import seed_arg
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--bus", choices=("auto", "vcan", "udp"), default="auto")
     p.add_argument("--transport", choices=("realtime", "lockstep"), default="realtime")
     p.add_argument("--scenario", default="paper-5.1-square", metavar="SCENARIO")
     p.add_argument("--controller", default=None)
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--seed", type=seed_arg, default=None, help="random seed, an integer >= 0")
     p.add_argument("--plant", default=None)
     p.add_argument("--headless", action="store_true")
     p.add_argument("--json", action="store_true")
@@ -49,25 +51,27 @@ def run(args: argparse.Namespace) -> int:
     from drivers.bus import resolve_kind
     from drivers.link.loopback import unique_vehicle_id
     from hil.bench_run import RecordedBusRun, run_station_process
-    from hil.commands.common import metrics_table
-    from hil.runner import Bench, result_json
+    from hil.commands.common import load_bench, metrics_table
+    from hil.errors import UsageError
+    from hil.runner import result_json
 
+    # the command line first (usage errors, exit 2), before any process, namespace or secret
+    if args.insecure and args.secrets:
+        raise UsageError("--secrets and --insecure: expected one of them, but got both")
+    if args.tether_listen and not args.insecure and not args.tether_listen.startswith("tls/"):
+        raise UsageError(f"--tether-listen: expected a tls/... endpoint (the link is TLS unless --insecure), "
+                         f"but got {args.tether_listen!r}")
+    if not args.telemetry_hz > 0:
+        raise UsageError(f"--telemetry-hz: expected a rate > 0 Hz, but got {args.telemetry_hz:g}")
+    bench = load_bench(args)
     kind = resolve_kind(args.bus)
     if kind == "udp":
         netns.enter_private_netns_or_reexec(sys.argv[1:])
-    from hil.errors import ConfigError
-
     secrets = None
     if not args.insecure:
         from drivers.link.security import ensure_bench_secrets
 
-        if args.tether_listen and not args.tether_listen.startswith("tls/"):
-            raise ConfigError(f"--tether-listen: expected a tls/... endpoint (the link is TLS unless --insecure), "
-                              f"but got {args.tether_listen!r}")
         secrets = ensure_bench_secrets(Path(args.secrets).resolve() if args.secrets else None)
-    elif args.secrets:
-        raise ConfigError("--secrets and --insecure: expected one of them, but got both")
-    bench = Bench.load(args.scenario, args.controller, args.plant, args.seed)
     if args.headless and args.controller is None:
         # the paper's subject: AFSM on the DOF under test (the others hold with PI); `paper` compares all four
         bench.controllers = {**bench.controllers, bench.scenario.test_dof: "afsm"}
