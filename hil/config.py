@@ -53,9 +53,26 @@ class NominalModel(Frozen):
     net_buoyancy_N: Finite = 0.0
 
 
+class Tank(Frozen):
+    """The test tank the vehicle runs in: a vertical cylinder (centre of its floor circle at x = y = 0,
+    depth 0 = the surface) and the depth references the operator may command in it."""
+    radius_m: Pos
+    depth_m: Pos
+    reference_depth_min_m: NonNeg
+    reference_depth_max_m: Pos
+
+    @model_validator(mode="after")
+    def _band_in_tank(self) -> Tank:
+        if not self.reference_depth_min_m < self.reference_depth_max_m <= self.depth_m:
+            raise ValueError(f"expected reference_depth_min_m < reference_depth_max_m <= depth_m, got "
+                             f"{self.reference_depth_min_m:g}, {self.reference_depth_max_m:g}, {self.depth_m:g}")
+        return self
+
+
 class VehicleConfig(Frozen):
     rigid_body: RigidBody
     nominal: NominalModel
+    tank: Tank
 
 
 # ---------------------------------------------------------------- truth profiles

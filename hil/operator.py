@@ -33,7 +33,16 @@ def _load_presets() -> tuple[dict[str, tuple[str, str, str, float, float, float]
     return presets, labels
 
 
+def _load_depth_band() -> tuple[float, float]:
+    """The depth references (m) the operator may command: configs/vehicle.toml [tank]."""
+    from hil import config as C
+
+    tank = C.load_vehicle().tank
+    return tank.reference_depth_min_m, tank.reference_depth_max_m
+
+
 PRESETS, PRESET_LABELS = _load_presets()
+DEPTH_MIN_M, DEPTH_MAX_M = _load_depth_band()
 SHAPES = ("square", "triangle", "sine", "step", "ramp", "constant")
 # amplitude limits per (dof, kind), SI
 LIMITS = {("yaw", "velocity"): 0.7, ("yaw", "position"): math.pi, ("heave", "position"): 0.75,
@@ -56,8 +65,10 @@ def _reference(dof: str, shape: str, amplitude: float, offset: float, freq: floa
     lim = LIMITS[(dof, kind)]
     if abs(amplitude) > lim:
         raise Rejected(f"{dof} {kind} amplitude {amplitude:g} outside +-{lim:g} (SI)")
-    if dof == "heave" and kind == "position" and not (0.25 <= offset - abs(amplitude) and offset + abs(amplitude) <= 1.75):
-        raise Rejected(f"depth reference {offset:g} +- {abs(amplitude):g} m leaves the tank's 0.25..1.75 m")
+    if dof == "heave" and kind == "position" and not (
+            DEPTH_MIN_M <= offset - abs(amplitude) and offset + abs(amplitude) <= DEPTH_MAX_M):
+        raise Rejected(f"depth reference {offset:g} +- {abs(amplitude):g} m leaves the tank's "
+                       f"{DEPTH_MIN_M:g}..{DEPTH_MAX_M:g} m")
     if not 0.0 <= freq <= 1.0:
         raise Rejected(f"frequency_hz {freq:g} outside 0..1")
     return ReferenceSpec(shape=shape, kind=kind, amplitude=amplitude, offset=offset, frequency_hz=freq)
@@ -174,7 +185,7 @@ def stop_scenario(v: VehicleSoftware) -> str:
         if ref.spec.kind == "position":
             x = ref.x_d
             if d == "heave":
-                x = min(1.75, max(0.25, x))
+                x = min(DEPTH_MAX_M, max(DEPTH_MIN_M, x))
             specs[d] = ReferenceSpec(shape="constant", kind="position", amplitude=0.0, offset=x)
         else:
             specs[d] = ReferenceSpec(shape="constant", kind="velocity", amplitude=0.0, offset=0.0)

@@ -18,9 +18,6 @@ from typing import NamedTuple
 from hil.angles import wrap_angle
 from hil.config import Conditions, ThrustersConfig, TruthProfile, VehicleConfig
 
-TANK_RADIUS_M = 0.9   # 1.8 m diameter test tank
-TANK_DEPTH_M = 2.0    # 2 m deep
-
 
 class PlantState(NamedTuple):
     """Body velocities, tank pose (psi unwrapped, rad) and propeller speeds (rad/s)."""
@@ -109,9 +106,9 @@ class PlantParams:
             coriolis_surge_kg=n.surge_coriolis_kg,
             coriolis_yaw_kg=n.yaw_coriolis_kg,
             skew=truth.skew_symmetric_coriolis,
-            centre_radius_max_m=TANK_RADIUS_M - half_len,
+            centre_radius_max_m=vehicle.tank.radius_m - half_len,   # configs/vehicle.toml [tank]
             depth_min_m=0.5 * rb.height_m,
-            depth_max_m=TANK_DEPTH_M - 0.5 * rb.height_m,
+            depth_max_m=vehicle.tank.depth_m - 0.5 * rb.height_m,
         )
 
 

@@ -59,9 +59,8 @@ __all__ = [
 
 DOFS = ("surge", "heave", "yaw")
 THRUSTER_NAMES = ("port", "stbd", "vfwd", "vaft")
-TANK_RADIUS_M = 0.9      # 1.8 m diameter (docs/paper-readings.md)
-TANK_DEPTH_M = 2.0
-VEHICLE_SIZE_M = (0.7, 0.5, 0.5)  # configs/vehicle.toml rigid_body length x beam x height
+#: the log's attached vehicle config: the tank ([tank]) and the vehicle's size ([rigid_body])
+VEHICLE_CONFIG = "configs/vehicle.toml"
 NODE_STATES = {"ok": 0.0, "stale": 1.0, "lost": 2.0, "fault": 3.0}
 MODE_CODES = {"disarmed": 0.0, "armed": 1.0, "failsafe": 2.0}
 LEVELS = {"debug": "DEBUG", "info": "INFO", "warning": "WARN", "warn": "WARN", "error": "ERROR",
@@ -117,6 +116,37 @@ class _Texts:
         self.level.append(level)
 
 
+@dataclass(frozen=True)
+class TankGeometry:
+    """The tank and the vehicle's size, m, from the log's attached vehicle config."""
+
+    radius_m: float
+    depth_m: float
+    vehicle_size_m: tuple[float, float, float]   # length x beam x height
+
+
+def _tank_geometry(path: str | os.PathLike[str], notes: list[str]) -> TankGeometry | None:
+    """From the log's attachment ``configs/vehicle.toml`` ([tank], [rigid_body]); None (and a note)
+    when the log has none or it does not say."""
+    import tomllib
+
+    from drivers import logread
+
+    raw = logread.attachment(path, VEHICLE_CONFIG)
+    if raw is None:
+        notes.append(f"no {VEHICLE_CONFIG} attached to the log: the 3D view has no tank walls")
+        return None
+    try:
+        cfg = tomllib.loads(raw.decode("utf-8"))
+        tank, rb = cfg["tank"], cfg["rigid_body"]
+        return TankGeometry(float(tank["radius_m"]), float(tank["depth_m"]),
+                            (float(rb["length_m"]), float(rb["beam_m"]), float(rb["height_m"])))
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError, KeyError, TypeError, ValueError) as err:
+        notes.append(f"the log's {VEHICLE_CONFIG} gives no tank geometry ({type(err).__name__}: {err}): "
+                     "the 3D view has no tank walls")
+        return None
+
+
 @dataclass
 class ReviewData:
     """What the recording is built from (plain arrays and lists)."""
@@ -136,6 +166,7 @@ class ReviewData:
     control_sim: np.ndarray
     control_log: np.ndarray
     notes: list[str]
+    tank: TankGeometry | None = None             # None: the log has no vehicle config attached
 
 
 def _find_topics(channels: Iterable[Any]) -> tuple[dict[str, str], list[str]]:
@@ -342,6 +373,7 @@ def load_review_data(path: str | os.PathLike[str]) -> ReviewData:
     return ReviewData(
         str(path), topics, counts, inf.metadata, [(c.topic, c.schema_name, c.message_count) for c in chans],
         S, T, pose, thrust_max, thrust_src, thr_names, node_names, control_sim, control_log, notes,
+        _tank_geometry(path, notes),
     )
 
 
@@ -449,16 +481,19 @@ def send_recording(rec: Any, data: ReviewData) -> None:
             p, indexes=_indexes(sim[order], np.asarray(tx.log, dtype=np.int64)[order]),
             columns=rr.TextLog.columns(text=[tx.text[i] for i in order], level=[tx.level[i] for i in order]),
         )
-    # 3D: the tank (centre of the floor circle at x = y = 0, depth 0 = surface, z down) and the vehicle
+    # 3D: the tank (centre of the floor circle at x = y = 0, depth 0 = surface, z down) and the vehicle,
+    # as big as the run's attached vehicle config says (neither drawn when the log has no such config)
     rec.log("/tank", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)
-    rec.log("/tank/walls", rr.Cylinders3D(lengths=[TANK_DEPTH_M], radii=[TANK_RADIUS_M],
-                                          centers=[[0.0, 0.0, TANK_DEPTH_M / 2]], colors=[(80, 140, 200, 60)],
-                                          fill_mode="MajorWireframe", labels=["tank 1.8 m x 2 m"]), static=True)
-    rec.log("/tank/surface", rr.Boxes3D(half_sizes=[[TANK_RADIUS_M, TANK_RADIUS_M, 0.001]],
-                                        colors=[(120, 180, 255, 40)]), static=True)
-    half = [v / 2 for v in VEHICLE_SIZE_M]
-    rec.log("/tank/vehicle/body", rr.Boxes3D(half_sizes=[half], colors=[(250, 200, 40)], labels=["snorkel"],
-                                             fill_mode="Solid"), static=True)
+    tank = data.tank
+    if tank is not None:
+        r, depth = tank.radius_m, tank.depth_m
+        rec.log("/tank/walls", rr.Cylinders3D(lengths=[depth], radii=[r], centers=[[0.0, 0.0, depth / 2]],
+                                              colors=[(80, 140, 200, 60)], fill_mode="MajorWireframe",
+                                              labels=[f"tank {2 * r:g} m x {depth:g} m"]), static=True)
+        rec.log("/tank/surface", rr.Boxes3D(half_sizes=[[r, r, 0.001]], colors=[(120, 180, 255, 40)]), static=True)
+        half = [v / 2 for v in tank.vehicle_size_m]
+        rec.log("/tank/vehicle/body", rr.Boxes3D(half_sizes=[half], colors=[(250, 200, 40)], labels=["snorkel"],
+                                                 fill_mode="Solid"), static=True)
     rec.log("/tank/vehicle/forward", rr.Arrows3D(origins=[[0.0, 0.0, 0.0]], vectors=[[0.6, 0.0, 0.0]],
                                                  colors=[(220, 60, 60)]), static=True)
     if data.pose:

@@ -70,20 +70,23 @@ def write_synthetic_log(
     thrust_max_N: float | None = None,
     run_metadata: Mapping[str, str] | None = None,
     t0_ns: int = 1_765_000_000_000_000_000,
+    vehicle_toml: bytes | None = None,
 ) -> SyntheticRun:
     """Write a realistic-looking run log with :class:`drivers.recorder.Recorder`.
 
     Topics are the link keys ``snorkel/<vehicle_id>/<kind>`` with their real
     messages: control, thrusters, nodes, bus, mode, events, truth (every
     control instant) and can (``can_per_s`` frames per second).  ``omit`` drops
-    kinds (e.g. ``("truth",)``) to make incomplete logs.  The dynamics are made
+    kinds (e.g. ``("truth",)``) to make incomplete logs.  The run's vehicle config is attached as
+    a run attaches it (``configs/vehicle.toml``; ``vehicle_toml`` replaces its text, ``b""``:
+    none).  The dynamics are made
     up (first-order tracking of square / triangle / sine references), the
     thrust limits and the allocation are the real ones.
     """
     from drivers import proto
     from drivers.link.keys import key
     from drivers.recorder import Recorder
-    from hil.config import load_thrusters
+    from hil.config import CONFIG_DIR, load_thrusters
 
     omit = set(omit)
     rng = np.random.default_rng(seed)
@@ -158,6 +161,10 @@ def write_synthetic_log(
                  ("DVL_VELOCITY", 0x230, "rx")]
     cf = proto.CanFrame()
     with Recorder(path, metadata) as rec:
+        vehicle = (CONFIG_DIR / "vehicle.toml").read_bytes() if vehicle_toml is None else vehicle_toml
+        if vehicle:
+            rec.add_attachment("configs/vehicle.toml", vehicle, "application/toml")
+
         def put(k: str, msg: Any, lt: int) -> None:
             if k in omit:
                 return

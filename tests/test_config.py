@@ -103,6 +103,27 @@ def test_thrusters_in_the_wrong_order_are_refused(tmp_path):
         C.load_thrusters(p)
 
 
+def test_a_depth_reference_band_beyond_the_tank_floor_is_refused(tmp_path):
+    text = (C.CONFIG_DIR / "vehicle.toml").read_text().replace("reference_depth_max_m = 1.75",
+                                                              "reference_depth_max_m = 2.5")
+    p = _write(tmp_path, "vehicle.toml", text)
+    with pytest.raises(ConfigError, match=re.escape(str(p)) + r".*tank.*reference_depth_max_m <= depth_m"):
+        C.load_vehicle(p)
+
+
+def test_the_plant_walls_and_the_operator_depth_band_come_from_the_tank_config():
+    from hil import operator
+    from hil.plant import PlantParams
+
+    vehicle = C.load_vehicle()
+    wide = vehicle.model_copy(update={"tank": vehicle.tank.model_copy(update={"radius_m": 3.0, "depth_m": 5.0})})
+    p = PlantParams.build(wide, C.load_plant("tank"), C.load_thrusters())
+    assert p.centre_radius_max_m == pytest.approx(3.0 - vehicle.rigid_body.length_m / 2)
+    assert p.depth_max_m == pytest.approx(5.0 - vehicle.rigid_body.height_m / 2)
+    tank = vehicle.tank
+    assert (operator.DEPTH_MIN_M, operator.DEPTH_MAX_M) == (tank.reference_depth_min_m, tank.reference_depth_max_m)
+
+
 def _scenario(tmp_path, ref: str, extra: str = "") -> Path:
     return _write(tmp_path, "sc.toml", f'name = "sc"\nduration_s = 10.0\ntest_dof = "yaw"\n{extra}\n'
                                        f"[reference.yaw]\n{ref}\n")

@@ -115,6 +115,28 @@ def test_no_limit_lines_when_the_log_states_no_thrust_limit(tmp_path: Path) -> N
     assert not any(n.startswith("/thrust/limit/") for n in names), names
 
 
+def test_the_tank_in_3d_is_the_one_of_the_logs_attached_vehicle_config(tmp_path: Path) -> None:
+    """The review draws the tank the run's attached configs/vehicle.toml describes (a 1.5 m radius
+    here, not the paper's 0.9 m), and no walls, with a note, when the log has no such attachment."""
+    from hil.config import CONFIG_DIR
+
+    text = (CONFIG_DIR / "vehicle.toml").read_text().replace("radius_m = 0.9", "radius_m = 1.5")
+    assert "radius_m = 1.5" in text
+    wide = run_log(tmp_path, 2.0, name="wide.mcap", vehicle_toml=text.encode())
+    data = load_review_data(wide.path)
+    assert data.tank is not None
+    assert data.tank.radius_m == pytest.approx(1.5) and data.tank.depth_m == pytest.approx(2.0)
+    assert data.tank.vehicle_size_m == pytest.approx((0.7, 0.5, 0.5))
+    bare = run_log(tmp_path, 2.0, name="bare.mcap", vehicle_toml=b"")
+    data = load_review_data(bare.path)
+    assert data.tank is None and any("no tank walls" in n for n in data.notes)
+    for run, walls in ((wide, True), (bare, False)):
+        res = review(run.path, tmp_path / (Path(run.path).stem + ".rrd"), spawn=False)
+        with rr.server.Server(datasets={"d": [str(res.rrd)]}) as srv:
+            names = srv.client().get_dataset("d").reader(index="log_time").schema().names
+        assert any(n.startswith("/tank/walls:") for n in names) == walls, names
+
+
 def test_display_detection() -> None:
     assert not has_display({})
     assert has_display({"DISPLAY": ":0"}) and has_display({"WAYLAND_DISPLAY": "wayland-0"})

@@ -20,7 +20,7 @@ problem for input they cannot use.
 from drivers.logread.can_export import CAN_FORMATS, can_message, export_can
 from drivers.logread.integrity import check
 from drivers.logread.joining import merge
-from drivers.logread.read import info, iter_messages
+from drivers.logread.read import attachment, info, iter_messages
 from drivers.logread.records import ChannelInfo, CheckReport, LogInfo, LogMessage, RecoverResult
 from drivers.logread.recovery import recover
 
@@ -32,6 +32,7 @@ __all__ = [
     "RecoverResult",
     "iter_messages",
     "info",
+    "attachment",
     "check",
     "recover",
     "merge",

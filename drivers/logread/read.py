@@ -132,3 +132,24 @@ def _fill_channel_spans(summary: Any, chans: list[ChannelInfo]) -> None:
 
 def _scan_metadata(path: str | os.PathLike[str]) -> dict[str, dict[str, str]]:
     return {r.name: dict(r.metadata) for r in Scan(path) if isinstance(r, Metadata)}
+
+
+def attachment(path: str | os.PathLike[str], name: str) -> bytes | None:
+    """The data of the attachment called ``name`` (e.g. ``configs/vehicle.toml``), None when the log
+    has none by that name.  A damaged file (no footer) is scanned for it."""
+    from mcap.records import Attachment
+
+    f = open_log(path)
+    with f:
+        if has_footer(f):
+            try:
+                for a in SeekingReader(f).iter_attachments():
+                    if a.name == name:
+                        return bytes(a.data)
+                return None
+            except (McapError, struct.error, ValueError) as err:
+                raise LogError(f"{path}: unreadable MCAP ({err}); try `snorkel-hil log check {path}`") from err
+    for r in Scan(path):
+        if isinstance(r, Attachment) and r.name == name:
+            return bytes(r.data)
+    return None
