@@ -135,6 +135,7 @@ class RecordedBusRun:
         self.tether: Any = None
         self.recorder: subprocess.Popen | None = None   # `snorkel-hil record`, while the log is being written
         self.recording = False                          # the recorder opened the log
+        self._early = ""                                # a line the recorder wrote before its report
         self.log_ok = False
         self.procs: list = []
 
@@ -220,6 +221,10 @@ class RecordedBusRun:
 
             runner = threading.Thread(target=bus, name="bench-bus")
             runner.start()
+            if self.recording:
+                # the recorder says "truth" once the vehicle is present and the truth subscribed (the
+                # world starts stepping then): what runs during the run starts on a vehicle that is up
+                self._early = self.recorder.stdout.readline()
             if during is None:
                 runner.join()
             else:
@@ -230,7 +235,7 @@ class RecordedBusRun:
                 if "run" in result:
                     rec, info = result["run"]
                     end = run_end(info, len(rec.control_cols.get("t", [])))
-                self._finish_recorder(end)
+                self._finish_recorder(end, first_line=self._early)
             stop_process(self.tether)
         if "error" in result:
             raise result["error"]
