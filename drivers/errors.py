@@ -1,4 +1,5 @@
-"""Exception tree of the ground layer: every error drivers/ raises (style.md #6).
+"""Exception tree of the ground layer: every error drivers/ raises, one small tree that foreign
+errors (OSError, python-can, Zenoh, mcap) are wrapped into with the cause kept (``raise ... from``).
 
 drivers/ imports neither hil nor station, so the tree lives here; ``hil.errors`` re-uses these
 classes (same identities, so ``except ConfigError`` catches a bad DBC as well as a bad TOML)

@@ -1,4 +1,4 @@
-"""Typed, frozen configuration built once from the TOML files in configs/ (style.md #4).
+"""Typed, frozen configuration built once, at the edge, from the TOML files in configs/.
 
 Every loader validates on load; a bad file raises ConfigError naming the file, the key,
 what was expected and what was found. Nothing downstream re-reads TOML.

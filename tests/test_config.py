@@ -1,4 +1,5 @@
-"""Config loading: a bad file raises ConfigError naming the file and the key (style.md #4)."""
+"""Config loading: a bad file raises ConfigError naming the file and the key (configs are typed,
+frozen objects validated once at load, so nothing downstream meets a bad value)."""
 from __future__ import annotations
 
 import re
