@@ -8,7 +8,8 @@ zeta is never 0/0 (issue 2). Pure: no state besides the fixed centres.
 
 The clear version of the basis (the vehicle's control call runs the compiled one of
 hil/kernel/afsm_law.py, checked bit for bit against this; afsm-aw and the estimators' users run
-this one): per rule base, a straight-line Python function of xi is generated once (memberships, then the products in C order, the operands of every operation
+this one): per rule base, a straight-line Python function of xi is generated once (memberships,
+then the products in C order, the operands of every operation
 those of the loop version), so zeta costs no loops and no intermediate lists; numpy's sum
 stays for 8 or more rules. tests/test_fuzzy.py checks it bit for bit against numpy's outer products.
 """

@@ -11,7 +11,6 @@ from hil.autopilot import ControlStep
 from hil.config import DOFS, Scenario
 from hil.metrics import dof_metrics
 
-
 # column names, in the order add_truth / add_control append their values
 TRUTH_KEYS = ("t", *(f"{d}.x" for d in DOFS), "surge.v", "heave.v", "yaw.v",
               *(k for i in range(4) for k in (f"thrust{i}.true", f"omega{i}")))

@@ -95,7 +95,8 @@ class VehicleSoftware:
         inp = self.inputs
         self.data_faults = self._check_data(step_k)
         out = {}
-        data, beat, periods, faults, health = inp.last_data_s, inp.last_heartbeat_s, self.periods, self.data_faults, self.health
+        data, beat = inp.last_data_s, inp.last_heartbeat_s
+        periods, faults, health = self.periods, self.data_faults, self.health
         for n in SENSOR_NODES:
             out[n] = node_state(now_s, _latest(data.get(n), beat.get(n)), periods.get(n, 0.1), n in faults, health)
         for i, n in enumerate(THRUSTER_NODES):

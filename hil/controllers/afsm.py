@@ -7,8 +7,6 @@ that force and declares the lever arm as `si_per_unit` (docs/paper-readings.md).
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from hil.adaptation import advance_f, advance_g

@@ -191,8 +191,8 @@ def pack_state(theta_f: np.ndarray, n2f: float, theta_g: np.ndarray, n2g: float)
 
 @njit(cache=True)
 def afsm_step(e, de, a_d, x0, x1, x2, x3, consts, state, dt):
-    """One control period of one DOF: (tau, s, f_hat, g_hat, |theta_f'|, |theta_g'|, new state) for the errors e = x - x_d,
-    de = v - v_d and the reference acceleration a_d (SI), xi = (x0..x3), step dt (s).
+    """One control period of one DOF: (tau, s, f_hat, g_hat, |theta_f'|, |theta_g'|, new state) for the
+    errors e = x - x_d, de = v - v_d and the reference acceleration a_d (SI), xi = (x0..x3), step dt (s).
 
     consts from pack_constants, state from pack_state (not modified: the new state is a new array).
     """
