@@ -10,8 +10,9 @@ keys ``snorkel/<vehicle-id>/<kind>``):
 ``snorkel.Control`` (``.../control``), one message per control step, from step 0:
     ``sim_time_s`` (the control instant ``t_s``), and one ``DofControl`` per
     DOF ``surge``, ``heave``, ``yaw`` with ``reference_position`` (x_d) and
-    ``reference_velocity`` (v_d); with ``measured=True`` also
-    ``measured_position`` / ``measured_velocity`` (the vehicle's sensor signals).
+    ``reference_velocity`` (v_d), ``measured_position`` (the vehicle's own position: the
+    ``position_error_measured`` metric) and, with ``measured=True``, ``measured_velocity``
+    (the vehicle's sensor signals stand for the truth).
 ``snorkel.TruthState`` (``.../truth``), at every control instant (same ``sim_time_s``):
     surge: ``surge_distance_m`` if the schema has that field (the world's
     ``TruthSample.surge_distance_m``), otherwise the trapezoid integral of
@@ -195,11 +196,8 @@ def arrays_from_log(path: str | os.PathLike[str], measured: bool = False) -> dic
             if absent:
                 raise LogError(f"{path}: control message at t={msg.sim_time_s:.3f} s has no DofControl for "
                                f"{', '.join(absent)} (has {', '.join(d) or 'none'})")
-            if measured:
-                row = tuple((d[x].reference_position, d[x].reference_velocity, d[x].measured_position,
-                             d[x].measured_velocity) for x in DOFS)
-            else:
-                row = tuple((d[x].reference_position, d[x].reference_velocity) for x in DOFS)
+            row = tuple((d[x].reference_position, d[x].reference_velocity, d[x].measured_position,
+                         d[x].measured_velocity) for x in DOFS)
             ct.append(msg.sim_time_s)
             crow.append(row)
         elif k == "truth":
@@ -233,7 +231,7 @@ def arrays_from_log(path: str | os.PathLike[str], measured: bool = False) -> dic
     if abs(t[0]) > tol:
         warnings.warn(f"{path}: the first control message is at t={t[0]:.3f} s, not at step 0: the recording "
                       "started late; velocity-reference positions are taken from there", LogWarning, stacklevel=2)
-    C = np.asarray(crow, dtype=float)  # (n, 3, 2|4)
+    C = np.asarray(crow, dtype=float)  # (n, 3, 4): x_d, v_d, measured x, measured v
     x_d = {d: C[:, i, 0] for i, d in enumerate(DOFS)}
     v_d = {d: C[:, i, 1] for i, d in enumerate(DOFS)}
 
@@ -249,6 +247,7 @@ def arrays_from_log(path: str | os.PathLike[str], measured: bool = False) -> dic
         return np.asarray(rows, dtype=float)[idx]
 
     sp = aligned(f"{_SCHEMA['thrusters']} (thrust setpoints)", st, srow)
+    x_meas = {d: C[:, i, 2] for i, d in enumerate(DOFS)}   # the vehicle's own position (RunRecord x_meas)
     if measured:
         x = {d: C[:, i, 2] for i, d in enumerate(DOFS)}
         v = {d: C[:, i, 3] for i, d in enumerate(DOFS)}
@@ -266,7 +265,7 @@ def arrays_from_log(path: str | os.PathLike[str], measured: bool = False) -> dic
         pos = {"surge": T[:, 0], "heave": T[:, 1], "yaw": T[:, 2]}
         x = {d: (pos[d] if kinds[d] == "position" else pos[d] - pos[d][0]) for d in DOFS}
         v = {"surge": T[:, 3], "heave": T[:, 4], "yaw": T[:, 5]}
-    return {"t": t, "x_d": x_d, "v_d": v_d, "x": x, "v": v, "setpoints": sp, "thrust_max_N": tmax,
+    return {"t": t, "x_d": x_d, "v_d": v_d, "x": x, "v": v, "x_meas": x_meas, "setpoints": sp, "thrust_max_N": tmax,
             "window_s": window, "position_kind": kinds, "period_s": period, "run": run}
 
 
@@ -278,7 +277,8 @@ def metrics_from_log(path: str | os.PathLike[str], measured: bool = False) -> di
     run = a["run"]
     dofs = {
         d: dof_metrics(a["t"], a["x_d"][d], a["v_d"][d], a["x"][d], a["v"][d], a["setpoints"], a["thrust_max_N"],
-                       d, a["window_s"], angular_position=(d == "yaw" and a["position_kind"][d] == "position"))
+                       d, a["window_s"], angular_position=(d == "yaw" and a["position_kind"][d] == "position"),
+                       x_meas=a["x_meas"][d])
         for d in DOFS
     }
     out: dict[str, Any] = {"scenario": run["scenario"], "controller": run["controller"]}

@@ -49,6 +49,7 @@ class SyntheticRun:
     v_d: dict[str, np.ndarray]
     true_pos: dict[str, np.ndarray]        # surge distance / depth / unwrapped yaw (truth)
     true_vel: dict[str, np.ndarray]        # u / w / r (truth)
+    measured_pos: dict[str, np.ndarray]    # the vehicle's measured position per DOF (control channel)
     setpoints: np.ndarray                  # (n, 4) limited setpoints, port stbd vfwd vaft
     thrust_max_N: float
     window_s: float
@@ -107,6 +108,7 @@ def write_synthetic_log(
     # truth: first-order tracking with noise; position integrated from velocity
     lag = {"surge": 1.5, "heave": 2.0, "yaw": 1.2}
     pos = {d: np.zeros(n) for d in DOFS}
+    measured = {d: np.zeros(n) for d in DOFS}
     vel = {d: np.zeros(n) for d in DOFS}
     pos["heave"][0] = 0.5
     for k in range(1, n):
@@ -189,9 +191,10 @@ def write_synthetic_log(
             ), lt)
             c = proto.Control(stamp_ns=lt + 200_000, sim_time_s=tk, step=k)
             for d in DOFS:
+                measured[d][k] = pos[d][k] + rng.normal(0, 0.002)
                 c.dofs.add(
                     dof=d, controller=ctl.get(d, "pi"), reference_position=x_d[d][k], reference_velocity=v_d[d][k],
-                    measured_position=pos[d][k] + rng.normal(0, 0.002),
+                    measured_position=measured[d][k],
                     measured_velocity=vel[d][k] + rng.normal(0, 0.002),
                     position_error=x_d[d][k] - pos[d][k], velocity_error=v_d[d][k] - vel[d][k],
                     sliding_surface=(v_d[d][k] - vel[d][k]) + 0.5 * (x_d[d][k] - pos[d][k]), tau_demand=tau[d][k],
@@ -255,5 +258,6 @@ def write_synthetic_log(
         event("run finished", "info", "station", 0.0, tend + 1_000_000)
     return SyntheticRun(
         str(path), vehicle_id, t, x_d, v_d, {d: pos[d].copy() for d in DOFS}, {d: vel[d].copy() for d in DOFS},
+        measured,
         sp, tmax, window, kind, metadata, counts,
     )

@@ -20,7 +20,8 @@ def _expected(run) -> dict:
     for d in DOFS:
         x = run.true_pos[d] if run.position_kind[d] == "position" else run.true_pos[d] - run.true_pos[d][0]
         out[d] = dof_metrics(run.t, run.x_d[d], run.v_d[d], x, run.true_vel[d], run.setpoints, run.thrust_max_N, d,
-                             run.window_s, angular_position=(d == "yaw" and run.position_kind[d] == "position"))
+                             run.window_s, angular_position=(d == "yaw" and run.position_kind[d] == "position"),
+                             x_meas=run.measured_pos[d])
     return out
 
 
