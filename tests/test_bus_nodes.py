@@ -19,8 +19,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_bus_rig import (ENV, ROOT, TRANSPORT, Pair, needs_bus, rig, rig_main, say_transport, short_scenario,  # noqa: E402
-                          snorkel)
+from test_bus_rig import ENV, ROOT, TRANSPORT, Pair, needs_bus, rig, rig_main, say_transport, short_scenario, snorkel  # noqa: E402
 
 from drivers.bus import free_udp_port  # noqa: E402
 from hil.runner import run_scenario  # noqa: E402
@@ -99,7 +98,7 @@ def test_killed_node_is_lost_in_realtime(record_property):
     r = rig(__file__, "kill_node", {"clock": "realtime", "duration_s": 12.0, "kill_after_s": 7.0}, timeout=90)
     assert r["alive_before"] and r["node_rc"] == -signal.SIGKILL
     i = r["cmdline"].index("node")          # ps shows `snorkel-hil node gyro ...`
-    assert r["cmdline"][i + 1] == "gyro" and r["cmdline"][i - 1].endswith(("snorkel-hil", "hil.cli")), r["cmdline"]
+    assert r["cmdline"][i + 1] == "gyro" and r["cmdline"][i - 1].endswith(("snorkel-hil", "drivers.cli")), r["cmdline"]
     assert r["rc"] == {"vehicle": 0, "world": 0}, r["stderr"]
     h = r["health"]
     assert len(h) == 120

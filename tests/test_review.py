@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from fixtures_log import run_log, topic
+
 from drivers import logread
-from hil.cli import main
+from drivers.cli import main
 from hil.errors import LogError
 from station.review import has_display, load_review_data, review
 
@@ -94,9 +94,9 @@ def test_missing_optional_channels_are_noted(tmp_path: Path) -> None:
     assert not data.pose and "/dof/yaw/true" not in data.series
 
 
-def test_limit_from_config_without_metadata(tmp_path: Path) -> None:
+def test_no_limit_lines_when_the_log_states_no_thrust_limit(tmp_path: Path) -> None:
+    """The review knows the limit only from the log, never from hil's configs."""
     from drivers.recorder import Recorder
-    from hil.config import load_thrusters
 
     src = run_log(tmp_path, 2.0)
     dst = tmp_path / "nolimit.mcap"
@@ -107,8 +107,34 @@ def test_limit_from_config_without_metadata(tmp_path: Path) -> None:
             cls = getattr(proto, m.schema_name.split(".")[-1])
             rec.write(m.topic, cls.FromString(m.message.SerializeToString()), m.log_time_ns)
     data = load_review_data(dst)
-    assert data.thrust_max_N == pytest.approx(load_thrusters().thrust_max_N)
-    assert data.thrust_max_source == "configs/thrusters.toml"
+    assert data.thrust_max_N is None and "no limit lines" in " ".join(data.notes)
+    res = review(dst, tmp_path / "nolimit.rrd", spawn=False)
+    with rr.server.Server(datasets={"d": [str(res.rrd)]}) as srv:
+        names = srv.client().get_dataset("d").reader(index="sim_time").schema().names
+    assert any(n.startswith("/thrust/stbd/") for n in names)
+    assert not any(n.startswith("/thrust/limit/") for n in names), names
+
+
+def test_the_tank_in_3d_is_the_one_of_the_logs_attached_vehicle_config(tmp_path: Path) -> None:
+    """The review draws the tank the run's attached configs/vehicle.toml describes (a 1.5 m radius
+    here, not the paper's 0.9 m), and no walls, with a note, when the log has no such attachment."""
+    from hil.config import CONFIG_DIR
+
+    text = (CONFIG_DIR / "vehicle.toml").read_text().replace("radius_m = 0.9", "radius_m = 1.5")
+    assert "radius_m = 1.5" in text
+    wide = run_log(tmp_path, 2.0, name="wide.mcap", vehicle_toml=text.encode())
+    data = load_review_data(wide.path)
+    assert data.tank is not None
+    assert data.tank.radius_m == pytest.approx(1.5) and data.tank.depth_m == pytest.approx(2.0)
+    assert data.tank.vehicle_size_m == pytest.approx((0.7, 0.5, 0.5))
+    bare = run_log(tmp_path, 2.0, name="bare.mcap", vehicle_toml=b"")
+    data = load_review_data(bare.path)
+    assert data.tank is None and any("no tank walls" in n for n in data.notes)
+    for run, walls in ((wide, True), (bare, False)):
+        res = review(run.path, tmp_path / (Path(run.path).stem + ".rrd"), spawn=False)
+        with rr.server.Server(datasets={"d": [str(res.rrd)]}) as srv:
+            names = srv.client().get_dataset("d").reader(index="log_time").schema().names
+        assert any(n.startswith("/tank/walls:") for n in names) == walls, names
 
 
 def test_display_detection() -> None:

@@ -19,9 +19,10 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import json
-import os
 import sys
 from pathlib import Path
+
+from hil.commands.common import seed_arg
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -29,7 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--transport", choices=("realtime", "lockstep"), default="realtime")
     p.add_argument("--scenario", default="paper-5.1-square", metavar="SCENARIO")
     p.add_argument("--controller", default=None)
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--seed", type=seed_arg, default=None, help="random seed, an integer >= 0")
     p.add_argument("--plant", default=None)
     p.add_argument("--headless", action="store_true")
     p.add_argument("--json", action="store_true")
@@ -49,32 +50,34 @@ def run(args: argparse.Namespace) -> int:
     from drivers import netns
     from drivers.bus import resolve_kind
     from drivers.link.loopback import unique_vehicle_id
-    from hil.commands.common import metrics_table
-    from hil.run_log import RecordedBusRun
-    from hil.runner import Bench, result_json
+    from hil.bench_run import RecordedBusRun, run_station_process
+    from hil.commands.common import load_bench, metrics_table
+    from hil.errors import UsageError
+    from hil.runner import result_json
 
+    # the command line first (usage errors, exit 2), before any process, namespace or secret
+    if args.insecure and args.secrets:
+        raise UsageError("--secrets and --insecure: expected one of them, but got both")
+    if args.tether_listen and not args.insecure and not args.tether_listen.startswith("tls/"):
+        raise UsageError(f"--tether-listen: expected a tls/... endpoint (the link is TLS unless --insecure), "
+                         f"but got {args.tether_listen!r}")
+    if not args.telemetry_hz > 0:
+        raise UsageError(f"--telemetry-hz: expected a rate > 0 Hz, but got {args.telemetry_hz:g}")
+    bench = load_bench(args)
     kind = resolve_kind(args.bus)
     if kind == "udp":
         netns.enter_private_netns_or_reexec(sys.argv[1:])
-    from hil.errors import ConfigError
-
     secrets = None
     if not args.insecure:
         from drivers.link.security import ensure_bench_secrets
 
-        if args.tether_listen and not args.tether_listen.startswith("tls/"):
-            raise ConfigError(f"--tether-listen: expected a tls/... endpoint (the link is TLS unless --insecure), "
-                              f"but got {args.tether_listen!r}")
         secrets = ensure_bench_secrets(Path(args.secrets).resolve() if args.secrets else None)
-    elif args.secrets:
-        raise ConfigError("--secrets and --insecure: expected one of them, but got both")
-    bench = Bench.load(args.scenario, args.controller, args.plant, args.seed)
     if args.headless and args.controller is None:
         # the paper's subject: AFSM on the DOF under test (the others hold with PI); `paper` compares all four
         bench.controllers = {**bench.controllers, bench.scenario.test_dof: "afsm"}
     vid = args.vehicle_id or unique_vehicle_id("bench")
     log = Path(args.log) if args.log else Path("logs") / (
-        dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ") + f"-{bench.scenario.name}.mcap")
+        dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ") + f"-{bench.scenario.name}.mcap")
     try:
         log.parent.mkdir(parents=True, exist_ok=True)
     except OSError:
@@ -84,24 +87,22 @@ def run(args: argparse.Namespace) -> int:
     during = None
     if not args.headless:
         def during(procs, runner) -> None:
-            # the TUI (issue 5); however it ends, world and vehicle are stopped (station/bench_tui.py)
-            from station.bench_tui import run_station
-
-            # every command the operator sends and its reply go into the run's log too
-            run_station(vid, rb.tether_ep, procs, runner, log_dir=log.parent, security=rb.station_security(),
-                        run_log=rb.recorder.queue if rb.recorder is not None else None)
+            # the TUI (issue 5): `snorkel-hil station` as a process on this terminal; however it ends,
+            # world and vehicle are stopped (hil/bench_run.py); every command the operator sends and its
+            # reply go into the run's log too (the station writes them to a part joined at the end)
+            run_station_process(vid, rb.tether_ep, procs, runner, log_dir=log.parent,
+                                secrets_folder=None if secrets is None else secrets.folder,
+                                run_log=rb.station_log if rb.recording else None)
     record, info = rb.run(during)
-    log_ok = rb.recorder is not None and rb.recorder.queue.error is None
+    log_ok = rb.log_ok
     if record is None:
         return 0 if log_ok else 1
     out = result_json(bench, record, info)
     tether = rb.tether
-    # the recorder runs inside this bench process (a Zenoh subscriber + RecorderQueue thread): listed with
-    # this process's pid and in_process=true rather than pretending it is a process of its own
-    out["processes"] = info["processes"] + [
-        {"name": "tether", "pid": tether.pid, "exit_code": tether.returncode},
-        {"name": "recorder", "pid": os.getpid(), "exit_code": 0 if log_ok else 1, "in_process": True}]
-    out["log"] = str(log) if rb.recorder is not None else None
+    recorder = rb.recorder   # the station's recorder, `snorkel-hil record`, a process of its own
+    out["processes"] = info["processes"] + [{"name": "tether", "pid": tether.pid, "exit_code": tether.returncode}] + (
+        [{"name": "recorder", "pid": recorder.pid, "exit_code": recorder.returncode}] if recorder is not None else [])
+    out["log"] = str(log) if rb.recording else None
     out["recorded"] = dict(rb.counts)
     if args.json:
         print(json.dumps(out, indent=2))

@@ -35,7 +35,7 @@ SUITES: dict[str, tuple[str, float]] = {
     "jit": ("hil.perf_jit:run", 150.0),
     "can": ("hil.perf_can:run", 120.0),
     "link": ("hil.perf_link:run", 60.0),
-    "tui": ("station.perf_tui:run", 75.0),
+    "tui": ("hil.perf_tui:run", 75.0),
     "log": ("hil.commands.perf:log_suite", 60.0),
     "campaign": ("hil.campaign.perf:run", 180.0),
 }
@@ -48,12 +48,12 @@ class SuiteUnavailable(UsageError):
 def log_suite() -> dict[str, float]:
     """Issue 6 (<= 60 s, ~12 s here): the recorder's throughput against mcap's raw writer on the
     same messages (hil.perf_log.bench_recorder, 5 s budget) and the time `review` takes for a
-    10-minute log (station.review.review_seconds_for_10min: a synthetic 10 min run log -> .rrd)."""
+    10-minute log (hil.perf_review: a recorded 10 min in-process run -> .rrd, the review a process)."""
     from hil.perf_log import bench_recorder
-    from station.review import review_seconds_for_10min
+    from hil.perf_review import review_seconds_for_10min
 
     out: dict[str, float] = dict(bench_recorder(n=50_000, seconds=5.0))
-    out["review_s_per_10min"] = review_seconds_for_10min()
+    out.update(review_seconds_for_10min())
     return out
 
 
