@@ -132,3 +132,15 @@ def _fill_channel_spans(summary: Any, chans: list[ChannelInfo]) -> None:
 
 def _scan_metadata(path: str | os.PathLike[str]) -> dict[str, dict[str, str]]:
     return {r.name: dict(r.metadata) for r in Scan(path) if isinstance(r, Metadata)}
+
+
+def attachments(path: str | os.PathLike[str]) -> dict[str, bytes]:
+    """Name -> content of every attachment of a complete log (the config files a run attached)."""
+    f = open_log(path)
+    with f:
+        if not has_footer(f):
+            raise LogError(f"{path}: damaged log (no footer); run `snorkel-hil log recover {path}` first")
+        try:
+            return {a.name: bytes(a.data) for a in SeekingReader(f).iter_attachments()}
+        except (McapError, struct.error, ValueError) as err:
+            raise LogError(f"{path}: unreadable MCAP ({err}); try `snorkel-hil log check {path}`") from err

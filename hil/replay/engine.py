@@ -1,0 +1,286 @@
+"""Replay: the vehicle's own loop (hil.transport.vehicle_loop.run_vehicle, the object and code the
+bench runs) fed from a recorded log instead of a bus, and every frame it sends compared, byte for
+byte, with the frame the recorded vehicle sent at that place.
+
+The bus handle is :class:`LogBus`: ``recv`` hands out the recorded world-to-vehicle frames (sensor
+data, thruster status, heartbeats, SYNC) in the recorded order, ``send_frame`` keeps what the
+vehicle sends.  So the step trigger (SYNC + the frames it announces), strict decoding and bad-frame
+counting, the node-health clock and the controllers are the bench's own; only the bus is missing.
+
+Lockstep logs replay exactly: every input the vehicle used (the frames, their order, the SYNC that
+triggers each step, the clock k * period) is in the CAN record.  The boot heartbeats the vehicle
+sends before the first SYNC are timed by the wall clock (one each 50 ms until the world starts):
+each recorded one is compared with the heartbeat the replayed vehicle sends at boot, their number
+is not.  Real-time logs carry wall-clock inputs the CAN record does not hold (docs/replay.md).
+"""
+from __future__ import annotations
+
+import contextlib
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import can
+
+from drivers.can_codec import CanCodec, FrameError
+from hil.replay.settings import ReplaySettings
+from hil.replay.source import RecordedFrame, RecordedLog
+from hil.transport.frames import FramePort
+from hil.transport.vehicle_loop import run_vehicle
+
+
+class LogBus:
+    """A bus handle (the part of drivers.bus.BusHandle the vehicle loop uses) backed by a log."""
+
+    transport = "replay"
+
+    def __init__(self, frames: list[RecordedFrame], sync_id: int, heartbeat_id: int) -> None:
+        self._rx = [can.Message(arbitration_id=f.arbitration_id, data=f.data, is_extended_id=f.is_extended_id,
+                                timestamp=f.stamp_ns / 1e9, check=False) for f in frames if not f.tx]
+        self._i = 0
+        self._sync_id = sync_id
+        self._hb_id = heartbeat_id
+        self.synced = False          # the first SYNC has been handed out (the vehicle left boot)
+        self.heartbeats = 0          # vehicle heartbeats sent after boot (one ends each step)
+        self.sent: list[tuple[int, int, bytes, bool]] = []   # (step, id, data, after boot)
+        self.reopened = 0
+
+    @property
+    def exhausted(self) -> bool:
+        return self._i >= len(self._rx)
+
+    @property
+    def delivered(self) -> int:
+        return self._i
+
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        if self._i >= len(self._rx):
+            return None
+        m = self._rx[self._i]
+        self._i += 1
+        if m.arbitration_id == self._sync_id and not m.is_extended_id:
+            self.synced = True
+        return m
+
+    def send_frame(self, frame_id: int, data: bytes, *_a: Any, **_kw: Any) -> None:
+        self.sent.append((self.heartbeats, frame_id, bytes(data), self.synced))
+        if self.synced and frame_id == self._hb_id:
+            self.heartbeats += 1
+
+    def reopen(self) -> None:
+        self.reopened += 1
+
+    def stats(self) -> dict[str, int]:
+        return {"frames_delivered": self._i, "frames_sent": len(self.sent)}
+
+
+class _Watch:
+    """What run_vehicle's ``link`` hook sees of a replay: the vehicle object (for --out) and, if
+    asked, every step's output.  Unlike the Zenoh link it changes nothing on the vehicle."""
+
+    def __init__(self, keep_outputs: bool) -> None:
+        self.lock = contextlib.nullcontext()
+        self.vehicle: Any = None
+        self.keep = keep_outputs
+        self.outputs: list[Any] = []
+
+    def attach(self, vehicle: Any) -> None:
+        self.vehicle = vehicle
+
+    def on_step(self, k: int, out: Any, n_steps: int, sim_time_s: float) -> None:
+        if self.keep:
+            self.outputs.append(out)
+
+
+@dataclass
+class Divergence:
+    step: int
+    t_s: float
+    can_id: int
+    message: str
+    signal: str | None
+    recorded: Any
+    replayed: Any
+
+    def to_json(self) -> dict[str, Any]:
+        return {"step": self.step, "t_s": self.t_s, "can_id": self.can_id, "message": self.message,
+                "signal": self.signal, "recorded": self.recorded, "replayed": self.replayed}
+
+
+@dataclass
+class ReplayResult:
+    log: str
+    transport: str
+    steps: int
+    recorded_steps: int
+    frames_compared: int
+    frames_recorded_tx: int
+    frames_replayed_tx: int
+    mismatches: int
+    first_divergence: Divergence | None
+    wall_s: float
+    sim_s: float
+    exact_claimed: bool          # the log holds every input the vehicle used (lockstep)
+    what_if: list[str]
+    notes: list[str] = field(default_factory=list)
+    bad_frames: dict[str, int] = field(default_factory=dict)
+    record: Any = None           # the replayed RunRecord (control half)
+    outputs: list[Any] = field(default_factory=list)   # the replayed VehicleOutput of each step
+    recorded_setpoints: list[tuple[float, ...]] = field(default_factory=list)
+    vehicle: Any = None
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.sim_s / self.wall_s if self.wall_s > 0 else float("inf")
+
+    @property
+    def exact(self) -> bool:
+        """Replayed every recorded step and every frame matched, on a log that holds every input."""
+        return (self.exact_claimed and not self.what_if and self.mismatches == 0
+                and self.steps == self.recorded_steps and self.frames_compared == self.frames_recorded_tx)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"log": self.log, "steps": self.steps, "frames_compared": self.frames_compared,
+                "mismatches": self.mismatches,
+                "first_divergence": None if self.first_divergence is None else self.first_divergence.to_json(),
+                "wall_s": self.wall_s, "realtime_factor": self.realtime_factor,
+                "transport": self.transport, "recorded_steps": self.recorded_steps,
+                "frames_recorded_tx": self.frames_recorded_tx, "frames_replayed_tx": self.frames_replayed_tx,
+                "exact": self.exact, "open_loop": bool(self.what_if), "what_if": self.what_if,
+                "bad_frames": self.bad_frames, "notes": self.notes}
+
+
+def _tag_recorded(frames: list[RecordedFrame], sync_id: int, hb_id: int) -> list[tuple[int, int, bytes, bool]]:
+    """Recorded vehicle-to-world frames as (step, id, data, after boot), tagged like LogBus.sent."""
+    out = []
+    synced, beats = False, 0
+    for f in frames:
+        if not f.tx:
+            if f.arbitration_id == sync_id and not f.is_extended_id:
+                synced = True
+            continue
+        out.append((beats, f.arbitration_id, f.data, synced))
+        if synced and f.arbitration_id == hb_id:
+            beats += 1
+    return out
+
+
+def _describe(codec: CanCodec, fid: int, rec: bytes | None, rep: bytes | None) -> tuple[str, str | None, Any, Any]:
+    """Message name, first differing signal and the two values (decoded when both decode)."""
+    try:
+        name = codec.message_name(fid)
+    except Exception:  # noqa: BLE001 - an id the DBC does not know
+        name = f"unknown id {fid:#x}"
+    if rec is None or rep is None:
+        return name, None, None if rec is None else rec.hex(), None if rep is None else rep.hex()
+    try:
+        _, a = codec.decode(fid, rec)
+        _, b = codec.decode(fid, rep)
+    except FrameError:
+        return name, None, rec.hex(), rep.hex()
+    for k in a:
+        if a[k] != b.get(k):
+            return name, k, a[k], b.get(k)
+    return name, None, rec.hex(), rep.hex()
+
+
+def compare(recorded: list[tuple[int, int, bytes, bool]], replayed: list[tuple[int, int, bytes, bool]],
+            codec: CanCodec, period_s: float) -> tuple[int, int, Divergence | None]:
+    """(frames compared, mismatches, first divergence) of the vehicle-to-world frames."""
+    mismatches = compared = 0
+    first: Divergence | None = None
+
+    def note(step: int, fid: int, a: bytes | None, b: bytes | None) -> None:
+        nonlocal first
+        if first is None:
+            name, sig, ra, rb = _describe(codec, fid, a, b)
+            first = Divergence(step, round(step * period_s, 9), fid, name, sig, ra, rb)
+
+    boot_rec = [r for r in recorded if not r[3]]
+    boot_rep = [r for r in replayed if not r[3]]
+    run_rec = [r for r in recorded if r[3]]
+    run_rep = [r for r in replayed if r[3]]
+    boot_frames = {(fid, data) for _, fid, data, _ in boot_rep}
+    for _, fid, data, _ in boot_rec:   # boot: timed by the wall clock, each compared with the replayed boot frame
+        compared += 1
+        if (fid, data) not in boot_frames:
+            mismatches += 1
+            ref = boot_rep[0] if boot_rep else None
+            note(0, fid, data, None if ref is None else ref[2])
+    for i in range(max(len(run_rec), len(run_rep))):
+        a = run_rec[i] if i < len(run_rec) else None
+        b = run_rep[i] if i < len(run_rep) else None
+        if a is not None:
+            compared += b is not None
+        if a is not None and b is not None and a[1] == b[1] and a[2] == b[2]:
+            continue
+        mismatches += 1
+        step = (a or b)[0]
+        fid = (a or b)[1]
+        if a is not None and b is not None and a[1] != b[1]:
+            note(step, a[1], a[2], None)
+        else:
+            note(step, fid, None if a is None else a[2], None if b is None else b[2])
+    return compared, mismatches, first
+
+
+def _recorded_setpoints(tagged: list[tuple[int, int, bytes, bool]], codec: CanCodec) -> list[tuple[float, ...]]:
+    ids = [codec.frame_id(f"THR_SETPOINT_{n}") for n in ("PORT", "STBD", "VFWD", "VAFT")]
+    steps: dict[int, list[float]] = {}
+    for step, fid, data, after in tagged:
+        if after and fid in ids:
+            steps.setdefault(step, [0.0] * 4)[ids.index(fid)] = codec.decode(fid, data)[1]["thrust_setpoint_N"]
+    return [tuple(steps[k]) for k in sorted(steps)]
+
+
+def replay(log: RecordedLog, settings: ReplaySettings, codec: CanCodec | None = None,
+           keep_outputs: bool = False) -> ReplayResult:
+    """Run the vehicle software on the log's inputs and compare what it sends (see the module doc)."""
+    codec = codec or CanCodec()
+    bench = settings.bench
+    period = bench.ctrl.control_period_s
+    sync_id, hb_id = codec.frame_id("SYNC"), codec.frame_id("HEARTBEAT_VEHICLE")
+    notes = list(settings.notes)
+    transport = log.transport
+    exact_claimed = transport.startswith("lockstep")
+    if not any(f.arbitration_id == sync_id and not f.tx for f in log.frames):
+        what = "an in-process run (`run --log` without --transport)" if transport == "inproc" else "this log"
+        raise_log = f"{log.path}: {what} has no SYNC frame, so no control step can be triggered from it"
+        from hil.errors import LogError
+
+        raise LogError(raise_log + "; replay reads bus logs: record with `run --transport lockstep --log`")
+    if transport.startswith("realtime"):
+        notes.append("real-time log: the vehicle's wall-clock inputs (timer steps, node ages, stall drops, "
+                     "link commands) are not in the CAN record, so this replay steps on SYNC and is not exact "
+                     "(docs/replay.md)")
+    elif not exact_claimed:
+        notes.append(f"transport {transport}: exact replay is claimed only for lockstep logs")
+    if log.kind == "mcap" and log.ordered_by != "sequence":
+        notes.append("frames ordered by log time (this log's recorder did not number its frames)")
+    if any(m != "armed" for m in log.modes):
+        first = next(i for i, m in enumerate(log.modes) if m != "armed")
+        notes.append(f"the recorded vehicle left 'armed' (mode {log.modes[first]!r} at telemetry message {first}): "
+                     "operator commands and failsafe are not in the CAN record; this replay stays armed")
+        exact_claimed = False
+    if settings.what_if:
+        notes.append("what-if replay, open loop: the inputs are what the recorded vehicle saw, not what this "
+                     "software would have caused; divergence is the result, not a fault")
+    bus = LogBus(log.frames, sync_id, hb_id)
+    port = FramePort(bus, codec)
+    recorded_tx = _tag_recorded(log.frames, sync_id, hb_id)
+    n_steps = settings.n_steps if settings.n_steps is not None else sum(
+        1 for _, fid, _, after in recorded_tx if after and fid == hb_id)
+    watch = _Watch(keep_outputs)
+    t0 = time.perf_counter()
+    record, stats = run_vehicle(bench, port, "lockstep", n_steps, stop=lambda: bus.exhausted, link=watch)
+    wall = time.perf_counter() - t0
+    compared, mismatches, first = compare(recorded_tx, bus.sent, codec, period)
+    recorded_steps = sum(1 for _, fid, _, after in recorded_tx if after and fid == hb_id)
+    if stats["steps"] < n_steps:
+        notes.append(f"the log ends after step {stats['steps'] - 1} of {n_steps} "
+                     f"({bus.delivered} world-to-vehicle frames)")
+    bad = {k: v for k, v in port.bad.as_dict().items() if v}
+    return ReplayResult(log.path, transport, stats["steps"], recorded_steps, compared, len(recorded_tx),
+                        len(bus.sent), mismatches, first, wall, stats["steps"] * period, exact_claimed,
+                        list(settings.what_if), notes, bad, record, watch.outputs,
+                        _recorded_setpoints(recorded_tx, codec), watch.vehicle)
