@@ -38,6 +38,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "world": ("hil.commands.world", "the world process: plant + emulated HCS12 nodes on the CAN bus"),
     "vehicle": ("hil.commands.vehicle", "the vehicle process: controllers, knowing only what arrives on CAN"),
     "node": ("hil.commands.node", "one emulated sensor board in a process of its own (world --external-nodes)"),
+    "replay": ("hil.commands.replay", "re-run the vehicle software on a log's recorded inputs, compare every frame"),
     "sil": ("hil.commands.sil", "the vehicle software in the loop: the world in its process, no CAN bus"),
 }
 

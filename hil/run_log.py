@@ -297,8 +297,9 @@ class CanTap:
         handle.recv = recv_frame
 
     def _put(self, fid: int, data: bytes, ns: int, direction: str, ext: bool) -> None:
-        self.frames += 1
-        self.queue.put(self.topic, can_frame(self.codec, fid, data, ns, direction, self.bus, ext), time.time_ns(), ns)
+        self.frames += 1   # the sequence: the order the vehicle's loop saw (replay reads it, hil/replay/source.py)
+        self.queue.put(self.topic, can_frame(self.codec, fid, data, ns, direction, self.bus, ext), time.time_ns(), ns,
+                       self.frames)
 
     def close(self) -> None:
         if self.queue is not None:
