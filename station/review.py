@@ -196,6 +196,9 @@ def load_review_data(path: str | os.PathLike[str]) -> ReviewData:
     inf = logread.info(path)
     chans = inf.channels
     topics, notes = _find_topics(chans)
+    for c in chans:   # `replay --out`: the replayed software beside the recorded one (docs/replay.md)
+        if c.topic.rsplit("/", 1)[-1] in ("replay_control", "replay_thrusters"):
+            topics[c.topic.rsplit("/", 1)[-1]] = c.topic
     counts_in_log = {c.topic: c.message_count for c in chans}
     for kind in REQUIRED:
         if kind not in topics or counts_in_log.get(topics[kind], 0) == 0 and inf.complete:
@@ -275,6 +278,13 @@ def load_review_data(path: str | os.PathLike[str]) -> ReviewData:
                     thr_names.append(name)
                 ser(f"/thrust/{name}/setpoint").add(t, lt, th.thrust_setpoint_N)
                 ser(f"/thrust/{name}/applied").add(t, lt, th.thrust_applied_N)
+        elif kind == "replay_thrusters":
+            for th in msg.thrusters:
+                ser(f"/thrust/{th.name}/setpoint_replayed").add(msg.sim_time_s, lt, th.thrust_setpoint_N)
+        elif kind == "replay_control":
+            for d in msg.dofs:
+                ser(f"/afsm/{d.dof}/f_hat_replayed").add(msg.sim_time_s, lt, d.f_hat)
+                ser(f"/afsm/{d.dof}/g_hat_replayed").add(msg.sim_time_s, lt, d.g_hat)
         elif kind == "nodes":
             t = msg.sim_time_s
             for nd in msg.nodes:

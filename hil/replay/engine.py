@@ -26,6 +26,7 @@ from drivers.can_codec import CanCodec, FrameError
 from hil.replay.settings import ReplaySettings
 from hil.replay.source import RecordedFrame, RecordedLog
 from hil.transport.frames import FramePort
+from hil.telemetry import vehicle_messages
 from hil.transport.vehicle_loop import run_vehicle
 
 
@@ -75,21 +76,24 @@ class LogBus:
 
 
 class _Watch:
-    """What run_vehicle's ``link`` hook sees of a replay: the vehicle object (for --out) and, if
-    asked, every step's output.  Unlike the Zenoh link it changes nothing on the vehicle."""
+    """What run_vehicle's ``link`` hook sees of a replay: the vehicle object and, if asked, every
+    step's control and thrusters telemetry (hil.telemetry.vehicle_messages, the builder the logs
+    use) for --out.  Unlike the Zenoh link it changes nothing on the vehicle."""
 
-    def __init__(self, keep_outputs: bool) -> None:
+    def __init__(self, keep: bool, scenario: str) -> None:
         self.lock = contextlib.nullcontext()
         self.vehicle: Any = None
-        self.keep = keep_outputs
-        self.outputs: list[Any] = []
+        self.keep = keep
+        self.scenario = scenario
+        self.telemetry: list[dict[str, Any]] = []   # per step: kind -> message
 
     def attach(self, vehicle: Any) -> None:
         self.vehicle = vehicle
 
     def on_step(self, k: int, out: Any, n_steps: int, sim_time_s: float) -> None:
         if self.keep:
-            self.outputs.append(out)
+            msgs = vehicle_messages(self.vehicle, out, k, n_steps, sim_time_s, 0, self.scenario)
+            self.telemetry.append({kind: m for kind, m in msgs if kind in ("control", "thrusters")})
 
 
 @dataclass
@@ -125,7 +129,7 @@ class ReplayResult:
     notes: list[str] = field(default_factory=list)
     bad_frames: dict[str, int] = field(default_factory=dict)
     record: Any = None           # the replayed RunRecord (control half)
-    outputs: list[Any] = field(default_factory=list)   # the replayed VehicleOutput of each step
+    telemetry: list[dict[str, Any]] = field(default_factory=list)   # replayed control/thrusters per step
     recorded_setpoints: list[tuple[float, ...]] = field(default_factory=list)
     vehicle: Any = None
 
@@ -270,7 +274,7 @@ def replay(log: RecordedLog, settings: ReplaySettings, codec: CanCodec | None = 
     recorded_tx = _tag_recorded(log.frames, sync_id, hb_id)
     n_steps = settings.n_steps if settings.n_steps is not None else sum(
         1 for _, fid, _, after in recorded_tx if after and fid == hb_id)
-    watch = _Watch(keep_outputs)
+    watch = _Watch(keep_outputs, bench.scenario.name)
     t0 = time.perf_counter()
     record, stats = run_vehicle(bench, port, "lockstep", n_steps, stop=lambda: bus.exhausted, link=watch)
     wall = time.perf_counter() - t0
@@ -282,5 +286,5 @@ def replay(log: RecordedLog, settings: ReplaySettings, codec: CanCodec | None = 
     bad = {k: v for k, v in port.bad.as_dict().items() if v}
     return ReplayResult(log.path, transport, stats["steps"], recorded_steps, compared, len(recorded_tx),
                         len(bus.sent), mismatches, first, wall, stats["steps"] * period, exact_claimed,
-                        list(settings.what_if), notes, bad, record, watch.outputs,
+                        list(settings.what_if), notes, bad, record, watch.telemetry,
                         _recorded_setpoints(recorded_tx, codec), watch.vehicle)
