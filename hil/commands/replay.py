@@ -1,8 +1,9 @@
 """`snorkel-hil replay LOG [--controller ...] [--set KEY=VALUE ...] [--scenario S] [--out FILE.mcap] [--json]`
 and `snorkel-hil replay --check DIR` (docs/replay.md).
 
-Exit codes: with the recorded software, 0 only when the replay is exact (every recorded step
-replayed, every frame the vehicle sent equal, on a log that holds every input: lockstep); 1 on a
+Exit codes: with the recorded software, 0 only when every recorded step was replayed and every
+frame the vehicle sent is equal: "exact" on a run log that holds every input (lockstep), "matched"
+on a CAN log (.asc/.blf/.log: no input record, so consistent but not proven exact); 1 on a
 mismatch, a log it cannot use or a replay that is not exact; 2 on a usage error.  A what-if replay
 (--controller/--set) exits 0 when it ran: its divergence is the answer, printed and in --json.
 """
@@ -40,7 +41,8 @@ def _summary(r) -> str:
         sig = f" {d.signal}" if d.signal else ""
         head += (f"\n  first divergence: step {d.step} (t = {d.t_s:g} s), {d.message} ({d.can_id:#x}){sig}: "
                  f"recorded {d.recorded}, replayed {d.replayed}")
-    verdict = ("exact" if r.exact else "what-if (open loop)" if r.what_if else "NOT exact")
+    verdict = {"exact": "exact", "matched": "matched every frame (no input record: not proven exact)",
+               "what-if": "what-if (open loop)"}.get(r.verdict, "NOT exact")
     return head + f"\n  {verdict}" + "".join(f"\n  note: {n}" for n in r.notes)
 
 
@@ -82,4 +84,4 @@ def run(args: argparse.Namespace) -> int:
         print(_summary(res))
     if res.what_if:
         return 0
-    return 0 if res.exact else 1
+    return 0 if res.verdict in ("exact", "matched") else 1

@@ -28,14 +28,15 @@ def check_folder(folder: str | Path, scenario: str | None = None, out=print) -> 
             failed += 1
             out(f"ERROR     {p.name}: {err}")
             continue
-        word = "OK" if r.exact else "MISMATCH" if r.mismatches else "NOT EXACT"
-        failed += not r.exact
+        ok = r.verdict in ("exact", "matched")
+        word = "OK" if ok else "MISMATCH" if r.mismatches else "NOT EXACT"
+        failed += not ok
         line = f"{word:<9} {p.name}: {r.steps} steps, {r.frames_compared} frames, {r.mismatches} mismatches"
         if r.first_divergence is not None:
             fd = r.first_divergence
             line += f"; first at step {fd.step} {fd.message}{' ' + fd.signal if fd.signal else ''}"
-        elif not r.exact and r.notes:
+        elif not ok and r.notes:
             line += f"; {r.notes[-1]}"
         out(line)
-    out(f"{len(logs) - failed}/{len(logs)} logs replay exactly")
+    out(f"{len(logs) - failed}/{len(logs)} logs replay with 0 mismatches")
     return 1 if failed else 0

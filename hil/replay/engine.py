@@ -132,16 +132,31 @@ class ReplayResult:
     telemetry: list[dict[str, Any]] = field(default_factory=list)   # replayed control/thrusters per step
     recorded_setpoints: list[tuple[float, ...]] = field(default_factory=list)
     vehicle: Any = None
+    log_kind: str = "mcap"
 
     @property
     def realtime_factor(self) -> float:
         return self.sim_s / self.wall_s if self.wall_s > 0 else float("inf")
 
     @property
+    def complete_match(self) -> bool:
+        """Every recorded step replayed and every frame the vehicle sent equal."""
+        return (self.mismatches == 0 and self.steps == self.recorded_steps
+                and self.frames_compared == self.frames_recorded_tx)
+
+    @property
+    def verdict(self) -> str:
+        """exact (a log holding every input, all equal) | matched (a CAN log, all equal) | what-if | not exact"""
+        if self.what_if:
+            return "what-if"
+        if self.exact:
+            return "exact"
+        return "matched" if self.complete_match and self.log_kind != "mcap" else "not exact"
+
+    @property
     def exact(self) -> bool:
         """Replayed every recorded step and every frame matched, on a log that holds every input."""
-        return (self.exact_claimed and not self.what_if and self.mismatches == 0
-                and self.steps == self.recorded_steps and self.frames_compared == self.frames_recorded_tx)
+        return self.exact_claimed and not self.what_if and self.complete_match
 
     def to_json(self) -> dict[str, Any]:
         return {"log": self.log, "steps": self.steps, "frames_compared": self.frames_compared,
@@ -150,7 +165,7 @@ class ReplayResult:
                 "wall_s": self.wall_s, "realtime_factor": self.realtime_factor,
                 "transport": self.transport, "recorded_steps": self.recorded_steps,
                 "frames_recorded_tx": self.frames_recorded_tx, "frames_replayed_tx": self.frames_replayed_tx,
-                "exact": self.exact, "open_loop": bool(self.what_if), "what_if": self.what_if,
+                "exact": self.exact, "verdict": self.verdict, "open_loop": bool(self.what_if), "what_if": self.what_if,
                 "bad_frames": self.bad_frames, "notes": self.notes}
 
 
@@ -257,10 +272,18 @@ def replay(log: RecordedLog, settings: ReplaySettings, codec: CanCodec | None = 
         notes.append("real-time log: the vehicle's wall-clock inputs (timer steps, node ages, stall drops, "
                      "link commands) are not in the CAN record, so this replay steps on SYNC and is not exact "
                      "(docs/replay.md)")
+    elif log.kind != "mcap":
+        notes.append(f"a .{log.kind} CAN log carries no input record and no transport: a replay that matches "
+                     "every frame is consistent with it, exact replay is claimed only for lockstep run logs")
     elif not exact_claimed:
         notes.append(f"transport {transport}: exact replay is claimed only for lockstep logs")
     if log.kind == "mcap" and log.ordered_by != "sequence":
         notes.append("frames ordered by log time (this log's recorder did not number its frames)")
+    if log.gaps:
+        where = ", ".join(f"{n} after frame {s}" for s, n in log.gaps[:5]) + (" ..." if len(log.gaps) > 5 else "")
+        notes.append(f"the CAN record has {len(log.gaps)} gaps ({sum(n for _, n in log.gaps)} frames missing: "
+                     f"{where}; recorder queue drops): not exact")
+        exact_claimed = False
     if any(m != "armed" for m in log.modes):
         first = next(i for i, m in enumerate(log.modes) if m != "armed")
         notes.append(f"the recorded vehicle left 'armed' (mode {log.modes[first]!r} at telemetry message {first}): "
@@ -287,4 +310,4 @@ def replay(log: RecordedLog, settings: ReplaySettings, codec: CanCodec | None = 
     return ReplayResult(log.path, transport, stats["steps"], recorded_steps, compared, len(recorded_tx),
                         len(bus.sent), mismatches, first, wall, stats["steps"] * period, exact_claimed,
                         list(settings.what_if), notes, bad, record, watch.telemetry,
-                        _recorded_setpoints(recorded_tx, codec), watch.vehicle)
+                        _recorded_setpoints(recorded_tx, codec), watch.vehicle, log.kind)

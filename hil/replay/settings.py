@@ -126,7 +126,7 @@ def settings_for(log: RecordedLog, scenario: str | None = None, controller: str 
     except ConfigError as err:
         raise UsageError(str(err)) from err
     what_if = [f"--set {s}" for _, _, s in parsed_sets]
-    if controller and ctl != recorded:
+    if controller and recorded is not None and ctl != recorded:   # a CAN log: --controller names its software
         what_if.append(f"--controller {controller}")
     seed = int(log.run.get("seed", sc.seed))
     bench = Bench(sc, truth, vehicle, thrusters, sensors, ctrl, ctl, seed)

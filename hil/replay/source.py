@@ -42,6 +42,7 @@ class RecordedLog:
     attachments: dict[str, bytes] = field(default_factory=dict)
     ordered_by: str = "file"                         # "sequence" | "log time" | "file"
     modes: list[str] = field(default_factory=list)   # the recorded mode channel, one per message
+    gaps: list[tuple[int, int]] = field(default_factory=list)   # (sequence before the gap, frames missing)
 
     @property
     def run(self) -> dict[str, str]:
@@ -100,7 +101,19 @@ def _read_mcap(p: Path) -> RecordedLog:
         frames.sort(key=lambda x: (x[0], x[1]))
         ordered_by = "sequence"
     return RecordedLog(str(p), "mcap", [f for _, _, f in frames], inf.metadata, logread.attachments(p),
-                       ordered_by, modes)
+                       ordered_by, modes, sequence_gaps([s for s, _, _ in frames]) if ordered_by == "sequence" else [])
+
+
+def sequence_gaps(seqs: list[int]) -> list[tuple[int, int]]:
+    """Where a numbered record (1, 2, 3, ...) has holes: (last sequence before, how many missing).
+    The vehicle's recorder numbers a frame even when its queue drops it, so a drop shows here."""
+    out = []
+    prev = 0
+    for s in seqs:
+        if s > prev + 1:
+            out.append((prev, s - prev - 1))
+        prev = max(prev, s)
+    return out
 
 
 def _read_can_log(p: Path, vehicle_ids: frozenset[int]) -> RecordedLog:
