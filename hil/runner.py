@@ -6,6 +6,7 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from drivers.can_codec import CanCodec
 from hil import config as C
@@ -14,7 +15,9 @@ from hil.record import RunRecord
 from hil.thrusters import NAMES, Allocation
 from hil.vehicle import VehicleSoftware
 from hil.vehicle_inputs import VehicleInputs
-from hil.world import World
+
+if TYPE_CHECKING:
+    from hil.world import World
 
 SETPOINT_MESSAGES = tuple(f"THR_SETPOINT_{n.upper()}" for n in NAMES)
 
@@ -68,7 +71,9 @@ class Bench:
     def references(self) -> dict[str, C.ReferenceSpec]:
         return {d: self.scenario.reference_for(d) for d in C.DOFS}
 
-    def make_world(self, codec: CanCodec) -> World:
+    def make_world(self, codec: CanCodec) -> "World":
+        from hil.world import World   # here, not at the top: the vehicle side and replay never import the plant
+
         return World(self.scenario, self.truth, self.vehicle, self.thrusters, self.sensors, codec,
                      self.ctrl.control_period_s, self.seed)
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 from pathlib import Path
 
 from hil.errors import UsageError
@@ -53,8 +54,24 @@ def replay_one(path: str | Path, scenario: str | None = None, controller: str | 
     from hil.replay.settings import settings_for
     from hil.replay.source import read_log
 
-    import time
+    from hil.config import ConfigError
+    from hil.replay.settings import parse_set
+    from hil.runner import parse_controllers
 
+    import tomllib
+
+    from hil.config import CONFIG_DIR
+    from hil.replay.settings import apply_set
+
+    parsed = parse_set(list(sets))      # the command line first: a usage error before any log is read
+    if parsed:                          # (keys and ranges again on the log's own controllers.toml later)
+        current = CONFIG_DIR / "controllers.toml"
+        apply_set(tomllib.loads(current.read_text()), parsed, str(current))
+    if controller:
+        try:
+            parse_controllers(controller)
+        except ConfigError as err:
+            raise UsageError(str(err)) from err
     t0 = time.perf_counter()
     codec = CanCodec()
     log = read_log(path, codec.frame_ids_sent_by("vehicle"))
