@@ -72,7 +72,7 @@ class Bench:
         return {d: self.scenario.reference_for(d) for d in C.DOFS}
 
     def make_world(self, codec: CanCodec) -> "World":
-        from hil.world import World   # here, not at the top: the vehicle side and replay never import the plant
+        from hil.world import World  # here, not at the top: the vehicle side and replay never import the plant
 
         return World(self.scenario, self.truth, self.vehicle, self.thrusters, self.sensors, codec,
                      self.ctrl.control_period_s, self.seed)

@@ -184,8 +184,8 @@ def test_check_dir_prints_one_line_per_log_and_fails_on_a_mismatch(logs, tmp_pat
 
 
 def test_bad_logs_get_one_line_errors_naming_the_problem(tmp_path) -> None:
-    from drivers.recorder import Recorder
     from drivers.proto import telemetry_pb2 as T
+    from drivers.recorder import Recorder
 
     (tmp_path / "text.mcap").write_text("hello")
     (tmp_path / "empty.mcap").write_bytes(b"")

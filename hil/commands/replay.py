@@ -49,19 +49,14 @@ def _summary(r) -> str:
 
 def replay_one(path: str | Path, scenario: str | None = None, controller: str | None = None,
                sets: list[str] = (), out: str | None = None):
-    from drivers.can_codec import CanCodec
-    from hil.replay.engine import replay
-    from hil.replay.settings import settings_for
-    from hil.replay.source import read_log
-
-    from hil.config import ConfigError
-    from hil.replay.settings import parse_set
-    from hil.runner import parse_controllers
-
     import tomllib
 
-    from hil.config import CONFIG_DIR
-    from hil.replay.settings import apply_set
+    from drivers.can_codec import CanCodec
+    from hil.config import CONFIG_DIR, ConfigError
+    from hil.replay.engine import replay
+    from hil.replay.settings import apply_set, parse_set, settings_for
+    from hil.replay.source import read_log
+    from hil.runner import parse_controllers
 
     parsed = parse_set(list(sets))      # the command line first: a usage error before any log is read
     if parsed:                          # (keys and ranges again on the log's own controllers.toml later)

@@ -25,8 +25,8 @@ import can
 from drivers.can_codec import CanCodec, FrameError
 from hil.replay.settings import ReplaySettings
 from hil.replay.source import RecordedFrame, RecordedLog
-from hil.transport.frames import FramePort
 from hil.telemetry import vehicle_messages
+from hil.transport.frames import FramePort
 from hil.transport.vehicle_loop import run_vehicle
 
 
