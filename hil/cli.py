@@ -28,7 +28,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("hil.commands.run", "run one scenario and print its metrics"),
     "paper": ("hil.commands.paper", "reproduce the paper's Section 5 (five experiments x four controllers)"),
     "campaign": ("hil.commands.campaign", "many runs as one test plan on Dask: results.parquet, junit.xml, report"),
-    "perf": ("hil.commands.perf", "benchmarks (suites: core, can, link, tui, log)"),
+    "perf": ("hil.commands.perf", "benchmarks (suites: core, can, link, tui, log, campaign, replay)"),
     "tether": ("hil.commands.tether", "tether emulator between station and vehicle (latency, loss, cuts)"),
     "candump": ("hil.commands.candump", "print the frames on the CAN bus (decoded with the DBC on --decode)"),
     "log": ("hil.commands.log", "inspect, check, recover, merge and export MCAP run logs"),

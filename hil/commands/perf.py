@@ -25,6 +25,7 @@ SUITES: dict[str, str] = {
     "tui": "station.perf_tui:run",
     "log": "hil.commands.perf:log_suite",
     "campaign": "hil.campaign.perf:run",
+    "replay": "hil.replay.perf:run",
 }
 
 
