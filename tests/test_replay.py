@@ -209,3 +209,26 @@ def test_bad_logs_get_one_line_errors_naming_the_problem(tmp_path) -> None:
     assert rc == 2 and "KEY=VALUE" in err
     rc, _, err = replay_cli()
     assert rc == 2 and "LOG is required" in err
+
+
+def test_lean_reader_yields_what_the_mcap_reader_yields(tmp_path) -> None:
+    """drivers.logread.iter_lean (chunks cut with struct) against mcap's reader, over many chunks."""
+    from drivers import logread
+    from drivers.proto import can_pb2
+    from drivers.proto import telemetry_pb2 as T
+    from drivers.recorder import Recorder
+
+    path = tmp_path / "many.mcap"
+    rec = Recorder(path, chunk_size=4096)
+    for k in range(3000):
+        rec.write("snorkel/x/can", can_pb2.CanFrame(stamp_ns=k, arbitration_id=0x180 + k % 9, data=bytes([k % 256] * 8),
+                                                    direction="rx" if k % 3 else "tx"), 10 * k, 10 * k, k + 1)
+        if k % 10 == 0:
+            rec.write("snorkel/x/control", T.Control(stamp_ns=k, sim_time_s=k * 0.1, step=k), 10 * k, 10 * k)
+    rec.close()
+    topics = ["snorkel/x/can"]
+    a = [(m.topic, m.sequence, m.log_time_ns, m.publish_time_ns, m.message.SerializeToString())
+         for m in logread.iter_messages(path, topics, log_time_order=False)]
+    b = [(m.topic, m.sequence, m.log_time_ns, m.publish_time_ns, m.message.SerializeToString())
+         for m in logread.iter_lean(path, topics)]
+    assert len(a) == 3000 and a == b

@@ -6,6 +6,8 @@ One module per job; this package re-exports their public functions, so callers w
 - :func:`iter_messages`, :func:`info` (read.py): decoded messages in log-time order (mcap's reader
   with the mcap-protobuf-support decoders; schemas come from the file itself); a log's channels,
   message counts, time span, metadata and attachments; :func:`attachments` (their content).
+- :func:`iter_lean` (lean.py): the messages of some channels in file order, about 2.5x faster
+  (chunks cut with struct), for readers of every frame (replay).
 - damage.py: the tolerant record-by-record scan of a damaged file (no footer, a truncated chunk).
 - :func:`check` (integrity.py): what a possibly damaged file still holds, never raising on damage.
 - :func:`recover` (recovery.py): every readable record rewritten into a new, valid file.
@@ -20,6 +22,7 @@ problem for input they cannot use.
 from drivers.logread.can_export import CAN_FORMATS, can_message, export_can
 from drivers.logread.integrity import check
 from drivers.logread.joining import merge
+from drivers.logread.lean import iter_lean
 from drivers.logread.read import attachments, info, iter_messages
 from drivers.logread.records import ChannelInfo, CheckReport, LogInfo, LogMessage, RecoverResult
 from drivers.logread.recovery import recover
@@ -31,6 +34,7 @@ __all__ = [
     "CheckReport",
     "RecoverResult",
     "iter_messages",
+    "iter_lean",
     "info",
     "attachments",
     "check",

@@ -22,9 +22,11 @@ from drivers.logread.records import ChannelInfo, LogInfo, LogMessage
 
 
 def iter_messages(
-    path: str | os.PathLike[str], topics: Iterable[str] | None = None, *, damaged_ok: bool = False
+    path: str | os.PathLike[str], topics: Iterable[str] | None = None, *, damaged_ok: bool = False,
+    log_time_order: bool = True,
 ) -> Iterator[LogMessage]:
-    """Decoded messages of a log, in log-time order.
+    """Decoded messages of a log, in log-time order (``log_time_order=False``: in file order, about
+    half the time for a large log; the caller sorts, e.g. by ``sequence``).
 
     A damaged file (no footer) raises LogError unless ``damaged_ok``, in which
     case its readable messages are yielded in file order.
@@ -36,7 +38,7 @@ def iter_messages(
         if has_footer(f):
             reader = SeekingReader(f)
             try:
-                for schema, channel, msg in reader.iter_messages(topics=topic_set, log_time_order=True):
+                for schema, channel, msg in reader.iter_messages(topics=topic_set, log_time_order=log_time_order):
                     yield LogMessage(
                         channel.topic,
                         schema.name if schema else "",

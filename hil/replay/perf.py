@@ -7,9 +7,12 @@ this process, each figure the best of ``repeats`` (the machine is shared):
 - ``replay_realtime_factor``: simulated seconds per wall second of the whole replay (read the log,
   build the software, run 1600 steps, compare every frame): `snorkel-hil replay LOG` minus start-up;
 - ``replay_loop_realtime_factor``: the vehicle loop and the comparison only (the log already read);
-- ``replay_read_ceiling_factor``: the raw read of the log's CAN channel (mcap's reader, records
-  only, no protobuf decoding): no replay that reads this file can be faster;
-- ``replay_read_decoded_factor``: the same channel through drivers.logread (decoded CanFrame);
+- ``replay_read_ceiling_factor``: the raw read of the log's CAN channel (drivers.logread.iter_lean
+  without protobuf decoding: chunks decompressed, Message records cut): no replay that reads this
+  file with this reader can be faster;
+- ``replay_read_decoded_factor``: the same channel decoded (CanFrame), as replay reads it;
+- ``replay_read_mcap_lib_factor``: the raw read through mcap's own reader (records only, no
+  decoding), what replay used before iter_lean;
 - ``replay_inproc_closed_loop_factor``: the baseline, the same scenario run in-process with the
   plant (hil.runner.run_inproc).
 Target: replay_realtime_factor >= 300.
@@ -60,13 +63,17 @@ def run(repeats: int = 3) -> dict[str, Any]:
         record_log(log)
         can_topic = next(c.topic for c in logread.info(log).channels if c.schema_name.endswith("CanFrame"))
 
-        def raw_read() -> None:
+        def mcap_lib_read() -> None:
             with open(log, "rb") as f:
                 for _ in SeekingReader(f).iter_messages(topics=[can_topic], log_time_order=False):
                     pass
 
+        def raw_read() -> None:
+            for _ in logread.iter_lean(log, [can_topic], decode=False):
+                pass
+
         def decoded_read() -> None:
-            for _ in logread.iter_messages(log, [can_topic]):
+            for _ in logread.iter_lean(log, [can_topic]):
                 pass
 
         results: list[Any] = []
@@ -85,6 +92,7 @@ def run(repeats: int = 3) -> dict[str, Any]:
 
         t_raw = _best(raw_read, repeats)
         t_dec = _best(decoded_read, repeats)
+        t_lib = _best(mcap_lib_read, repeats)
         t_whole = _best(whole, repeats)
         t_loop = _best(loop_only, repeats)
         t_inproc = _best(closed_loop, repeats)
@@ -96,6 +104,7 @@ def run(repeats: int = 3) -> dict[str, Any]:
                 "replay_loop_realtime_factor": sim / t_loop,
                 "replay_read_ceiling_factor": sim / t_raw, "replay_read_ceiling_s": t_raw,
                 "replay_read_decoded_factor": sim / t_dec, "replay_read_decoded_s": t_dec,
+                "replay_read_mcap_lib_factor": sim / t_lib, "replay_read_mcap_lib_s": t_lib,
                 "replay_inproc_closed_loop_factor": sim / t_inproc,
                 "replay_frames_compared": r.frames_compared, "replay_steps": r.steps,
                 "replay_target_factor": 300.0}

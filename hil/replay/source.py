@@ -84,22 +84,21 @@ def _read_mcap(p: Path) -> RecordedLog:
     modes: list[str] = []
     n = 0
     try:
-        for m in logread.iter_messages(p, can_topics + mode_topics):
+        for m in logread.iter_lean(p, can_topics + mode_topics):   # file order; sorted below
             f = m.message
             if m.topic in mode_topics:
                 modes.append(f.mode)
                 continue
             if f.direction not in ("rx", "tx"):
                 raise LogError(f"{p}: CAN frame {n} has direction {f.direction!r}; expected 'rx' or 'tx'")
-            frames.append((m.sequence, n, RecordedFrame(int(f.arbitration_id), bytes(f.data), f.direction == "tx",
+            frames.append((m.sequence or m.log_time_ns, n, RecordedFrame(int(f.arbitration_id), bytes(f.data), f.direction == "tx",
                                                         bool(f.is_extended_id), int(f.stamp_ns))))
             n += 1
     except (AttributeError, TypeError) as err:
         raise LogError(f"{p}: channel {can_topics[0]!r} does not hold snorkel CanFrame messages ({err})") from err
-    ordered_by = "log time"
-    if any(s for s, _, _ in frames):   # the vehicle's recorder numbers its frames: its order is the truth
-        frames.sort(key=lambda x: (x[0], x[1]))
-        ordered_by = "sequence"
+    numbered = bool(frames) and frames[0][0] < 1 << 40   # a sequence, not a log time in ns
+    frames.sort(key=lambda x: (x[0], x[1]))   # stable: file order among equal log times
+    ordered_by = "sequence" if numbered else "log time"   # the vehicle's recorder numbers its frames
     return RecordedLog(str(p), "mcap", [f for _, _, f in frames], inf.metadata, logread.attachments(p),
                        ordered_by, modes, sequence_gaps([s for s, _, _ in frames]) if ordered_by == "sequence" else [])
 
