@@ -183,6 +183,21 @@ def test_check_dir_prints_one_line_per_log_and_fails_on_a_mismatch(logs, tmp_pat
     assert lines[1].startswith("OK") and "good.mcap" in lines[1]
 
 
+@pytest.mark.hil
+@needs_bus
+def test_recovered_half_log_replays_to_where_it_ends_and_is_not_called_exact(logs, tmp_path) -> None:
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(logs["pi"].read_bytes()[: logs["pi"].stat().st_size // 2])
+    rc, _, err = replay_cli(str(cut))
+    assert rc == 1 and "truncated or damaged" in err and "log recover" in err
+    p = cli("log", "recover", str(cut), "-o", str(tmp_path / "rec.mcap"))
+    assert p.returncode == 0, p.stderr
+    rc, out, _ = replay_cli(str(tmp_path / "rec.mcap"), "--json")
+    r = json.loads(out)
+    assert rc == 1 and not r["exact"] and r["mismatches"] == 0 and 100 < r["steps"] < 1600
+    assert any(f"ends after step {r['steps'] - 1} of 1600" in n for n in r["notes"])
+
+
 def test_bad_logs_get_one_line_errors_naming_the_problem(tmp_path) -> None:
     from drivers.proto import telemetry_pb2 as T
     from drivers.recorder import Recorder

@@ -133,6 +133,7 @@ class ReplayResult:
     recorded_setpoints: list[tuple[float, ...]] = field(default_factory=list)
     vehicle: Any = None
     log_kind: str = "mcap"
+    expected_steps: int = 0      # the steps the recorded run made (run_end), else was asked for
 
     @property
     def realtime_factor(self) -> float:
@@ -141,7 +142,7 @@ class ReplayResult:
     @property
     def complete_match(self) -> bool:
         """Every recorded step replayed and every frame the vehicle sent equal."""
-        return (self.mismatches == 0 and self.steps == self.recorded_steps
+        return (self.mismatches == 0 and self.steps == self.recorded_steps == self.expected_steps
                 and self.frames_compared == self.frames_recorded_tx)
 
     @property
@@ -164,6 +165,7 @@ class ReplayResult:
                 "first_divergence": None if self.first_divergence is None else self.first_divergence.to_json(),
                 "wall_s": self.wall_s, "realtime_factor": self.realtime_factor,
                 "transport": self.transport, "recorded_steps": self.recorded_steps,
+                "expected_steps": self.expected_steps,
                 "frames_recorded_tx": self.frames_recorded_tx, "frames_replayed_tx": self.frames_replayed_tx,
                 "exact": self.exact, "verdict": self.verdict, "open_loop": bool(self.what_if), "what_if": self.what_if,
                 "bad_frames": self.bad_frames, "notes": self.notes}
@@ -303,6 +305,10 @@ def replay(log: RecordedLog, settings: ReplaySettings, codec: CanCodec | None = 
     wall = time.perf_counter() - t0
     compared, mismatches, first = compare(recorded_tx, bus.sent, codec, period)
     recorded_steps = sum(1 for _, fid, _, after in recorded_tx if after and fid == hb_id)
+    run_end = log.metadata.get("run_end", {})
+    expected = int(run_end["steps"]) if "steps" in run_end else n_steps
+    if log.kind == "mcap" and "run_end" not in log.metadata:
+        notes.append("the log has no run_end record (the run did not end cleanly, or this is a recovered log)")
     if stats["steps"] < n_steps:
         notes.append(f"the log ends after step {stats['steps'] - 1} of {n_steps} "
                      f"({bus.delivered} world-to-vehicle frames)")
@@ -310,4 +316,4 @@ def replay(log: RecordedLog, settings: ReplaySettings, codec: CanCodec | None = 
     return ReplayResult(log.path, transport, stats["steps"], recorded_steps, compared, len(recorded_tx),
                         len(bus.sent), mismatches, first, wall, stats["steps"] * period, exact_claimed,
                         list(settings.what_if), notes, bad, record, watch.telemetry,
-                        _recorded_setpoints(recorded_tx, codec), watch.vehicle, log.kind)
+                        _recorded_setpoints(recorded_tx, codec), watch.vehicle, log.kind, expected)
