@@ -134,6 +134,7 @@ class ReplayResult:
     vehicle: Any = None
     log_kind: str = "mcap"
     expected_steps: int = 0      # the steps the recorded run made (run_end), else was asked for
+    gaps: int = 0                # holes in the numbered CAN record
 
     @property
     def realtime_factor(self) -> float:
@@ -147,12 +148,13 @@ class ReplayResult:
 
     @property
     def verdict(self) -> str:
-        """exact (a log holding every input, all equal) | matched (a CAN log, all equal) | what-if | not exact"""
+        """exact (a lockstep log: every input recorded, all equal) | matched (all equal on a log that does
+        not hold every input: a CAN log, a real-time log; consistent, not proven) | what-if | not exact"""
         if self.what_if:
             return "what-if"
         if self.exact:
             return "exact"
-        return "matched" if self.complete_match and self.log_kind != "mcap" else "not exact"
+        return "matched" if self.complete_match and not self.gaps else "not exact"
 
     @property
     def exact(self) -> bool:
@@ -272,8 +274,8 @@ def replay(log: RecordedLog, settings: ReplaySettings, codec: CanCodec | None = 
         raise LogError(raise_log + "; replay reads bus logs: record with `run --transport lockstep --log`")
     if transport.startswith("realtime"):
         notes.append("real-time log: the vehicle's wall-clock inputs (timer steps, node ages, stall drops, "
-                     "link commands) are not in the CAN record, so this replay steps on SYNC and is not exact "
-                     "(docs/replay.md)")
+                     "link commands) are not in the CAN record, so this replay steps on SYNC and the lockstep "
+                     "clock: equal frames are consistent with the log, not proof (docs/replay.md)")
     elif log.kind != "mcap":
         notes.append(f"a .{log.kind} CAN log carries no input record and no transport: a replay that matches "
                      "every frame is consistent with it, exact replay is claimed only for lockstep run logs")
@@ -316,4 +318,4 @@ def replay(log: RecordedLog, settings: ReplaySettings, codec: CanCodec | None = 
     return ReplayResult(log.path, transport, stats["steps"], recorded_steps, compared, len(recorded_tx),
                         len(bus.sent), mismatches, first, wall, stats["steps"] * period, exact_claimed,
                         list(settings.what_if), notes, bad, record, watch.telemetry,
-                        _recorded_setpoints(recorded_tx, codec), watch.vehicle, log.kind, expected)
+                        _recorded_setpoints(recorded_tx, codec), watch.vehicle, log.kind, expected, len(log.gaps))
