@@ -91,8 +91,9 @@ def _read_mcap(p: Path) -> RecordedLog:
                 continue
             if f.direction not in ("rx", "tx"):
                 raise LogError(f"{p}: CAN frame {n} has direction {f.direction!r}; expected 'rx' or 'tx'")
-            frames.append((m.sequence or m.log_time_ns, n, RecordedFrame(int(f.arbitration_id), bytes(f.data), f.direction == "tx",
-                                                        bool(f.is_extended_id), int(f.stamp_ns))))
+            frame = RecordedFrame(int(f.arbitration_id), bytes(f.data), f.direction == "tx", bool(f.is_extended_id),
+                                  int(f.stamp_ns))
+            frames.append((m.sequence or m.log_time_ns, n, frame))
             n += 1
     except (AttributeError, TypeError) as err:
         raise LogError(f"{p}: channel {can_topics[0]!r} does not hold snorkel CanFrame messages ({err})") from err
