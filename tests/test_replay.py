@@ -222,6 +222,8 @@ def test_bad_logs_get_one_line_errors_naming_the_problem(tmp_path) -> None:
     assert rc == 2 and "adaptation.yaw.nope" in err
     rc, _, err = replay_cli(str(tmp_path / "text.mcap"), "--set", "adaptation.yaw.r1")
     assert rc == 2 and "KEY=VALUE" in err
+    rc, _, err = replay_cli(str(tmp_path / "text.mcap"), "--out", str(tmp_path / "text.mcap"))
+    assert rc == 2 and "is the log being replayed" in err and (tmp_path / "text.mcap").read_text() == "hello"
     rc, _, err = replay_cli()
     assert rc == 2 and "LOG is required" in err
 

@@ -67,6 +67,8 @@ def replay_one(path: str | Path, scenario: str | None = None, controller: str | 
             parse_controllers(controller)
         except ConfigError as err:
             raise UsageError(str(err)) from err
+    if out is not None and Path(out).exists() and Path(path).exists() and Path(out).resolve() == Path(path).resolve():
+        raise UsageError(f"--out {out}: is the log being replayed; choose another file")
     t0 = time.perf_counter()
     codec = CanCodec()
     log = read_log(path, codec.frame_ids_sent_by("vehicle"))
