@@ -46,7 +46,7 @@ def test_replay_never_imports_the_plant(logs) -> None:
 
     from test_bus_rig import ENV, ROOT
 
-    code = (f"import sys; from hil.commands.replay import replay_one; r = replay_one({str(logs['pi'])!r}); "
+    code = (f"import sys; from hil.replay.engine import replay_one; r = replay_one({str(logs['pi'])!r}); "
             "print(r.steps, sorted(m for m in ('hil.plant', 'hil.world', 'hil.sensors') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ENV, cwd=ROOT, check=True)
     assert out.stdout.strip() == "1600 []", out.stdout + out.stderr
@@ -91,8 +91,7 @@ def test_lockstep_log_replays_with_zero_mismatches_comparing_every_frame_the_veh
 @needs_bus
 def test_changed_afsm_constant_diverges_at_the_first_step_whose_setpoint_changed(logs) -> None:
     from drivers.can_codec import CanCodec
-    from hil.commands.replay import replay_one
-    from hil.replay.engine import ReplayResult
+    from hil.replay.engine import ReplayResult, replay_one
 
     codec = CanCodec()
     same: ReplayResult = replay_one(logs["afsm"], sets=["adaptation.yaw.r1=10.0"])   # the recorded value
@@ -134,7 +133,7 @@ def test_what_if_out_mcap_has_replayed_beside_recorded_setpoints_for_review(logs
 @needs_bus
 @pytest.mark.parametrize("fmt", ["asc", "blf"])
 def test_exported_can_log_replayed_with_scenario_gives_the_mcap_setpoints(logs, tmp_path, fmt) -> None:
-    from hil.commands.replay import replay_one
+    from hil.replay.engine import replay_one
 
     can_log = tmp_path / f"run.{fmt}"
     p = cli("log", "export-can", str(logs["afsm"]), str(can_log))

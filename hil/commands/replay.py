@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
-from pathlib import Path
 
 from hil.errors import UsageError
 
@@ -47,41 +45,6 @@ def _summary(r) -> str:
     return head + f"\n  {verdict}" + "".join(f"\n  note: {n}" for n in r.notes)
 
 
-def replay_one(path: str | Path, scenario: str | None = None, controller: str | None = None,
-               sets: list[str] = (), out: str | None = None):
-    import tomllib
-
-    from drivers.can_codec import CanCodec
-    from hil.config import CONFIG_DIR, ConfigError
-    from hil.replay.engine import replay
-    from hil.replay.settings import apply_set, parse_set, settings_for
-    from hil.replay.source import read_log
-    from hil.runner import parse_controllers
-
-    parsed = parse_set(list(sets))      # the command line first: a usage error before any log is read
-    if parsed:                          # (keys and ranges again on the log's own controllers.toml later)
-        current = CONFIG_DIR / "controllers.toml"
-        apply_set(tomllib.loads(current.read_text()), parsed, str(current))
-    if controller:
-        try:
-            parse_controllers(controller)
-        except ConfigError as err:
-            raise UsageError(str(err)) from err
-    if out is not None and Path(out).exists() and Path(path).exists() and Path(out).resolve() == Path(path).resolve():
-        raise UsageError(f"--out {out}: is the log being replayed; choose another file")
-    t0 = time.perf_counter()
-    codec = CanCodec()
-    log = read_log(path, codec.frame_ids_sent_by("vehicle"))
-    settings = settings_for(log, scenario, controller, list(sets))
-    res = replay(log, settings, codec, keep_outputs=out is not None)
-    res.wall_s = time.perf_counter() - t0    # the whole replay: reading the log included
-    if out is not None:
-        from hil.replay.output import write_replay_mcap
-
-        write_replay_mcap(out, log, res, settings)
-    return res
-
-
 def run(args: argparse.Namespace) -> int:
     if args.check is not None:
         if args.log is not None:
@@ -91,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
         return check_folder(args.check, args.scenario)
     if args.log is None:
         raise UsageError("LOG is required (or --check DIR)")
+    from hil.replay.engine import replay_one
+
     res = replay_one(args.log, args.scenario, args.controller, args.set, args.out)
     if args.json:
         print(json.dumps(res.to_json(), indent=2))

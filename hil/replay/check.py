@@ -11,7 +11,7 @@ SUFFIXES = (".mcap", *CAN_LOG_SUFFIXES)
 
 def check_folder(folder: str | Path, scenario: str | None = None, out=print) -> int:
     """0 when every log replays exactly; 1 on any mismatch, unusable log or an empty folder."""
-    from hil.commands.replay import replay_one
+    from hil.replay.engine import replay_one
 
     d = Path(folder)
     if not d.is_dir():

@@ -17,14 +17,19 @@ from __future__ import annotations
 
 import contextlib
 import time
+import tomllib
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import can
 
 from drivers.can_codec import CanCodec, FrameError
-from hil.replay.settings import ReplaySettings
-from hil.replay.source import RecordedFrame, RecordedLog
+from hil.config import CONFIG_DIR, ConfigError
+from hil.errors import LogError, UsageError
+from hil.replay.settings import ReplaySettings, apply_set, parse_set, settings_for
+from hil.replay.source import RecordedFrame, RecordedLog, read_log
+from hil.runner import parse_controllers
 from hil.telemetry import vehicle_messages
 from hil.transport.frames import FramePort
 from hil.transport.vehicle_loop import run_vehicle
@@ -269,8 +274,6 @@ def replay(log: RecordedLog, settings: ReplaySettings, codec: CanCodec | None = 
     if not any(f.arbitration_id == sync_id and not f.tx for f in log.frames):
         what = "an in-process run (`run --log` without --transport)" if transport == "inproc" else "this log"
         raise_log = f"{log.path}: {what} has no SYNC frame, so no control step can be triggered from it"
-        from hil.errors import LogError
-
         raise LogError(raise_log + "; replay reads bus logs: record with `run --transport lockstep --log`")
     if transport.startswith("realtime"):
         notes.append("real-time log: the vehicle's wall-clock inputs (timer steps, node ages, stall drops, "
@@ -319,3 +322,31 @@ def replay(log: RecordedLog, settings: ReplaySettings, codec: CanCodec | None = 
                         len(bus.sent), mismatches, first, wall, stats["steps"] * period, exact_claimed,
                         list(settings.what_if), notes, bad, record, watch.telemetry,
                         _recorded_setpoints(recorded_tx, codec), watch.vehicle, log.kind, expected, len(log.gaps))
+
+
+def replay_one(path: str | Path, scenario: str | None = None, controller: str | None = None,
+               sets: list[str] = (), out: str | None = None) -> ReplayResult:
+    """`snorkel-hil replay PATH ...`: read, build the software, replay, compare (and write --out).
+    The command line is checked before any file is read; ``wall_s`` includes reading the log."""
+    parsed = parse_set(list(sets))      # the command line first: a usage error before any log is read
+    if parsed:                          # (keys and ranges again on the log's own controllers.toml later)
+        current = CONFIG_DIR / "controllers.toml"
+        apply_set(tomllib.loads(current.read_text()), parsed, str(current))
+    if controller:
+        try:
+            parse_controllers(controller)
+        except ConfigError as err:
+            raise UsageError(str(err)) from err
+    if out is not None and Path(out).exists() and Path(path).exists() and Path(out).resolve() == Path(path).resolve():
+        raise UsageError(f"--out {out}: is the log being replayed; choose another file")
+    t0 = time.perf_counter()
+    codec = CanCodec()
+    log = read_log(path, codec.frame_ids_sent_by("vehicle"))
+    settings = settings_for(log, scenario, controller, list(sets))
+    res = replay(log, settings, codec, keep_outputs=out is not None)
+    res.wall_s = time.perf_counter() - t0    # the whole replay: reading the log included
+    if out is not None:
+        from hil.replay.output import write_replay_mcap
+
+        write_replay_mcap(out, log, res, settings)
+    return res

@@ -52,8 +52,7 @@ def run(repeats: int = 3) -> dict[str, Any]:
 
     from drivers import logread
     from drivers.can_codec import CanCodec
-    from hil.commands.replay import replay_one
-    from hil.replay.engine import replay
+    from hil.replay.engine import replay, replay_one
     from hil.replay.settings import settings_for
     from hil.replay.source import read_log
     from hil.runner import Bench, run_inproc
