@@ -213,8 +213,10 @@ def _describe(codec: CanCodec, fid: int, rec: bytes | None, rep: bytes | None) -
 
 
 def compare(recorded: list[tuple[int, int, bytes, bool]], replayed: list[tuple[int, int, bytes, bool]],
-            codec: CanCodec, period_s: float) -> tuple[int, int, Divergence | None]:
-    """(frames compared, mismatches, first divergence) of the vehicle-to-world frames."""
+            codec: CanCodec, period_s: float, record_cut: bool = False) -> tuple[int, int, Divergence | None]:
+    """(frames compared, mismatches, first divergence) of the vehicle-to-world frames.
+    ``record_cut``: the record ends before the run did (a recovered log): what the replay sent after
+    its last recorded frame has nothing to be compared with, and is no mismatch."""
     mismatches = compared = 0
     first: Divergence | None = None
 
@@ -235,7 +237,7 @@ def compare(recorded: list[tuple[int, int, bytes, bool]], replayed: list[tuple[i
             mismatches += 1
             ref = boot_rep[0] if boot_rep else None
             note(0, fid, data, None if ref is None else ref[2])
-    for i in range(max(len(run_rec), len(run_rep))):
+    for i in range(len(run_rec) if record_cut else max(len(run_rec), len(run_rep))):
         a = run_rec[i] if i < len(run_rec) else None
         b = run_rep[i] if i < len(run_rep) else None
         if a is not None:
@@ -308,10 +310,16 @@ def replay(log: RecordedLog, settings: ReplaySettings, codec: CanCodec | None = 
     t0 = time.perf_counter()
     record, stats = run_vehicle(bench, port, "lockstep", n_steps, stop=lambda: bus.exhausted, link=watch)
     wall = time.perf_counter() - t0
-    compared, mismatches, first = compare(recorded_tx, bus.sent, codec, period)
     recorded_steps = sum(1 for _, fid, _, after in recorded_tx if after and fid == hb_id)
     run_end = log.metadata.get("run_end", {})
     expected = int(run_end["steps"]) if "steps" in run_end else n_steps
+    cut = recorded_steps < expected and bus.exhausted
+    compared, mismatches, first = compare(recorded_tx, bus.sent, codec, period, record_cut=cut)
+    if cut:
+        beyond = sum(1 for r in bus.sent if r[3]) - sum(1 for r in recorded_tx if r[3])
+        if beyond > 0:
+            notes.append(f"the record ends inside step {recorded_steps}: the {beyond} frames the replay sent after "
+                         "its last recorded frame were not compared")
     if log.kind == "mcap" and "run_end" not in log.metadata:
         notes.append("the log has no run_end record (the run did not end cleanly, or this is a recovered log)")
     if stats["steps"] < n_steps:
