@@ -72,7 +72,7 @@ class Bench:
         return {d: self.scenario.reference_for(d) for d in C.DOFS}
 
     def make_world(self, codec: CanCodec) -> "World":
-        from hil.world import World  # here, not at the top: the vehicle side and replay never import the plant
+        from hil.world import World  # here, not at import: the vehicle process never loads the plant
 
         return World(self.scenario, self.truth, self.vehicle, self.thrusters, self.sensors, codec,
                      self.ctrl.control_period_s, self.seed)
@@ -111,14 +111,18 @@ def run_inproc(bench: Bench, codec: CanCodec | None = None, on_step=None, on_out
     sp_ids = [fid[m] for m in SETPOINT_MESSAGES]
     frames_n = 0
 
+    ingest = inputs.ingest
+
     def deliver(frames, t_s):
         nonlocal frames_n
-        for name, sig in frames:
-            data = enc(name, sig)
-            if on_frame is not None:
+        if on_frame is None:
+            for name, sig in frames:
+                ingest(*dec(fid[name], enc(name, sig)), t_s)
+        else:
+            for name, sig in frames:
+                data = enc(name, sig)
                 on_frame(fid[name], data, t_s, "rx")
-            n, s = dec(fid[name], data)
-            inputs.ingest(n, s, t_s)
+                ingest(*dec(fid[name], data), t_s)
         frames_n += len(frames)
 
     deliver(world.start(), 0.0)
@@ -165,6 +169,8 @@ def result_json(bench: Bench, record: RunRecord, info: dict, measured: bool = Fa
     }
     if info["transport"] != "inproc":
         out["bus_frames"] = info["bus_frames"]
+        if info.get("phases_s"):
+            out["phases_s"] = info["phases_s"]     # start-up to the first SYNC, stepping, shutdown (wall s)
     return out
 
 

@@ -13,7 +13,7 @@ this process, each figure the best of ``repeats`` (the machine is shared):
 - ``replay_read_decoded_factor``: the same channel decoded (CanFrame), as replay reads it;
 - ``replay_read_mcap_lib_factor``: the raw read through mcap's own reader (records only, no
   decoding), what replay used before iter_lean;
-- ``replay_inproc_closed_loop_factor``: the baseline, the same scenario run in-process with the
+- ``replay_inproc_closed_loop_factor`` (also ``replay_realtime_factor_baseline``): the baseline, the same scenario run in-process with the
   plant (hil.runner.run_inproc).
 Target: replay_realtime_factor >= 300.
 """
@@ -105,5 +105,6 @@ def run(repeats: int = 3) -> dict[str, Any]:
                 "replay_read_decoded_factor": sim / t_dec, "replay_read_decoded_s": t_dec,
                 "replay_read_mcap_lib_factor": sim / t_lib, "replay_read_mcap_lib_s": t_lib,
                 "replay_inproc_closed_loop_factor": sim / t_inproc,
+                "replay_realtime_factor_baseline": sim / t_inproc,   # the in-process closed loop, this run
                 "replay_frames_compared": r.frames_compared, "replay_steps": r.steps,
                 "replay_target_factor": 300.0}
