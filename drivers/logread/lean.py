@@ -1,8 +1,9 @@
 """`iter_lean`: the messages of some channels of a complete log, decoded, in file order, read the
-lean way: mcap's stream reader hands out whole chunks, each is decompressed once and its Message
-records are cut out with ``struct.unpack_from`` (mcap's own reader builds a Python record object
-per field read: about three times the time for a CAN channel of 37 000 frames; replay reads
-every frame of a log, perf --suite replay shows both).  Only the Message record layout of the
+lean way: the chunks that hold the channels (from the summary's chunk index) are read whole, each
+is decompressed once and its Message records are cut out with ``struct.unpack_from`` (mcap's
+own reader builds a Python record object per field read, message indexes included: about twice
+the time for a CAN channel of 37 000 frames; replay reads every frame of a log, perf --suite
+replay shows both).  Only the Message record layout of the
 MCAP spec is parsed here (opcode 0x05: channel id u16, sequence u32, log time u64, publish time
 u64, data); everything else goes through mcap's reader.
 """
@@ -12,6 +13,7 @@ import os
 import struct
 from collections.abc import Iterable, Iterator
 
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.records import Chunk, Message
@@ -42,8 +44,18 @@ def iter_lean(path: str | os.PathLike[str], topics: Iterable[str], *, decode: bo
             decoders = Decoders()
             decode = {cid: (lambda data, c=c: decoders.decode(summary.schemas.get(c.schema_id), c, data))
                       if decode else bytes for cid, c in chans.items()}
-            f.seek(0)
-            for rec in StreamReader(f, emit_chunks=True).records:
+            if summary.chunk_indexes:   # straight to the chunks holding the channels (no index records)
+                ids = set(chans)
+                chunks = []
+                for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+                    if ids & set(ci.message_index_offsets):
+                        f.seek(ci.chunk_start_offset + 9)   # past the record's opcode and length
+                        chunks.append(Chunk.read(ReadDataStream(f)))
+                records: Iterable = chunks
+            else:
+                f.seek(0)
+                records = StreamReader(f, emit_chunks=True).records
+            for rec in records:
                 if isinstance(rec, Chunk):
                     stream, size = get_chunk_data_stream(rec)
                     buf = stream.read(size)

@@ -13,8 +13,8 @@ this process, each figure the best of ``repeats`` (the machine is shared):
 - ``replay_read_decoded_factor``: the same channel decoded (CanFrame), as replay reads it;
 - ``replay_read_mcap_lib_factor``: the raw read through mcap's own reader (records only, no
   decoding), what replay used before iter_lean;
-- ``replay_inproc_closed_loop_factor`` (also ``replay_realtime_factor_baseline``): the baseline, the same scenario run in-process with the
-  plant (hil.runner.run_inproc).
+- ``replay_inproc_closed_loop_factor`` (also ``replay_realtime_factor_baseline``): the baseline,
+  the same scenario run in-process with the plant (hil.runner.run_inproc).
 Target: replay_realtime_factor >= 300.
 """
 from __future__ import annotations
