@@ -5,7 +5,9 @@ One module per job; this package re-exports their public functions, so callers w
 
 - :func:`iter_messages`, :func:`info` (read.py): decoded messages in log-time order (mcap's reader
   with the mcap-protobuf-support decoders; schemas come from the file itself); a log's channels,
-  message counts, time span, metadata and attachments.
+  message counts, time span, metadata and attachments; :func:`attachments` (their content).
+- :func:`iter_lean` (lean.py): the messages of some channels in file order, about 2.5x faster
+  (chunks cut with struct), for readers of every frame (replay).
 - damage.py: the tolerant record-by-record scan of a damaged file (no footer, a truncated chunk).
 - :func:`check` (integrity.py): what a possibly damaged file still holds, never raising on damage.
 - :func:`recover` (recovery.py): every readable record rewritten into a new, valid file.
@@ -20,7 +22,8 @@ problem for input they cannot use.
 from drivers.logread.can_export import CAN_FORMATS, can_message, export_can
 from drivers.logread.integrity import check
 from drivers.logread.joining import merge
-from drivers.logread.read import attachment, info, iter_messages
+from drivers.logread.lean import iter_lean
+from drivers.logread.read import attachment, attachments, info, iter_messages
 from drivers.logread.records import ChannelInfo, CheckReport, LogInfo, LogMessage, RecoverResult
 from drivers.logread.recovery import recover
 
@@ -31,8 +34,10 @@ __all__ = [
     "CheckReport",
     "RecoverResult",
     "iter_messages",
+    "iter_lean",
     "info",
     "attachment",
+    "attachments",
     "check",
     "recover",
     "merge",

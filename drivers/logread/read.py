@@ -22,9 +22,11 @@ from drivers.logread.records import ChannelInfo, LogInfo, LogMessage
 
 
 def iter_messages(
-    path: str | os.PathLike[str], topics: Iterable[str] | None = None, *, damaged_ok: bool = False
+    path: str | os.PathLike[str], topics: Iterable[str] | None = None, *, damaged_ok: bool = False,
+    log_time_order: bool = True,
 ) -> Iterator[LogMessage]:
-    """Decoded messages of a log, in log-time order.
+    """Decoded messages of a log, in log-time order (``log_time_order=False``: in file order, about
+    half the time for a large log; the caller sorts, e.g. by ``sequence``).
 
     A damaged file (no footer) raises LogError unless ``damaged_ok``, in which
     case its readable messages are yielded in file order.
@@ -36,7 +38,7 @@ def iter_messages(
         if has_footer(f):
             reader = SeekingReader(f)
             try:
-                for schema, channel, msg in reader.iter_messages(topics=topic_set, log_time_order=True):
+                for schema, channel, msg in reader.iter_messages(topics=topic_set, log_time_order=log_time_order):
                     yield LogMessage(
                         channel.topic,
                         schema.name if schema else "",
@@ -153,3 +155,15 @@ def attachment(path: str | os.PathLike[str], name: str) -> bytes | None:
         if isinstance(r, Attachment) and r.name == name:
             return bytes(r.data)
     return None
+
+
+def attachments(path: str | os.PathLike[str]) -> dict[str, bytes]:
+    """Name -> content of every attachment of a complete log (the config files a run attached)."""
+    f = open_log(path)
+    with f:
+        if not has_footer(f):
+            raise LogError(f"{path}: damaged log (no footer); run `snorkel-hil log recover {path}` first")
+        try:
+            return {a.name: bytes(a.data) for a in SeekingReader(f).iter_attachments()}
+        except (McapError, struct.error, ValueError) as err:
+            raise LogError(f"{path}: unreadable MCAP ({err}); try `snorkel-hil log check {path}`") from err

@@ -38,6 +38,7 @@ SUITES: dict[str, tuple[str, float]] = {
     "tui": ("hil.perf_tui:run", 75.0),
     "log": ("hil.commands.perf:log_suite", 60.0),
     "campaign": ("hil.campaign.perf:run", 180.0),
+    "replay": ("hil.replay.perf:run", 120.0),
 }
 
 
