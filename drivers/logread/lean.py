@@ -42,8 +42,8 @@ def iter_lean(path: str | os.PathLike[str], topics: Iterable[str], *, decode: bo
                 raise LogError(f"{path}: no summary section; run `snorkel-hil log check {path}`")
             chans = {cid: c for cid, c in summary.channels.items() if c.topic in wanted}
             decoders = Decoders()
-            decode = {cid: (lambda data, c=c: decoders.decode(summary.schemas.get(c.schema_id), c, data))
-                      if decode else bytes for cid, c in chans.items()}
+            decoder_of = {cid: (lambda data, c=c: decoders.decode(summary.schemas.get(c.schema_id), c, data))
+                          if decode else bytes for cid, c in chans.items()}
             if summary.chunk_indexes:   # straight to the chunks holding the channels (no index records)
                 ids = set(chans)
                 chunks = []
@@ -67,10 +67,10 @@ def iter_lean(path: str | os.PathLike[str], topics: Iterable[str], *, decode: bo
                             cid, seq, log_t, pub_t = _MSG.unpack_from(buf, i)
                             if cid in chans:
                                 yield LogMessage(chans[cid].topic, "", log_t, pub_t, seq,
-                                                 decode[cid](buf[i + 22:i + length]))
+                                                 decoder_of[cid](buf[i + 22:i + length]))
                         i += length
                 elif isinstance(rec, Message) and rec.channel_id in chans:
                     yield LogMessage(chans[rec.channel_id].topic, "", rec.log_time, rec.publish_time, rec.sequence,
-                                     decode[rec.channel_id](rec.data))
+                                     decoder_of[rec.channel_id](rec.data))
         except (McapError, struct.error, ValueError) as err:
             raise LogError(f"{path}: unreadable MCAP ({err}); try `snorkel-hil log check {path}`") from err
