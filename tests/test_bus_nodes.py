@@ -102,14 +102,15 @@ def test_killed_node_is_lost_in_realtime(record_property):
     assert r["rc"] == {"vehicle": 0, "world": 0}, r["stderr"]
     h = r["health"]
     assert len(h) == 120
-    # the kill comes 7 s after start-up began, i.e. at 2.5-5.5 s of scenario time (the processes start first)
+    # the kill comes 7 s of wall time after start-up began; start-up (imports, numba's cache load,
+    # the first SYNC) takes 1-4.5 s by machine load, so the kill falls at 2.5-6 s of scenario time
     ok_before = [x for x in h if x["t"] < 2.5]
     assert ok_before and all(x["states"]["gyro"] == "ok" for x in ok_before), "the external board was heard"
     lost = [x["t"] for x in h if x["states"]["gyro"] == "lost"]
     assert lost and all(x["states"]["gyro"] == "lost" for x in h if x["t"] >= lost[0])
     stale = next(x["t"] for x in h if x["states"]["gyro"] == "stale")
     record_property("stale_to_lost_s", lost[0] - stale)
-    assert 2.5 <= lost[0] - 1.0 <= 5.5, lost[0]      # lost 1 s after the last frame
+    assert 2.5 <= lost[0] - 1.0 <= 6.0, lost[0]      # lost 1 s after the last frame
     assert lost[0] - stale == pytest.approx(0.7, abs=0.15)   # stale after 3 periods, lost after 1 s
     assert all(x["horizontal"] == "zero" for x in h if x["t"] >= lost[0])
     ext = r["stats"]["world"]["external_nodes"]
