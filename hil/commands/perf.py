@@ -135,7 +135,23 @@ def run_suite(name: str, budget_s: float | None = None) -> tuple[dict[str, Any],
     return res["figures"], outcome
 
 
+def _group_members(pgid: int) -> list[int]:
+    """Live (not zombie) processes of process group ``pgid``, read from /proc."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            except (FileNotFoundError, ProcessLookupError, IndexError):
+                continue
+            if fields[0] != "Z" and int(fields[2]) == pgid:
+                out.append(int(d.name))
+    return out
+
+
 def _stop_group(p: subprocess.Popen) -> None:
+    """SIGTERM the suite's process group, SIGKILL what outlives 5 s, and return only once no
+    member of the group is left (a grandchild may outlive the suite's own process)."""
     try:
         os.killpg(p.pid, signal.SIGTERM)
     except ProcessLookupError:
@@ -145,6 +161,13 @@ def _stop_group(p: subprocess.Popen) -> None:
     except subprocess.TimeoutExpired:
         os.killpg(p.pid, signal.SIGKILL)
         p.wait()
+    deadline = time.monotonic() + 5.0
+    while _group_members(p.pid) and time.monotonic() < deadline:
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            return
+        time.sleep(0.01)
 
 
 def run_suites(names: list[str]) -> dict[str, Any]:
