@@ -235,7 +235,10 @@ def test_non_can_datagrams_do_not_crash(record_property):
     assert r["stats"]["vehicle"]["steps"] == 150
     for side in ("vehicle", "world"):
         drops = sum(x["drops"] for x in r["sockets"][side])
-        assert bus[side]["receive_errors"] == 0 and bus[side]["reopens"] == 0, bus
+        # a reopen is allowed only where the vehicle saw 1 s without a valid frame (its process or
+        # the world's starved by other load): never because of a garbage datagram
+        silences = sum("bus silent" in e for e in r["stats"][side].get("events", []))
+        assert bus[side]["receive_errors"] == 0 and bus[side]["reopens"] == silences, (bus, r["stats"][side])
         assert 200 - drops <= bus[side]["not_can"] <= 200, (side, bus, drops)
         assert r["stats"][side]["bad_frames"].get("not_can") == bus[side]["not_can"], r["stats"][side]
 
