@@ -1,12 +1,14 @@
-"""Suite-wide set-up: which tests run in the serial real-time group.
+"""Suite-wide set-up: which tests are real-time tests.
 
-`make test` runs the suite on two pytest-xdist workers (``--dist loadgroup``).  Tests whose
-assertions involve the wall clock (real-time transport, failsafe and LINK LOST timing, the
-operator's pty session, benchmarks run as smoke tests) all go to one xdist group, so they run one
-after another on one worker and never two at a time; everything else (lockstep HIL runs, unit,
-property and in-process closed-loop tests, whose results do not depend on timing) is spread over
-both workers.  A file joins the group by being listed here or by ``pytestmark =
-pytest.mark.realtime``.
+`make test` runs the suite in two passes (Makefile):
+1. everything but the real-time tests on two pytest-xdist workers, one per core: lockstep HIL
+   runs, unit, property and in-process closed-loop tests, whose results do not depend on timing
+   and which keep a core busy;
+2. the real-time tests (assertions on the wall clock: real-time transport, failsafe and LINK
+   LOST timing, the operator's pty session, benchmarks run as smoke tests), a file per worker
+   (``--dist loadfile``), never beside a CPU-bound test of pass 1.  They wait on the wall clock
+   most of the time, so three files at once share two cores without starving each other.
+A file is a real-time test by being listed here or by ``pytestmark = pytest.mark.realtime``.
 """
 from __future__ import annotations
 
@@ -37,11 +39,11 @@ REALTIME_FILES = {
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    config.addinivalue_line("markers", "realtime: asserts on wall-clock timing; runs in the serial xdist group")
+    config.addinivalue_line("markers", "realtime: asserts on wall-clock timing; the second pass of make test")
 
 
+@pytest.hookimpl(tryfirst=True)  # before `-m realtime` / `-m "not realtime"` selects on the marker
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     for item in items:
-        if item.path.name in REALTIME_FILES or item.get_closest_marker("realtime"):
+        if item.path.name in REALTIME_FILES:
             item.add_marker(pytest.mark.realtime)
-            item.add_marker(pytest.mark.xdist_group("realtime"))
