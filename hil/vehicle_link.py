@@ -31,7 +31,7 @@ class VehicleLink:
     def __init__(self, vehicle_id: str, listen: str, station_mode: bool, telemetry_hz: float,
                  control_period_s: float, failsafe_s: float = 1.0, security=None, scenario: str = "",
                  failsafe_action: str = "hold_depth", config: dict | None = None,
-                 lease_ms: int = 500, world_timeout_s: float = 1.0):
+                 lease_ms: int = 500, world_timeout_s: float = 1.0, allow_lan: bool = False):
         self.vehicle_id = vehicle_id
         # wall clock of every stamp (SIL snapshot tests inject a fixed one); tap(kind, msg) sees every
         # message published (SIL tests read what the station would receive, without the network's timing)
@@ -58,7 +58,7 @@ class VehicleLink:
         self._sim_time_s = 0.0
         eps = tuple(e for e in listen.split(",") if e)   # e.g. "tcp/127.0.0.1:A,udp/127.0.0.1:B"
         self.session = open_session(LinkConfig("vehicle", vehicle_id, listen=eps, security=security,
-                                               lease_ms=lease_ms))
+                                               lease_ms=lease_ms, allow_lan=allow_lan))
         self.pub = TelemetryPublisher(self.session, vehicle_id)
         self.token = declare_presence(self.session, vehicle_id, "vehicle")
         self.station = PresenceWatcher(self.session, vehicle_id, "station")

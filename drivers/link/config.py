@@ -27,7 +27,7 @@ from typing import Any, Literal
 import zenoh
 
 from drivers.errors import ConfigError, LinkError
-from drivers.link import keys
+from drivers.link import addresses, keys
 
 Role = Literal["vehicle", "station", "viewer"]
 ROLES: tuple[Role, ...] = ("vehicle", "station", "viewer")
@@ -81,12 +81,17 @@ class LinkConfig:
     max_message_bytes: int = DEFAULT_MAX_MESSAGE_BYTES
     security: LinkSecurity | None = None
     extra: dict[str, Any] = field(default_factory=dict)  # dotted key -> JSON value, applied last
+    #: listen on a wildcard or non-loopback address, and let ``extra`` turn scouting or gossip
+    #: on (``--allow-lan``; README "Network exposure").  Off: everything stays on this machine.
+    allow_lan: bool = False
 
     def __post_init__(self) -> None:
         if self.role not in ROLES:
             raise ConfigError(f"link role: expected one of {ROLES}, but got {self.role!r}")
         keys.check_vehicle_id(self.vehicle_id)
-        for ep in (*self.listen, *self.connect):
+        for ep in self.listen:
+            check_endpoint(ep, listen=True, allow_lan=self.allow_lan)
+        for ep in self.connect:
             check_endpoint(ep)
         if not self.listen and not self.connect:
             raise ConfigError("link: expected at least one listen or connect endpoint, but got none")
@@ -107,15 +112,18 @@ class LinkConfig:
                 raise ConfigError("link security: a TLS connection needs ca_cert")
 
 
-def check_endpoint(endpoint: str) -> None:
-    """Accept ``proto/host:port`` with an explicit host (never a wildcard address)."""
+def check_endpoint(endpoint: str, *, listen: bool = False, allow_lan: bool = False) -> None:
+    """Accept ``proto/host:port`` with an explicit host (never a wildcard address to connect to);
+    a *listen* endpoint must be loopback unless ``allow_lan`` (drivers/link/addresses.py)."""
     proto, sep, addr = endpoint.partition("/")
     host, colon, port = addr.rpartition(":")
     if not sep or proto not in _ENDPOINT_PROTOCOLS or not colon or not port.split("#")[0].isdigit():
         raise ConfigError(
             f"link endpoint: expected '<{'|'.join(_ENDPOINT_PROTOCOLS)}>/<host>:<port>', but got {endpoint!r}"
         )
-    if host in ("", "0.0.0.0", "[::]", "::"):
+    if listen:
+        addresses.check_listen_host(host, f"link listen endpoint {endpoint!r}", allow_lan)
+    elif addresses.is_wildcard(host):
         raise ConfigError(f"link endpoint: expected an explicit address, but got wildcard {endpoint!r}")
 
 
@@ -159,7 +167,31 @@ def build_config(lc: LinkConfig) -> zenoh.Config:
                                                    sec.world_users))
     for k, v in lc.extra.items():
         ins(k.replace(".", "/"), v)
+    if not lc.allow_lan:
+        check_stays_local(conf, lc)
     return conf
+
+
+def check_stays_local(conf: zenoh.Config, lc: LinkConfig) -> None:
+    """Read back the *final* config (after ``extra``, whatever key path it used) and refuse it if
+    multicast scouting or gossip is on, or any listen endpoint is a wildcard or not loopback."""
+    def get(key: str) -> Any:
+        try:
+            return json.loads(conf.get_json(key))
+        except zenoh.ZError as err:
+            raise ConfigError(f"zenoh config key {key!r}: cannot read it back: {err}") from err
+
+    for key in ("scouting/multicast/enabled", "scouting/gossip/enabled"):
+        if get(key) is not False:
+            raise ConfigError(
+                f"link config ({lc.role}): {key.replace('/', '.')} must stay false without --allow-lan "
+                f"(it would announce the session beyond this machine), but LinkConfig.extra made it {get(key)!r}")
+    for key in ("listen/endpoints", "connect/endpoints"):
+        eps = get(key)
+        if isinstance(eps, dict):  # zenoh also takes {router: [...], peer: [...]} per mode
+            eps = [e for v in eps.values() for e in (v or [])]
+        for ep in eps or []:
+            check_endpoint(str(ep), listen=key.startswith("listen"), allow_lan=False)
 
 
 def vehicle_acl(vehicle_id: str, station_user: str, viewer_users: tuple[str, ...],

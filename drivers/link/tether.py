@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from drivers.errors import ConfigError, LinkError
+from drivers.link import addresses
 from drivers.link.impairment import Impairment, ImpairmentModel, check_schedule
 
 _TCP_LIKE = ("tcp", "tls")
@@ -74,8 +75,11 @@ class Tether:
         *,
         seed: int | None = None,
         schedule: list[tuple[float, str]] | None = None,
+        allow_lan: bool = False,
     ) -> None:
         self.listen = Locator.parse(listen)
+        # loopback only unless --allow-lan (drivers/link/addresses.py); the forward side only connects
+        addresses.check_listen_host(self.listen.host, f"tether listen locator {listen!r}", allow_lan)
         self.forward = Locator.parse(forward)
         if (self.listen.proto == "udp") != (self.forward.proto == "udp"):
             raise ConfigError(f"tether: listen {listen!r} and forward {forward!r} must both be UDP or both TCP/TLS")

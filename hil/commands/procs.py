@@ -18,7 +18,8 @@ def add_process_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--record", default=None, metavar="NPZ", help="write this side's per-step record here")
     p.add_argument("--stats", default=None, metavar="JSON", help="write counters here at exit")
     p.add_argument("--timeout", type=float, default=5.0, help="lockstep timeout (s)")
-    p.add_argument("--allow-lan", action="store_true", help="allow a udp bus outside a private namespace")
+    p.add_argument("--allow-lan", action="store_true", help="allow a udp bus outside a private namespace, and (vehicle) a --link-listen "
+                        "on a wildcard or non-loopback address (README 'Network exposure')")
     p.add_argument("--fault", action="append", default=[], metavar="AT:NODE:KIND[:VALUE[:DURATION]]",
                    help="world: inject a node fault (repeatable; added to the scenario's [[faults]])")
     p.add_argument("--health-json", default=None, metavar="PATH",
@@ -176,11 +177,14 @@ def run_side(args, side: str) -> int:
                     from drivers.link.security import ensure_bench_secrets
 
                     security = ensure_bench_secrets(args.secrets).for_role("vehicle")
-                link = VehicleLink(args.vehicle_id, args.link_listen or "tcp/127.0.0.1:7447", args.station,
-                                   args.telemetry_hz, bench.ctrl.control_period_s, args.failsafe_s,
-                                   security=security,
-                                   scenario=bench.scenario.name, failsafe_action=args.failsafe_action,
-                                   config=bench_config(bench))
+                from hil.commands.common import command_line_names
+
+                with command_line_names():  # a --link-listen refused (wildcard, LAN, malformed): usage
+                    link = VehicleLink(args.vehicle_id, args.link_listen or "tcp/127.0.0.1:7447", args.station,
+                                       args.telemetry_hz, bench.ctrl.control_period_s, args.failsafe_s,
+                                       security=security,
+                                       scenario=bench.scenario.name, failsafe_action=args.failsafe_action,
+                                       config=bench_config(bench), allow_lan=args.allow_lan)
                 link.port, link.transport = port, handle.transport
             try:
                 record, stats = run_vehicle(bench, port, args.clock, bench.n_steps, stop=stop, link=link,

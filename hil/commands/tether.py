@@ -2,7 +2,7 @@
 
     snorkel-hil tether --listen tcp/127.0.0.1:7448 --forward tcp/127.0.0.1:7447 \
         [--latency-ms 100 --jitter-ms 10 --bandwidth-kbit-s 1000 --loss 0.05] \
-        [--control 7449] [--schedule 5:cut,8:restore]
+        [--control 7449] [--schedule 5:cut,8:restore] [--allow-lan]
 
 The station connects to --listen, the tether connects on to the vehicle's
 --forward.  With --control PORT a line-based socket on 127.0.0.1:PORT takes
@@ -40,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--control", type=int, default=None, metavar="PORT", help="control socket on 127.0.0.1:PORT")
     parser.add_argument("--schedule", type=_schedule_arg, default=[],
                         help="comma list of T_S:ACTION (cut | cut reset | restore)")
+    parser.add_argument("--allow-lan", action="store_true",
+                        help="let --listen be a wildcard or non-loopback address (other machines can then "
+                             "reach the vehicle's link through this tether; README 'Network exposure')")
     parser.add_argument("--seed", type=seed_arg, default=None, help="seed of the impairment model (>= 0)")
 
 
@@ -49,7 +52,8 @@ def run(args: argparse.Namespace) -> int:
             latency_ms=args.latency_ms, jitter_ms=args.jitter_ms, bandwidth_kbit_s=args.bandwidth_kbit_s,
             loss=args.loss, stall_ms=args.stall_ms, reset_rate_hz=args.reset_rate_hz,
         )
-        tether = Tether(args.listen, args.forward, imp, seed=args.seed, schedule=args.schedule)
+        tether = Tether(args.listen, args.forward, imp, seed=args.seed, schedule=args.schedule,
+                        allow_lan=args.allow_lan)
     quit_ = threading.Event()
     with tether:
         line = f"tether: {tether.endpoint} -> {tether.forward}"

@@ -42,7 +42,7 @@ th = threading.Thread(target=go)
 th.start()
 time.sleep(1.5)            # run_over_bus checked the namespace and started the processes
 with StationNetns() as ns:
-    tether = Tether(f"tcp/{ns.veth_v}:0", veh_ep).start()
+    tether = Tether(f"tcp/{ns.veth_v}:0", veh_ep, allow_lan=True).start()  # the veth address: LAN by design
     tether_ep = tether.endpoint
     st = subprocess.Popen(ns.command([sys.executable, str(HERE / "link_station_veth.py"), vid,
                                       tether_ep, veh_ep]),
