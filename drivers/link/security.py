@@ -20,10 +20,12 @@ import ipaddress
 import json
 import os
 import secrets as pysecrets
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 
 from cryptography import x509
+from cryptography.exceptions import InvalidSignature
 from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
@@ -84,11 +86,20 @@ class BenchSecrets:
 
 
 def ensure_bench_secrets(folder: Path | str | None = None, extra_names: tuple[str, ...] = ()) -> BenchSecrets:
-    """Load the secrets in ``folder``, generating whatever is missing."""
+    """Load the secrets in ``folder``, generating whatever is missing.
+
+    What exists already is checked before it is used: the folder must be owner-only (0700) and
+    every secret file in it 0600 or stricter (``check_private``), and the certificates must be
+    within their validity and the vehicle's issued by the folder's CA (``check_certificates``).
+    """
     folder = Path(folder) if folder is not None else DEFAULT_DIR
+    if folder.exists():
+        check_private(folder)
     folder.mkdir(mode=0o700, parents=True, exist_ok=True)
     ca_cert, ca_key_path = folder / "ca.pem", folder / "ca.key"
     veh_cert, veh_key = folder / "vehicle.pem", folder / "vehicle.key"
+    if ca_cert.exists() and veh_cert.exists():
+        check_certificates(ca_cert, veh_cert)
     if not (ca_cert.exists() and ca_key_path.exists()):
         key = ec.generate_private_key(ec.SECP256R1())
         name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "snorkel-hil bench CA")])
@@ -139,6 +150,63 @@ def ensure_bench_secrets(folder: Path | str | None = None, extra_names: tuple[st
     world_dictionary = folder / "world-usrpwd.txt"
     _write_if_changed(world_dictionary, f"world:{passwords['world']}\n".encode())
     return BenchSecrets(folder, ca_cert, veh_cert, veh_key, dictionary, passwords, world_dictionary)
+
+
+#: Files of a secrets folder that must be owner-only (keys, passwords, password dictionaries).
+SECRET_FILES: tuple[str, ...] = ("ca.key", "vehicle.key", "passwords.json", "usrpwd.txt", "world-usrpwd.txt")
+
+
+def check_private(folder: Path) -> None:
+    """Refuse ``folder`` if group or others may read, write or enter it (looser than 0700), or if
+    any of its SECRET_FILES is looser than 0600; the message gives the command that fixes it."""
+    try:
+        mode = folder.stat().st_mode
+    except OSError as err:
+        raise ConfigError(f"secrets folder {folder}: cannot stat it ({err})") from err
+    if not stat.S_ISDIR(mode):
+        raise ConfigError(f"secrets folder {folder}: expected a directory, but it is not one")
+    if mode & 0o077:
+        raise ConfigError(
+            f"secrets folder {folder}: expected owner-only permissions 0700, but found "
+            f"{stat.S_IMODE(mode):04o}; fix: chmod 700 {folder}")
+    for name in SECRET_FILES:
+        path = folder / name
+        try:
+            fmode = path.stat().st_mode
+        except FileNotFoundError:
+            continue
+        if fmode & 0o077:
+            raise ConfigError(
+                f"secret file {path}: expected owner-only permissions 0600, but found "
+                f"{stat.S_IMODE(fmode):04o}; fix: chmod 600 {path}")
+
+
+def check_certificates(ca_path: Path, cert_path: Path, now: dt.datetime | None = None) -> None:
+    """Refuse a CA or vehicle certificate outside its validity period, or a vehicle certificate
+    not issued (signed) by this folder's CA; the message names the file and the fix."""
+    now = now or dt.datetime.now(dt.UTC)
+    certs = {}
+    for path in (ca_path, cert_path):
+        try:
+            certs[path] = x509.load_pem_x509_certificate(path.read_bytes())
+        except (OSError, ValueError) as err:
+            raise ConfigError(f"certificate {path}: cannot read it as a PEM certificate ({err})") from err
+    fix = {ca_path: f"delete {ca_path.parent} (or ca.pem, ca.key, vehicle.pem, vehicle.key) to issue a new CA",
+           cert_path: f"delete {cert_path} and {cert_path.with_suffix('.key')} to re-issue it from the CA"}
+    for path, cert in certs.items():
+        if now > cert.not_valid_after_utc:
+            raise ConfigError(f"certificate {path}: expired on {cert.not_valid_after_utc:%Y-%m-%d %H:%M} UTC; "
+                              f"fix: {fix[path]}")
+        if now < cert.not_valid_before_utc:
+            raise ConfigError(f"certificate {path}: not valid before {cert.not_valid_before_utc:%Y-%m-%d %H:%M} "
+                              f"UTC (clock or certificate wrong); fix: {fix[path]}")
+    ca, cert = certs[ca_path], certs[cert_path]
+    try:
+        cert.verify_directly_issued_by(ca)
+    except (ValueError, TypeError, InvalidSignature) as err:
+        raise ConfigError(
+            f"certificate {cert_path}: not issued by the CA {ca_path} ({ca.subject.rfc4514_string()}): "
+            f"{err or 'bad signature'}; fix: {fix[cert_path]}") from err
 
 
 def _builder(subject: x509.Name, issuer: x509.Name, public_key: ec.EllipticCurvePublicKey) -> x509.CertificateBuilder:
