@@ -44,6 +44,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from hil.errors import LogError
+from station.viewer_privacy import viewer_environment
 
 __all__ = [
     "ReviewData",
@@ -496,13 +497,15 @@ def review(
     *,
     spawn: bool | None = None,
     env: Mapping[str, str] | None = None,
+    analytics: bool = False,
 ) -> ReviewResult:
     """Build the Rerun recording of ``log``.
 
     ``spawn=None``: spawn the viewer when there is a display ($DISPLAY or
     $WAYLAND_DISPLAY).  Without spawning, the recording goes to ``rrd``
     (default ``LOG.rrd`` next to the log); with spawning, to the viewer and,
-    if ``rrd`` is given, also to that file.
+    if ``rrd`` is given, also to that file.  The viewer sends Rerun no usage analytics unless
+    ``analytics`` (opt in; station/viewer_privacy.py).
     """
     import rerun as rr
 
@@ -523,10 +526,12 @@ def review(
         except OSError as err:
             raise LogError(f"{out}: cannot write the recording: {err.strerror}") from err
     if do_spawn and out is not None:
-        rec.spawn(connect=False)
+        with viewer_environment(analytics):
+            rec.spawn(connect=False)
         rec.set_sinks(rr.GrpcSink(), rr.FileSink(str(out)), default_blueprint=bp)
     elif do_spawn:
-        rec.spawn(default_blueprint=bp)
+        with viewer_environment(analytics):
+            rec.spawn(default_blueprint=bp)
     else:
         assert out is not None
         rec.save(str(out), default_blueprint=bp)

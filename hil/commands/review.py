@@ -1,4 +1,4 @@
-"""`snorkel-hil review LOG.mcap [--rrd OUT.rrd] [--no-spawn]`: a run log in Rerun (station.review)."""
+"""`snorkel-hil review LOG.mcap [--rrd OUT.rrd] [--no-spawn] [--rerun-analytics]`: a run log in Rerun (station.review)."""
 from __future__ import annotations
 
 import argparse
@@ -12,12 +12,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="write the recording to this .rrd (default without a viewer: LOG.rrd next to the log)")
     p.add_argument("--no-spawn", action="store_true",
                    help="never start the viewer, even where there is a display ($DISPLAY / $WAYLAND_DISPLAY)")
+    p.add_argument("--rerun-analytics", action="store_true",
+                   help="opt in: let the viewer send Rerun its usage analytics (default: off, "
+                        "station/viewer_privacy.py)")
 
 
 def run(args: argparse.Namespace) -> int:
     from station.review import review
 
-    res = review(args.log, args.rrd, spawn=False if args.no_spawn else None)
+    res = review(args.log, args.rrd, spawn=False if args.no_spawn else None, analytics=args.rerun_analytics)
     for note in res.notes:
         print(f"note: {note}", file=sys.stderr)
     where = []
