@@ -85,6 +85,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
         signal.signal(signal.SIGTERM, _term)
     try:
+        from hil.commands.common import reject_non_finite
+
+        reject_non_finite(sub, args)  # NaN / inf in any float option: usage error, nothing run
         return int(module.run(args) or EXIT_OK)
     except KeyboardInterrupt:
         return EXIT_OK if terminated else EXIT_INTERRUPTED  # asked to stop (SIGTERM): a clean end

@@ -15,6 +15,8 @@ the same decisions for the same traffic.
 """
 from __future__ import annotations
 
+import math
+
 import random
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
@@ -68,7 +70,7 @@ def check_schedule(schedule: Iterable[tuple[float, str]]) -> list[tuple[float, s
     """The schedule sorted by time; every action one of SCHEDULE_ACTIONS and every time >= 0."""
     out = sorted(schedule)
     for t_s, action in out:
-        if action not in SCHEDULE_ACTIONS or not t_s >= 0:
+        if action not in SCHEDULE_ACTIONS or not (math.isfinite(t_s) and t_s >= 0):
             raise ConfigError(f"tether schedule: expected (t_s >= 0, {'|'.join(SCHEDULE_ACTIONS)}), "
                               f"but got ({t_s!r}, {action!r})")
     return out
@@ -83,8 +85,9 @@ def parse_schedule(text: str) -> list[tuple[float, str]]:
             t_s = float(t)
         except ValueError:
             t_s = -1.0
-        if not sep or t_s < 0 or action not in SCHEDULE_ACTIONS:
-            raise ConfigError(f"--schedule: expected T_S:cut|cut reset|restore, but got {item!r}")
+        if not sep or not (math.isfinite(t_s) and t_s >= 0) or action not in SCHEDULE_ACTIONS:
+            raise ConfigError(f"--schedule: expected T_S:cut|cut reset|restore with a finite T_S >= 0, "
+                              f"but got {item!r}")
         out.append((t_s, action))
     return out
 

@@ -23,18 +23,20 @@ import os
 import sys
 from pathlib import Path
 
+from hil.commands.common import rate_hz_arg, seed_arg
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--bus", choices=("auto", "vcan", "udp"), default="auto")
     p.add_argument("--transport", choices=("realtime", "lockstep"), default="realtime")
     p.add_argument("--scenario", default="paper-5.1-square", metavar="SCENARIO")
     p.add_argument("--controller", default=None)
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--seed", type=seed_arg, default=None)
     p.add_argument("--plant", default=None)
     p.add_argument("--headless", action="store_true")
     p.add_argument("--json", action="store_true")
     p.add_argument("--log", default=None, metavar="PATH", help="MCAP path (default logs/<UTC>-<scenario>.mcap)")
-    p.add_argument("--telemetry-hz", type=float, default=10.0)
+    p.add_argument("--telemetry-hz", type=rate_hz_arg, default=10.0)
     p.add_argument("--vehicle-id", default=None, help="link vehicle id (default: a unique bench-... id)")
     p.add_argument("--tether-listen", default=None, metavar="ENDPOINT",
                    help="the tether's listen endpoint, where stations and viewers connect (default: a free port; "

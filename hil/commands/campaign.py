@@ -9,13 +9,15 @@ import json
 import sys
 from pathlib import Path
 
+from hil.commands.common import workers_arg
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("file", metavar="FILE", help="campaign TOML: a name in configs/campaigns/ or a path")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="an existing Dask scheduler: tcp://127.0.0.1:PORT, or tls://HOST:PORT with the bench CA "
                         "(default: an embedded local cluster on 127.0.0.1)")
-    p.add_argument("--workers", type=int, default=None, metavar="N",
+    p.add_argument("--workers", type=workers_arg, default=None, metavar="N",
                    help="embedded cluster: worker processes (default: number of cores); 0 runs every case in this "
                         "process; with --scheduler: wait for N workers")
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default: logs/campaigns/<name>-<UTC>)")

@@ -13,6 +13,8 @@ import sys
 import time
 from typing import Any
 
+from hil.commands.common import integer, number, port_arg
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from drivers.bus import BUS_KINDS, default_bus_kind
@@ -20,13 +22,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bus", choices=BUS_KINDS, default=default_bus_kind(),
                         help="transport (default $SNORKEL_BUS or auto: vcan0 if present, else udp)")
     parser.add_argument("--channel", help="SocketCAN interface or udp multicast group (default vcan0 / can0 / DBC)")
-    parser.add_argument("--port", type=int, help="udp port of the run (default $SNORKEL_UDP_PORT)")
+    parser.add_argument("--port", type=port_arg, help="udp port of the run (default $SNORKEL_UDP_PORT)")
     parser.add_argument("--netns", metavar="NAME", help="run in the named network namespace NAME (ip netns)")
     parser.add_argument("--allow-lan", action="store_true",
                         help="open a udp bus outside a private namespace (frames may leave the machine)")
     parser.add_argument("--decode", action="store_true", help="decode frames with the DBC")
-    parser.add_argument("-n", "--count", type=int, default=0, metavar="COUNT", help="stop after COUNT frames")
-    parser.add_argument("--timeout", type=float, default=0.0, metavar="S",
+    parser.add_argument("-n", "--count", type=integer(0), default=0, metavar="COUNT", help="stop after COUNT frames")
+    parser.add_argument("--timeout", type=number(0.0, 1e6), default=0.0, metavar="S",
                         help="stop after S seconds without a frame (default: never)")
 
 

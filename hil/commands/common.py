@@ -2,7 +2,8 @@
 from __future__ import annotations
 
 import argparse
-from collections.abc import Iterator
+import math
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
@@ -18,6 +19,69 @@ def seed_arg(text: str) -> int:
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected an integer >= 0, but got {text!r}")
     return value
+
+
+def number(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
+           hi_open: bool = False) -> Callable[[str], float]:
+    """argparse type: a finite float within [lo, hi] (open ends where asked); NaN, +-inf and
+    out-of-range values are usage errors whose message argparse prefixes with the option."""
+    left, right = "(" if lo_open else "[", ")" if hi_open else "]"
+    low, high = "-inf" if lo is None else f"{lo:g}", "inf" if hi is None else f"{hi:g}"
+    want = f"a finite number in {left}{low}, {high}{right}"
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {want}, but got {text!r}") from None
+        if not math.isfinite(value) or (lo is not None and (value <= lo if lo_open else value < lo)) \
+                or (hi is not None and (value >= hi if hi_open else value > hi)):
+            raise argparse.ArgumentTypeError(f"expected {want}, but got {text!r}")
+        return value
+
+    parse.__name__ = "number"  # argparse names the type in "invalid number value" fallbacks
+    parse.bounds = (lo, hi, lo_open, hi_open)  # type: ignore[attr-defined]  # read by the property tests
+    return parse
+
+
+def integer(lo: int, hi: int | None = None) -> Callable[[str], int]:
+    """argparse type: an integer (a count, a port) within [lo, hi]."""
+    want = f"an integer in [{lo}, {'inf' if hi is None else hi}]"
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {want}, but got {text!r}") from None
+        if value < lo or (hi is not None and value > hi):
+            raise argparse.ArgumentTypeError(f"expected {want}, but got {text!r}")
+        return value
+
+    parse.__name__ = "integer"
+    parse.bounds = (lo, hi)  # type: ignore[attr-defined]
+    return parse
+
+
+#: A UDP/TCP port given on the command line (0 is "any free port" where a command allows it).
+port_arg = integer(1, 65535)
+#: Rates in Hz (telemetry, redraw): positive and at most 1 kHz.
+rate_hz_arg = number(0.0, 1000.0, lo_open=True)
+#: A control period in s, the range controllers.toml allows (control_period_s).
+control_period_arg = number(0.005, 1.0)
+#: Worker processes of an embedded Dask cluster (0: in this process).
+workers_arg = integer(0, 256)
+
+
+def reject_non_finite(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Safety net for any float option not typed with ``number``: NaN or +-inf is a usage error
+    naming the option, before the command runs (nothing applied)."""
+    for action in parser._actions:  # noqa: SLF001 - argparse has no public list of actions
+        value = getattr(args, action.dest, None)
+        values = value if isinstance(value, list) else [value]
+        for v in values:
+            if isinstance(v, float) and not math.isfinite(v):
+                name = "/".join(action.option_strings) or action.dest
+                raise UsageError(f"argument {name}: expected a finite number, but got {v!r}")
 
 
 @contextmanager

@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from hil.commands.common import port_arg
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from hil.commands.common import add_run_arguments
@@ -18,9 +20,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_run_arguments(p)
     p.add_argument("--bus", choices=("auto", "vcan", "udp", "socketcan"), default="auto")
     p.add_argument("--channel", default=None, help="vcan0 / can0, or the udp multicast group")
-    p.add_argument("--port", type=int, default=None, help="udp port unique to the run")
+    p.add_argument("--port", type=port_arg, default=None, help="udp port unique to the run")
     p.add_argument("--allow-lan", action="store_true", help="allow a udp bus outside a private namespace")
-    p.add_argument("--bench-port", type=int, required=True, metavar="PORT",
+    p.add_argument("--bench-port", type=port_arg, required=True, metavar="PORT",
                    help="the world's --bench-port (127.0.0.1 UDP, bench-only)")
     p.add_argument("--stats", default=None, metavar="JSON", help="write counters here at exit")
 

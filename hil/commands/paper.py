@@ -9,7 +9,7 @@ import argparse
 import json
 import time
 
-from hil.commands.common import command_line_names, seed_arg
+from hil.commands.common import command_line_names, seed_arg, workers_arg
 
 
 def seeds_arg(text: str) -> int:
@@ -31,7 +31,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plant", default=None, metavar="FILE", help="truth profile for all five (default: tank)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--plots", default=None, metavar="DIR", help="write one PNG per experiment (Figs. 6-16 style)")
-    p.add_argument("--workers", type=int, default=None,
+    p.add_argument("--workers", type=workers_arg, default=None,
                    help="embedded Dask cluster processes (default: number of cores); 0: in this process")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="an existing Dask scheduler (as `campaign`)")
 

@@ -6,19 +6,20 @@ import json
 import signal
 import sys
 
-from hil.commands.common import add_run_arguments
+from hil.commands.common import add_run_arguments, control_period_arg, number, port_arg, rate_hz_arg
 
 
 def add_process_arguments(p: argparse.ArgumentParser) -> None:
     add_run_arguments(p)
     p.add_argument("--bus", choices=("auto", "vcan", "udp", "socketcan"), default="auto")
     p.add_argument("--channel", default=None, help="vcan0 / can0, or the udp multicast group")
-    p.add_argument("--port", type=int, default=None, help="udp port unique to the run")
+    p.add_argument("--port", type=port_arg, default=None, help="udp port unique to the run")
     p.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep")
     p.add_argument("--record", default=None, metavar="NPZ", help="write this side's per-step record here")
     p.add_argument("--stats", default=None, metavar="JSON", help="write counters here at exit")
-    p.add_argument("--timeout", type=float, default=5.0, help="lockstep timeout (s)")
-    p.add_argument("--allow-lan", action="store_true", help="allow a udp bus outside a private namespace, and (vehicle) a --link-listen "
+    p.add_argument("--timeout", type=number(0.0, 3600.0, lo_open=True), default=5.0, help="lockstep timeout (s)")
+    p.add_argument("--allow-lan", action="store_true",
+                   help="allow a udp bus outside a private namespace, and (vehicle) a --link-listen "
                         "on a wildcard or non-loopback address (README 'Network exposure')")
     p.add_argument("--fault", action="append", default=[], metavar="AT:NODE:KIND[:VALUE[:DURATION]]",
                    help="world: inject a node fault (repeatable; added to the scenario's [[faults]])")
@@ -26,17 +27,17 @@ def add_process_arguments(p: argparse.ArgumentParser) -> None:
                    help="vehicle: write node states and safe action of every step here at exit")
     p.add_argument("--external-nodes", default="", metavar="NODE,...",
                    help="world: these sensor boards run as `snorkel-hil node NAME` (hil/transport/external_nodes.py)")
-    p.add_argument("--bench-port", type=int, default=None, metavar="PORT",
+    p.add_argument("--bench-port", type=port_arg, default=None, metavar="PORT",
                    help="world/node: 127.0.0.1 UDP port of the bench-only world<->node channel")
-    p.add_argument("--control-period", type=float, default=None, metavar="S",
+    p.add_argument("--control-period", type=control_period_arg, default=None, metavar="S",
                    help="override controllers.toml control_period_s (give both sides the same), e.g. 0.02")
     g = p.add_argument_group("Zenoh link (vehicle)")
     g.add_argument("--vehicle-id", default=None, help="publish telemetry under snorkel/<ID>/... (enables the link)")
     g.add_argument("--link-listen", default=None, metavar="ENDPOINT", help="e.g. tcp/127.0.0.1:7447")
     g.add_argument("--station", action="store_true",
                    help="a station takes part: start disarmed, failsafe on link loss (default: headless, armed)")
-    g.add_argument("--telemetry-hz", type=float, default=10.0)
-    g.add_argument("--failsafe-s", type=float, default=1.0)
+    g.add_argument("--telemetry-hz", type=rate_hz_arg, default=10.0)
+    g.add_argument("--failsafe-s", type=number(0.0, 60.0, lo_open=True), default=1.0)
     g.add_argument("--failsafe-action", choices=("hold_depth", "zero_thrust", "surface"), default="hold_depth")
     g.add_argument("--secrets", default=None, metavar="DIR",
                    help="bench secrets folder (drivers/link/security.py): vehicle: TLS + usrpwd + ACL on its "
@@ -46,7 +47,7 @@ def add_process_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--link-connect", default=None, metavar="ENDPOINT",
                    help="world: publish the truth on snorkel/<--vehicle-id>/truth to this bench-side endpoint "
                         "(the station recorder's; never the vehicle's)")
-    g.add_argument("--link-wait-s", type=float, default=0.0,
+    g.add_argument("--link-wait-s", type=number(0.0, 600.0), default=0.0,
                    help="world: wait up to this long for the truth's subscriber before the first step")
     g.add_argument("--can-log", default=None, metavar="MCAP",
                    help="vehicle: record every CAN frame sent and received (raw and decoded) to this MCAP")

@@ -1,4 +1,5 @@
-"""`snorkel-hil review LOG.mcap [--rrd OUT.rrd] [--no-spawn] [--rerun-analytics]`: a run log in Rerun (station.review)."""
+"""`snorkel-hil review LOG.mcap [--rrd OUT.rrd] [--no-spawn] [--rerun-analytics]`: a run log in Rerun
+(station.review)."""
 from __future__ import annotations
 
 import argparse

@@ -13,18 +13,20 @@ import argparse
 import signal
 import threading
 
+from hil.commands.common import control_period_arg, number, rate_hz_arg, seed_arg
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", nargs="?", default="sine-yaw-demo", metavar="SCENARIO")
     p.add_argument("--controller", default=None, help="'afsm' for all DOFs, or e.g. 'yaw=afsm' (others PI)")
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--seed", type=seed_arg, default=None)
     p.add_argument("--vehicle-id", required=True)
     p.add_argument("--link-listen", required=True, metavar="ENDPOINT", help="e.g. tcp/127.0.0.1:7447")
     p.add_argument("--station", action="store_true",
                    help="a station takes part: start disarmed, failsafe on link loss (default: armed)")
-    p.add_argument("--telemetry-hz", type=float, default=None, help="default: every control step")
-    p.add_argument("--control-period", type=float, default=None, metavar="S", help="e.g. 0.02")
-    p.add_argument("--rate", type=float, default=1.0, help="x real time (default 1)")
+    p.add_argument("--telemetry-hz", type=rate_hz_arg, default=None, help="default: every control step")
+    p.add_argument("--control-period", type=control_period_arg, default=None, metavar="S", help="e.g. 0.02")
+    p.add_argument("--rate", type=number(0.0, 1000.0, lo_open=True), default=1.0, help="x real time (default 1)")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import argparse
 
+from hil.commands.common import number
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--vehicle", default="bench", metavar="ID", help="vehicle id (the key chunk in snorkel/<id>/...)")
@@ -15,7 +17,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="endpoint to connect to: the tether's listen endpoint (tls/... with --secrets)")
     p.add_argument("--secrets", default=None, metavar="DIR", help="bench secrets folder: TLS + station password")
     p.add_argument("--log-dir", default="logs", help="folder for station recordings (key l)")
-    p.add_argument("--redraw-hz", type=float, default=12.0)
+    p.add_argument("--redraw-hz", type=number(0.0, 240.0, lo_open=True), default=12.0)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -17,7 +17,7 @@ from drivers.errors import ConfigError
 from drivers.link.impairment import Impairment, parse_schedule
 from drivers.link.tether import Tether
 from drivers.link.tether_control import ControlServer
-from hil.commands.common import command_line_names, seed_arg
+from hil.commands.common import command_line_names, integer, number, seed_arg
 
 
 def _schedule_arg(text: str) -> list[tuple[float, str]]:
@@ -30,14 +30,16 @@ def _schedule_arg(text: str) -> list[tuple[float, str]]:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--listen", required=True, help="locator the station connects to, e.g. tcp/127.0.0.1:7448")
     parser.add_argument("--forward", required=True, help="the vehicle's locator, e.g. tcp/127.0.0.1:7447")
-    parser.add_argument("--latency-ms", type=float, default=0.0)
-    parser.add_argument("--jitter-ms", type=float, default=0.0)
-    parser.add_argument("--bandwidth-kbit-s", type=float, default=None)
-    parser.add_argument("--loss", type=float, default=0.0,
+    parser.add_argument("--latency-ms", type=number(0.0, 60_000.0), default=0.0)
+    parser.add_argument("--jitter-ms", type=number(0.0, 60_000.0), default=0.0)
+    parser.add_argument("--bandwidth-kbit-s", type=number(1.0, 10_000_000.0), default=None)
+    parser.add_argument("--loss", type=number(0.0, 1.0), default=0.0,
                         help="UDP: datagram loss probability; TCP: probability that a chunk stalls for --stall-ms")
-    parser.add_argument("--stall-ms", type=float, default=200.0)
-    parser.add_argument("--reset-rate-hz", type=float, default=0.0, help="TCP: random connection resets per second")
-    parser.add_argument("--control", type=int, default=None, metavar="PORT", help="control socket on 127.0.0.1:PORT")
+    parser.add_argument("--stall-ms", type=number(0.0, 60_000.0), default=200.0)
+    parser.add_argument("--reset-rate-hz", type=number(0.0, 1000.0), default=0.0,
+                        help="TCP: random connection resets per second")
+    parser.add_argument("--control", type=integer(0, 65535), default=None, metavar="PORT",
+                        help="control socket on 127.0.0.1:PORT")
     parser.add_argument("--schedule", type=_schedule_arg, default=[],
                         help="comma list of T_S:ACTION (cut | cut reset | restore)")
     parser.add_argument("--allow-lan", action="store_true",
