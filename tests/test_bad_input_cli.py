@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -97,7 +98,8 @@ def test_a_value_inside_the_bounds_is_accepted(cmd, option, typ, never_run):
         good = str(typ.bounds[0])
     else:
         lo, hi, lo_open, _ = typ.bounds
-        good = repr((lo + (hi - lo) / 2) if lo is not None and hi is not None else (lo or 0.0) + (1.0 if lo_open else 0.0))
+        mid = (lo + (hi - lo) / 2) if lo is not None and hi is not None else (lo or 0.0) + (1.0 if lo_open else 0.0)
+        good = repr(mid)
     assert main([cmd, *REQUIRED.get(cmd, []), f"{option}={good}"]) == 0
     assert never_run == [cmd]
 

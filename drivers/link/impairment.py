@@ -16,7 +16,6 @@ the same decisions for the same traffic.
 from __future__ import annotations
 
 import math
-
 import random
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
