@@ -56,8 +56,12 @@ def _reference(dof: str, shape: str, amplitude: float, offset: float, freq: floa
     lim = LIMITS[(dof, kind)]
     if abs(amplitude) > lim:
         raise Rejected(f"{dof} {kind} amplitude {amplitude:g} outside +-{lim:g} (SI)")
-    if dof == "heave" and kind == "position" and not (0.25 <= offset - abs(amplitude) and offset + abs(amplitude) <= 1.75):
-        raise Rejected(f"depth reference {offset:g} +- {abs(amplitude):g} m leaves the tank's 0.25..1.75 m")
+    if dof == "heave" and kind == "position":
+        if not (0.25 <= offset - abs(amplitude) and offset + abs(amplitude) <= 1.75):
+            raise Rejected(f"depth reference offset {offset:g} +- amplitude {abs(amplitude):g} m leaves the "
+                           f"tank's 0.25..1.75 m")
+    elif abs(offset) + abs(amplitude) > lim:
+        raise Rejected(f"{dof} {kind} offset {offset:g} +- amplitude {abs(amplitude):g} outside +-{lim:g} (SI)")
     if not 0.0 <= freq <= 1.0:
         raise Rejected(f"frequency_hz {freq:g} outside 0..1")
     return ReferenceSpec(shape=shape, kind=kind, amplitude=amplitude, offset=offset, frequency_hz=freq)
@@ -109,7 +113,7 @@ def apply(v: VehicleSoftware, kind: str, fields: dict) -> str:
         if name not in GAINS:
             raise Rejected(f"unknown gain '{name}' (expected {', '.join(sorted(GAINS))})")
         if not (math.isfinite(value) and 0.0 < value < 1e4):
-            raise Rejected(f"gain {name}={value} outside (0, 1e4)")
+            raise Rejected(f"gain {name} value {value} outside (0, 1e4)")
         ctl = v.pilot.channels[dof].controllers[v.pilot.channels[dof].active]
         attr = {"Kp": "kp", "Ki": "ki", "lambda": "lam", "eta": "eta", "B": "B"}[name]
         if not hasattr(ctl, attr):

@@ -14,6 +14,7 @@ from dataclasses import asdict
 from typing import Any
 
 from drivers.errors import ConfigError, LinkError
+from drivers.link import addresses
 from drivers.link.tether import Tether
 
 
@@ -38,7 +39,8 @@ def apply_command(tether: Tether, line: str) -> dict[str, Any]:
 class ControlServer:
     """Line-based control socket for a running Tether: one JSON answer per line."""
 
-    def __init__(self, tether: Tether, host: str = "127.0.0.1", port: int = 0) -> None:
+    def __init__(self, tether: Tether, host: str = "127.0.0.1", port: int = 0, *, allow_lan: bool = False) -> None:
+        addresses.check_listen_host(host, f"tether control socket {host}:{port}", allow_lan)
         self.tether = tether
         self.host = host
         self.port = port

@@ -36,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--loss", type=number(0.0, 1.0), default=0.0,
                         help="UDP: datagram loss probability; TCP: probability that a chunk stalls for --stall-ms")
     parser.add_argument("--stall-ms", type=number(0.0, 60_000.0), default=200.0)
-    parser.add_argument("--reset-rate-hz", type=number(0.0, 1000.0), default=0.0,
+    parser.add_argument("--reset-rate-hz", type=number(0.0, 100.0), default=0.0,
                         help="TCP: random connection resets per second")
     parser.add_argument("--control", type=integer(0, 65535), default=None, metavar="PORT",
                         help="control socket on 127.0.0.1:PORT")
