@@ -84,3 +84,21 @@ def test_tether_command_with_a_wildcard_listen_exits_2_naming_allow_lan(capsys):
     assert main(["tether", "--listen", "tcp/0.0.0.0:7448", "--forward", "tcp/127.0.0.1:7447"]) == EXIT_USAGE
     err = capsys.readouterr().err
     assert "0.0.0.0" in err and "--allow-lan" in err and "Traceback" not in err
+
+
+def test_sil_with_a_lan_link_listen_exits_2_and_station_with_a_wildcard_connect_exits_2(capsys):
+    assert main(["sil", "--vehicle-id", "v", "--link-listen", "tcp/192.168.3.4:7447"]) == EXIT_USAGE
+    assert "192.168.3.4" in capsys.readouterr().err
+    assert main(["station", "--connect", "tcp/0.0.0.0:7448"]) == EXIT_USAGE
+    assert "wildcard" in capsys.readouterr().err
+
+
+def test_the_vehicle_link_refuses_a_wildcard_listen_unless_allow_lan():
+    from drivers.link.loopback import free_port, unique_vehicle_id
+    from hil.vehicle_link import VehicleLink
+
+    vid = unique_vehicle_id("lan")
+    with pytest.raises(ConfigError, match="--allow-lan"):
+        VehicleLink(vid, f"tcp/0.0.0.0:{free_port()}", True, 10.0, 0.1)
+    link = VehicleLink(vid, f"tcp/0.0.0.0:{free_port()}", True, 10.0, 0.1, allow_lan=True)
+    link.close()

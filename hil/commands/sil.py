@@ -35,9 +35,12 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.rate > 0:
         raise ConfigError(f"--rate: expected a number > 0, but got {args.rate}")
-    sil = SilVehicle(args.vehicle_id, args.link_listen, scenario=args.scenario, controllers=args.controller,
-                     seed=args.seed, station_mode=args.station, telemetry_hz=args.telemetry_hz,
-                     control_period_s=args.control_period)
+    from hil.commands.common import command_line_names
+
+    with command_line_names():  # scenario, controller or --link-listen refused (wildcard, LAN): usage
+        sil = SilVehicle(args.vehicle_id, args.link_listen, scenario=args.scenario, controllers=args.controller,
+                         seed=args.seed, station_mode=args.station, telemetry_hz=args.telemetry_hz,
+                         control_period_s=args.control_period)
     stop = threading.Event()
     for s in (signal.SIGTERM, signal.SIGINT):
         signal.signal(s, lambda *_: stop.set())

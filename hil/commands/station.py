@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-from hil.commands.common import number
+from hil.commands.common import command_line_names, number
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -29,6 +29,7 @@ def run(args: argparse.Namespace) -> int:
         from drivers.link.security import ensure_bench_secrets
 
         security = ensure_bench_secrets(args.secrets).for_role("station")
-    link = LinkConfig("station", args.vehicle, connect=(args.connect,), security=security)
+    with command_line_names():  # a malformed or wildcard --connect, a bad --vehicle id: usage
+        link = LinkConfig("station", args.vehicle, connect=(args.connect,), security=security)
     StationApp(args.vehicle, link=link, log_dir=args.log_dir, redraw_hz=args.redraw_hz).run()
     return 0
