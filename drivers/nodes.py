@@ -5,7 +5,8 @@ in-process, in lockstep and in real time. The sensor physics is injected as a ca
 drivers/ never imports the plant.
 
 Faults (per node, settable at run time): silence, stuck value, extra noise, bias step,
-delayed frames; thrusters also: dead or stuck propeller.
+delayed frames, corrupted frames (CAN error confinement, drivers/can_errors.py); thrusters also:
+dead or stuck propeller.
 """
 from __future__ import annotations
 
@@ -13,6 +14,8 @@ import math
 from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+
+from drivers.can_errors import CanController
 
 NMT_OPERATIONAL = 5
 NMT_PRE_OPERATIONAL = 127
@@ -22,7 +25,7 @@ FAULT_DEAD = 1
 FAULT_STUCK = 2
 FAULT_TIMEOUT = 4
 
-FAULT_KINDS = ("silence", "stuck", "noise", "bias", "delay", "prop_dead", "prop_stuck", "clear")
+FAULT_KINDS = ("silence", "stuck", "noise", "bias", "delay", "prop_dead", "prop_stuck", "corrupt", "clear")
 #: One line per fault kind (the operator's fault dialog shows them); ``value`` as the kind reads it.
 FAULT_MEANINGS = {
     "silence": "the node sends nothing, heartbeat included (-> stale, then lost)",
@@ -32,6 +35,8 @@ FAULT_MEANINGS = {
     "delay": "every frame delayed by value seconds",
     "prop_dead": "thruster nodes: the propeller stops (fault bit DEAD)",
     "prop_stuck": "thruster nodes: the propeller keeps its speed (fault bit STUCK)",
+    "corrupt": "a fraction value (0 < value <= 1; 0 = all) of the node's frames fail on the wire: "
+               "transmit errors -> error-passive, bus-off (drivers/can_errors.py)",
     "clear": "every fault of the node ends",
 }
 
@@ -47,10 +52,11 @@ class NodeFaults:
     delay_s: float = 0.0
     prop_dead: bool = False
     prop_stuck: bool = False
+    corrupt: float = 0.0           # fraction of transmission attempts that fail (drivers/can_errors.py)
 
     def any(self) -> bool:
         return any((self.silence, self.stuck, self.extra_noise_std, self.bias, self.delay_s,
-                    self.prop_dead, self.prop_stuck))
+                    self.prop_dead, self.prop_stuck, self.corrupt))
 
     def apply(self, kind: str, value: float = 0.0) -> None:
         """Set one fault; raises ValueError naming the kind when it is unknown."""
@@ -70,6 +76,10 @@ class NodeFaults:
             self.prop_dead = True
         elif kind == "prop_stuck":
             self.prop_stuck = True
+        elif kind == "corrupt":
+            if not (math.isfinite(value) and 0.0 <= value <= 1.0):
+                raise ValueError(f"fault kind 'corrupt' needs value in 0..1 (0: every frame), got {value}")
+            self.corrupt = float(value) or 1.0
         else:
             raise ValueError(f"unknown fault kind '{kind}' (expected one of {', '.join(FAULT_KINDS)})")
 
@@ -87,6 +97,16 @@ class EmulatedNode:
     _next_heartbeat_s: float = 0.0
     _delayed: deque = field(default_factory=deque)
     _last: dict[str, Frame] = field(default_factory=dict)
+    #: fault confinement (drivers/can_errors.py); None: frames go out as shaped (no error model)
+    can: CanController | None = None
+    _step: int = 0
+
+    def _wire(self, t_s: float, frames: list[Frame]) -> list[Frame]:
+        """What of ``frames`` reaches the bus through the node's CAN controller (EMCY frames added)."""
+        if self.can is None:
+            return frames
+        bits = self.fault_bits() if isinstance(self, ThrusterNode) else 0
+        return self.can.transmit(t_s, frames, self.faults.corrupt, self._step, bits)
 
     def _shape(self, t_s: float, frames: list[Frame]) -> list[Frame]:
         """Apply stuck/noise/bias/delay/silence to this node's data frames at time t_s."""
@@ -111,13 +131,13 @@ class EmulatedNode:
             out.append(self._delayed.popleft()[1])
         if f.silence:
             return []
-        return out
+        return self._wire(t_s, out)
 
     def heartbeat(self, t_s: float) -> list[Frame]:
         if self.faults.silence or t_s + 1e-9 < self._next_heartbeat_s:
             return []
         self._next_heartbeat_s = t_s + self.heartbeat_period_s
-        return [(self.heartbeat_message, {"state": float(self.nmt_state)})]
+        return self._wire(t_s, [(self.heartbeat_message, {"state": float(self.nmt_state)})])
 
 
 class SensorNode(EmulatedNode):
@@ -129,6 +149,7 @@ class SensorNode(EmulatedNode):
         self.read = read
 
     def sample(self, t_s: float, step: int) -> list[Frame]:
+        self._step = step
         frames = []
         for msg, sig in self.read().items():
             sig = dict(sig)
@@ -178,6 +199,7 @@ class ThrusterNode(EmulatedNode):
                 | (FAULT_TIMEOUT if self.timed_out else 0))
 
     def status(self, t_s: float, step: int, omega_rad_s: float, omega_cmd_rad_s: float, thrust_N: float) -> list[Frame]:
+        self._step = step
         sig = {"prop_speed_rad_s": omega_rad_s, "prop_speed_setpoint_rad_s": omega_cmd_rad_s,
                "current_A": self._current(thrust_N), "fault_bits": float(self.fault_bits()),
                "step": float(step & 0xFFFF)}

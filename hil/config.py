@@ -324,6 +324,9 @@ class FaultSpec(Frozen):
             raise ValueError("fault kind 'clear' takes no duration_s")
         if self.kind in ("noise", "delay") and self.value <= 0:
             raise ValueError(f"fault kind '{self.kind}' needs value > 0, got {self.value}")
+        if self.kind == "corrupt" and not 0.0 <= self.value <= 1.0:
+            raise ValueError(f"fault kind 'corrupt' needs value in 0..1 (the fraction of frames that fail; "
+                             f"0: every frame), got {self.value}")
         return self
 
 
@@ -374,6 +377,14 @@ class Scenario(Frozen):
         if dof == "heave":
             return ReferenceSpec(shape="constant", kind="position", amplitude=0.0, offset=self.initial_depth_m)
         return ReferenceSpec(shape="constant", kind="velocity", amplitude=0.0, offset=0.0)
+
+
+class CanErrorRule(Frozen):
+    """configs/can_errors.toml: when reported bus-offs make a node fault, and when it ends."""
+
+    bus_off_count: Annotated[int, Field(ge=1, le=1000)]
+    bus_off_window_s: Annotated[float, Field(gt=0, le=3600, allow_inf_nan=False)]
+    quiet_s: Annotated[float, Field(gt=0, le=3600, allow_inf_nan=False)]
 
 
 # ---------------------------------------------------------------- loading
@@ -434,6 +445,10 @@ def load_sensors(path: Path | None = None) -> SensorsConfig:
 
 def load_controllers(path: Path | None = None) -> ControllersConfig:
     return load_model(path or CONFIG_DIR / "controllers.toml", ControllersConfig)
+
+
+def load_can_errors(path: Path | None = None) -> CanErrorRule:
+    return load_model(path or CONFIG_DIR / "can_errors.toml", CanErrorRule)
 
 
 def load_plant(name_or_path: str = "tank") -> TruthProfile:

@@ -79,7 +79,8 @@ class Bench:
     def make_vehicle(self, inputs: VehicleInputs, codec: CanCodec) -> VehicleSoftware:
         periods = {n: codec.heartbeat_period_s(n) for n in codec.node_names()}
         ids = {n: codec.node_id(n) for n in codec.node_names()}
-        return VehicleSoftware(inputs, self.make_autopilot(inputs), periods, node_ids=ids)
+        return VehicleSoftware(inputs, self.make_autopilot(inputs), periods, node_ids=ids,
+                               can_errors=C.load_can_errors())
 
     def make_record(self) -> RunRecord:
         return RunRecord(self.scenario, self.thrusters.thrust_max_N, {d: r.kind for d, r in self.references().items()})

@@ -50,7 +50,8 @@ def vehicle_messages(vehicle: Any, out: Any, k: int, n_steps: int, sim_time_s: f
         last = v.inputs.last_heartbeat_s.get(n)
         # never heard: the age since the vehicle started (it only grows), not a negative marker
         age = now - last if last is not None else now
-        nh.nodes.add(name=n, node_id=v.node_ids.get(n, 0), state=state_name, heartbeat_age_s=max(0.0, age))
+        nh.nodes.add(name=n, node_id=v.node_ids.get(n, 0), state=state_name, heartbeat_age_s=max(0.0, age),
+                     can_state=(out.can_states or {}).get(n, "error_active"), bus_offs=v.can.bus_offs(n))
     mode = T.Mode(stamp_ns=stamp, sim_time_s=sim_time_s, mode=v.mode, reason=v.mode_reason, scenario=scenario,
                   scenario_progress=min(1.0, (k + 1) / n_steps), failsafe_action=v.failsafe_action)
     return [("control", ctl), ("state", state), ("thrusters", th), ("nodes", nh), ("mode", mode)]

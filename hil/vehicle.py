@@ -9,6 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from hil.autopilot import Autopilot, ControlStep
+from hil.can_error_rule import BUS_OFF_FAULT, CanErrorMonitor
+from hil.config import CanErrorRule
 from hil.health import SENSOR_NODES, THRUSTER_NODES, HealthConfig, SafeState, node_state, safe_action
 from hil.vehicle_inputs import VehicleInputs
 
@@ -19,6 +21,7 @@ class VehicleOutput:
     setpoints_N: tuple[float, float, float, float]
     safe: SafeState
     node_states: dict[str, str]
+    can_states: dict[str, str] | None = None   # node -> error_active | error_passive | bus_off | bus_off_fault
 
 
 MODES = ("disarmed", "armed", "failsafe")
@@ -32,7 +35,7 @@ class VehicleSoftware:
 
     def __init__(self, inputs: VehicleInputs, pilot: Autopilot, periods_s: dict[str, float],
                  health: HealthConfig = HealthConfig(), mode: str = "armed", failsafe_action: str = "hold_depth",
-                 node_ids: dict[str, int] | None = None):
+                 node_ids: dict[str, int] | None = None, can_errors: CanErrorRule | None = None):
         if failsafe_action not in FAILSAFE_ACTIONS:
             raise ValueError(f"failsafe_action must be one of {FAILSAFE_ACTIONS}, got {failsafe_action!r}")
         self.inputs = inputs
@@ -51,6 +54,12 @@ class VehicleSoftware:
         self.data_faults: dict[str, str] = {}     # sensor node -> "stuck ..." / "delayed ..." (docs/can.md)
         self._delayed: dict[str, str] = {}
         self._seen: dict[str, int] = {}
+        if can_errors is None:  # the packaged rule (configs/can_errors.toml)
+            from hil.config import load_can_errors
+
+            can_errors = load_can_errors()
+        self.can = CanErrorMonitor(can_errors)
+        self.can_states: dict[str, str] = {}
 
     def set_mode(self, mode: str, reason: str) -> None:
         if mode not in MODES:
@@ -87,13 +96,21 @@ class VehicleSoftware:
     def node_states(self, now_s: float, step_k: int | None = None) -> dict[str, str]:
         inp = self.inputs
         self.data_faults = self._check_data(step_k)
+        for node, code, t in inp.emcy:
+            self.can.report(node, code, t)
+        inp.emcy.clear()
+        self.can_states = {n: self.can.state(n, now_s) for n in (*SENSOR_NODES, *THRUSTER_NODES)}
+        for n in SENSOR_NODES:  # repeated bus-off: a node fault, the sensor's safe action (as lost)
+            if self.can_states[n] == BUS_OFF_FAULT and n not in self.data_faults:
+                self.data_faults[n] = self.can.reason(n)
         out = {}
         for n in (*SENSOR_NODES, *THRUSTER_NODES):
             last = max((x for x in (inp.last_data_s.get(n), inp.last_heartbeat_s.get(n)) if x is not None),
                        default=None)
             faulted = n in self.data_faults
             if n.startswith("thruster_"):
-                faulted = bool(inp.thrusters[THRUSTER_NODES.index(n)].fault_bits & 0b1011)
+                faulted = bool(inp.thrusters[THRUSTER_NODES.index(n)].fault_bits & 0b1011) \
+                    or self.can_states[n] == BUS_OFF_FAULT
             out[n] = node_state(now_s, last, self.periods.get(n, 0.1), faulted, self.health)
         return out
 
@@ -129,7 +146,7 @@ class VehicleSoftware:
             else:
                 sp = (0.0, 0.0, sp[2], sp[3])
         cs.setpoints_N = sp
-        return VehicleOutput(cs, sp, self.safe, states)
+        return VehicleOutput(cs, sp, self.safe, states, dict(self.can_states))
 
     def _hold_references(self, cs) -> None:
         """Disarmed: every reference generator restarts from the measured position, at rest."""

@@ -30,6 +30,7 @@ class VehicleInputs:
     data_frames: dict[str, int] = field(default_factory=dict)   # sensor node -> data frames accepted
     same_run: dict[str, int] = field(default_factory=dict)      # sensor node -> consecutive identical frames
     data_step: dict[str, int] = field(default_factory=dict)     # sensor node -> step stamp of its newest frame
+    emcy: list[tuple[str, int, float]] = field(default_factory=list)  # (node, error code, t_s), not yet judged
     _last_values: dict[str, tuple] = field(default_factory=dict)
     _last_step: dict[str, int] = field(default_factory=dict)
 
@@ -64,6 +65,9 @@ class VehicleInputs:
             th.current_A = sig["current_A"]
             th.fault_bits = int(sig["fault_bits"])
             self.last_data_s[f"thruster_{name[len('THR_STATUS_'):].lower()}"] = t_s
+            return
+        elif name.startswith("EMCY_"):   # CAN error state reports (hil/can_error_rule.py reads them)
+            self.emcy.append((name[len("EMCY_"):].lower(), int(sig["error_code"]), t_s))
             return
         elif name.startswith("HEARTBEAT_"):
             node = name[len("HEARTBEAT_"):].lower()

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drivers.can_codec import CanCodec
+from drivers.can_errors import controller_for
 from drivers.nodes import Frame, SensorNode, ThrusterNode
 from hil import plant as P
 from hil.config import Scenario, SensorsConfig, ThrustersConfig, TruthProfile, VehicleConfig
@@ -87,6 +88,8 @@ class World:
         self.omega_cmd = (0.0, 0.0, 0.0, 0.0)
         self.thrust_N = (0.0, 0.0, 0.0, 0.0)
         self.nodes = {**self.sensor_nodes, **{n.name: n for n in self.thruster_nodes}}
+        for node in self.nodes.values():  # CAN fault confinement per board (drivers/can_errors.py)
+            node.can = controller_for(node.name, codec)
         self.faults = FaultSchedule(scenario.faults)
         self.external: frozenset[str] = frozenset()         # sensor nodes run by `snorkel-hil node NAME`
         self.external_events: dict[str, list] = {}

@@ -113,18 +113,22 @@ class Thrusters(_message.Message):
     def __init__(self, stamp_ns: _Optional[int] = ..., sim_time_s: _Optional[float] = ..., thrusters: _Optional[_Iterable[_Union[Thruster, _Mapping]]] = ...) -> None: ...
 
 class Node(_message.Message):
-    __slots__ = ("name", "node_id", "state", "heartbeat_age_s", "bad_frames")
+    __slots__ = ("name", "node_id", "state", "heartbeat_age_s", "bad_frames", "can_state", "bus_offs")
     NAME_FIELD_NUMBER: _ClassVar[int]
     NODE_ID_FIELD_NUMBER: _ClassVar[int]
     STATE_FIELD_NUMBER: _ClassVar[int]
     HEARTBEAT_AGE_S_FIELD_NUMBER: _ClassVar[int]
     BAD_FRAMES_FIELD_NUMBER: _ClassVar[int]
+    CAN_STATE_FIELD_NUMBER: _ClassVar[int]
+    BUS_OFFS_FIELD_NUMBER: _ClassVar[int]
     name: str
     node_id: int
     state: str
     heartbeat_age_s: float
     bad_frames: int
-    def __init__(self, name: _Optional[str] = ..., node_id: _Optional[int] = ..., state: _Optional[str] = ..., heartbeat_age_s: _Optional[float] = ..., bad_frames: _Optional[int] = ...) -> None: ...
+    can_state: str
+    bus_offs: int
+    def __init__(self, name: _Optional[str] = ..., node_id: _Optional[int] = ..., state: _Optional[str] = ..., heartbeat_age_s: _Optional[float] = ..., bad_frames: _Optional[int] = ..., can_state: _Optional[str] = ..., bus_offs: _Optional[int] = ...) -> None: ...
 
 class NodeHealth(_message.Message):
     __slots__ = ("stamp_ns", "sim_time_s", "nodes")
