@@ -128,6 +128,10 @@ class NodeRow:
     state: str
     heartbeat_age_s: float
     bad_frames: int
+    #: CAN error state the vehicle judged from the node's EMCY frames (telemetry Node.can_state;
+    #: error_active | error_passive | bus_off | bus_off_fault; "" in logs from before it: active)
+    can_state: str = "error_active"
+    bus_offs: int = 0
 
 
 @dataclass(frozen=True)
@@ -377,7 +381,8 @@ class VehicleModel:
     def node_rows(self) -> tuple[NodeRow, ...]:
         if self.nodes is None:
             return ()
-        return tuple(NodeRow(n.name, n.node_id, n.state, n.heartbeat_age_s, n.bad_frames) for n in self.nodes.nodes)
+        return tuple(NodeRow(n.name, n.node_id, n.state, n.heartbeat_age_s, n.bad_frames,
+                             n.can_state or "error_active", n.bus_offs) for n in self.nodes.nodes)
 
     def control_stamp_ns(self) -> int:
         """Vehicle stamp of the control sample on screen (0 if none): the perf suite's telemetry age."""

@@ -105,7 +105,7 @@ def run_side(args, side: str) -> int:
 
     def on_step(k, out) -> None:
         health.append({"k": k, "t": out.step.t_s, "states": out.node_states, "horizontal": out.safe.horizontal,
-                       "vertical": out.safe.vertical, "reason": out.safe.reason,
+                       "vertical": out.safe.vertical, "reason": out.safe.reason, "can": out.can_states,
                        "setpoints_N": list(out.setpoints_N), "pos": out.step.positions,
                        "vel": out.step.velocities})
 
