@@ -262,3 +262,22 @@ def test_healthy_scenario_reports_every_node_error_active_throughout():
     assert tr == []
     assert {n.can_state for msg in seen for n in msg.nodes} == {"error_active"}
     assert all(math.isfinite(o.setpoints_N[0]) for o in outs)
+
+
+# ---------------------------------------------------------------- over the bus (lockstep)
+@pytest.mark.timeout(180)
+def test_over_the_bus_in_lockstep_the_vehicle_sees_the_same_can_states_as_in_process(fault_can):
+    """The EMCY frames cross the real transport: `snorkel-hil world` + `snorkel-hil vehicle
+    --health-json` in lockstep give, step for step, the CAN states and node states of SIL."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from test_bus_faults import run_case
+
+    r = run_case("fault-can", timeout=150)
+    bus = [(round(h["t"], 6), h["can"]["gyro"], h["states"]["gyro"], h["horizontal"]) for h in r["health"]]
+    _seen, outs, _ = fault_can
+    sil = [(round(o.step.t_s, 6), o.can_states["gyro"], o.node_states["gyro"], o.safe.horizontal) for o in outs]
+    assert bus[:len(sil)] == sil
+    assert BUS_OFF_FAULT in {c for _, c, _, _ in bus}
