@@ -51,6 +51,22 @@ def has_footer(f: IO[bytes]) -> bool:
     return data[-MAGIC_SIZE:] == MCAP_MAGIC and data[0] == Opcode.FOOTER
 
 
+def _corrupt_data_errors() -> tuple[type[BaseException], ...]:
+    """What reading a corrupted chunk or message can raise: mcap's own errors, struct and value
+    errors, the decompressors' (zstd; lz4 raises RuntimeError) and protobuf's DecodeError."""
+    import struct
+
+    import zstandard
+    from google.protobuf.message import DecodeError
+    from mcap.exceptions import McapError
+
+    return (McapError, struct.error, ValueError, zstandard.ZstdError, DecodeError, RuntimeError, EOFError)
+
+
+#: Exceptions that mean "the bytes are corrupt" while reading a log; readers turn them into LogError.
+CORRUPT_DATA_ERRORS = _corrupt_data_errors()
+
+
 class Decoders:
     """Protobuf decoders per schema, from the schemas stored in the file."""
 
@@ -69,7 +85,11 @@ class Decoders:
                 f"channel {channel.topic!r}: no protobuf schema (message encoding "
                 f"{channel.message_encoding!r}, schema {schema.name if schema else None!r})"
             )
-        return dec(data)
+        try:
+            return dec(data)
+        except CORRUPT_DATA_ERRORS as err:
+            raise LogError(f"channel {channel.topic!r}: a message does not decode as "
+                           f"{schema.name if schema else '?'} ({type(err).__name__}: {err})") from err
 
 
 def create_output(dst: str | os.PathLike[str], sources: Iterable[str | os.PathLike[str]]) -> IO[bytes]:

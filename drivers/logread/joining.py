@@ -4,16 +4,14 @@ from __future__ import annotations
 
 import heapq
 import os
-import struct
 from collections.abc import Iterator
 
-from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.records import Message
 from mcap.writer import Writer as McapWriter
 
 from drivers.errors import LogError
-from drivers.logread.files import create_output, has_footer, open_log
+from drivers.logread.files import CORRUPT_DATA_ERRORS, create_output, has_footer, open_log
 from drivers.logread.read import info
 from drivers.logread.records import LogInfo
 
@@ -100,8 +98,9 @@ def merge(
                 cur_seen.add(seen_key)
                 w.add_message(cid, t, msg.data, msg.publish_time, msg.sequence)
             w.finish()
-    except (McapError, struct.error) as err:
-        raise LogError(f"merge of {a} and {b} failed: unreadable MCAP ({err})") from err
+    except CORRUPT_DATA_ERRORS as err:   # a corrupt chunk (CRC, decompression) in either log
+        raise LogError(f"merge of {a} and {b} failed: unreadable MCAP ({type(err).__name__}: {err}); "
+                       f"`snorkel-hil log recover` the damaged one first") from err
     finally:
         for f in files:
             f.close()

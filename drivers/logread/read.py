@@ -16,7 +16,7 @@ from mcap.records import Channel, Message, Metadata, Schema
 
 from drivers.errors import LogError
 from drivers.logread.damage import Scan
-from drivers.logread.files import Decoders, has_footer, open_log
+from drivers.logread.files import CORRUPT_DATA_ERRORS, Decoders, has_footer, open_log
 from drivers.logread.integrity import check
 from drivers.logread.records import ChannelInfo, LogInfo, LogMessage
 
@@ -45,8 +45,9 @@ def iter_messages(
                         msg.sequence,
                         decoders.decode(schema, channel, msg.data),
                     )
-            except (McapError, struct.error, ValueError) as err:
-                raise LogError(f"{path}: unreadable MCAP ({err}); try `snorkel-hil log check {path}`") from err
+            except CORRUPT_DATA_ERRORS as err:   # a corrupt chunk (CRC, decompression) or message
+                raise LogError(f"{path}: unreadable MCAP ({type(err).__name__}: {err}); "
+                               f"try `snorkel-hil log check {path}` and `snorkel-hil log recover {path}`") from err
             return
     if not damaged_ok:
         raise LogError(f"{path}: damaged log (no footer); run `snorkel-hil log recover {path}` first")
