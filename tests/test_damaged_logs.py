@@ -5,7 +5,6 @@ a correct partial result (exit 0; a recovered file passes `log check`) or a clea
 never a traceback, an internal error or a hang."""
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
