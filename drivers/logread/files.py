@@ -60,7 +60,9 @@ def _corrupt_data_errors() -> tuple[type[BaseException], ...]:
     from google.protobuf.message import DecodeError
     from mcap.exceptions import McapError
 
-    return (McapError, struct.error, ValueError, zstandard.ZstdError, DecodeError, RuntimeError, EOFError)
+    # KeyError / IndexError: a flipped channel or schema id that names no record
+    return (McapError, struct.error, ValueError, zstandard.ZstdError, DecodeError, RuntimeError, EOFError,
+            KeyError, IndexError)
 
 
 #: Exceptions that mean "the bytes are corrupt" while reading a log; readers turn them into LogError.
