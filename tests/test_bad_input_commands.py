@@ -9,6 +9,7 @@ import math
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from test_vehicle_link_commands import _view  # everything a command could change
 
 from drivers.can_codec import CanCodec
 from drivers.link.loopback import free_port, unique_vehicle_id
@@ -33,14 +34,6 @@ def rig():
         vehicle.step(k * bench.ctrl.control_period_s)
     yield link, vehicle
     link.close()
-
-
-def _view(v):
-    chans = {d: (ch.active, getattr(ch, "_pending_switch", None), ch.reference.spec,
-                 tuple(sorted((a, getattr(ctl, a)) for ctl in ch.controllers.values()
-                              for a in ("kp", "ki", "lam", "eta", "B") if hasattr(ctl, a))))
-             for d, ch in v.pilot.channels.items()}
-    return (v.mode, v.mode_reason, chans)
 
 
 def _rejected(rig, field, **kind):

@@ -21,45 +21,43 @@ def seed_arg(text: str) -> int:
     return value
 
 
-def number(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
-           hi_open: bool = False) -> Callable[[str], float]:
-    """argparse type: a finite float within [lo, hi] (open ends where asked); NaN, +-inf and
-    out-of-range values are usage errors whose message argparse prefixes with the option."""
-    left, right = "(" if lo_open else "[", ")" if hi_open else "]"
-    low, high = "-inf" if lo is None else f"{lo:g}", "inf" if hi is None else f"{hi:g}"
-    want = f"a finite number in {left}{low}, {high}{right}"
-
-    def parse(text: str) -> float:
+def _bounded(name: str, convert: Callable[[str], Any], within: Callable[[Any], bool], want: str,
+             bounds: tuple) -> Callable[[str], Any]:
+    """An argparse type: ``convert(text)`` that ``within`` accepts, else a usage error saying
+    what was wanted (argparse prefixes the option); ``bounds`` kept for the property tests."""
+    def parse(text: str) -> Any:
         try:
-            value = float(text)
+            value = convert(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {want}, but got {text!r}") from None
-        if not math.isfinite(value) or (lo is not None and (value <= lo if lo_open else value < lo)) \
-                or (hi is not None and (value >= hi if hi_open else value > hi)):
+            value = None
+        if value is None or not within(value):
             raise argparse.ArgumentTypeError(f"expected {want}, but got {text!r}")
         return value
 
-    parse.__name__ = "number"  # argparse names the type in "invalid number value" fallbacks
-    parse.bounds = (lo, hi, lo_open, hi_open)  # type: ignore[attr-defined]  # read by the property tests
+    parse.__name__ = name  # argparse names the type in "invalid <name> value" fallbacks
+    parse.bounds = bounds  # type: ignore[attr-defined]
     return parse
+
+
+def number(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
+           hi_open: bool = False) -> Callable[[str], float]:
+    """argparse type: a finite float within [lo, hi] (open ends where asked); NaN, +-inf and
+    out-of-range values are usage errors."""
+    left, right = "(" if lo_open else "[", ")" if hi_open else "]"
+    low, high = "-inf" if lo is None else f"{lo:g}", "inf" if hi is None else f"{hi:g}"
+
+    def within(v: float) -> bool:
+        return math.isfinite(v) and (lo is None or (v > lo if lo_open else v >= lo)) \
+            and (hi is None or (v < hi if hi_open else v <= hi))
+
+    return _bounded("number", float, within, f"a finite number in {left}{low}, {high}{right}",
+                    (lo, hi, lo_open, hi_open))
 
 
 def integer(lo: int, hi: int | None = None) -> Callable[[str], int]:
     """argparse type: an integer (a count, a port) within [lo, hi]."""
-    want = f"an integer in [{lo}, {'inf' if hi is None else hi}]"
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {want}, but got {text!r}") from None
-        if value < lo or (hi is not None and value > hi):
-            raise argparse.ArgumentTypeError(f"expected {want}, but got {text!r}")
-        return value
-
-    parse.__name__ = "integer"
-    parse.bounds = (lo, hi)  # type: ignore[attr-defined]
-    return parse
+    return _bounded("integer", int, lambda v: v >= lo and (hi is None or v <= hi),
+                    f"an integer in [{lo}, {'inf' if hi is None else hi}]", (lo, hi))
 
 
 #: A UDP/TCP port given on the command line (0 is "any free port" where a command allows it).
