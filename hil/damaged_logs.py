@@ -169,7 +169,7 @@ def campaign(log: Path, n_random: int = 50, n_flips: int = 50, seed: int = 1, ti
     boundary cut only (1: all of them)."""
     data = Path(log).read_bytes()
     rep = Report(str(log), len(data), len(record_boundaries(data)))
-    rep.per_reader = {r: Counter() for r in readers}  # type: ignore[misc]
+    counts: dict[str, Counter[str]] = {r: Counter() for r in readers}
     kinds: Counter[str] = Counter()
     with tempfile.TemporaryDirectory(prefix="damaged-logs-") as tmp:
         tmpd = Path(tmp)
@@ -192,13 +192,13 @@ def campaign(log: Path, n_random: int = 50, n_flips: int = 50, seed: int = 1, ti
                 o = run_reader(reader, f, intact, out, timeout_s)
                 rep.runs += 1
                 rep.slowest_s = max(rep.slowest_s, o.seconds)
-                rep.per_reader[reader][o.verdict if not o.verdict.startswith("FAIL") else "FAIL"] += 1
+                counts[reader][o.verdict if not o.verdict.startswith("FAIL") else "FAIL"] += 1
                 if o.verdict.startswith("FAIL"):
                     rep.failures.append({"reader": reader, "variant": name, "verdict": o.verdict})
                 for p in out.iterdir():
                     p.unlink()
     rep.variants = dict(kinds)
-    rep.per_reader = {r: dict(c) for r, c in rep.per_reader.items()}
+    rep.per_reader = {r: dict(c) for r, c in counts.items()}
     return rep
 
 

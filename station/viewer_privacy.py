@@ -35,7 +35,7 @@ def private_config_home(env: Mapping[str, str] | None = None) -> Path:
 def rerun_executable() -> str:
     """The `rerun` viewer binary of the installed rerun-sdk (rerun-cli's), else the one on PATH."""
     try:
-        import rerun_cli
+        import rerun_cli  # type: ignore[import-untyped]
 
         bundled = Path(rerun_cli.__file__).parent / "rerun"
         if bundled.is_file():
