@@ -1,4 +1,4 @@
-"""Typed, frozen configuration built once from the TOML files in configs/ (style.md #4).
+"""Typed, frozen configuration built once, at the edge, from the TOML files in configs/.
 
 Every loader validates on load; a bad file raises ConfigError naming the file, the key,
 what was expected and what was found. Nothing downstream re-reads TOML.
@@ -53,9 +53,26 @@ class NominalModel(Frozen):
     net_buoyancy_N: Finite = 0.0
 
 
+class Tank(Frozen):
+    """The test tank the vehicle runs in: a vertical cylinder (centre of its floor circle at x = y = 0,
+    depth 0 = the surface) and the depth references the operator may command in it."""
+    radius_m: Pos
+    depth_m: Pos
+    reference_depth_min_m: NonNeg
+    reference_depth_max_m: Pos
+
+    @model_validator(mode="after")
+    def _band_in_tank(self) -> Tank:
+        if not self.reference_depth_min_m < self.reference_depth_max_m <= self.depth_m:
+            raise ValueError(f"expected reference_depth_min_m < reference_depth_max_m <= depth_m, got "
+                             f"{self.reference_depth_min_m:g}, {self.reference_depth_max_m:g}, {self.depth_m:g}")
+        return self
+
+
 class VehicleConfig(Frozen):
     rigid_body: RigidBody
     nominal: NominalModel
+    tank: Tank
 
 
 # ---------------------------------------------------------------- truth profiles
@@ -263,6 +280,9 @@ class ReferenceSpec(Frozen):
     offset: Finite
     frequency_hz: NonNeg = 0.0
     start_s: NonNeg = 0.0
+    # "propulsion": position reference integrated from a velocity reference saturated to the
+    # thrusters' capability (Section 5.3's remedy, hil/reference.py); "none": Table 5's filter only
+    velocity_limit: Literal["none", "propulsion"] = "none"
 
 
 def parse_reference(dof: str, raw: dict[str, Any]) -> ReferenceSpec:
@@ -270,6 +290,7 @@ def parse_reference(dof: str, raw: dict[str, Any]) -> ReferenceSpec:
     shape = raw.pop("shape", None)
     freq = raw.pop("frequency_hz", 0.0)
     start = raw.pop("start_s", 0.0)
+    limit = raw.pop("velocity_limit", "none")
     amp_keys = [k for k in raw if k.startswith("amplitude_")]
     off_keys = [k for k in raw if k.startswith("offset_")]
     if len(amp_keys) != 1:
@@ -278,6 +299,10 @@ def parse_reference(dof: str, raw: dict[str, Any]) -> ReferenceSpec:
     if unit not in UNITS[dof]:
         raise ValueError(f"unit '{unit}' of {amp_keys[0]} is not one of {list(UNITS[dof])} for {dof}")
     kind, factor = UNITS[dof][unit]
+    if limit not in ("none", "propulsion"):
+        raise ValueError(f"velocity_limit must be 'none' or 'propulsion', got {limit!r}")
+    if limit != "none" and kind != "position":
+        raise ValueError(f"velocity_limit applies to position references, not to {amp_keys[0]}")
     off_key = f"offset_{unit}"
     if off_keys and off_keys != [off_key]:
         raise ValueError(f"offset key must be '{off_key}' to match {amp_keys[0]}, got {off_keys}")
@@ -285,7 +310,8 @@ def parse_reference(dof: str, raw: dict[str, Any]) -> ReferenceSpec:
     if extra:
         raise ValueError(f"unknown keys {sorted(extra)}")
     return ReferenceSpec(shape=shape, kind=kind, amplitude=float(raw[amp_keys[0]]) * factor,
-                         offset=float(raw.get(off_key, 0.0)) * factor, frequency_hz=freq, start_s=start)
+                         offset=float(raw.get(off_key, 0.0)) * factor, frequency_hz=freq, start_s=start,
+                         velocity_limit=limit)
 
 
 class Conditions(Frozen):

@@ -9,7 +9,7 @@ From one intact log it makes damaged copies:
 - **flips**: ``--flips`` copies with 1..8 random bytes flipped inside chunk records;
 
 and runs every log reader on each, in this process, through the real command line
-(``hil.cli.main``): ``log info``, ``log check``, ``log recover``, ``log merge`` (with the intact
+(``drivers.cli.main``): ``log info``, ``log check``, ``log recover``, ``log merge`` (with the intact
 log), ``log export-can``, ``log metrics`` and ``review --no-spawn``.  Each must end with exit 0
 (a correct partial result) or 1 (a clear error), with no traceback and no "internal error"
 on stderr, within ``--timeout-s`` (a hang).  Replay (issue 12) is not a reader yet: not run.
@@ -123,8 +123,8 @@ class Report:
 
 
 def run_reader(reader: str, log: Path, intact: Path, out: Path, timeout_s: float) -> Outcome:
-    """One reader on one file through ``hil.cli.main``; stdout/stderr captured; SIGALRM for hangs."""
-    from hil.cli import main
+    """One reader on one file through ``drivers.cli.main``; stdout/stderr captured; SIGALRM for hangs."""
+    from drivers.cli import main
 
     err, sink = io.StringIO(), io.StringIO()
 

@@ -14,6 +14,7 @@ from hil.config import ReferenceSpec
 from hil.controllers import DofOutput, make
 from hil.controllers.base import DofController
 from hil.controllers.context import ControllerContext
+from hil.nominal import nominal_dof
 from hil.reference import ReferenceGenerator, ReferencePoint
 
 
@@ -26,9 +27,9 @@ class DofChannel:
         self.angular = angular
         self.controllers: dict[str, DofController] = {}
         self.active = controller
-        self._get(controller)
+        self._ctrl = self._get(controller)          # the active law (self.controllers[self.active])
         self.reference = ReferenceGenerator(spec, ctx.cfg.reference_model[f"{dof}_time_constant_s"], self.dt,
-                                            initial_position)
+                                            initial_position, nominal_dof(ctx.nominal, dof))
         self.bump_offset_si = 0.0
         self._bump_decay = math.exp(-self.dt / ctx.cfg.bumpless_time_constant_s)
         self._pending_switch: str | None = None
@@ -57,7 +58,7 @@ class DofChannel:
                tau_max_si: float) -> tuple[float, DofOutput, ReferencePoint]:
         """Demand (N or N m, before allocation limits) at control instant t_s."""
         reference = self.reference
-        ref = reference.step(t_s)
+        ref = reference.step(t_s, tau_max_si)
         e = position - ref.x_d
         if self.angular and reference.is_position:      # position_from_heading
             e = wrap_angle(e)
@@ -66,15 +67,14 @@ class DofChannel:
         if pending is not None and pending != self.active:
             new = self.controllers[pending]
             new.on_activate()
-            self.active = pending
+            self.active, self._ctrl = pending, new
             out = new.step(e, de, ref.a_d, xi, tau_max_si, self.dt)
             self.bump_offset_si = self.last_tau_si - out.tau * new.si_per_unit
         else:
-            ctrl = self.controllers[self.active]
-            out = ctrl.step(e, de, ref.a_d, xi, tau_max_si, self.dt)
+            out = self._ctrl.step(e, de, ref.a_d, xi, tau_max_si, self.dt)
             self.bump_offset_si *= self._bump_decay
         self._pending_switch = None
-        tau_si = out.tau * self.controllers[self.active].si_per_unit + self.bump_offset_si
+        tau_si = out.tau * self._ctrl.si_per_unit + self.bump_offset_si
         self.last_tau_si = tau_si
         self.last_output = out
         self.last_ref = ref

@@ -18,9 +18,6 @@ from typing import NamedTuple
 from hil.angles import wrap_angle
 from hil.config import Conditions, ThrustersConfig, TruthProfile, VehicleConfig
 
-TANK_RADIUS_M = 0.9   # 1.8 m diameter test tank
-TANK_DEPTH_M = 2.0    # 2 m deep
-
 
 class PlantState(NamedTuple):
     """Body velocities, tank pose (psi unwrapped, rad) and propeller speeds (rad/s)."""
@@ -109,9 +106,9 @@ class PlantParams:
             coriolis_surge_kg=n.surge_coriolis_kg,
             coriolis_yaw_kg=n.yaw_coriolis_kg,
             skew=truth.skew_symmetric_coriolis,
-            centre_radius_max_m=TANK_RADIUS_M - half_len,
+            centre_radius_max_m=vehicle.tank.radius_m - half_len,   # configs/vehicle.toml [tank]
             depth_min_m=0.5 * rb.height_m,
-            depth_max_m=TANK_DEPTH_M - 0.5 * rb.height_m,
+            depth_max_m=vehicle.tank.depth_m - 0.5 * rb.height_m,
         )
 
 
@@ -215,7 +212,8 @@ def step(p: PlantParams, state: PlantState, omega_cmd: tuple[float, float, float
     d6 = dt / 6.0
     s1 = [si + d6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4) for si, a1, a2, a3, a4 in zip(s0, k1, k2, k3, k4)]
     contact = _bound(p, s1)
-    return PlantState(*s1, omega=om_end), contact
+    u, v, w, r, x, y, depth, psi = s1
+    return PlantState(u, v, w, r, x, y, depth, psi, om_end), contact
 
 
 def kinetic_energy_J(p: PlantParams, s: PlantState) -> float:

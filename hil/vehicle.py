@@ -25,6 +25,13 @@ class VehicleOutput:
 
 
 MODES = ("disarmed", "armed", "failsafe")
+
+
+def _latest(a: float | None, b: float | None) -> float | None:
+    """The later of two times, either of which may be missing (None)."""
+    if a is None:
+        return b
+    return a if b is None or a >= b else b
 FAILSAFE_ACTIONS = ("hold_depth", "zero_thrust", "surface")
 
 
@@ -104,14 +111,14 @@ class VehicleSoftware:
             if self.can_states[n] == BUS_OFF_FAULT and n not in self.data_faults:
                 self.data_faults[n] = self.can.reason(n)
         out = {}
-        for n in (*SENSOR_NODES, *THRUSTER_NODES):
-            last = max((x for x in (inp.last_data_s.get(n), inp.last_heartbeat_s.get(n)) if x is not None),
-                       default=None)
-            faulted = n in self.data_faults
-            if n.startswith("thruster_"):
-                faulted = bool(inp.thrusters[THRUSTER_NODES.index(n)].fault_bits & 0b1011) \
-                    or self.can_states[n] == BUS_OFF_FAULT
-            out[n] = node_state(now_s, last, self.periods.get(n, 0.1), faulted, self.health)
+        data, beat = inp.last_data_s, inp.last_heartbeat_s
+        periods, faults, health = self.periods, self.data_faults, self.health
+        for n in SENSOR_NODES:
+            out[n] = node_state(now_s, _latest(data.get(n), beat.get(n)), periods.get(n, 0.1), n in faults, health)
+        for i, n in enumerate(THRUSTER_NODES):
+            out[n] = node_state(now_s, _latest(data.get(n), beat.get(n)), periods.get(n, 0.1),
+                                bool(inp.thrusters[i].fault_bits & 0b1011) or self.can_states[n] == BUS_OFF_FAULT,
+                                health)
         return out
 
     def step(self, t_s: float, health_now_s: float | None = None) -> VehicleOutput:

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hil.cli import COMMANDS, EXIT_USAGE, main
+from drivers.cli import EXIT_USAGE, commands, main
 from hil.commands.common import seed_arg
 
 # the required arguments of each command (valid), so only the option under test is wrong
@@ -18,13 +18,19 @@ REQUIRED = {
     "run": ["paper-5.1-square"], "world": ["paper-5.1-square"], "vehicle": ["paper-5.1-square"],
     "node": ["gyro", "paper-5.1-square", "--bench-port", "9"], "campaign": ["x.toml"],
     "tether": ["--listen", "tcp/127.0.0.1:7448", "--forward", "tcp/127.0.0.1:7447"],
-    "log": ["info", "x.mcap"], "review": ["x.mcap"], "sil": ["--vehicle-id", "v", "--link-listen", "tcp/127.0.0.1:1"],
+    "log": ["info", "x.mcap"], "review": ["x.mcap"],
+    "record": ["--vehicle", "v", "--connect", "tcp/127.0.0.1:1", "--out", "x.mcap"],
+    "sil": ["--vehicle-id", "v", "--link-listen", "tcp/127.0.0.1:1"],
 }
+
+
+#: subcommand -> its module (the snorkel_hil.commands entry points: hil's and station's)
+COMMANDS = {name: ep.value.partition(":")[0] for name, ep in commands().items()}
 
 
 def _parser(cmd: str) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser()
-    importlib.import_module(COMMANDS[cmd][0]).add_arguments(p)
+    importlib.import_module(COMMANDS[cmd]).add_arguments(p)
     return p
 
 
@@ -44,7 +50,7 @@ def test_every_numeric_option_has_a_bounded_type():
     # a bare type=float accepts 'nan' and 'inf'; a bare type=int accepts any negative count
     bare = [f"{c} {o}" for c, o, t in OPTIONS if t in (int, float)]
     assert not bare, f"options without bounds: {bare}"
-    assert len(OPTIONS) >= 30
+    assert len(OPTIONS) >= 40
 
 
 def _bad_values(typ) -> st.SearchStrategy[str]:
@@ -73,7 +79,7 @@ def _bad_values(typ) -> st.SearchStrategy[str]:
 def never_run(monkeypatch):
     monkeypatch.setenv("SNORKEL_NETNS", "1")  # no re-exec into a namespace: parsing is under test
     ran = []
-    for cmd, (mod, _) in COMMANDS.items():
+    for cmd, mod in COMMANDS.items():
         monkeypatch.setattr(importlib.import_module(mod), "run", lambda args, cmd=cmd: ran.append(cmd) or 0)
     return ran
 
@@ -115,7 +121,7 @@ def test_a_non_finite_or_negative_schedule_time_is_a_usage_error(argv, never_run
 
 
 def test_the_catch_all_rejects_a_non_finite_float_of_an_untyped_option(monkeypatch, capsys, never_run):
-    mod = importlib.import_module(COMMANDS["perf"][0])
+    mod = importlib.import_module(COMMANDS["perf"])
     orig = mod.add_arguments
 
     def add(p):

@@ -19,8 +19,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_bus_rig import (ENV, ROOT, TRANSPORT, Pair, needs_bus, rig, rig_main, say_transport, short_scenario,  # noqa: E402
-                          snorkel)
+from test_bus_rig import ENV, ROOT, TRANSPORT, Pair, needs_bus, rig, rig_main, say_transport, short_scenario, snorkel  # noqa: E402
 
 from drivers.bus import free_udp_port  # noqa: E402
 from hil.runner import run_scenario  # noqa: E402
@@ -93,15 +92,17 @@ def test_external_nodes_lockstep_parity(name, nodes, record_property):
 @pytest.mark.hil
 @needs_bus
 def test_killed_node_is_lost_in_realtime(record_property):
-    say_transport(record_property, "kill -9 `snorkel-hil node gyro` at 5 s, realtime")
-    r = rig(__file__, "kill_node", {"clock": "realtime", "duration_s": 10.0, "kill_after_s": 5.0}, timeout=90)
+    say_transport(record_property, "kill -9 `snorkel-hil node gyro` at 7 s, realtime")
+    # 7 s: start-up (three processes, numba's kernels loaded by world and vehicle) may take up to
+    # 4.5 s on a loaded machine and the board must still be heard for 2.5 s of scenario time
+    r = rig(__file__, "kill_node", {"clock": "realtime", "duration_s": 12.0, "kill_after_s": 7.0}, timeout=90)
     assert r["alive_before"] and r["node_rc"] == -signal.SIGKILL
     i = r["cmdline"].index("node")          # ps shows `snorkel-hil node gyro ...`
-    assert r["cmdline"][i + 1] == "gyro" and r["cmdline"][i - 1].endswith(("snorkel-hil", "hil.cli")), r["cmdline"]
+    assert r["cmdline"][i + 1] == "gyro" and r["cmdline"][i - 1].endswith(("snorkel-hil", "drivers.cli")), r["cmdline"]
     assert r["rc"] == {"vehicle": 0, "world": 0}, r["stderr"]
     h = r["health"]
-    assert len(h) == 100
-    # the kill comes 5 s after start-up began, i.e. at ~4 s of scenario time (the processes start first)
+    assert len(h) == 120
+    # the kill comes 7 s after start-up began, i.e. at 2.5-5.5 s of scenario time (the processes start first)
     ok_before = [x for x in h if x["t"] < 2.5]
     assert ok_before and all(x["states"]["gyro"] == "ok" for x in ok_before), "the external board was heard"
     lost = [x["t"] for x in h if x["states"]["gyro"] == "lost"]
@@ -120,7 +121,8 @@ def test_killed_node_is_lost_in_realtime(record_property):
 @needs_bus
 def test_killed_node_fails_a_lockstep_run(record_property):
     say_transport(record_property, "kill -9 `snorkel-hil node gyro` mid lockstep run")
-    r = rig(__file__, "kill_node", {"clock": "lockstep", "duration_s": 3000.0, "kill_after_s": 4.0, "timeout_s": 5.0},
+    # 6 s: past the start-up even on a loaded machine (numba's kernels load in world and vehicle first)
+    r = rig(__file__, "kill_node", {"clock": "lockstep", "duration_s": 3000.0, "kill_after_s": 6.0, "timeout_s": 5.0},
             timeout=90)
     assert r["rc"] == {"vehicle": 0, "world": 1} and r["node_rc"] == -signal.SIGKILL, r  # 1: runtime error
     assert "no DONE from external node(s) gyro" in r["stderr"]["world"], r["stderr"]["world"]

@@ -20,7 +20,7 @@ pytestmark = pytest.mark.timeout(240)
 @pytest.fixture(scope="module")
 def real_log(tmp_path_factory) -> Path:
     log = tmp_path_factory.mktemp("damaged") / "fault-can.mcap"
-    p = subprocess.run([sys.executable, "-m", "hil.cli", "bench", "--headless", "--transport", "lockstep",
+    p = subprocess.run([sys.executable, "-m", "drivers.cli", "bench", "--headless", "--transport", "lockstep",
                         "--scenario", "fault-can", "--insecure", "--log", str(log)],
                        capture_output=True, text=True, cwd=ROOT, timeout=180)
     assert p.returncode == 0, p.stderr[-3000:]

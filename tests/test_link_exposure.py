@@ -7,10 +7,10 @@ import socket
 
 import pytest
 
+from drivers.cli import EXIT_USAGE, main
 from drivers.errors import ConfigError
 from drivers.link.config import LinkConfig, build_config
 from drivers.link.tether import Tether
-from hil.cli import EXIT_USAGE, main
 
 LAN_HOSTS = ["0.0.0.0", "[::]", "192.168.1.20", "10.77.0.1", "[fe80::1]", "example.org"]
 

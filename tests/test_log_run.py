@@ -104,7 +104,8 @@ def metrics_equal_run_json(log: Path, result: dict) -> None:
     assert p.returncode == 0, p.stderr
     assert "warning" not in p.stderr, p.stderr                                # nothing approximated or assumed
     recomputed = json.loads(p.stdout)
-    extra = {k: v for k, v in result.items() if k in ("processes", "log", "recorded")}
+    # phases: wall clock
+    extra = {k: v for k, v in result.items() if k in ("processes", "log", "recorded", "phases_s")}
     assert_same({k: v for k, v in result.items() if k not in extra}, recomputed)
 
 
@@ -205,12 +206,12 @@ def test_the_vehicle_never_subscribes_to_the_truth() -> None:
     matching subscriber (Zenoh matching status; it does find one as soon as a bench-side session
     subscribes, so the check can fail). Static: no vehicle-side module names the truth."""
     import zenoh
+    from link_rig import wait_for
 
     from drivers.link import keys
     from drivers.link.config import LinkConfig, open_session
-    from drivers.link.presence import PresenceWatcher
     from drivers.link.loopback import free_port, unique_vehicle_id
-    from link_rig import wait_for
+    from drivers.link.presence import PresenceWatcher
     from hil.vehicle_link import VehicleLink
 
     vid = unique_vehicle_id("truth")
@@ -250,8 +251,9 @@ def test_perf_suite_log_keys(tmp_path: Path) -> None:
     assert p.returncode == 0, p.stderr
     out = json.loads(p.stdout)
     assert time.monotonic() - t < 60
-    for k in ("recorder_msgs_per_s", "mcap_raw_msgs_per_s", "review_s_per_10min"):
+    for k in ("recorder_msgs_per_s", "mcap_raw_msgs_per_s", "review_s_per_10min", "review_process_wall_s_per_10min"):
         assert out[k] > 0, k
+    assert out["review_process_wall_s_per_10min"] > out["review_s_per_10min"]   # the process includes the review
     assert out["recorder_msgs_per_s"] >= 20_000
 
 
@@ -374,7 +376,7 @@ def test_bench_headless_log_equals_the_live_telemetry(tmp_path: Path) -> None:
 @pytest.mark.hil
 @needs_bus
 def test_kill_9_of_a_real_run_keeps_all_but_the_last_second(tmp_path: Path) -> None:
-    """A realtime run (the recorder is in the `run` process), killed with SIGKILL mid-run."""
+    """A realtime run (its recorder a process in the run's process group), killed with SIGKILL mid-run."""
     log = tmp_path / "run.mcap"
     p = subprocess.Popen(snorkel() + ["run", SCEN, "--transport", "realtime", "--bus", TRANSPORT, "--log", str(log)],
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT,

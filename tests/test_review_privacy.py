@@ -59,7 +59,8 @@ def test_opting_in_leaves_the_environment_as_is(cache):
 def test_review_spawns_the_viewer_inside_that_environment(cache, tmp_path, monkeypatch, opt_in):
     import rerun as rr
 
-    from station.review import review, write_synthetic_log
+    from fixtures_log import write_synthetic_log
+    from station.review import review
 
     log = tmp_path / "run.mcap"
     write_synthetic_log(log, duration_s=2.0)

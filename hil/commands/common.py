@@ -2,11 +2,11 @@
 from __future__ import annotations
 
 import argparse
-import math
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
+from drivers.cli_args import integer, number  # noqa: F401 - the bounded argparse types, re-exported
 from hil.errors import ConfigError, UsageError
 
 
@@ -21,45 +21,6 @@ def seed_arg(text: str) -> int:
     return value
 
 
-def _bounded(name: str, convert: Callable[[str], Any], within: Callable[[Any], bool], want: str,
-             bounds: tuple) -> Callable[[str], Any]:
-    """An argparse type: ``convert(text)`` that ``within`` accepts, else a usage error saying
-    what was wanted (argparse prefixes the option); ``bounds`` kept for the property tests."""
-    def parse(text: str) -> Any:
-        try:
-            value = convert(text)
-        except ValueError:
-            value = None
-        if value is None or not within(value):
-            raise argparse.ArgumentTypeError(f"expected {want}, but got {text!r}")
-        return value
-
-    parse.__name__ = name  # argparse names the type in "invalid <name> value" fallbacks
-    parse.bounds = bounds  # type: ignore[attr-defined]
-    return parse
-
-
-def number(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
-           hi_open: bool = False) -> Callable[[str], float]:
-    """argparse type: a finite float within [lo, hi] (open ends where asked); NaN, +-inf and
-    out-of-range values are usage errors."""
-    left, right = "(" if lo_open else "[", ")" if hi_open else "]"
-    low, high = "-inf" if lo is None else f"{lo:g}", "inf" if hi is None else f"{hi:g}"
-
-    def within(v: float) -> bool:
-        return math.isfinite(v) and (lo is None or (v > lo if lo_open else v >= lo)) \
-            and (hi is None or (v < hi if hi_open else v <= hi))
-
-    return _bounded("number", float, within, f"a finite number in {left}{low}, {high}{right}",
-                    (lo, hi, lo_open, hi_open))
-
-
-def integer(lo: int, hi: int | None = None) -> Callable[[str], int]:
-    """argparse type: an integer (a count, a port) within [lo, hi]."""
-    return _bounded("integer", int, lambda v: v >= lo and (hi is None or v <= hi),
-                    f"an integer in [{lo}, {'inf' if hi is None else hi}]", (lo, hi))
-
-
 #: A UDP/TCP port given on the command line (0 is "any free port" where a command allows it).
 port_arg = integer(1, 65535)
 #: Rates in Hz (telemetry, redraw): positive and at most 1 kHz.
@@ -68,18 +29,6 @@ rate_hz_arg = number(0.0, 1000.0, lo_open=True)
 control_period_arg = number(0.005, 1.0)
 #: Worker processes of an embedded Dask cluster (0: in this process).
 workers_arg = integer(0, 256)
-
-
-def reject_non_finite(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
-    """Safety net for any float option not typed with ``number``: NaN or +-inf is a usage error
-    naming the option, before the command runs (nothing applied)."""
-    for action in parser._actions:  # noqa: SLF001 - argparse has no public list of actions
-        value = getattr(args, action.dest, None)
-        values = value if isinstance(value, list) else [value]
-        for v in values:
-            if isinstance(v, float) and not math.isfinite(v):
-                name = "/".join(action.option_strings) or action.dest
-                raise UsageError(f"argument {name}: expected a finite number, but got {v!r}")
 
 
 @contextmanager

@@ -3,7 +3,7 @@ error state when it is not error-active (error-passive, bus-off, repeated bus-of
 judged it from the node's EMCY frames (hil/can_error_rule.py; the station learns it from telemetry)."""
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 from station.model import NodeRow
 from station.widgets.row_table import RowTable
