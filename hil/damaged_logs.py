@@ -10,9 +10,9 @@ From one intact log it makes damaged copies:
 
 and runs every log reader on each, in this process, through the real command line
 (``drivers.cli.main``): ``log info``, ``log check``, ``log recover``, ``log merge`` (with the intact
-log), ``log export-can``, ``log metrics`` and ``review --no-spawn``.  Each must end with exit 0
-(a correct partial result) or 1 (a clear error), with no traceback and no "internal error"
-on stderr, within ``--timeout-s`` (a hang).  Replay (issue 12) is not a reader yet: not run.
+log), ``log export-can``, ``log metrics``, ``review --no-spawn`` and ``replay``.  Each must end
+with exit 0 (a correct partial result) or 1 (a clear error, or replay's mismatch report), with no
+traceback and no "internal error" on stderr, within ``--timeout-s`` (a hang).
 The report counts the variants, the runs and the outcomes per reader; exit 0 only if none
 failed.  ``tests/test_damaged_logs.py`` runs a short campaign; docs/reliability.md the long one.
 """
@@ -73,7 +73,7 @@ def variants(data: bytes, n_random: int, n_flips: int, seed: int) -> Iterator[tu
         yield f"flip#{i}@{','.join(map(str, sorted(where)))}", bytes(buf)
 
 
-READERS = ("info", "check", "recover", "merge", "export-can", "metrics", "review")
+READERS = ("info", "check", "recover", "merge", "export-can", "metrics", "review", "replay")
 
 
 def reader_argv(reader: str, log: Path, intact: Path, out: Path) -> list[str]:
@@ -85,6 +85,7 @@ def reader_argv(reader: str, log: Path, intact: Path, out: Path) -> list[str]:
         "export-can": ["log", "export-can", str(log), str(out / "frames.asc")],
         "metrics": ["log", "metrics", str(log), "--json"],
         "review": ["review", str(log), "--no-spawn", "--rrd", str(out / "review.rrd")],
+        "replay": ["replay", str(log)],
     }[reader]
 
 

@@ -14,13 +14,12 @@ import struct
 from collections.abc import Iterable, Iterator
 
 from mcap.data_stream import ReadDataStream
-from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, get_chunk_data_stream
 
 from drivers.errors import LogError
-from drivers.logread.files import Decoders, has_footer, open_log
+from drivers.logread.files import CORRUPT_DATA_ERRORS, Decoders, has_footer, open_log
 from drivers.logread.records import LogMessage
 
 _MESSAGE = 0x05
@@ -72,5 +71,6 @@ def iter_lean(path: str | os.PathLike[str], topics: Iterable[str], *, decode: bo
                 elif isinstance(rec, Message) and rec.channel_id in chans:
                     yield LogMessage(chans[rec.channel_id].topic, "", rec.log_time, rec.publish_time, rec.sequence,
                                      decoder_of[rec.channel_id](rec.data))
-        except (McapError, struct.error, ValueError) as err:
-            raise LogError(f"{path}: unreadable MCAP ({err}); try `snorkel-hil log check {path}`") from err
+        except CORRUPT_DATA_ERRORS as err:   # a corrupt chunk (decompression, CRC) or message
+            raise LogError(f"{path}: unreadable MCAP ({type(err).__name__}: {err}); "
+                           f"try `snorkel-hil log check {path}` and `snorkel-hil log recover {path}`") from err
