@@ -60,9 +60,10 @@ def _corrupt_data_errors() -> tuple[type[BaseException], ...]:
     from google.protobuf.message import DecodeError
     from mcap.exceptions import McapError
 
-    # KeyError / IndexError: a flipped channel or schema id that names no record
+    # KeyError / IndexError: a flipped channel or schema id that names no record; OverflowError /
+    # MemoryError: a flipped length field asking for more bytes than exist
     return (McapError, struct.error, ValueError, zstandard.ZstdError, DecodeError, RuntimeError, EOFError,
-            KeyError, IndexError)
+            KeyError, IndexError, OverflowError, MemoryError)
 
 
 #: Exceptions that mean "the bytes are corrupt" while reading a log; readers turn them into LogError.
