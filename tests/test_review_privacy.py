@@ -58,8 +58,8 @@ def test_opting_in_leaves_the_environment_as_is(cache):
 @pytest.mark.parametrize("opt_in", [False, True])
 def test_review_spawns_the_viewer_inside_that_environment(cache, tmp_path, monkeypatch, opt_in):
     import rerun as rr
-
     from fixtures_log import write_synthetic_log
+
     from station.review import review
 
     log = tmp_path / "run.mcap"
