@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import signal
 import sys
 from collections.abc import Sequence
@@ -69,6 +70,17 @@ def build_parser(found: dict[str, metadata.EntryPoint]) -> argparse.ArgumentPars
     return parser
 
 
+def reject_non_finite(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Safety net for any float option not typed with drivers.cli_args.number: NaN or +-inf is a
+    usage error naming the option, before the command runs (nothing applied)."""
+    for action in parser._actions:  # noqa: SLF001 - argparse has no public list of actions
+        value = getattr(args, action.dest, None)
+        for v in value if isinstance(value, list) else [value]:
+            if isinstance(v, float) and not math.isfinite(v):
+                name = "/".join(action.option_strings) or action.dest
+                raise UsageError(f"argument {name}: expected a finite number, but got {v!r}")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     found = commands()
@@ -98,6 +110,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
         signal.signal(signal.SIGTERM, _term)
     try:
+        reject_non_finite(sub, args)  # NaN / inf in any float option: usage error, nothing run
         return int(module.run(args) or EXIT_OK)
     except KeyboardInterrupt:
         return EXIT_OK if terminated else EXIT_INTERRUPTED  # asked to stop (SIGTERM): a clean end

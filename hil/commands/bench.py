@@ -22,7 +22,7 @@ import json
 import sys
 from pathlib import Path
 
-from hil.commands.common import seed_arg
+from hil.commands.common import rate_hz_arg, seed_arg
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -35,7 +35,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--headless", action="store_true")
     p.add_argument("--json", action="store_true")
     p.add_argument("--log", default=None, metavar="PATH", help="MCAP path (default logs/<UTC>-<scenario>.mcap)")
-    p.add_argument("--telemetry-hz", type=float, default=10.0)
+    p.add_argument("--telemetry-hz", type=rate_hz_arg, default=10.0)
     p.add_argument("--vehicle-id", default=None, help="link vehicle id (default: a unique bench-... id)")
     p.add_argument("--tether-listen", default=None, metavar="ENDPOINT",
                    help="the tether's listen endpoint, where stations and viewers connect (default: a free port; "

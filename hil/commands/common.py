@@ -6,6 +6,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
+from drivers.cli_args import integer, number  # noqa: F401 - the bounded argparse types, re-exported
 from hil.errors import ConfigError, UsageError
 
 
@@ -18,6 +19,16 @@ def seed_arg(text: str) -> int:
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected an integer >= 0, but got {text!r}")
     return value
+
+
+#: A UDP/TCP port given on the command line (0 is "any free port" where a command allows it).
+port_arg = integer(1, 65535)
+#: Rates in Hz (telemetry, redraw): positive and at most 1 kHz.
+rate_hz_arg = number(0.0, 1000.0, lo_open=True)
+#: A control period in s, the range controllers.toml allows (control_period_s).
+control_period_arg = number(0.005, 1.0)
+#: Worker processes of an embedded Dask cluster (0: in this process).
+workers_arg = integer(0, 256)
 
 
 @contextmanager

@@ -26,6 +26,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from drivers.cli_args import number
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--vehicle", required=True, metavar="ID", help="vehicle id (snorkel/<id>/...)")
@@ -34,7 +36,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, type=Path, metavar="LOG", help="MCAP file to write")
     p.add_argument("--secrets", default=None, metavar="DIR",
                    help="bench secrets folder: TLS + the station's password (the truth endpoint: world user only)")
-    p.add_argument("--wait-vehicle-s", type=float, default=20.0,
+    p.add_argument("--wait-vehicle-s", type=number(0.0, 3600.0), default=20.0,
                    help="how long to wait for the vehicle before subscribing the truth anyway (s)")
 
 

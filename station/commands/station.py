@@ -14,6 +14,8 @@ import argparse
 import sys
 from typing import Any
 
+from drivers.cli_args import number
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--vehicle", default="bench", metavar="ID", help="vehicle id (the key chunk in snorkel/<id>/...)")
@@ -21,17 +23,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="endpoint to connect to: the tether's listen endpoint (tls/... with --secrets)")
     p.add_argument("--secrets", default=None, metavar="DIR", help="bench secrets folder: TLS + station password")
     p.add_argument("--log-dir", default="logs", help="folder for station recordings (key l)")
-    p.add_argument("--redraw-hz", type=float, default=12.0)
+    p.add_argument("--redraw-hz", type=number(0.0, 240.0, lo_open=True), default=12.0)
     p.add_argument("--run-log", default=None, metavar="PATH",
                    help="also write every command and its reply to this MCAP (the bench's run log part)")
-    p.add_argument("--measure-s", type=float, default=None, metavar="S",
+    p.add_argument("--measure-s", type=number(0.0, 3600.0, lo_open=True), default=None, metavar="S",
                    help="headless: measure the station for S s after link-up, print one JSON object (perf --suite tui)")
-    p.add_argument("--link-wait-s", type=float, default=15.0, metavar="S",
+    p.add_argument("--link-wait-s", type=number(0.0, 3600.0), default=15.0, metavar="S",
                    help="with --measure-s: how long to wait for the vehicle's telemetry")
 
 
 def run(args: argparse.Namespace) -> int:
-    from drivers.errors import LogError
+    from drivers.errors import ConfigError, LogError, UsageError
     from drivers.link.config import LinkConfig
     from station.app import StationApp
 
@@ -40,7 +42,10 @@ def run(args: argparse.Namespace) -> int:
         from drivers.link.security import ensure_bench_secrets
 
         security = ensure_bench_secrets(args.secrets).for_role("station")
-    link = LinkConfig("station", args.vehicle, connect=(args.connect,), security=security)
+    try:  # a malformed or wildcard --connect, a bad --vehicle id: usage (exit 2)
+        link = LinkConfig("station", args.vehicle, connect=(args.connect,), security=security)
+    except ConfigError as err:
+        raise UsageError(str(err)) from err
     if args.measure_s is not None:
         return _measure(args, link)
     run_log = None
