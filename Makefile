@@ -21,6 +21,7 @@ bench: $(STAMP)
 test: $(STAMP)
 	@$(BIN)/python -c "from drivers.bus import vcan_available as v; print('HIL bus for this run:', 'vcan (SocketCAN vcan0)' if v() else 'udp_multicast in a private network namespace (no vcan here)')"
 	$(BIN)/ruff check drivers hil station tests   # lint (config: pyproject.toml)
+	$(BIN)/ruff format --check drivers hil station tests
 	$(BIN)/mypy                     # types of drivers/ and hil's pure modules (config: pyproject.toml)
 	$(BIN)/python -m pytest -q -n 2 -m 'not realtime'             # CPU-bound tests, one worker per core
 	$(BIN)/python -m pytest -q -n 3 --dist loadfile -m realtime    # wall-clock tests, a file per worker (tests/conftest.py)

@@ -20,6 +20,7 @@ including the one that sent it (python-can cannot turn this off).  A
 drops received frames whose id is one it sends itself; :class:`OwnIdFilter`
 is the same rule as a callable for code that reads a raw bus.
 """
+
 from __future__ import annotations
 
 import functools
@@ -71,8 +72,8 @@ class NotCanDatagram(can.CanOperationError):
 
 # python-can's udp_multicast wire format (can/interfaces/udp_multicast/utils.py pack_message): a msgpack
 # map of 11 entries whose first key is "timestamp" (a float64) and second "arbitration_id".
-_PACKED_HEAD = b"\x8b\xa9timestamp\xcb"          # 12 bytes, then the 8-byte float
-_PACKED_AID = b"\xaearbitration_id"                # at offset 20; the id's msgpack int at 35
+_PACKED_HEAD = b"\x8b\xa9timestamp\xcb"  # 12 bytes, then the 8-byte float
+_PACKED_AID = b"\xaearbitration_id"  # at offset 20; the id's msgpack int at 35
 
 
 def peek_arbitration_id(data: bytes) -> int | None:
@@ -92,7 +93,7 @@ def peek_arbitration_id(data: bytes) -> int | None:
     return None
 
 
-_SO_TIMESTAMPNS = 35                    # as python-can's udp_multicast sets it (SOL_SOCKET)
+_SO_TIMESTAMPNS = 35  # as python-can's udp_multicast sets it (SOL_SOCKET)
 _TIMESPEC = struct.Struct("@ll")
 
 
@@ -125,7 +126,7 @@ def _udp_bus_class():
                 mark = bytes([0xA5]) * len(data)
                 packed = pack_message(can.Message(arbitration_id=frame_id, data=mark, is_extended_id=False))
                 i = packed.index(b"\xa4data\xc4" + bytes([len(data)]) + mark) + 7
-                t = self._templates[key] = (packed[:i], packed[i + len(data):])
+                t = self._templates[key] = (packed[:i], packed[i + len(data) :])
             self._multicast.send(t[0] + data + t[1], timeout)
 
         def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
@@ -231,9 +232,16 @@ def _refuse_lan() -> BusError:
     )
 
 
-def open_bus(kind: str = "auto", channel: str | None = None, port: int | None = None,
-             receive_own_messages: bool = False, *, allow_lan: bool = False,
-             dbc_path: str | Path | None = None, **kwargs: Any) -> can.BusABC:
+def open_bus(
+    kind: str = "auto",
+    channel: str | None = None,
+    port: int | None = None,
+    receive_own_messages: bool = False,
+    *,
+    allow_lan: bool = False,
+    dbc_path: str | Path | None = None,
+    **kwargs: Any,
+) -> can.BusABC:
     """Open a CAN bus of ``kind`` (see the module docstring).
 
     Args:
@@ -254,8 +262,7 @@ def open_bus(kind: str = "auto", channel: str | None = None, port: int | None = 
         if kind in ("vcan", "socketcan"):
             ch = channel or ("vcan0" if kind == "vcan" else "can0")
             if not hasattr(socket, "AF_CAN"):
-                raise BusError(f"cannot open SocketCAN {ch}: this Python/kernel has no socket.AF_CAN; "
-                                   "use --bus udp")
+                raise BusError(f"cannot open SocketCAN {ch}: this Python/kernel has no socket.AF_CAN; use --bus udp")
             return can.Bus(interface="socketcan", channel=ch, receive_own_messages=receive_own_messages, **kwargs)
         if not allow_lan and not netns.in_private_netns():
             raise _refuse_lan()
@@ -320,9 +327,17 @@ class BusHandle:
     silent.
     """
 
-    def __init__(self, kind: str = "auto", channel: str | None = None, port: int | None = None, *,
-                 own_ids: Iterable[int] = (), allow_lan: bool = False, receive_own_messages: bool = False,
-                 dbc_path: str | Path | None = None) -> None:
+    def __init__(
+        self,
+        kind: str = "auto",
+        channel: str | None = None,
+        port: int | None = None,
+        *,
+        own_ids: Iterable[int] = (),
+        allow_lan: bool = False,
+        receive_own_messages: bool = False,
+        dbc_path: str | Path | None = None,
+    ) -> None:
         self.kind = resolve_kind(kind, channel if kind in ("auto", "vcan") else None)
         self.channel, self.port = channel, port
         self._receive_own_messages, self._allow_lan, self._dbc_path = receive_own_messages, allow_lan, dbc_path
@@ -332,14 +347,20 @@ class BusHandle:
         self.sent = 0
         self.received = 0
         self.not_can = 0
-        self.on_not_can = None           # called once per NotCanDatagram (FramePort counts it as a bad frame)
-        self._dropped_before = 0         # own frames the udp bus dropped before unpacking (bus handles since closed)
+        self.on_not_can = None  # called once per NotCanDatagram (FramePort counts it as a bad frame)
+        self._dropped_before = 0  # own frames the udp bus dropped before unpacking (bus handles since closed)
         self.bus: can.BusABC = self._open()
 
     def _open(self) -> can.BusABC:
-        bus = open_bus(self.kind, self.channel, self.port, receive_own_messages=self._receive_own_messages,
-                       allow_lan=self._allow_lan, dbc_path=self._dbc_path)
-        if hasattr(bus, "drop_ids"):     # SnorkelUdpBus: own ids dropped before msgpack unpack
+        bus = open_bus(
+            self.kind,
+            self.channel,
+            self.port,
+            receive_own_messages=self._receive_own_messages,
+            allow_lan=self._allow_lan,
+            dbc_path=self._dbc_path,
+        )
+        if hasattr(bus, "drop_ids"):  # SnorkelUdpBus: own ids dropped before msgpack unpack
             bus.drop_ids = self.filter.own_ids
         return bus
 
@@ -358,7 +379,7 @@ class BusHandle:
     def send_frame(self, frame_id: int, data: bytes, timeout: float | None = None) -> None:
         """Send a standard (11-bit) data frame."""
         fast = getattr(self.bus, "send_data_frame", None)
-        if fast is not None:            # udp: same datagram, no can.Message / msgpack map per frame
+        if fast is not None:  # udp: same datagram, no can.Message / msgpack map per frame
             fast(frame_id, data, timeout)
             self.sent += 1
             return
@@ -413,5 +434,11 @@ class BusHandle:
         self.shutdown()
 
     def stats(self) -> dict[str, int]:
-        return {"sent": self.sent, "received": self.received, "own_dropped": self.own_dropped,
-                "receive_errors": self.receive_errors, "reopens": self.reopens, "not_can": self.not_can}
+        return {
+            "sent": self.sent,
+            "received": self.received,
+            "own_dropped": self.own_dropped,
+            "receive_errors": self.receive_errors,
+            "reopens": self.reopens,
+            "not_can": self.not_can,
+        }

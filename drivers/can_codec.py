@@ -15,6 +15,7 @@ id, a DLC that differs from the DBC length (longer or shorter) or a raw value
 outside the signal's [minimum, maximum] raises :class:`FrameError` with
 ``.kind`` in ``{"unknown_id", "bad_dlc", "out_of_range"}``.
 """
+
 from __future__ import annotations
 
 import math
@@ -167,12 +168,26 @@ def _raw_expr(s: _SignalSpec, i: int) -> str:
     return f"_round((v{i} - of{i}) / sc{i})"
 
 
-def _generate(spec_name: str, frame_id: int, length: int, signals: list[_SignalSpec], st: struct.Struct,
-              fail_encode: Callable[..., Any], fail_decode: Callable[..., Any]) -> tuple[Callable, Callable]:
+def _generate(
+    spec_name: str,
+    frame_id: int,
+    length: int,
+    signals: list[_SignalSpec],
+    st: struct.Struct,
+    fail_encode: Callable[..., Any],
+    fail_decode: Callable[..., Any],
+) -> tuple[Callable, Callable]:
     """Generate straight-line encode/decode functions for one message (no loops, no lookups)."""
     order = sorted(signals, key=lambda s: s.start)
-    ns: dict[str, Any] = {"pack": st.pack, "unpack": st.unpack, "fail_e": fail_encode, "fail_d": fail_decode,
-                          "_round": round, "_len": len, "_str": str}
+    ns: dict[str, Any] = {
+        "pack": st.pack,
+        "unpack": st.unpack,
+        "fail_e": fail_encode,
+        "fail_d": fail_decode,
+        "_round": round,
+        "_len": len,
+        "_str": str,
+    }
     enc = ["def encode(s):"]
     packed = []
     for i, s in enumerate(order):
@@ -186,8 +201,10 @@ def _generate(spec_name: str, frame_id: int, length: int, signals: list[_SignalS
         if s.choices:
             # cantools skips the range check when the raw value is in the value table
             ns[f"chv{i}"] = frozenset(s.choices.values())
-            enc.append(f"    if not (lo{i} <= v{i} <= hi{i}) and not (v{i} == v{i} and -1e300 < v{i} < 1e300 "
-                       f"and {_raw_expr(s, i)} in chv{i}): fail_e({i}, v{i})")
+            enc.append(
+                f"    if not (lo{i} <= v{i} <= hi{i}) and not (v{i} == v{i} and -1e300 < v{i} < 1e300 "
+                f"and {_raw_expr(s, i)} in chv{i}): fail_e({i}, v{i})"
+            )
         else:
             enc.append(f"    if not (lo{i} <= v{i} <= hi{i}): fail_e({i}, v{i})")
         if s.kind == "identity":
@@ -201,8 +218,11 @@ def _generate(spec_name: str, frame_id: int, length: int, signals: list[_SignalS
             packed.append(f"_round((v{i} - of{i}) / sc{i})")
     enc.append(f"    return pack({', '.join(packed)})")
 
-    dec = ["def decode(d):", f"    if _len(d) != {length}: fail_d('bad_dlc', d)",
-           f"    {', '.join(f'r{i}' for i in range(len(order)))}{',' if len(order) == 1 else ''} = unpack(d)"]
+    dec = [
+        "def decode(d):",
+        f"    if _len(d) != {length}: fail_d('bad_dlc', d)",
+        f"    {', '.join(f'r{i}' for i in range(len(order)))}{',' if len(order) == 1 else ''} = unpack(d)",
+    ]
     out = []
     for i, s in enumerate(order):
         dec.append(f"    if not ({s.raw_lo} <= r{i} <= {s.raw_hi}): fail_d('out_of_range', d, {i}, r{i})")
@@ -253,8 +273,7 @@ class CanCodec:
         for node in self.db.nodes:
             na = node.dbc.attributes if node.dbc else {}
             if "NodeId" not in na:
-                raise ConfigError(
-                    f"{self.path}: node {node.name}: expected a NodeId attribute (BA_ \"NodeId\" BU_ ...)")
+                raise ConfigError(f'{self.path}: node {node.name}: expected a NodeId attribute (BA_ "NodeId" BU_ ...)')
             period_ms = na["HeartbeatPeriodMs"].value if "HeartbeatPeriodMs" in na else None
             if not period_ms:
                 raise ConfigError(f"{self.path}: node {node.name}: expected a HeartbeatPeriodMs attribute > 0")
@@ -270,12 +289,27 @@ class CanCodec:
             sigs = [_signal_spec(self.path, m, s) for s in m.signals]
             st = _struct_for(self.path, m.name, m.length, sigs)
             order = sorted(sigs, key=lambda s: s.start)
-            enc, dec = _generate(m.name, m.frame_id, m.length, sigs, st,
-                                 self._encode_failer(m.name, order),
-                                 self._decode_failer(m.name, m.frame_id, m.length, order))
+            enc, dec = _generate(
+                m.name,
+                m.frame_id,
+                m.length,
+                sigs,
+                st,
+                self._encode_failer(m.name, order),
+                self._decode_failer(m.name, m.frame_id, m.length, order),
+            )
             cyc = m.cycle_time
-            spec = _MessageSpec(m.name, m.frame_id, m.length, tuple(m.senders), cyc / 1000.0 if cyc else None,
-                                tuple(order), st, enc, dec)
+            spec = _MessageSpec(
+                m.name,
+                m.frame_id,
+                m.length,
+                tuple(m.senders),
+                cyc / 1000.0 if cyc else None,
+                tuple(order),
+                st,
+                enc,
+                dec,
+            )
             self._by_name[m.name] = spec
             self._by_id[m.frame_id] = spec
             self._enc[m.name] = enc
@@ -361,16 +395,20 @@ class CanCodec:
         for s in self._spec(message_name).signals:
             if s.name == signal_name:
                 return s.minimum, s.maximum
-        raise FrameError(f"{message_name}: expected a signal in {self.signal_names(message_name)}, got {signal_name!r}",
-                         "missing_signal")
+        raise FrameError(
+            f"{message_name}: expected a signal in {self.signal_names(message_name)}, got {signal_name!r}",
+            "missing_signal",
+        )
 
     def signal_scale(self, message_name: str, signal_name: str) -> float:
         """Quantum (scale factor) of a signal, physical units per raw count."""
         for s in self._spec(message_name).signals:
             if s.name == signal_name:
                 return float(s.scale)
-        raise FrameError(f"{message_name}: expected a signal in {self.signal_names(message_name)}, got {signal_name!r}",
-                         "missing_signal")
+        raise FrameError(
+            f"{message_name}: expected a signal in {self.signal_names(message_name)}, got {signal_name!r}",
+            "missing_signal",
+        )
 
     def choices(self, message_name: str, signal_name: str) -> dict[int, str]:
         """Value table of a signal (raw -> name), e.g. the heartbeat state."""
@@ -385,7 +423,8 @@ class CanCodec:
             return self._nodes[node_name][0]
         except KeyError:
             raise ConfigError(
-                f"{self.path}: expected a node name in {sorted(self._nodes)}, but got {node_name!r}") from None
+                f"{self.path}: expected a node name in {sorted(self._nodes)}, but got {node_name!r}"
+            ) from None
 
     def node_names(self) -> list[str]:
         return list(self._nodes)
@@ -441,8 +480,11 @@ class CanCodec:
             name, dec = self._dec[frame_id]
         except KeyError:
             raise FrameError(
-                f"unknown frame id 0x{frame_id:03X} ({len(data)} bytes)" if isinstance(frame_id, int)
-                else f"unknown frame id {frame_id!r}", "unknown_id", frame_id if isinstance(frame_id, int) else None
+                f"unknown frame id 0x{frame_id:03X} ({len(data)} bytes)"
+                if isinstance(frame_id, int)
+                else f"unknown frame id {frame_id!r}",
+                "unknown_id",
+                frame_id if isinstance(frame_id, int) else None,
             ) from None
         return name, dec(data)
 
@@ -457,11 +499,19 @@ class CanCodec:
         """Frames per second per id from the DBC cycle times (event frames count 0)."""
         return {m.frame_id: (1.0 / m.cycle_time_s if m.cycle_time_s else 0.0) for m in self._by_name.values()}
 
-    def bus_load_percent(self, rates_per_s: Mapping[int, float] | Mapping[str, float] | None = None,
-                         bitrate: int | None = None, worst_case_stuffing: bool = True) -> float:
+    def bus_load_percent(
+        self,
+        rates_per_s: Mapping[int, float] | Mapping[str, float] | None = None,
+        bitrate: int | None = None,
+        worst_case_stuffing: bool = True,
+    ) -> float:
         """Bus load (%): see the module function :func:`bus_load_percent`; default the DBC's rates."""
-        return bus_load_percent(self.nominal_rates_per_s() if rates_per_s is None else rates_per_s,
-                                bitrate, codec=self, worst_case_stuffing=worst_case_stuffing)
+        return bus_load_percent(
+            self.nominal_rates_per_s() if rates_per_s is None else rates_per_s,
+            bitrate,
+            codec=self,
+            worst_case_stuffing=worst_case_stuffing,
+        )
 
 
 # --------------------------------------------------------------------------- bus load
@@ -484,8 +534,13 @@ def frame_bits(dlc: int, worst_case_stuffing: bool = True) -> int:
     return bits
 
 
-def bus_load_percent(frames_per_s: Mapping[int, float] | Mapping[str, float], bitrate: int | None = None, *,
-                     codec: CanCodec | None = None, worst_case_stuffing: bool = True) -> float:
+def bus_load_percent(
+    frames_per_s: Mapping[int, float] | Mapping[str, float],
+    bitrate: int | None = None,
+    *,
+    codec: CanCodec | None = None,
+    worst_case_stuffing: bool = True,
+) -> float:
     """Bus load in percent of ``bitrate`` for the given frame rates.
 
     Args:

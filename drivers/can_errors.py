@@ -26,6 +26,7 @@ The node reports its state the CANopen way, with an EMCY frame (its DBC ``EMCY_<
 first when it can next transmit: 0x8120 on entering error-passive, 0x8140 after recovering from
 bus-off, 0x0000 (error reset) when back to error-active from error-passive.
 """
+
 from __future__ import annotations
 
 import math
@@ -115,12 +116,12 @@ class CanController:
     frame_bits: Callable[[str], int]
     emcy_message: str
     counters: ErrorCounters = ErrorCounters()
-    bus_t_s: float = -math.inf           # the node's position on its bus time line
-    recover_at_s: float = math.inf       # bus-off: when the recovery sequence completes
-    attempts: int = 0                    # transmission attempts since the corrupt fault began
+    bus_t_s: float = -math.inf  # the node's position on its bus time line
+    recover_at_s: float = math.inf  # bus-off: when the recovery sequence completes
+    attempts: int = 0  # transmission attempts since the corrupt fault began
     bus_offs: int = 0
     transitions: list[Transition] = field(default_factory=list)
-    _emcy: list[int] = field(default_factory=list)   # codes waiting to be sent
+    _emcy: list[int] = field(default_factory=list)  # codes waiting to be sent
 
     @property
     def state(self) -> str:
@@ -139,7 +140,7 @@ class CanController:
             self._emcy.append(EMCY_ERROR_RESET)
         elif after == BUS_OFF:
             self.bus_offs += 1
-            self._emcy.clear()   # nothing queued survives bus-off
+            self._emcy.clear()  # nothing queued survives bus-off
             self.recover_at_s = t_s + recovery_s(self.bitrate_bit_s)
 
     def _recover_if_due(self) -> None:
@@ -168,8 +169,9 @@ class CanController:
             self._set(self.counters.tx_success(), self.bus_t_s)
             return True
 
-    def transmit(self, t_s: float, frames: list[Frame], corrupt: float = 0.0, step: int = 0,
-                 fault_bits: int = 0) -> list[Frame]:
+    def transmit(
+        self, t_s: float, frames: list[Frame], corrupt: float = 0.0, step: int = 0, fault_bits: int = 0
+    ) -> list[Frame]:
         """The frames of ``frames`` that reach the bus at instant ``t_s`` (EMCY frames first).
 
         ``corrupt``: the fraction of attempts that fail (the node's ``corrupt`` fault; 0: none).
@@ -184,9 +186,15 @@ class CanController:
         out: list[Frame] = []
         while self._emcy and self.counters.state != BUS_OFF:
             code = self._emcy[0]
-            emcy = (self.emcy_message, {"error_code": float(code), "error_register":
-                                        float(ERROR_REGISTER_COMMUNICATION if code else 0),
-                                        "fault_bits": float(fault_bits), "step": float(step & 0xFFFF)})
+            emcy = (
+                self.emcy_message,
+                {
+                    "error_code": float(code),
+                    "error_register": float(ERROR_REGISTER_COMMUNICATION if code else 0),
+                    "fault_bits": float(fault_bits),
+                    "step": float(step & 0xFFFF),
+                },
+            )
             if not self._send_one(emcy, corrupt):
                 break
             self._emcy.pop(0)
@@ -201,5 +209,4 @@ def controller_for(node: str, codec) -> CanController:  # noqa: ANN001 - a drive
     """The controller of ``node`` with the DBC's bitrate, frame lengths and EMCY message."""
     from drivers.can_codec import frame_bits
 
-    return CanController(node, float(codec.bitrate), lambda m: frame_bits(codec.length(m)),
-                         f"EMCY_{node.upper()}")
+    return CanController(node, float(codec.bitrate), lambda m: frame_bits(codec.length(m)), f"EMCY_{node.upper()}")

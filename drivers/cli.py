@@ -21,6 +21,7 @@ Exit codes, the same for every command (README, "Exit codes"):
   resolve); argparse's own errors exit 2 too;
 - 130: interrupted with Ctrl-C (SIGTERM is a clean stop: 0).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -85,7 +86,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     found = commands()
     debug = "--debug" in argv
-    cmd = next((a for a in argv if a in found), None)   # find the command first: only its module is imported
+    cmd = next((a for a in argv if a in found), None)  # find the command first: only its module is imported
     if cmd is None:
         build_parser(found).print_help()
         return EXIT_OK if not argv or argv[0] in ("-h", "--help") else EXIT_USAGE

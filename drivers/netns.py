@@ -14,6 +14,7 @@ whose only interface is ``lo`` with ``224.0.0.0/4`` routed to it:
 The state is read from ``/proc/self/net`` (the namespace of this process), not
 from ``/sys/class/net``, which shows the namespace sysfs was mounted in.
 """
+
 from __future__ import annotations
 
 import fcntl
@@ -99,8 +100,9 @@ def program_argv() -> list[str]:
     orig, args = list(sys.orig_argv), sys.argv[1:]
     cut = len(orig) - len(args)
     if cut < 1 or orig[cut:] != args:
-        raise NetnsError(f"cannot re-execute this program: sys.argv {sys.argv!r} is not the tail of how it "
-                         f"was started ({orig!r})")
+        raise NetnsError(
+            f"cannot re-execute this program: sys.argv {sys.argv!r} is not the tail of how it was started ({orig!r})"
+        )
     return [sys.executable, *orig[1:cut]]
 
 
@@ -117,11 +119,15 @@ def private_netns_command(command: Sequence[str]) -> list[str]:
 def _require_root_tools(what: str, tools: Sequence[str]) -> None:
     missing = [t for t in tools if shutil.which(t) is None]
     if missing:
-        raise NetnsError(f"cannot {what}: {', '.join(missing)} not found (install util-linux / iproute2), "
-                           "or use SocketCAN vcan0 (scripts/vcan-up) instead of the udp bus")
+        raise NetnsError(
+            f"cannot {what}: {', '.join(missing)} not found (install util-linux / iproute2), "
+            "or use SocketCAN vcan0 (scripts/vcan-up) instead of the udp bus"
+        )
     if os.geteuid() != 0:
-        raise NetnsError(f"cannot {what}: needs root (CAP_SYS_ADMIN); run as root, or create vcan0 with "
-                           "`sudo scripts/vcan-up` and use --bus vcan")
+        raise NetnsError(
+            f"cannot {what}: needs root (CAP_SYS_ADMIN); run as root, or create vcan0 with "
+            "`sudo scripts/vcan-up` and use --bus vcan"
+        )
 
 
 def enter_private_netns_or_reexec(argv: Sequence[str], command: Sequence[str] | None = None) -> None:
@@ -138,15 +144,19 @@ def enter_private_netns_or_reexec(argv: Sequence[str], command: Sequence[str] | 
     if in_private_netns():
         return
     if os.environ.get(ENV_MARK):
-        raise NetnsError(f"{ENV_MARK}={os.environ[ENV_MARK]} is set but this network namespace is not private "
-                           f"(interfaces {interfaces()}, 224.0.0.0/4 to lo: {multicast_routed_to_lo()}); "
-                           "refusing to open a udp bus")
+        raise NetnsError(
+            f"{ENV_MARK}={os.environ[ENV_MARK]} is set but this network namespace is not private "
+            f"(interfaces {interfaces()}, 224.0.0.0/4 to lo: {multicast_routed_to_lo()}); "
+            "refusing to open a udp bus"
+        )
     what = "enter a private network namespace for the udp bus"
     _require_root_tools(what, ("unshare", "ip", "sh"))
     probe = subprocess.run(private_netns_command(["true"]), capture_output=True, text=True, timeout=10)
     if probe.returncode != 0:
-        raise NetnsError(f"cannot {what}: `unshare --net` failed: {probe.stderr.strip() or probe.returncode}; "
-                           "use SocketCAN vcan0 (`sudo scripts/vcan-up`, --bus vcan)")
+        raise NetnsError(
+            f"cannot {what}: `unshare --net` failed: {probe.stderr.strip() or probe.returncode}; "
+            "use SocketCAN vcan0 (`sudo scripts/vcan-up`, --bus vcan)"
+        )
     cmd = private_netns_command(reexec_command(argv) if command is None else command)
     env = dict(os.environ, **{ENV_MARK: "1"})
     sys.stdout.flush()
@@ -206,8 +216,9 @@ def reexec_in_named_netns(name: str, argv: Sequence[str], command: Sequence[str]
     this process with ``command`` (default: this same program with arguments ARGV) under ``ip netns exec``."""
     if in_named_netns(name):
         if not in_private_netns():
-            raise NetnsError(f"network namespace {name!r} is not private (interfaces {interfaces()}); "
-                               "refusing to open a udp bus")
+            raise NetnsError(
+                f"network namespace {name!r} is not private (interfaces {interfaces()}); refusing to open a udp bus"
+            )
         return
     if os.environ.get(ENV_MARK) == name:
         raise NetnsError(f"{ENV_MARK}={name} is set but this process is not in network namespace {name!r}")

@@ -8,6 +8,7 @@ Faults (per node, settable at run time): silence, stuck value, extra noise, bias
 delayed frames, corrupted frames (CAN error confinement, drivers/can_errors.py); thrusters also:
 dead or stuck propeller.
 """
+
 from __future__ import annotations
 
 import math
@@ -36,7 +37,7 @@ FAULT_MEANINGS = {
     "prop_dead": "thruster nodes: the propeller stops (fault bit DEAD)",
     "prop_stuck": "thruster nodes: the propeller keeps its speed (fault bit STUCK)",
     "corrupt": "a fraction value (0 < value <= 1; 0 = all) of the node's frames fail on the wire: "
-               "transmit errors -> error-passive, bus-off (drivers/can_errors.py)",
+    "transmit errors -> error-passive, bus-off (drivers/can_errors.py)",
     "clear": "every fault of the node ends",
 }
 
@@ -47,16 +48,26 @@ Frame = tuple[str, dict[str, float]]
 class NodeFaults:
     silence: bool = False
     stuck: bool = False
-    extra_noise_std: float = 0.0   # in each signal's own unit
-    bias: float = 0.0              # added to every non-counter signal
+    extra_noise_std: float = 0.0  # in each signal's own unit
+    bias: float = 0.0  # added to every non-counter signal
     delay_s: float = 0.0
     prop_dead: bool = False
     prop_stuck: bool = False
-    corrupt: float = 0.0           # fraction of transmission attempts that fail (drivers/can_errors.py)
+    corrupt: float = 0.0  # fraction of transmission attempts that fail (drivers/can_errors.py)
 
     def any(self) -> bool:
-        return any((self.silence, self.stuck, self.extra_noise_std, self.bias, self.delay_s,
-                    self.prop_dead, self.prop_stuck, self.corrupt))
+        return any(
+            (
+                self.silence,
+                self.stuck,
+                self.extra_noise_std,
+                self.bias,
+                self.delay_s,
+                self.prop_dead,
+                self.prop_stuck,
+                self.corrupt,
+            )
+        )
 
     def apply(self, kind: str, value: float = 0.0) -> None:
         """Set one fault; raises ValueError naming the kind when it is unknown."""
@@ -117,9 +128,16 @@ class EmulatedNode:
                 sig = dict(self._last[name][1])
                 sig["step"] = frames[0][1].get("step", 0)
             elif f.extra_noise_std or f.bias:
-                sig = {k: (v if k in ("step", "fault_bits") else
-                           v + f.bias + (f.extra_noise_std * self.noise() if self.noise and f.extra_noise_std else 0.0))
-                       for k, v in sig.items()}
+                sig = {
+                    k: (
+                        v
+                        if k in ("step", "fault_bits")
+                        else v
+                        + f.bias
+                        + (f.extra_noise_std * self.noise() if self.noise and f.extra_noise_std else 0.0)
+                    )
+                    for k, v in sig.items()
+                }
             if not f.stuck:
                 self._last[name] = (name, sig)
             out.append((name, sig))
@@ -143,8 +161,14 @@ class EmulatedNode:
 class SensorNode(EmulatedNode):
     """A sensor board: `read()` returns {message: signals} in physical units at its sample instant."""
 
-    def __init__(self, name: str, heartbeat_message: str, heartbeat_period_s: float,
-                 read: Callable[[], Mapping[str, dict[str, float]]], noise: Callable[[], float] | None = None):
+    def __init__(
+        self,
+        name: str,
+        heartbeat_message: str,
+        heartbeat_period_s: float,
+        read: Callable[[], Mapping[str, dict[str, float]]],
+        noise: Callable[[], float] | None = None,
+    ):
         super().__init__(name, heartbeat_message, heartbeat_period_s, noise=noise)
         self.read = read
 
@@ -163,8 +187,16 @@ class ThrusterNode(EmulatedNode):
     datasheet C_t; zeroes the setpoint when none valid arrived for `timeout_s` (as real motor
     controllers do), so a frozen or killed controller leaves no thruster running."""
 
-    def __init__(self, name: str, heartbeat_message: str, heartbeat_period_s: float, status_message: str,
-                 speed_setpoint: Callable[[float], float], timeout_s: float, current_A: Callable[[float], float]):
+    def __init__(
+        self,
+        name: str,
+        heartbeat_message: str,
+        heartbeat_period_s: float,
+        status_message: str,
+        speed_setpoint: Callable[[float], float],
+        timeout_s: float,
+        current_A: Callable[[float], float],
+    ):
         super().__init__(name, heartbeat_message, heartbeat_period_s)
         self.status_message = status_message
         self._speed_setpoint = speed_setpoint
@@ -195,12 +227,19 @@ class ThrusterNode(EmulatedNode):
         return self._speed_setpoint(self.thrust_setpoint_N)
 
     def fault_bits(self) -> int:
-        return ((FAULT_DEAD if self.faults.prop_dead else 0) | (FAULT_STUCK if self.faults.prop_stuck else 0)
-                | (FAULT_TIMEOUT if self.timed_out else 0))
+        return (
+            (FAULT_DEAD if self.faults.prop_dead else 0)
+            | (FAULT_STUCK if self.faults.prop_stuck else 0)
+            | (FAULT_TIMEOUT if self.timed_out else 0)
+        )
 
     def status(self, t_s: float, step: int, omega_rad_s: float, omega_cmd_rad_s: float, thrust_N: float) -> list[Frame]:
         self._step = step
-        sig = {"prop_speed_rad_s": omega_rad_s, "prop_speed_setpoint_rad_s": omega_cmd_rad_s,
-               "current_A": self._current(thrust_N), "fault_bits": float(self.fault_bits()),
-               "step": float(step & 0xFFFF)}
+        sig = {
+            "prop_speed_rad_s": omega_rad_s,
+            "prop_speed_setpoint_rad_s": omega_cmd_rad_s,
+            "current_A": self._current(thrust_N),
+            "fault_bits": float(self.fault_bits()),
+            "step": float(step & 0xFFFF),
+        }
         return self._shape(t_s, [(self.status_message, sig)])

@@ -25,6 +25,7 @@ of a Recorder so that the control loop never waits on the disk.
 Timestamps are integer nanoseconds (log time = when recorded, publish time =
 when the message was produced).
 """
+
 from __future__ import annotations
 
 import collections
@@ -112,9 +113,7 @@ class Recorder:
         if chunk_duration_s <= 0:
             raise ValueError(f"chunk_duration_s must be > 0, got {chunk_duration_s}")
         try:
-            comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[
-                compression
-            ]
+            comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
         except KeyError:
             raise ValueError(f"compression must be one of zstd, lz4, none; got {compression!r}") from None
         self.chunk_duration_s = float(chunk_duration_s)
@@ -405,7 +404,8 @@ class RecorderQueue:
             return False
         # deque.append is atomic under the GIL; serialize now so the caller may reuse `message`
         self._items.append(
-            (0, topic, type(message), message.SerializeToString(), log_time_ns, publish_time_ns, sequence))
+            (0, topic, type(message), message.SerializeToString(), log_time_ns, publish_time_ns, sequence)
+        )
         return True
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:

@@ -10,6 +10,7 @@ The law keeps |theta| <= M and theta_g >= eps only in continuous time; after eac
 parameters are projected back onto {|theta| <= M} (and {theta_g,j >= eps}) exactly (issue 2).
 Pure functions: new arrays out, inputs untouched.
 """
+
 from __future__ import annotations
 
 import math
@@ -66,15 +67,16 @@ def _tangential(theta: np.ndarray, rate: np.ndarray, m: float, n2: float) -> np.
     return rate
 
 
-def advance_f(theta_f: np.ndarray, n2: float, s: float, zeta: np.ndarray, r1: float, m_f: float,
-              dt: float) -> tuple[np.ndarray, float]:
+def advance_f(
+    theta_f: np.ndarray, n2: float, s: float, zeta: np.ndarray, r1: float, m_f: float, dt: float
+) -> tuple[np.ndarray, float]:
     """step_theta_f given n2 = |theta_f|^2; returns (new theta_f, its |.|^2) for the next step.
 
     Same arithmetic as step_theta_f operation for operation (bit-identical results); only the
     squared norm is carried instead of recomputed, which saves a dot product per step.
     """
     rate = (r1 * s) * zeta
-    if n2 >= m_f * m_f * (1.0 - 1e-12):                         # P{.} of _tangential
+    if n2 >= m_f * m_f * (1.0 - 1e-12):  # P{.} of _tangential
         outward = float(theta_f.dot(rate))
         if outward > 0.0:
             rate = rate - theta_f * (outward / n2)
@@ -87,15 +89,26 @@ def advance_f(theta_f: np.ndarray, n2: float, s: float, zeta: np.ndarray, r1: fl
     return t, n2
 
 
-def advance_g(theta_g: np.ndarray, n2: float, s: float, zeta: np.ndarray, tau: float, r2: float, m_g: float,
-              eps: float, dt: float) -> tuple[np.ndarray, float]:
+def advance_g(
+    theta_g: np.ndarray, n2: float, s: float, zeta: np.ndarray, tau: float, r2: float, m_g: float, eps: float, dt: float
+) -> tuple[np.ndarray, float]:
     """step_theta_g given n2 = |theta_g|^2; returns (new theta_g, its |.|^2) (bit-identical)."""
     arr, _, n2 = advance_g_lists(theta_g, theta_g.tolist(), n2, s, zeta.tolist(), tau, r2, m_g, eps, dt)
     return arr, n2
 
 
-def advance_g_lists(theta_g: np.ndarray, tl: list[float], n2: float, s: float, zl: list[float], tau: float,
-                    r2: float, m_g: float, eps: float, dt: float) -> tuple[np.ndarray, list[float], float]:
+def advance_g_lists(
+    theta_g: np.ndarray,
+    tl: list[float],
+    n2: float,
+    s: float,
+    zl: list[float],
+    tau: float,
+    r2: float,
+    m_g: float,
+    eps: float,
+    dt: float,
+) -> tuple[np.ndarray, list[float], float]:
     """advance_g with theta_g and zeta also given as lists (tl == theta_g.tolist(), zl the zeta);
     returns (new theta_g, the same as a list, its |.|^2).
 
@@ -104,7 +117,7 @@ def advance_g_lists(theta_g: np.ndarray, tl: list[float], n2: float, s: float, z
     dot products (whose summation order, OpenBLAS's, must stay the same).
     """
     c = r2 * s * tau
-    if n2 >= m_g * m_g * (1.0 - 1e-12):                         # P{.} of _tangential
+    if n2 >= m_g * m_g * (1.0 - 1e-12):  # P{.} of _tangential
         rate = [c * z for z in zl]
         outward = float(theta_g.dot(np.fromiter(rate, float, len(rate))))
         if outward > 0.0:
@@ -115,11 +128,12 @@ def advance_g_lists(theta_g: np.ndarray, tl: list[float], n2: float, s: float, z
     # eq. 12c (at eps, only upward: a negative rate is zeroed where t <= eps; a no-op where no
     # element is at eps), then the Euler step and np.maximum(., eps), element by element
     if rate is None:
-        new = [eps if (v := t + dt * (0.0 if ((r := c * z) < 0.0 and t <= eps) else r)) < eps else v
-               for t, z in zip(tl, zl)]
+        new = [
+            eps if (v := t + dt * (0.0 if ((r := c * z) < 0.0 and t <= eps) else r)) < eps else v
+            for t, z in zip(tl, zl)
+        ]
     else:
-        new = [eps if (v := t + dt * (0.0 if (r < 0.0 and t <= eps) else r)) < eps else v
-               for t, r in zip(tl, rate)]
+        new = [eps if (v := t + dt * (0.0 if (r < 0.0 and t <= eps) else r)) < eps else v for t, r in zip(tl, rate)]
     arr = np.fromiter(new, float, len(new))
     n2 = float(arr.dot(arr))
     if n2 <= m_g * m_g:
@@ -133,7 +147,8 @@ def step_theta_f(theta_f: np.ndarray, s: float, zeta: np.ndarray, r1: float, m_f
     return advance_f(theta_f, float(theta_f @ theta_f), s, zeta, r1, m_f, dt)[0]
 
 
-def step_theta_g(theta_g: np.ndarray, s: float, zeta: np.ndarray, tau: float, r2: float, m_g: float,
-                 eps: float, dt: float) -> np.ndarray:
+def step_theta_g(
+    theta_g: np.ndarray, s: float, zeta: np.ndarray, tau: float, r2: float, m_g: float, eps: float, dt: float
+) -> np.ndarray:
     """One Euler step of eq. 12b-c followed by projection onto the admissible set."""
     return advance_g(theta_g, float(theta_g @ theta_g), s, zeta, tau, r2, m_g, eps, dt)[0]

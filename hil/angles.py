@@ -1,4 +1,5 @@
 """Angle helpers shared by the plant and the vehicle (so the vehicle never imports the plant)."""
+
 from __future__ import annotations
 
 import math

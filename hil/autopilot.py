@@ -8,6 +8,7 @@ the nominal model and the thruster limits, never the plant. Per DOF (Section 4.2
                                       or Euler integral of the gyro (velocity references)
 Fuzzy inputs xi = (DVL surge, DVL sway, heave velocity, gyro yaw rate).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -39,8 +40,8 @@ class ControlStep:
     """Everything the vehicle decided at one control instant (for telemetry and metrics)."""
 
     t_s: float
-    setpoints_N: tuple[float, float, float, float]     # after limits: what goes on the bus
-    demand_N: tuple[float, float, float, float]        # before limits
+    setpoints_N: tuple[float, float, float, float]  # after limits: what goes on the bus
+    demand_N: tuple[float, float, float, float]  # before limits
     tau_si: dict[str, float] = field(default_factory=dict)
     outputs: dict[str, DofOutput] = field(default_factory=dict)
     refs: dict[str, ReferencePoint] = field(default_factory=dict)
@@ -49,21 +50,31 @@ class ControlStep:
 
 
 class Autopilot:
-    def __init__(self, cfg: ControllersConfig, nominal: NominalModel, allocation: Allocation,
-                 controllers: dict[str, str], references: dict[str, ReferenceSpec],
-                 initial: SensorValues):
+    def __init__(
+        self,
+        cfg: ControllersConfig,
+        nominal: NominalModel,
+        allocation: Allocation,
+        controllers: dict[str, str],
+        references: dict[str, ReferenceSpec],
+        initial: SensorValues,
+    ):
         self.cfg = cfg
         self.alloc = allocation
         self.dt = cfg.control_period_s
         ctx = ControllerContext(cfg, nominal, allocation.lever_arm_m)
         self._heading_unwrapped = initial.heading_rad
         self._heading_last = initial.heading_rad
-        self._integrated_surge = 0.0        # Euler integrals of DVL surge and gyro yaw rate
+        self._integrated_surge = 0.0  # Euler integrals of DVL surge and gyro yaw rate
         self._integrated_yaw = 0.0
-        init_pos = {"surge": 0.0, "heave": initial.depth_m,
-                    "yaw": initial.heading_rad if references["yaw"].kind == "position" else 0.0}
-        self.channels = {d: DofChannel(d, ctx, controllers[d], references[d], init_pos[d], angular=(d == "yaw"))
-                         for d in DOFS}
+        init_pos = {
+            "surge": 0.0,
+            "heave": initial.depth_m,
+            "yaw": initial.heading_rad if references["yaw"].kind == "position" else 0.0,
+        }
+        self.channels = {
+            d: DofChannel(d, ctx, controllers[d], references[d], init_pos[d], angular=(d == "yaw")) for d in DOFS
+        }
 
     def step(self, t_s: float, s: SensorValues) -> ControlStep:
         # measurements (module docstring)
@@ -87,12 +98,16 @@ class Autopilot:
         tau_y, out_y, ref_y = ch_yaw.update(t_s, yaw_x, yaw_v, xi, 2.0 * alloc.lever_arm_m * (tmax - half_u))
         demand = alloc.allocate(tau_s, tau_h, tau_y)
         setpoints = alloc.limit(demand)
-        return ControlStep(t_s, setpoints, demand,
-                           {"heave": tau_h, "surge": tau_s, "yaw": tau_y},
-                           {"heave": out_h, "surge": out_s, "yaw": out_y},
-                           {"heave": ref_h, "surge": ref_s, "yaw": ref_y},
-                           {"surge": surge_x, "heave": heave_x, "yaw": yaw_x},
-                           {"surge": surge_v, "heave": heave_v, "yaw": yaw_v})
+        return ControlStep(
+            t_s,
+            setpoints,
+            demand,
+            {"heave": tau_h, "surge": tau_s, "yaw": tau_y},
+            {"heave": out_h, "surge": out_s, "yaw": out_y},
+            {"heave": ref_h, "surge": ref_s, "yaw": ref_y},
+            {"surge": surge_x, "heave": heave_x, "yaw": yaw_x},
+            {"surge": surge_v, "heave": heave_v, "yaw": yaw_v},
+        )
 
     def select(self, dof: str, controller: str) -> None:
         self.channels[dof].select(controller)

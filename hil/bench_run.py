@@ -18,6 +18,7 @@ before the bus run has started both processes (``procs`` still empty) would othe
 running the whole scenario.  It waits (a bounded time) for the runner to publish them, sends
 SIGTERM, waits, then SIGKILLs any that did not go.
 """
+
 from __future__ import annotations
 
 import json
@@ -52,8 +53,14 @@ def stop_process(proc: subprocess.Popen, grace_s: float = 5.0) -> None:
         proc.wait()
 
 
-def stop_processes(procs: list[Any], runner: threading.Thread | None, *, expected: int = BUS_PROCESSES,
-                   start_wait_s: float = 15.0, grace_s: float = 5.0) -> None:
+def stop_processes(
+    procs: list[Any],
+    runner: threading.Thread | None,
+    *,
+    expected: int = BUS_PROCESSES,
+    start_wait_s: float = 15.0,
+    grace_s: float = 5.0,
+) -> None:
     """Terminate every process in ``procs`` (the list the runner fills), then join ``runner``."""
     deadline = time.monotonic() + start_wait_s
     while len(procs) < expected and runner is not None and runner.is_alive() and time.monotonic() < deadline:
@@ -78,9 +85,16 @@ def station_log_path(log: str | os.PathLike[str]) -> Path:
     return p.with_name(p.stem + ".station.mcap")
 
 
-def run_station_process(vehicle_id: str, tether_ep: str, procs: list[Any], runner: threading.Thread | None, *,
-                        log_dir: str | Path = "logs", secrets_folder: str | Path | None = None,
-                        run_log: str | Path | None = None) -> int:
+def run_station_process(
+    vehicle_id: str,
+    tether_ep: str,
+    procs: list[Any],
+    runner: threading.Thread | None,
+    *,
+    log_dir: str | Path = "logs",
+    secrets_folder: str | Path | None = None,
+    run_log: str | Path | None = None,
+) -> int:
     """`snorkel-hil station` on this terminal until the operator quits; then stop the bench's processes.
     Returns the station's exit code."""
     from hil.transport.bus_run import snorkel_command
@@ -92,7 +106,7 @@ def run_station_process(vehicle_id: str, tether_ep: str, procs: list[Any], runne
         cmd += ["--run-log", str(run_log)]
     station = None
     try:
-        station = subprocess.Popen(cmd)   # this terminal: stdin, stdout and stderr inherited
+        station = subprocess.Popen(cmd)  # this terminal: stdin, stdout and stderr inherited
         return station.wait()
     finally:
         if station is not None and station.poll() is None:
@@ -108,10 +122,20 @@ class RecordedBusRun:
     ``self.log_ok`` says whether the log holds the whole run.
     """
 
-    def __init__(self, bench: Any, transport: str, kind: str, log: str | os.PathLike[str] | None, *,
-                 vehicle_id: str | None = None, tether_listen: str | None = None, headless: bool = True,
-                 telemetry_hz: float | None = None, extra_vehicle: Iterable[str] = (),
-                 secrets: Any = None) -> None:
+    def __init__(
+        self,
+        bench: Any,
+        transport: str,
+        kind: str,
+        log: str | os.PathLike[str] | None,
+        *,
+        vehicle_id: str | None = None,
+        tether_listen: str | None = None,
+        headless: bool = True,
+        telemetry_hz: float | None = None,
+        extra_vehicle: Iterable[str] = (),
+        secrets: Any = None,
+    ) -> None:
         from drivers.link.loopback import free_port, unique_vehicle_id
 
         self.bench = bench
@@ -125,17 +149,17 @@ class RecordedBusRun:
         link = "tls" if secrets is not None else "tcp"
         self.vehicle_ep = f"{link}/127.0.0.1:{free_port()}"
         self.tether_ep = tether_listen or f"{link}/127.0.0.1:{free_port()}"
-        self.truth_ep = f"tcp/127.0.0.1:{free_port()}"   # bench-side; with secrets: usrpwd, world user only
-        self.fault_ep = f"{link}/127.0.0.1:{free_port()}"   # the world's bench-side fault session (not via the tether)
+        self.truth_ep = f"tcp/127.0.0.1:{free_port()}"  # bench-side; with secrets: usrpwd, world user only
+        self.fault_ep = f"{link}/127.0.0.1:{free_port()}"  # the world's bench-side fault session (not via the tether)
         self.headless = headless
         # every control step on the link, so the log holds control and thrusters at every instant
         self.telemetry_hz = telemetry_hz or 1.0 / bench.ctrl.control_period_s
         self.extra_vehicle = list(extra_vehicle)
         self.counts: dict[str, int] = {}
         self.tether: Any = None
-        self.recorder: subprocess.Popen | None = None   # `snorkel-hil record`, while the log is being written
-        self.recording = False                          # the recorder opened the log
-        self._early = ""                                # a line the recorder wrote before its report
+        self.recorder: subprocess.Popen | None = None  # `snorkel-hil record`, while the log is being written
+        self.recording = False  # the recorder opened the log
+        self._early = ""  # a line the recorder wrote before its report
         self.log_ok = False
         self.procs: list = []
 
@@ -149,8 +173,17 @@ class RecordedBusRun:
         from hil.transport.bus_run import snorkel_command
 
         assert self.log is not None
-        cmd = snorkel_command() + ["record", "--vehicle", self.vid, "--connect", self.tether_ep,
-                                   "--listen", self.truth_ep, "--out", str(self.log)]
+        cmd = snorkel_command() + [
+            "record",
+            "--vehicle",
+            self.vid,
+            "--connect",
+            self.tether_ep,
+            "--listen",
+            self.truth_ep,
+            "--out",
+            str(self.log),
+        ]
         if self.secrets is not None:
             cmd += ["--secrets", str(self.secrets.folder)]
         self.recorder = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
@@ -159,7 +192,7 @@ class RecordedBusRun:
         assert self.recorder.stdin is not None and self.recorder.stdout is not None
         self.recorder.stdin.write(json.dumps(first) + "\n")
         self.recorder.stdin.flush()
-        line = self.recorder.stdout.readline()   # "recording LOG", or its final report when it could not
+        line = self.recorder.stdout.readline()  # "recording LOG", or its final report when it could not
         self.recording = line.startswith("recording ")
         if not self.recording:
             self._finish_recorder(None, first_line=line)
@@ -176,7 +209,7 @@ class RecordedBusRun:
                 rec.stdin.write(json.dumps({"metadata": {"run_end": end}}) + "\n")
             rec.stdin.close()
         except (BrokenPipeError, OSError):
-            pass   # it ended already (its error is on stderr)
+            pass  # it ended already (its error is on stderr)
         report: dict[str, Any] = {}
         for line in [first_line, *rec.stdout]:
             if line.startswith("{"):
@@ -193,11 +226,20 @@ class RecordedBusRun:
         from hil.transport.bus_run import run_over_bus, snorkel_command
 
         bench = self.bench
-        self.tether = subprocess.Popen(snorkel_command() + ["tether", "--listen", self.tether_ep,
-                                                            "--forward", self.vehicle_ep],
-                                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-        extra = ["--vehicle-id", self.vid, "--link-listen", f"{self.vehicle_ep},{self.fault_ep}", "--telemetry-hz",
-                 repr(self.telemetry_hz)] + self.extra_vehicle
+        self.tether = subprocess.Popen(
+            snorkel_command() + ["tether", "--listen", self.tether_ep, "--forward", self.vehicle_ep],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        extra = [
+            "--vehicle-id",
+            self.vid,
+            "--link-listen",
+            f"{self.vehicle_ep},{self.fault_ep}",
+            "--telemetry-hz",
+            repr(self.telemetry_hz),
+        ] + self.extra_vehicle
         if not self.headless:
             extra.append("--station")
         extra_world: list[str] = ["--vehicle-id", self.vid, "--fault-connect", self.fault_ep]  # operator faults
@@ -214,8 +256,9 @@ class RecordedBusRun:
 
             def bus() -> None:
                 try:
-                    result["run"] = run_over_bus(bench, self.transport, self.kind, extra_vehicle=extra,
-                                                 extra_world=extra_world, keep=self.procs)
+                    result["run"] = run_over_bus(
+                        bench, self.transport, self.kind, extra_vehicle=extra, extra_world=extra_world, keep=self.procs
+                    )
                 except BaseException as err:  # noqa: BLE001 - re-raised below
                     result["error"] = err
 
@@ -269,8 +312,10 @@ class RecordedBusRun:
             os.replace(tmp, self.log)
             part.unlink()
         except (LogError, OSError) as err:
-            _say(f"error: joining {part.name} failed: {err}; the two parts stay: {self.log} and {part} "
-                 f"(join them with `snorkel-hil log merge`)")
+            _say(
+                f"error: joining {part.name} failed: {err}; the two parts stay: {self.log} and {part} "
+                f"(join them with `snorkel-hil log merge`)"
+            )
             tmp.unlink(missing_ok=True)
             return
         for c in inf.channels:

@@ -14,6 +14,7 @@ confinement with EMCY error codes; the vehicle keeps, per node, on its own clock
 
 Numbers: configs/can_errors.toml (hil.config.CanErrorRule).  Pure bookkeeping, no I/O.
 """
+
 from __future__ import annotations
 
 from collections import deque
@@ -28,9 +29,9 @@ CAN_STATES = (ERROR_ACTIVE, ERROR_PASSIVE, BUS_OFF, BUS_OFF_FAULT)
 
 @dataclass
 class _Node:
-    reported: str = ERROR_ACTIVE                   # what the last EMCY said
-    last_report_s: float | None = None             # last 0x8120 / 0x8140
-    bus_offs: deque[float] = field(default_factory=deque)   # times of the recent bus-off reports
+    reported: str = ERROR_ACTIVE  # what the last EMCY said
+    last_report_s: float | None = None  # last 0x8120 / 0x8140
+    bus_offs: deque[float] = field(default_factory=deque)  # times of the recent bus-off reports
     total_bus_offs: int = 0
     fault: bool = False
 

@@ -3,6 +3,7 @@
 Every loader validates on load; a bad file raises ConfigError naming the file, the key,
 what was expected and what was found. Nothing downstream re-reads TOML.
 """
+
 from __future__ import annotations
 
 import math
@@ -56,6 +57,7 @@ class NominalModel(Frozen):
 class Tank(Frozen):
     """The test tank the vehicle runs in: a vertical cylinder (centre of its floor circle at x = y = 0,
     depth 0 = the surface) and the depth references the operator may command in it."""
+
     radius_m: Pos
     depth_m: Pos
     reference_depth_min_m: NonNeg
@@ -64,8 +66,10 @@ class Tank(Frozen):
     @model_validator(mode="after")
     def _band_in_tank(self) -> Tank:
         if not self.reference_depth_min_m < self.reference_depth_max_m <= self.depth_m:
-            raise ValueError(f"expected reference_depth_min_m < reference_depth_max_m <= depth_m, got "
-                             f"{self.reference_depth_min_m:g}, {self.reference_depth_max_m:g}, {self.depth_m:g}")
+            raise ValueError(
+                f"expected reference_depth_min_m < reference_depth_max_m <= depth_m, got "
+                f"{self.reference_depth_min_m:g}, {self.reference_depth_max_m:g}, {self.depth_m:g}"
+            )
         return self
 
 
@@ -94,13 +98,13 @@ class TruthProfile(Frozen):
 
     name: str = "custom"
     description: str = ""
-    added_mass_scale: PerDof = PerDof()          # scales the added part of each inertia only
-    drag_scale: PerDof = PerDof()                # scales each square-drag coefficient
+    added_mass_scale: PerDof = PerDof()  # scales the added part of each inertia only
+    drag_scale: PerDof = PerDof()  # scales each square-drag coefficient
     thrust_coefficient_scale: Annotated[float, Field(gt=0, le=2)] = 1.0
-    advance_speed_loss: Annotated[float, Field(ge=0, le=1)] = 0.0   # per m/s of inflow, fraction of max thrust
+    advance_speed_loss: Annotated[float, Field(ge=0, le=1)] = 0.0  # per m/s of inflow, fraction of max thrust
     tether_drag_N_per_m_s: Annotated[float, Field(ge=0, le=100)] = 0.0
-    net_buoyancy_N: Annotated[float, Field(ge=-50, le=50)] = 0.0    # + floats up
-    current_m_s: tuple[Finite, Finite, Finite] = (0.0, 0.0, 0.0)   # tank frame (north, east, down)
+    net_buoyancy_N: Annotated[float, Field(ge=-50, le=50)] = 0.0  # + floats up
+    current_m_s: tuple[Finite, Finite, Finite] = (0.0, 0.0, 0.0)  # tank frame (north, east, down)
     skew_symmetric_coriolis: bool = True
 
     _norm_a = field_validator("added_mass_scale", mode="before")(classmethod(lambda cls, v: _per_dof(v)))
@@ -266,8 +270,12 @@ Shape = Literal["square", "triangle", "sine", "step", "ramp", "constant"]
 UNITS: dict[str, dict[str, tuple[str, float]]] = {
     "surge": {"m_s": ("velocity", 1.0), "m": ("position", 1.0)},
     "heave": {"m": ("position", 1.0), "m_s": ("velocity", 1.0)},
-    "yaw": {"deg_s": ("velocity", math.pi / 180), "deg": ("position", math.pi / 180),
-            "rad_s": ("velocity", 1.0), "rad": ("position", 1.0)},
+    "yaw": {
+        "deg_s": ("velocity", math.pi / 180),
+        "deg": ("position", math.pi / 180),
+        "rad_s": ("velocity", 1.0),
+        "rad": ("position", 1.0),
+    },
 }
 
 
@@ -295,7 +303,7 @@ def parse_reference(dof: str, raw: dict[str, Any]) -> ReferenceSpec:
     off_keys = [k for k in raw if k.startswith("offset_")]
     if len(amp_keys) != 1:
         raise ValueError(f"needs exactly one amplitude_<unit> key (units {list(UNITS[dof])}), got {amp_keys}")
-    unit = amp_keys[0][len("amplitude_"):]
+    unit = amp_keys[0][len("amplitude_") :]
     if unit not in UNITS[dof]:
         raise ValueError(f"unit '{unit}' of {amp_keys[0]} is not one of {list(UNITS[dof])} for {dof}")
     kind, factor = UNITS[dof][unit]
@@ -309,9 +317,15 @@ def parse_reference(dof: str, raw: dict[str, Any]) -> ReferenceSpec:
     extra = set(raw) - {amp_keys[0], off_key}
     if extra:
         raise ValueError(f"unknown keys {sorted(extra)}")
-    return ReferenceSpec(shape=shape, kind=kind, amplitude=float(raw[amp_keys[0]]) * factor,
-                         offset=float(raw.get(off_key, 0.0)) * factor, frequency_hz=freq, start_s=start,
-                         velocity_limit=limit)
+    return ReferenceSpec(
+        shape=shape,
+        kind=kind,
+        amplitude=float(raw[amp_keys[0]]) * factor,
+        offset=float(raw.get(off_key, 0.0)) * factor,
+        frequency_hz=freq,
+        start_s=start,
+        velocity_limit=limit,
+    )
 
 
 class Conditions(Frozen):
@@ -322,8 +336,7 @@ class Conditions(Frozen):
     current_m_s: tuple[Finite, Finite, Finite] | None = None
 
 
-FAULT_NODES = ("thruster_port", "thruster_stbd", "thruster_vfwd", "thruster_vaft", "gyro", "hmr3000", "pressure",
-               "dvl")
+FAULT_NODES = ("thruster_port", "thruster_stbd", "thruster_vfwd", "thruster_vaft", "gyro", "hmr3000", "pressure", "dvl")
 
 
 class FaultSpec(Frozen):
@@ -351,8 +364,10 @@ class FaultSpec(Frozen):
         if self.kind in ("noise", "delay") and self.value <= 0:
             raise ValueError(f"fault kind '{self.kind}' needs value > 0, got {self.value}")
         if self.kind == "corrupt" and not 0.0 <= self.value <= 1.0:
-            raise ValueError(f"fault kind 'corrupt' needs value in 0..1 (the fraction of frames that fail; "
-                             f"0: every frame), got {self.value}")
+            raise ValueError(
+                f"fault kind 'corrupt' needs value in 0..1 (the fraction of frames that fail; "
+                f"0: every frame), got {self.value}"
+            )
         return self
 
 
@@ -380,10 +395,11 @@ class Scenario(Frozen):
             if isinstance(raw, dict) and "kind" not in raw:
                 try:
                     out[dof] = parse_reference(dof, raw)
-                except ValidationError as err:   # name the DOF: key 'reference.<dof>.<field>'
+                except ValidationError as err:  # name the DOF: key 'reference.<dof>.<field>'
                     e = err.errors()[0]
-                    raise ValueError(f"key 'reference.{dof}.{_fmt_loc(e['loc'])}': {e['msg']} "
-                                     f"(found {e.get('input')!r})") from None
+                    raise ValueError(
+                        f"key 'reference.{dof}.{_fmt_loc(e['loc'])}': {e['msg']} (found {e.get('input')!r})"
+                    ) from None
             else:
                 out[dof] = raw
         return out
@@ -438,8 +454,8 @@ def load_model(path: Path, model: type[M], data: dict[str, Any] | None = None) -
         found = e.get("input")
         found_s = "" if isinstance(found, dict) else f" (found {found!r})"
         more = f" (+{len(err.errors()) - 1} more)" if len(err.errors()) > 1 else ""
-        if e["msg"].startswith("Value error, key '"):   # a nested validator already named the full key
-            raise ConfigError(f"{path}: {e['msg'][len('Value error, '):]}{more}") from err
+        if e["msg"].startswith("Value error, key '"):  # a nested validator already named the full key
+            raise ConfigError(f"{path}: {e['msg'][len('Value error, ') :]}{more}") from err
         raise ConfigError(f"{path}: key '{_fmt_loc(e['loc'])}': {e['msg']}{found_s}{more}") from err
 
 

@@ -16,6 +16,7 @@ traceback and no "internal error" on stderr, within ``--timeout-s`` (a hang).
 The report counts the variants, the runs and the outcomes per reader; exit 0 only if none
 failed.  ``tests/test_damaged_logs.py`` runs a short campaign; docs/reliability.md the long one.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -46,7 +47,7 @@ def record_boundaries(data: bytes) -> list[tuple[int, int, int]]:
         op, n = RECORD_HEAD.unpack_from(data, pos)
         out.append((pos, op, n))
         nxt = pos + RECORD_HEAD.size + n
-        if nxt > len(data) or op == 0x02:   # past the end, or the footer (then the trailing magic)
+        if nxt > len(data) or op == 0x02:  # past the end, or the footer (then the trailing magic)
             break
         pos = nxt
     return out
@@ -98,7 +99,7 @@ class Outcome:
     reader: str
     variant: str
     rc: int | None
-    verdict: str          # ok (exit 0) | error (exit 1, clear message) | FAIL: ...
+    verdict: str  # ok (exit 0) | error (exit 1, clear message) | FAIL: ...
     seconds: float
 
 
@@ -118,9 +119,18 @@ class Report:
         return not self.failures
 
     def to_json(self) -> dict:
-        return {"log": self.log, "size_bytes": self.size_bytes, "records": self.records, "variants": self.variants,
-                "runs": self.runs, "per_reader": self.per_reader, "failures": self.failures[:50],
-                "failure_count": len(self.failures), "slowest_s": round(self.slowest_s, 3), "ok": self.ok}
+        return {
+            "log": self.log,
+            "size_bytes": self.size_bytes,
+            "records": self.records,
+            "variants": self.variants,
+            "runs": self.runs,
+            "per_reader": self.per_reader,
+            "failures": self.failures[:50],
+            "failure_count": len(self.failures),
+            "slowest_s": round(self.slowest_s, 3),
+            "ok": self.ok,
+        }
 
 
 def run_reader(reader: str, log: Path, intact: Path, out: Path, timeout_s: float) -> Outcome:
@@ -154,18 +164,25 @@ def run_reader(reader: str, log: Path, intact: Path, out: Path, timeout_s: float
         elif rc == 0:
             verdict = "ok"
         elif rc == 1 and (text.strip() or sink.getvalue().strip()):
-            verdict = "error"   # a clear message (or `log check`'s damage report, its documented exit 1)
+            verdict = "error"  # a clear message (or `log check`'s damage report, its documented exit 1)
         else:
             verdict = f"FAIL: exit {rc} with stderr {text.strip()[:200]!r}"
-    if verdict == "ok" and reader == "recover":   # a correct partial result: the recovered file checks clean
+    if verdict == "ok" and reader == "recover":  # a correct partial result: the recovered file checks clean
         again = run_reader("check", out / "recovered.mcap", intact, out, timeout_s)
         if again.rc != 0:
             verdict = f"FAIL: the recovered file does not pass `log check` ({again.verdict}, exit {again.rc})"
     return Outcome(reader, "", rc, verdict, time.perf_counter() - t0)
 
 
-def campaign(log: Path, n_random: int = 50, n_flips: int = 50, seed: int = 1, timeout_s: float = 30.0,
-             readers: tuple[str, ...] = READERS, every_boundary: int = 1) -> Report:
+def campaign(
+    log: Path,
+    n_random: int = 50,
+    n_flips: int = 50,
+    seed: int = 1,
+    timeout_s: float = 30.0,
+    readers: tuple[str, ...] = READERS,
+    every_boundary: int = 1,
+) -> Report:
     """Run the campaign on ``log`` (see the module docstring); ``every_boundary``: keep each k-th
     boundary cut only (1: all of them)."""
     data = Path(log).read_bytes()
@@ -183,8 +200,9 @@ def campaign(log: Path, n_random: int = 50, n_flips: int = 50, seed: int = 1, ti
                 bi += 1
                 if (bi - 1) % every_boundary:
                     continue
-            kinds["boundary" if kind == "cut" and "(random)" not in name else
-                  ("random" if kind == "cut" else "flip")] += 1
+            kinds[
+                "boundary" if kind == "cut" and "(random)" not in name else ("random" if kind == "cut" else "flip")
+            ] += 1
             f = tmpd / "damaged.mcap"
             f.write_bytes(blob)
             for reader in readers:
@@ -225,8 +243,10 @@ def main(argv: list[str] | None = None) -> int:
     if a.json:
         print(json.dumps(rep.to_json(), indent=2))
     else:
-        print(f"{rep.log}: {rep.size_bytes} bytes, {rep.records} records; variants {rep.variants}; "
-              f"{rep.runs} reader runs, slowest {rep.slowest_s:.2f} s")
+        print(
+            f"{rep.log}: {rep.size_bytes} bytes, {rep.records} records; variants {rep.variants}; "
+            f"{rep.runs} reader runs, slowest {rep.slowest_s:.2f} s"
+        )
         for r, c in rep.per_reader.items():
             print(f"  {r:<11} {c}")
         for f in rep.failures[:20]:

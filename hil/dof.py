@@ -5,6 +5,7 @@ away and back. Bumpless transfer (Astrom & Hagglund, "Advanced PID Control", 200
 at a switch the difference between the old and the new law's demand is carried as an offset
 that decays with `bumpless_time_constant_s`, so the thrust demand is continuous.
 """
+
 from __future__ import annotations
 
 import math
@@ -19,17 +20,29 @@ from hil.reference import ReferenceGenerator, ReferencePoint
 
 
 class DofChannel:
-    def __init__(self, dof: str, ctx: ControllerContext, controller: str, spec: ReferenceSpec,
-                 initial_position: float, angular: bool):
+    def __init__(
+        self,
+        dof: str,
+        ctx: ControllerContext,
+        controller: str,
+        spec: ReferenceSpec,
+        initial_position: float,
+        angular: bool,
+    ):
         self.dof = dof
         self.ctx = ctx
         self.dt = ctx.cfg.control_period_s
         self.angular = angular
         self.controllers: dict[str, DofController] = {}
         self.active = controller
-        self._ctrl = self._get(controller)          # the active law (self.controllers[self.active])
-        self.reference = ReferenceGenerator(spec, ctx.cfg.reference_model[f"{dof}_time_constant_s"], self.dt,
-                                            initial_position, nominal_dof(ctx.nominal, dof))
+        self._ctrl = self._get(controller)  # the active law (self.controllers[self.active])
+        self.reference = ReferenceGenerator(
+            spec,
+            ctx.cfg.reference_model[f"{dof}_time_constant_s"],
+            self.dt,
+            initial_position,
+            nominal_dof(ctx.nominal, dof),
+        )
         self.bump_offset_si = 0.0
         self._bump_decay = math.exp(-self.dt / ctx.cfg.bumpless_time_constant_s)
         self._pending_switch: str | None = None
@@ -54,13 +67,14 @@ class DofChannel:
     def position_from_heading(self) -> bool:
         return self.angular and self.reference.is_position
 
-    def update(self, t_s: float, position: float, velocity: float, xi: tuple[float, float, float, float],
-               tau_max_si: float) -> tuple[float, DofOutput, ReferencePoint]:
+    def update(
+        self, t_s: float, position: float, velocity: float, xi: tuple[float, float, float, float], tau_max_si: float
+    ) -> tuple[float, DofOutput, ReferencePoint]:
         """Demand (N or N m, before allocation limits) at control instant t_s."""
         reference = self.reference
         ref = reference.step(t_s, tau_max_si)
         e = position - ref.x_d
-        if self.angular and reference.is_position:      # position_from_heading
+        if self.angular and reference.is_position:  # position_from_heading
             e = wrap_angle(e)
         de = velocity - ref.v_d
         pending = self._pending_switch

@@ -3,6 +3,7 @@
 The shared classes are re-exported, not copied, so one ``except`` catches an error whichever
 layer raised it.
 """
+
 from drivers.errors import (
     BusError,
     ConfigError,
@@ -15,7 +16,14 @@ from drivers.errors import (
 )
 
 __all__ = [
-    "SnorkelError", "UsageError", "ConfigError", "FrameError", "BusError", "NetnsError", "LinkError", "LogError",
+    "SnorkelError",
+    "UsageError",
+    "ConfigError",
+    "FrameError",
+    "BusError",
+    "NetnsError",
+    "LinkError",
+    "LogError",
     "LockstepTimeout",
 ]
 

@@ -9,6 +9,7 @@ are deterministic; a time between two instants takes effect at the next one.
 Ending a fault undoes only that kind on that node (`undo`), so overlapping faults of different
 kinds on one node end independently; the kind `clear` resets every fault of the node.
 """
+
 from __future__ import annotations
 
 import math
@@ -148,8 +149,11 @@ def apply_fault_command(world, msg, wait_s: float | None = None) -> tuple[bool, 
         spec = fault_command_spec(msg.node, msg.kind, float(msg.value), float(msg.duration_s))
     except (ValueError, TypeError) as err:
         return False, str(err)
-    what = f"{spec.kind} on {spec.node}" + (f" = {spec.value:g}" if spec.value else "") + (
-        f" for {spec.duration_s:g} s" if spec.duration_s else "")
+    what = (
+        f"{spec.kind} on {spec.node}"
+        + (f" = {spec.value:g}" if spec.value else "")
+        + (f" for {spec.duration_s:g} s" if spec.duration_s else "")
+    )
     done = world.faults.submit(spec)
     if wait_s is None:
         t = world.t_s

@@ -13,6 +13,7 @@ then the products in C order, the operands of every operation
 those of the loop version), so zeta costs no loops and no intermediate lists; numpy's sum
 stays for 8 or more rules. tests/test_fuzzy.py checks it bit for bit against numpy's outer products.
 """
+
 from __future__ import annotations
 
 import math
@@ -51,8 +52,9 @@ class FuzzyBasis:
         self.n_rules = int(np.prod([len(s.centres) for s in sets]))
         self._index = tuple(VARIABLES.index(v) for v in self.variables)
         # (input index, lo, hi, -1/(2 sigma^2), centres) per set, for the hot path of zeta
-        self._fast = tuple((i, s.centres[0], s.centres[-1], -0.5 / (s.sigma * s.sigma), s.centres)
-                           for s, i in zip(sets, self._index))
+        self._fast = tuple(
+            (i, s.centres[0], s.centres[-1], -0.5 / (s.sigma * s.sigma), s.centres) for s, i in zip(sets, self._index)
+        )
         self._products = _compile_products(self._fast)
         self._normalised = _compile_normalised(self._fast, self.n_rules) if self.n_rules < 8 else None
 
@@ -67,7 +69,7 @@ class FuzzyBasis:
         if self._normalised is not None:
             return _fromiter(self._normalised(xi), float, n)
         arr = _fromiter(self._products(xi), float, n)
-        return arr / float(_add_reduce(arr))      # numpy's (pairwise) sum; float(): same value
+        return arr / float(_add_reduce(arr))  # numpy's (pairwise) sum; float(): same value
 
 
 def _membership_lines(fast: tuple, ns: dict) -> list[str]:
@@ -112,7 +114,7 @@ def _compile(name: str, body: list[str], ns: dict):
     return ns[name]
 
 
-@lru_cache(maxsize=64)          # per rule base (fast is hashable): compiled once per process
+@lru_cache(maxsize=64)  # per rule base (fast is hashable): compiled once per process
 def _compile_products(fast: tuple):
     """xi -> list of the un-normalised rule firings, unrolled for this rule base.
 

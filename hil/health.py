@@ -5,6 +5,7 @@ without any frame; `fault` when its status or EMCY frame reports a fault, or (se
 data is delayed (step stamp older than `max_delay_s`) or stuck (`stuck_samples` identical frames
 from a noisy sensor). Pure bookkeeping.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -42,8 +43,8 @@ def node_state(now_s: float, last_s: float | None, period_s: float, faulted: boo
 class SafeState:
     """The documented safe behaviour (docs/can.md, 'Vehicle on stale or lost data')."""
 
-    horizontal: str = "control"     # control | zero
-    vertical: str = "control"       # control | zero
+    horizontal: str = "control"  # control | zero
+    vertical: str = "control"  # control | zero
     reason: str = ""
 
     @property

@@ -10,6 +10,7 @@ The vehicle's endpoint is bound to this namespace's loopback, which the station'
 reach: the tether is the only way in.  Needs root (CAP_NET_ADMIN) and is refused outside a private
 network namespace, so it never touches the host's interfaces (run it under `unshare --net`).
 """
+
 from __future__ import annotations
 
 import os
@@ -27,8 +28,9 @@ class StationNetns:
 
     def __init__(self, veth_v: str = "10.77.0.1", veth_s: str = "10.77.0.2", prefix: int = 30) -> None:
         if not netns.in_private_netns():
-            raise SnorkelError("netns+veth link mode: run inside a private network namespace (unshare --net), "
-                               "it creates interfaces")
+            raise SnorkelError(
+                "netns+veth link mode: run inside a private network namespace (unshare --net), it creates interfaces"
+            )
         if os.geteuid() != 0:
             raise SnorkelError("netns+veth link mode needs root (CAP_NET_ADMIN) to create the veth pair")
         self.veth_v, self.veth_s = veth_v, veth_s

@@ -41,6 +41,7 @@ position is the true position minus its value at the first control
 instant; yaw errors are wrapped when yaw's reference is a position;
 ``sim_s`` = number of control steps x control period.
 """
+
 from __future__ import annotations
 
 import json
@@ -176,8 +177,11 @@ def arrays_from_log(path: str | os.PathLike[str], measured: bool = False) -> dic
         from hil.config import load_thrusters
 
         tmax = float(load_thrusters().thrust_max_N)
-        warnings.warn(f"{path}: metadata run has no thrust_max_N; using configs/thrusters.toml ({tmax:g} N)",
-                      LogWarning, stacklevel=2)
+        warnings.warn(
+            f"{path}: metadata run has no thrust_max_N; using configs/thrusters.toml ({tmax:g} N)",
+            LogWarning,
+            stacklevel=2,
+        )
 
     ct: list[float] = []
     crow: list[Any] = []
@@ -194,18 +198,30 @@ def arrays_from_log(path: str | os.PathLike[str], measured: bool = False) -> dic
             d = {x.dof: x for x in msg.dofs}
             absent = [x for x in DOFS if x not in d]
             if absent:
-                raise LogError(f"{path}: control message at t={msg.sim_time_s:.3f} s has no DofControl for "
-                               f"{', '.join(absent)} (has {', '.join(d) or 'none'})")
-            row = tuple((d[x].reference_position, d[x].reference_velocity, d[x].measured_position,
-                         d[x].measured_velocity) for x in DOFS)
+                raise LogError(
+                    f"{path}: control message at t={msg.sim_time_s:.3f} s has no DofControl for "
+                    f"{', '.join(absent)} (has {', '.join(d) or 'none'})"
+                )
+            row = tuple(
+                (d[x].reference_position, d[x].reference_velocity, d[x].measured_position, d[x].measured_velocity)
+                for x in DOFS
+            )
             ct.append(msg.sim_time_s)
             crow.append(row)
         elif k == "truth":
             if has_sd is None:
                 has_sd = "surge_distance_m" in msg.DESCRIPTOR.fields_by_name
             tt.append(msg.sim_time_s)
-            trow.append((msg.surge_distance_m if has_sd else np.nan, msg.depth_m, msg.yaw_unwrapped_rad,
-                         msg.u_m_s, msg.w_m_s, msg.r_rad_s))
+            trow.append(
+                (
+                    msg.surge_distance_m if has_sd else np.nan,
+                    msg.depth_m,
+                    msg.yaw_unwrapped_rad,
+                    msg.u_m_s,
+                    msg.w_m_s,
+                    msg.r_rad_s,
+                )
+            )
         else:
             names = [th.name for th in msg.thrusters]
             vals = {th.name: th.thrust_setpoint_N for th in msg.thrusters}
@@ -214,8 +230,10 @@ def arrays_from_log(path: str | os.PathLike[str], measured: bool = False) -> dic
             elif len(msg.thrusters) == 4 and not any(names):
                 row4 = tuple(th.thrust_setpoint_N for th in msg.thrusters)
             else:
-                raise LogError(f"{path}: thrusters message at t={msg.sim_time_s:.3f} s has thrusters "
-                               f"{names}, expected {list(THRUSTER_NAMES)}")
+                raise LogError(
+                    f"{path}: thrusters message at t={msg.sim_time_s:.3f} s has thrusters "
+                    f"{names}, expected {list(THRUSTER_NAMES)}"
+                )
             st.append(msg.sim_time_s)
             srow.append(row4)
     if not ct:
@@ -229,8 +247,12 @@ def arrays_from_log(path: str | os.PathLike[str], measured: bool = False) -> dic
         raise LogError(f"{path}: one control message only and no metadata run.control_period_s")
     tol = min(1e-3, period / 4)
     if abs(t[0]) > tol:
-        warnings.warn(f"{path}: the first control message is at t={t[0]:.3f} s, not at step 0: the recording "
-                      "started late; velocity-reference positions are taken from there", LogWarning, stacklevel=2)
+        warnings.warn(
+            f"{path}: the first control message is at t={t[0]:.3f} s, not at step 0: the recording "
+            "started late; velocity-reference positions are taken from there",
+            LogWarning,
+            stacklevel=2,
+        )
     C = np.asarray(crow, dtype=float)  # (n, 3, 4): x_d, v_d, measured x, measured v
     x_d = {d: C[:, i, 0] for i, d in enumerate(DOFS)}
     v_d = {d: C[:, i, 1] for i, d in enumerate(DOFS)}
@@ -247,7 +269,7 @@ def arrays_from_log(path: str | os.PathLike[str], measured: bool = False) -> dic
         return np.asarray(rows, dtype=float)[idx]
 
     sp = aligned(f"{_SCHEMA['thrusters']} (thrust setpoints)", st, srow)
-    x_meas = {d: C[:, i, 2] for i, d in enumerate(DOFS)}   # the vehicle's own position (RunRecord x_meas)
+    x_meas = {d: C[:, i, 2] for i, d in enumerate(DOFS)}  # the vehicle's own position (RunRecord x_meas)
     if measured:
         x = {d: C[:, i, 2] for i, d in enumerate(DOFS)}
         v = {d: C[:, i, 3] for i, d in enumerate(DOFS)}
@@ -260,13 +282,29 @@ def arrays_from_log(path: str | os.PathLike[str], measured: bool = False) -> dic
             u = Tall[:, 3]
             dist = np.concatenate([[0.0], np.cumsum(0.5 * (u[1:] + u[:-1]) * np.diff(ts_sorted))])
             T[:, 0] = dist[_match(t, ts_sorted, tol)]
-            warnings.warn(f"{path}: TruthState has no surge_distance_m; surge distance = trapezoid integral of "
-                          "u_m_s at the truth samples (approximate)", LogWarning, stacklevel=2)
+            warnings.warn(
+                f"{path}: TruthState has no surge_distance_m; surge distance = trapezoid integral of "
+                "u_m_s at the truth samples (approximate)",
+                LogWarning,
+                stacklevel=2,
+            )
         pos = {"surge": T[:, 0], "heave": T[:, 1], "yaw": T[:, 2]}
         x = {d: (pos[d] if kinds[d] == "position" else pos[d] - pos[d][0]) for d in DOFS}
         v = {"surge": T[:, 3], "heave": T[:, 4], "yaw": T[:, 5]}
-    return {"t": t, "x_d": x_d, "v_d": v_d, "x": x, "v": v, "x_meas": x_meas, "setpoints": sp, "thrust_max_N": tmax,
-            "window_s": window, "position_kind": kinds, "period_s": period, "run": run}
+    return {
+        "t": t,
+        "x_d": x_d,
+        "v_d": v_d,
+        "x": x,
+        "v": v,
+        "x_meas": x_meas,
+        "setpoints": sp,
+        "thrust_max_N": tmax,
+        "window_s": window,
+        "position_kind": kinds,
+        "period_s": period,
+        "run": run,
+    }
 
 
 def metrics_from_log(path: str | os.PathLike[str], measured: bool = False) -> dict[str, Any]:
@@ -276,9 +314,19 @@ def metrics_from_log(path: str | os.PathLike[str], measured: bool = False) -> di
     a = arrays_from_log(path, measured=measured)
     run = a["run"]
     dofs = {
-        d: dof_metrics(a["t"], a["x_d"][d], a["v_d"][d], a["x"][d], a["v"][d], a["setpoints"], a["thrust_max_N"],
-                       d, a["window_s"], angular_position=(d == "yaw" and a["position_kind"][d] == "position"),
-                       x_meas=a["x_meas"][d])
+        d: dof_metrics(
+            a["t"],
+            a["x_d"][d],
+            a["v_d"][d],
+            a["x"][d],
+            a["v"][d],
+            a["setpoints"],
+            a["thrust_max_N"],
+            d,
+            a["window_s"],
+            angular_position=(d == "yaw" and a["position_kind"][d] == "position"),
+            x_meas=a["x_meas"][d],
+        )
         for d in DOFS
     }
     out: dict[str, Any] = {"scenario": run["scenario"], "controller": run["controller"]}

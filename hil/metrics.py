@@ -9,6 +9,7 @@ By default x, v are the plant's true state; with measured=True the vehicle's sen
 "the integration of the measured velocity" against "the integration of the velocity reference").
 Pure: arrays in, numbers out.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -16,9 +17,19 @@ import numpy as np
 from hil.thrusters import DOF_THRUSTERS
 
 
-def dof_metrics(t_s: np.ndarray, x_d: np.ndarray, v_d: np.ndarray, x: np.ndarray, v: np.ndarray,
-                setpoints_N: np.ndarray, thrust_max_N: float, dof: str, window_s: float,
-                angular_position: bool = False, x_meas: np.ndarray | None = None) -> dict[str, float]:
+def dof_metrics(
+    t_s: np.ndarray,
+    x_d: np.ndarray,
+    v_d: np.ndarray,
+    x: np.ndarray,
+    v: np.ndarray,
+    setpoints_N: np.ndarray,
+    thrust_max_N: float,
+    dof: str,
+    window_s: float,
+    angular_position: bool = False,
+    x_meas: np.ndarray | None = None,
+) -> dict[str, float]:
     """Metrics of one DOF. setpoints_N: (n, 4) limited setpoints; arrays sampled per control period."""
     m = t_s >= window_s - 1e-9
     ep = x_d[m] - x[m]

@@ -1,7 +1,8 @@
 """The nominal single-DOF model of eq. 3 (Table 3), as the SM controller and eq. 16 use it.
 
-    a_i = f_i(xi) + g_i tau_i,   f_i = -(c_i + X_i |v_i| v_i + g_i(eta)) / m_i,   g_i = 1 / m_i
+a_i = f_i(xi) + g_i tau_i,   f_i = -(c_i + X_i |v_i| v_i + g_i(eta)) / m_i,   g_i = 1 / m_i
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -12,9 +13,9 @@ from hil.config import NominalModel
 @dataclass(frozen=True)
 class NominalDof:
     dof: str
-    mass: float          # kg or kg m^2
-    drag: float          # N/(m/s)^2 or N m/(rad/s)^2
-    coriolis: float      # Table 3 coefficient (magnitude)
+    mass: float  # kg or kg m^2
+    drag: float  # N/(m/s)^2 or N m/(rad/s)^2
+    coriolis: float  # Table 3 coefficient (magnitude)
     buoyancy_N: float
 
     @property
@@ -25,10 +26,10 @@ class NominalDof:
         """f_i(xi) of eq. 3 for xi = (u, v, w, r)."""
         u, v, w, r = xi
         if self.dof == "surge":
-            c = -self.coriolis * v * r          # Table 3: 226 v r (sign per Fossen, readings)
+            c = -self.coriolis * v * r  # Table 3: 226 v r (sign per Fossen, readings)
             vel = u
         elif self.dof == "yaw":
-            c = self.coriolis * u * v           # Table 3: 133.5 u v
+            c = self.coriolis * u * v  # Table 3: 133.5 u v
             vel = r
         else:
             c = 0.0

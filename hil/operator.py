@@ -1,5 +1,6 @@
 """Operator commands applied to the vehicle software: validate fully, then apply, or change
 nothing and say why (issue 4). Pure: no Zenoh here; drivers.link.commands calls `apply`."""
+
 from __future__ import annotations
 
 import math
@@ -11,12 +12,21 @@ from hil.vehicle import VehicleSoftware
 DEG = math.pi / 180.0
 #: Table 10 presets, one per paper scenario of configs/scenarios/ (paper-*.toml, the one source of
 #: the numbers): name -> (dof, kind, shape, amplitude SI, offset SI, frequency Hz) of its test DOF.
-PRESET_SCENARIOS = ("paper-5.1-square", "paper-5.1-triangle", "paper-5.2-square", "paper-5.2-triangle",
-                    "paper-5.3-square")
+PRESET_SCENARIOS = (
+    "paper-5.1-square",
+    "paper-5.1-triangle",
+    "paper-5.2-square",
+    "paper-5.2-triangle",
+    "paper-5.3-square",
+)
 #: Short names kept for scripts written before the presets were named like the scenarios.
-PRESET_ALIASES = {"yaw-rate-square": "paper-5.1-square", "yaw-rate-triangle": "paper-5.1-triangle",
-                  "yaw-square": "paper-5.2-square", "yaw-triangle": "paper-5.2-triangle",
-                  "depth-square": "paper-5.3-square"}
+PRESET_ALIASES = {
+    "yaw-rate-square": "paper-5.1-square",
+    "yaw-rate-triangle": "paper-5.1-triangle",
+    "yaw-square": "paper-5.2-square",
+    "yaw-triangle": "paper-5.2-triangle",
+    "depth-square": "paper-5.3-square",
+}
 
 
 def _load_presets() -> tuple[dict[str, tuple[str, str, str, float, float, float]], dict[str, str]]:
@@ -45,8 +55,14 @@ PRESETS, PRESET_LABELS = _load_presets()
 DEPTH_MIN_M, DEPTH_MAX_M = _load_depth_band()
 SHAPES = ("square", "triangle", "sine", "step", "ramp", "constant")
 # amplitude limits per (dof, kind), SI
-LIMITS = {("yaw", "velocity"): 0.7, ("yaw", "position"): math.pi, ("heave", "position"): 0.75,
-          ("heave", "velocity"): 0.3, ("surge", "velocity"): 0.5, ("surge", "position"): 0.5}
+LIMITS = {
+    ("yaw", "velocity"): 0.7,
+    ("yaw", "position"): math.pi,
+    ("heave", "position"): 0.75,
+    ("heave", "velocity"): 0.3,
+    ("surge", "velocity"): 0.5,
+    ("surge", "position"): 0.5,
+}
 GAINS = {"Kp", "Ki", "lambda", "eta", "B"}
 
 
@@ -67,8 +83,10 @@ def _reference(dof: str, shape: str, amplitude: float, offset: float, freq: floa
         raise Rejected(f"{dof} {kind} amplitude {amplitude:g} outside +-{lim:g} (SI)")
     if dof == "heave" and kind == "position":
         if not (DEPTH_MIN_M <= offset - abs(amplitude) and offset + abs(amplitude) <= DEPTH_MAX_M):
-            raise Rejected(f"depth reference offset {offset:g} +- amplitude {abs(amplitude):g} m leaves the "
-                           f"tank's {DEPTH_MIN_M:g}..{DEPTH_MAX_M:g} m")
+            raise Rejected(
+                f"depth reference offset {offset:g} +- amplitude {abs(amplitude):g} m leaves the "
+                f"tank's {DEPTH_MIN_M:g}..{DEPTH_MAX_M:g} m"
+            )
     elif abs(offset) + abs(amplitude) > lim:
         raise Rejected(f"{dof} {kind} offset {offset:g} +- amplitude {abs(amplitude):g} outside +-{lim:g} (SI)")
     if not 0.0 <= freq <= 1.0:
@@ -111,8 +129,14 @@ def apply(v: VehicleSoftware, kind: str, fields: dict) -> str:
             dof = fields.get("dof", "")
             cur = v.pilot.channels[dof].reference.spec if dof in DOFS else None
             rk = cur.kind if cur else "velocity"
-            spec = _reference(dof, fields.get("shape", ""), float(fields.get("amplitude", 0.0)),
-                              float(fields.get("offset", 0.0)), float(fields.get("frequency_hz", 0.0)), rk)
+            spec = _reference(
+                dof,
+                fields.get("shape", ""),
+                float(fields.get("amplitude", 0.0)),
+                float(fields.get("offset", 0.0)),
+                float(fields.get("frequency_hz", 0.0)),
+                rk,
+            )
         v.pilot.channels[dof].set_reference(spec)
         return f"{dof} reference: {spec.shape} {spec.kind}"
     if kind == "set_gain":
@@ -193,8 +217,7 @@ def stop_scenario(v: VehicleSoftware) -> str:
             specs[d] = ReferenceSpec(shape="constant", kind="velocity", amplitude=0.0, offset=0.0)
     for d, spec in specs.items():
         v.pilot.channels[d].set_reference(spec)
-    return "scenario stopped: holding (" + ", ".join(
-        f"{d} {s.kind} {s.offset:.3g}" for d, s in specs.items()) + ")"
+    return "scenario stopped: holding (" + ", ".join(f"{d} {s.kind} {s.offset:.3g}" for d, s in specs.items()) + ")"
 
 
 __all__ = ["PRESETS", "Rejected", "apply", "start_scenario", "stop_scenario", "UNITS"]

@@ -1,4 +1,5 @@
 """Section 5 reproduced: five experiments x four controllers, and the paper's findings checked."""
+
 from __future__ import annotations
 
 EXPERIMENTS = ("paper-5.1-square", "paper-5.1-triangle", "paper-5.2-square", "paper-5.2-triangle", "paper-5.3-square")
@@ -29,9 +30,17 @@ def experiments_from_rows(rows: list[dict]) -> list[dict]:
                     dof, _, m = k.partition(".")
                     if dof in ("surge", "heave", "yaw") and m:
                         dofs.setdefault(dof, {})[m] = v
-                ctrls[r["controller"]] = {"scenario": exp, "controller": r["controller"], "transport": r["transport"],
-                                          "seed": r.get("run_seed"), "plant": r["plant"], "sim_s": r.get("sim_s"),
-                                          "wall_s": r.get("run_wall_s"), "worker": r.get("worker"), "dofs": dofs}
+                ctrls[r["controller"]] = {
+                    "scenario": exp,
+                    "controller": r["controller"],
+                    "transport": r["transport"],
+                    "seed": r.get("run_seed"),
+                    "plant": r["plant"],
+                    "sim_s": r.get("sim_s"),
+                    "wall_s": r.get("run_wall_s"),
+                    "worker": r.get("worker"),
+                    "dofs": dofs,
+                }
         out.append({"id": exp, "controllers": ctrls})
     return out
 
@@ -49,8 +58,9 @@ def run_rows(case_list: list, scheduler: str | None = None, workers: int | None 
     return rows
 
 
-def run_all(plant: str | None = None, seed: int | None = None, workers: int | None = None,
-            scheduler: str | None = None) -> list[dict]:
+def run_all(
+    plant: str | None = None, seed: int | None = None, workers: int | None = None, scheduler: str | None = None
+) -> list[dict]:
     """The 20 runs through the campaign engine: experiments with results."""
     return experiments_from_rows(run_rows(cases(plant, [seed]), scheduler, workers))
 
@@ -74,29 +84,72 @@ def findings(experiments: list[dict]) -> list[dict]:
     for exp in ("paper-5.1-square", "paper-5.1-triangle"):
         best = min(m(exp, "pi", "yaw", "velocity_error"), m(exp, "sm", "yaw", "velocity_error"))
         v = m(exp, "afsm", "yaw", "velocity_error")
-        out.append({"experiment": exp, "claim": "afsm yaw.velocity_error within 5 % of min(pi, sm)",
-                    "measure": "yaw.velocity_error", "holds": v <= 1.05 * best, "ratio": v / best, "ratio_limit": 1.05,
-                    "values": {"afsm": v, "best_of_pi_sm": best}})
+        out.append(
+            {
+                "experiment": exp,
+                "claim": "afsm yaw.velocity_error within 5 % of min(pi, sm)",
+                "measure": "yaw.velocity_error",
+                "holds": v <= 1.05 * best,
+                "ratio": v / best,
+                "ratio_limit": 1.05,
+                "values": {"afsm": v, "best_of_pi_sm": best},
+            }
+        )
         p = {c: m(exp, c, "yaw", "position_error_measured") for c in ("pi", "sm", "afsm")}
         pt = {c: m(exp, c, "yaw", "position_error") for c in ("pi", "sm", "afsm")}
-        out.append({"experiment": exp, "claim": "afsm yaw.position_error strictly smaller than pi and sm",
-                    "measure": "yaw.position_error_measured", "holds": p["afsm"] < p["pi"] and p["afsm"] < p["sm"],
-                    "ratio": p["afsm"] / min(p["pi"], p["sm"]), "ratio_limit": 1.0, "values": p,
-                    "truth_ratio": pt["afsm"] / min(pt["pi"], pt["sm"]), "truth_values": pt})
+        out.append(
+            {
+                "experiment": exp,
+                "claim": "afsm yaw.position_error strictly smaller than pi and sm",
+                "measure": "yaw.position_error_measured",
+                "holds": p["afsm"] < p["pi"] and p["afsm"] < p["sm"],
+                "ratio": p["afsm"] / min(p["pi"], p["sm"]),
+                "ratio_limit": 1.0,
+                "values": p,
+                "truth_ratio": pt["afsm"] / min(pt["pi"], pt["sm"]),
+                "truth_values": pt,
+            }
+        )
     exp = "paper-5.3-square"
     p = {c: m(exp, c, "heave", "position_error") for c in ("pi", "sm", "afsm")}
-    out.append({"experiment": exp, "claim": "afsm heave.position_error strictly smaller than pi and sm",
-                "measure": "heave.position_error", "holds": p["afsm"] < p["pi"] and p["afsm"] < p["sm"],
-                "ratio": p["afsm"] / min(p["pi"], p["sm"]), "ratio_limit": 1.0, "values": p})
+    out.append(
+        {
+            "experiment": exp,
+            "claim": "afsm heave.position_error strictly smaller than pi and sm",
+            "measure": "heave.position_error",
+            "holds": p["afsm"] < p["pi"] and p["afsm"] < p["sm"],
+            "ratio": p["afsm"] / min(p["pi"], p["sm"]),
+            "ratio_limit": 1.0,
+            "values": p,
+        }
+    )
     for exp in ("paper-5.2-square", "paper-5.2-triangle"):
         p = {c: m(exp, c, "yaw", "position_error") for c in CONTROLLERS}
         winner = min(("pi", "sm", "afsm"), key=lambda c: p[c])
-        out.append({"experiment": exp, "claim": "pi has the smallest yaw.position_error of pi/sm/afsm (as the paper found)",
-                    "measure": "yaw.position_error", "holds": winner == "pi", "reported_only": True, "winner": winner,
-                    "ratio": p["pi"] / min(p["sm"], p["afsm"]), "ratio_limit": 1.0, "values": p})
-        out.append({"experiment": exp, "claim": "afsm-aw yaw.position_error below pi's",
-                    "measure": "yaw.position_error", "holds": p["afsm-aw"] < p["pi"], "ratio": p["afsm-aw"] / p["pi"],
-                    "ratio_limit": 1.0, "values": {"afsm-aw": p["afsm-aw"], "pi": p["pi"]}})
+        out.append(
+            {
+                "experiment": exp,
+                "claim": "pi has the smallest yaw.position_error of pi/sm/afsm (as the paper found)",
+                "measure": "yaw.position_error",
+                "holds": winner == "pi",
+                "reported_only": True,
+                "winner": winner,
+                "ratio": p["pi"] / min(p["sm"], p["afsm"]),
+                "ratio_limit": 1.0,
+                "values": p,
+            }
+        )
+        out.append(
+            {
+                "experiment": exp,
+                "claim": "afsm-aw yaw.position_error below pi's",
+                "measure": "yaw.position_error",
+                "holds": p["afsm-aw"] < p["pi"],
+                "ratio": p["afsm-aw"] / p["pi"],
+                "ratio_limit": 1.0,
+                "values": {"afsm-aw": p["afsm-aw"], "pi": p["pi"]},
+            }
+        )
     return out
 
 
@@ -116,16 +169,32 @@ def seed_spread(rows: list[dict]) -> list[dict]:
     for i, f in enumerate(per[0]):
         r = np.array([p[i]["ratio"] for p in per])
         failing = [s for s, p in zip(seeds, per) if not p[i]["holds"]]
-        row = {"experiment": f["experiment"], "claim": f["claim"], "measure": f["measure"], "groups": len(per),
-               "reported_only": bool(f.get("reported_only")), "holds_all": not failing, "failing_seeds": failing,
-               "holds_fraction": 1.0 - len(failing) / len(per), "ratio_limit": f["ratio_limit"],
-               "ratio_min": float(r.min()), "ratio_median": float(np.median(r)), "ratio_max": float(r.max()),
-               "ratio_mean": float(r.mean()), "ratio_p05": float(np.percentile(r, 5)),
-               "ratio_p95": float(np.percentile(r, 95))}
+        row = {
+            "experiment": f["experiment"],
+            "claim": f["claim"],
+            "measure": f["measure"],
+            "groups": len(per),
+            "reported_only": bool(f.get("reported_only")),
+            "holds_all": not failing,
+            "failing_seeds": failing,
+            "holds_fraction": 1.0 - len(failing) / len(per),
+            "ratio_limit": f["ratio_limit"],
+            "ratio_min": float(r.min()),
+            "ratio_median": float(np.median(r)),
+            "ratio_max": float(r.max()),
+            "ratio_mean": float(r.mean()),
+            "ratio_p05": float(np.percentile(r, 5)),
+            "ratio_p95": float(np.percentile(r, 95)),
+        }
         if "truth_ratio" in f:
             tr = np.array([p[i]["truth_ratio"] for p in per])
-            row.update({"truth_ratio_min": float(tr.min()), "truth_ratio_median": float(np.median(tr)),
-                        "truth_ratio_max": float(tr.max()),
-                        "truth_failing_seeds": [s for s, p in zip(seeds, per) if not p[i]["truth_ratio"] < 1.0]})
+            row.update(
+                {
+                    "truth_ratio_min": float(tr.min()),
+                    "truth_ratio_median": float(np.median(tr)),
+                    "truth_ratio_max": float(tr.max()),
+                    "truth_failing_seeds": [s for s, p in zip(seeds, per) if not p[i]["truth_ratio"] < 1.0],
+                }
+            )
         out.append(row)
     return out

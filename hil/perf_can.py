@@ -18,6 +18,7 @@
 udp buses are opened inside a private network namespace: the lockstep run re-executes itself, and
 the bus measurements run in `python -m hil.perf_can --inner` under `unshare --net`.
 """
+
 from __future__ import annotations
 
 import json
@@ -86,11 +87,14 @@ def inproc_latency(scenario: str = SCENARIO, controller: str = CONTROLLER) -> di
         t = k * period
         a = pc()
         out = vehicle.step(t)
-        frames = [enc(m, {"thrust_setpoint_N": out.setpoints_N[i], "step": k & 0xFFFF})
-                  for i, m in enumerate(SETPOINT_MESSAGES)]
+        frames = [
+            enc(m, {"thrust_setpoint_N": out.setpoints_N[i], "step": k & 0xFFFF})
+            for i, m in enumerate(SETPOINT_MESSAGES)
+        ]
         lat.append((pc() - a) * 1e3)
-        world.apply_setpoints({i: dec(fid[m], frames[i])[1]["thrust_setpoint_N"]
-                               for i, m in enumerate(SETPOINT_MESSAGES)}, t)
+        world.apply_setpoints(
+            {i: dec(fid[m], frames[i])[1]["thrust_setpoint_N"] for i, m in enumerate(SETPOINT_MESSAGES)}, t
+        )
         deliver(world.advance(), t + period)
     return {"inproc_latency_ms_p50": _pct(lat, 50), "inproc_latency_ms_p99": _pct(lat, 99)}
 
@@ -126,8 +130,11 @@ def _bus_throughput(kind: str, seconds: float) -> dict:
     codec = CanCodec()
     port = free_udp_port() if kind == "udp" else None
     rx = FramePort(BusHandle(kind, None, port, own_ids=codec.frame_ids_sent_by("vehicle")), codec)
-    sender = subprocess.Popen([sys.executable, "-c", f"from hil.perf_can import _blast; _blast({kind!r}, {port!r}, "
-                                                     f"{seconds!r})"], stdout=subprocess.PIPE, text=True)
+    sender = subprocess.Popen(
+        [sys.executable, "-c", f"from hil.perf_can import _blast; _blast({kind!r}, {port!r}, {seconds!r})"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     got, first, last = 0, None, None
     try:
         deadline = time.monotonic() + seconds + 10
@@ -147,9 +154,13 @@ def _bus_throughput(kind: str, seconds: float) -> dict:
             sender.wait()
         rx.handle.shutdown()
     span = (last - first) if first and last and last > first else float("nan")
-    return {"bus_frames_per_s": got / span if span == span else float("nan"),
-            "bus_send_frames_per_s": sent / seconds, "bus_blast_sent": sent, "bus_blast_received": got,
-            "bus_blast_lost": sent - got}
+    return {
+        "bus_frames_per_s": got / span if span == span else float("nan"),
+        "bus_send_frames_per_s": sent / seconds,
+        "bus_blast_sent": sent,
+        "bus_blast_received": got,
+        "bus_blast_lost": sent - got,
+    }
 
 
 def _realtime_latency(kind: str, duration_s: float) -> dict:
@@ -161,9 +172,14 @@ def _realtime_latency(kind: str, duration_s: float) -> dict:
         bench = Bench.load(str(path), CONTROLLER)
         _record, info = run_over_bus(bench, "realtime", kind)
     lat = info["stats"]["vehicle"]["latency_ms"]
-    return {"vehicle_latency_ms_p50": _pct(lat, 50), "vehicle_latency_ms_p99": _pct(lat, 99),
-            "vehicle_latency_ms_max": float(max(lat)) if lat else float("nan"), "realtime_transport": info["transport"],
-            "realtime_steps": len(lat), "realtime_bus_frames": info["bus_frames"]}
+    return {
+        "vehicle_latency_ms_p50": _pct(lat, 50),
+        "vehicle_latency_ms_p99": _pct(lat, 99),
+        "vehicle_latency_ms_max": float(max(lat)) if lat else float("nan"),
+        "realtime_transport": info["transport"],
+        "realtime_steps": len(lat),
+        "realtime_bus_frames": info["bus_frames"],
+    }
 
 
 def _inner(params: dict) -> dict:
@@ -183,18 +199,29 @@ def _snorkel() -> list[str]:
 
 def lockstep_factor(scenario: str = SCENARIO, controller: str = CONTROLLER, bus: str = "auto") -> dict:
     t0 = time.perf_counter()
-    p = subprocess.run(_snorkel() + ["run", scenario, "--controller", controller, "--transport", "lockstep",
-                                     "--bus", bus, "--json"], capture_output=True, text=True, timeout=120)
+    p = subprocess.run(
+        _snorkel() + ["run", scenario, "--controller", controller, "--transport", "lockstep", "--bus", bus, "--json"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     wall = time.perf_counter() - t0
     if p.returncode != 0:
         raise RuntimeError(f"perf can: lockstep run failed ({p.returncode}): {p.stderr.strip()[-500:]}")
     res = json.loads(p.stdout)
     ph = res["phases_s"]
-    return {"lockstep_realtime_factor": res["sim_s"] / ph["steps_s"], "lockstep_start_s": ph["start_s"],
-            "lockstep_end_to_end_factor": res["sim_s"] / wall, "lockstep_shutdown_s": ph["end_s"],
-            "lockstep_transport": res["transport"],
-            "lockstep_wall_s": wall, "lockstep_run_wall_s": res["wall_s"], "lockstep_sim_s": res["sim_s"],
-            "lockstep_bus_frames": res["bus_frames"], "lockstep_bus_frames_per_s": res["bus_frames"] / ph["steps_s"]}
+    return {
+        "lockstep_realtime_factor": res["sim_s"] / ph["steps_s"],
+        "lockstep_start_s": ph["start_s"],
+        "lockstep_end_to_end_factor": res["sim_s"] / wall,
+        "lockstep_shutdown_s": ph["end_s"],
+        "lockstep_transport": res["transport"],
+        "lockstep_wall_s": wall,
+        "lockstep_run_wall_s": res["wall_s"],
+        "lockstep_sim_s": res["sim_s"],
+        "lockstep_bus_frames": res["bus_frames"],
+        "lockstep_bus_frames_per_s": res["bus_frames"] / ph["steps_s"],
+    }
 
 
 def run() -> dict:
@@ -209,12 +236,22 @@ def run() -> dict:
     out["lockstep_realtime_factor_baseline"] = realtime_factor(repeats=2)[0]
     out.update(inproc_latency())
     kind = resolve_kind("auto")
-    cmd = [sys.executable, "-m", "hil.perf_can", "--inner", json.dumps({"bus": kind, "realtime_s": REALTIME_S,
-                                                                         "blast_s": BLAST_S})]
+    cmd = [
+        sys.executable,
+        "-m",
+        "hil.perf_can",
+        "--inner",
+        json.dumps({"bus": kind, "realtime_s": REALTIME_S, "blast_s": BLAST_S}),
+    ]
     if kind == "udp" and not netns.in_private_netns():
         cmd = netns.private_netns_command(cmd)
-    p = subprocess.run(cmd, capture_output=True, text=True, timeout=120,
-                       env=dict(os.environ, **({netns.ENV_MARK: "1"} if kind == "udp" else {})))
+    p = subprocess.run(
+        cmd,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=dict(os.environ, **({netns.ENV_MARK: "1"} if kind == "udp" else {})),
+    )
     if p.returncode != 0:
         raise RuntimeError(f"perf can: bus measurements failed ({p.returncode}): {p.stderr.strip()[-800:]}")
     out.update(json.loads(p.stdout.strip().splitlines()[-1]))

@@ -13,6 +13,7 @@
 A benchmark, not a timed test: the numbers depend on the machine. Every loop runs its full count
 (perf stops a suite that overruns its budget and reports it, rather than keep partial figures).
 """
+
 from __future__ import annotations
 
 import json
@@ -39,16 +40,31 @@ def _fresh_inputs(n: int, seed: int) -> list[SensorValues]:
     r = rng.uniform(-0.8, 0.8, n)
     head = rng.uniform(0.0, 2.0 * math.pi, n)
     depth = rng.uniform(0.5, 1.5, n)
-    return [SensorValues(yaw_rate_rad_s=float(r[i]), heading_rad=float(head[i]), depth_m=float(depth[i]),
-                         heave_velocity_m_s=float(w[i]), surge_m_s=float(u[i]), sway_m_s=float(v[i]),
-                         dvl_heave_m_s=float(w[i])) for i in range(n)]
+    return [
+        SensorValues(
+            yaw_rate_rad_s=float(r[i]),
+            heading_rad=float(head[i]),
+            depth_m=float(depth[i]),
+            heave_velocity_m_s=float(w[i]),
+            surge_m_s=float(u[i]),
+            sway_m_s=float(v[i]),
+            dvl_heave_m_s=float(w[i]),
+        )
+        for i in range(n)
+    ]
 
 
 def _pilot(controller: str) -> Autopilot:
     sc = load_scenario(SCENARIO)
     refs = {d: sc.reference_for(d) for d in DOFS}
-    return Autopilot(load_controllers(), load_vehicle().nominal, Allocation.from_config(load_thrusters()),
-                     {d: controller for d in DOFS}, refs, SensorValues(depth_m=1.0))
+    return Autopilot(
+        load_controllers(),
+        load_vehicle().nominal,
+        Allocation.from_config(load_thrusters()),
+        {d: controller for d in DOFS},
+        refs,
+        SensorValues(depth_m=1.0),
+    )
 
 
 def time_steps(controller: str, n: int = CALLS, seed: int = 0) -> np.ndarray:
@@ -56,7 +72,7 @@ def time_steps(controller: str, n: int = CALLS, seed: int = 0) -> np.ndarray:
     pilot = _pilot(controller)
     inputs = _fresh_inputs(n, seed)
     dt = pilot.dt
-    for k in range(min(200, n)):            # warm up (imports, kernels, allocator, branch caches)
+    for k in range(min(200, n)):  # warm up (imports, kernels, allocator, branch caches)
         pilot.step(k * dt, inputs[k])
     pilot = _pilot(controller)
     out = np.empty(n)
@@ -74,7 +90,7 @@ def realtime_factor(repeats: int = 3) -> tuple[float, float]:
     """(sim_s / best wall_s, sim_s) of run_inproc on the paper scenario with yaw under AFSM."""
     from hil.runner import Bench, run_inproc
 
-    run_inproc(Bench.load(SCENARIO, "yaw=afsm"))      # warm-up: kernels loaded, configs cached
+    run_inproc(Bench.load(SCENARIO, "yaw=afsm"))  # warm-up: kernels loaded, configs cached
     best = math.inf
     sim_s = 0.0
     for _ in range(repeats):
@@ -90,14 +106,24 @@ def _figures(calls: int, repeats: int) -> dict[str, float]:
     afsm = time_steps("afsm", calls)
     rtf, sim_s = realtime_factor(repeats)
     a50, a99 = (float(x) for x in np.percentile(afsm, [50, 99]))
-    return {"afsm_step_us_p50": a50, "afsm_step_us_p99": a99, "inproc_realtime_factor": rtf, "inproc_sim_s": sim_s,
-            "afsm_step_calls": int(afsm.size)}
+    return {
+        "afsm_step_us_p50": a50,
+        "afsm_step_us_p99": a99,
+        "inproc_realtime_factor": rtf,
+        "inproc_sim_s": sim_s,
+        "afsm_step_calls": int(afsm.size),
+    }
 
 
 def plain_python_figures(calls: int = 5_000, repeats: int = 1) -> dict[str, float]:
     """_figures in a child process with numba's JIT disabled: the kernels' source as plain Python."""
-    p = subprocess.run([sys.executable, "-m", "hil.perf_core", "--plain", str(calls), str(repeats)],
-                       capture_output=True, text=True, env=dict(os.environ, NUMBA_DISABLE_JIT="1"), timeout=120)
+    p = subprocess.run(
+        [sys.executable, "-m", "hil.perf_core", "--plain", str(calls), str(repeats)],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, NUMBA_DISABLE_JIT="1"),
+        timeout=120,
+    )
     if p.returncode != 0:
         raise RuntimeError(f"perf core: the plain-Python baseline failed ({p.returncode}): {p.stderr.strip()[-500:]}")
     return json.loads(p.stdout)
@@ -110,16 +136,18 @@ def run() -> dict[str, float]:
     pi = time_steps("pi")
     p50, p99 = (float(x) for x in np.percentile(pi, [50, 99]))
     plain = plain_python_figures()
-    out.update({
-        "pi_step_us_p50": p50,
-        "pi_step_us_p99": p99,
-        "afsm_vs_pi_p99_ratio": out["afsm_step_us_p99"] / p99,
-        "pi_step_calls": int(pi.size),
-        "afsm_step_us_p50_baseline": plain["afsm_step_us_p50"],
-        "afsm_step_us_p99_baseline": plain["afsm_step_us_p99"],
-        "inproc_realtime_factor_baseline": plain["inproc_realtime_factor"],
-        "core_wall_s": time.perf_counter() - t_start,
-    })
+    out.update(
+        {
+            "pi_step_us_p50": p50,
+            "pi_step_us_p99": p99,
+            "afsm_vs_pi_p99_ratio": out["afsm_step_us_p99"] / p99,
+            "pi_step_calls": int(pi.size),
+            "afsm_step_us_p50_baseline": plain["afsm_step_us_p50"],
+            "afsm_step_us_p99_baseline": plain["afsm_step_us_p99"],
+            "inproc_realtime_factor_baseline": plain["inproc_realtime_factor"],
+            "core_wall_s": time.perf_counter() - t_start,
+        }
+    )
     return out
 
 

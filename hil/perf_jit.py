@@ -1,12 +1,13 @@
 """`perf --suite jit`: what numba's compilation costs and that cached runs do not pay it (issue 13).
 
-    jit_compile_s             hil.kernel.warm_up() in a fresh process with an empty numba cache
-                              (NUMBA_CACHE_DIR pointing at a new directory): the first run after install
-    jit_cached_load_s         the same in a second fresh process, same cache: every later run
-    paper_fresh_cache_wall_s  `snorkel-hil paper --json` wall time with an empty cache (a fresh clone's
-                              first `paper`: its workers compile), target <= 30 s
-    paper_wall_s              the same command right after, cache filled (the baseline of the above)
+jit_compile_s             hil.kernel.warm_up() in a fresh process with an empty numba cache
+                          (NUMBA_CACHE_DIR pointing at a new directory): the first run after install
+jit_cached_load_s         the same in a second fresh process, same cache: every later run
+paper_fresh_cache_wall_s  `snorkel-hil paper --json` wall time with an empty cache (a fresh clone's
+                          first `paper`: its workers compile), target <= 30 s
+paper_wall_s              the same command right after, cache filled (the baseline of the above)
 """
+
 from __future__ import annotations
 
 import os
@@ -40,5 +41,9 @@ def run() -> dict[str, float]:
         env.pop("NUMBA_DISABLE_JIT", None)
         fresh, _ = _timed(snorkel_command() + ["paper", "--json"], env, "paper with an empty cache")
         cached, _ = _timed(snorkel_command() + ["paper", "--json"], env, "paper with the cache filled")
-    return {"jit_compile_s": float(first.strip()), "jit_cached_load_s": float(again.strip()),
-            "paper_fresh_cache_wall_s": fresh, "paper_wall_s": cached}
+    return {
+        "jit_compile_s": float(first.strip()),
+        "jit_cached_load_s": float(again.strip()),
+        "paper_fresh_cache_wall_s": fresh,
+        "paper_wall_s": cached,
+    }

@@ -8,6 +8,7 @@ joined without the tether, at the same rate. Then the vehicle publishes as fast 
 a few seconds: telemetry_msgs_per_s is what the station received per second (all kinds).
 Well under 60 s in all.
 """
+
 from __future__ import annotations
 
 import subprocess
@@ -46,11 +47,15 @@ def run() -> dict:
     period = bench.ctrl.control_period_s
     vid = unique_vehicle_id("perf")
     veh_ep, tether_ep = f"tcp/127.0.0.1:{free_port()}", f"tcp/127.0.0.1:{free_port()}"
-    tether = subprocess.Popen(snorkel_command() + ["tether", "--listen", tether_ep, "--forward", veh_ep],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    tether = subprocess.Popen(
+        snorkel_command() + ["tether", "--listen", tether_ep, "--forward", veh_ep],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     # telemetry at the control rate: telemetry_hz * period = 1 -> every step publishes
-    link = VehicleLink(vid, veh_ep, False, 1.0 / period, period, scenario=bench.scenario.name,
-                       config=bench_config(bench))
+    link = VehicleLink(
+        vid, veh_ep, False, 1.0 / period, period, scenario=bench.scenario.name, config=bench_config(bench)
+    )
     vehicle = bench.make_vehicle(VehicleInputs(), CanCodec())
     link.attach(vehicle)
     out: dict = {}
@@ -75,8 +80,9 @@ def run() -> dict:
                 counts["n"] += 1
 
         subs = [TelemetrySubscriber(station, vid, "control", on_ctl)]
-        subs += [TelemetrySubscriber(station, vid, k, on_any)
-                 for k in ("control", "state", "thrusters", "nodes", "mode")]
+        subs += [
+            TelemetrySubscriber(station, vid, k, on_any) for k in ("control", "state", "thrusters", "nodes", "mode")
+        ]
         closers += [s.close for s in subs]
         state = {"k": 0}
 
@@ -88,7 +94,7 @@ def run() -> dict:
             state["k"] = k + 1
 
         time.sleep(0.3)
-        _pace(20, 1 / RATE_HZ, step)                        # warm-up
+        _pace(20, 1 / RATE_HZ, step)  # warm-up
         time.sleep(0.3)
         with lock:
             lat.clear()

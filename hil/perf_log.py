@@ -4,6 +4,7 @@ drivers.recorder.Recorder against mcap's raw Writer on the same messages, measur
 Also the message class the benchmark (and the log tests) write: a ~100-byte protobuf built from a
 descriptor, so it does not depend on drivers/proto.
 """
+
 from __future__ import annotations
 
 import os
@@ -31,8 +32,9 @@ def bench_message_class() -> type:
         from google.protobuf import descriptor_pb2, descriptor_pool
         from google.protobuf.message_factory import GetMessageClass
 
-        fdp = descriptor_pb2.FileDescriptorProto(name="snorkel_bench_sample.proto", package="snorkel.bench",
-                                                 syntax="proto3")
+        fdp = descriptor_pb2.FileDescriptorProto(
+            name="snorkel_bench_sample.proto", package="snorkel.bench", syntax="proto3"
+        )
         msg = fdp.message_type.add(name="Sample")
         F = descriptor_pb2.FieldDescriptorProto
         fields = [("stamp_ns", F.TYPE_INT64), ("seq", F.TYPE_UINT64), ("name", F.TYPE_STRING)]
@@ -49,8 +51,20 @@ def _bench_messages(n: int) -> list[Any]:
     cls = bench_message_class()
     t0 = time.time_ns()
     return [
-        cls(stamp_ns=t0 + i * 1_000_000, seq=i, name="snorkel-1/nav/pose/ekf", x=i * 0.1, y=1.5, z=-2.25, roll=0.01,
-            pitch=-0.02, yaw=i * 1e-3, u=0.3, v=-0.1, w=0.05)
+        cls(
+            stamp_ns=t0 + i * 1_000_000,
+            seq=i,
+            name="snorkel-1/nav/pose/ekf",
+            x=i * 0.1,
+            y=1.5,
+            z=-2.25,
+            roll=0.01,
+            pitch=-0.02,
+            yaw=i * 1e-3,
+            u=0.3,
+            v=-0.1,
+            w=0.05,
+        )
         for i in range(n)
     ]
 

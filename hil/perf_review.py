@@ -12,6 +12,7 @@ review is a station program, so it is measured as one: `snorkel-hil review LOG -
 - ``review_process_wall_s_per_10min``: the process's wall time, interpreter start and imports
   included (what an engineer waits for).
 """
+
 from __future__ import annotations
 
 import re
@@ -50,11 +51,17 @@ def review_seconds_for_10min(folder: str | None = None) -> dict[str, float]:
         log = Path(tmp) / "ten-minutes.mcap"
         write_ten_minute_log(log)
         t0 = time.perf_counter()
-        r = subprocess.run(snorkel_command() + ["review", str(log), "--rrd", str(Path(tmp) / "ten-minutes.rrd"),
-                                                "--no-spawn"], capture_output=True, text=True, timeout=300)
+        r = subprocess.run(
+            snorkel_command() + ["review", str(log), "--rrd", str(Path(tmp) / "ten-minutes.rrd"), "--no-spawn"],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         wall = time.perf_counter() - t0
     found = _REPORTED.search(r.stdout)
     if r.returncode != 0 or found is None:
-        raise RuntimeError(f"perf log: `snorkel-hil review` failed (exit {r.returncode}): "
-                           f"{(r.stderr.strip() or r.stdout.strip())[-300:]}")
+        raise RuntimeError(
+            f"perf log: `snorkel-hil review` failed (exit {r.returncode}): "
+            f"{(r.stderr.strip() or r.stdout.strip())[-300:]}"
+        )
     return {"review_s_per_10min": float(found.group(1)), "review_process_wall_s_per_10min": wall}

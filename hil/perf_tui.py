@@ -16,6 +16,7 @@ The JSON key ``tui_vehicle`` says which ("real-50hz" / "sil-50hz").  The vehicle
 counted (another process).  The whole suite takes at most ``budget_s`` (capped at 60 s), set-up
 included.
 """
+
 from __future__ import annotations
 
 import json
@@ -37,13 +38,24 @@ def measure_station(vid: str, endpoint: str, seconds: float, link_wait_s: float 
     """Run `snorkel-hil station --measure-s seconds` on ``endpoint``; its JSON object."""
     from hil.transport.bus_run import snorkel_command
 
-    cmd = snorkel_command() + ["station", "--vehicle", vid, "--connect", endpoint, "--measure-s", repr(seconds),
-                               "--link-wait-s", repr(link_wait_s)]
+    cmd = snorkel_command() + [
+        "station",
+        "--vehicle",
+        vid,
+        "--connect",
+        endpoint,
+        "--measure-s",
+        repr(seconds),
+        "--link-wait-s",
+        repr(link_wait_s),
+    ]
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=seconds + link_wait_s + 30)
     line = [ln for ln in r.stdout.splitlines() if ln.startswith("{")]
     if r.returncode != 0 or not line:
-        raise RuntimeError(f"perf tui: the station did not measure (exit {r.returncode}): "
-                           f"{(r.stderr.strip().splitlines() or ['no output'])[-1]}")
+        raise RuntimeError(
+            f"perf tui: the station did not measure (exit {r.returncode}): "
+            f"{(r.stderr.strip().splitlines() or ['no output'])[-1]}"
+        )
     return json.loads(line[-1])
 
 
@@ -55,9 +67,14 @@ def _run_sil(budget_s: float) -> dict[str, Any]:
 
     vid = unique_vehicle_id("perf-tui")
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    proc = subprocess.Popen(snorkel_command() + ["sil", "--vehicle-id", vid, "--link-listen", endpoint,
-                                                 "--control-period", "0.02", "--telemetry-hz", "50"],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        snorkel_command()
+        + ["sil", "--vehicle-id", vid, "--link-listen", endpoint, "--control-period", "0.02", "--telemetry-hz", "50"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         line = proc.stdout.readline() if proc.stdout else ""
         if not line.startswith("sil vehicle"):
@@ -82,16 +99,21 @@ def _run_real(budget_s: float) -> dict[str, Any]:
     t_start = time.monotonic()
     vid = unique_vehicle_id("perf-tui")
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    bench = Bench.load("sine-yaw-demo", None, None, None)   # 60 s: longer than any budget
+    bench = Bench.load("sine-yaw-demo", None, None, None)  # 60 s: longer than any budget
     period = ["--control-period", "0.02"]
     procs: list = []
     res: dict = {}
 
     def go() -> None:
         try:
-            res["run"] = run_over_bus(bench, "realtime", "udp", keep=procs, extra_world=period,
-                                      extra_vehicle=period + ["--vehicle-id", vid, "--link-listen", endpoint,
-                                                              "--telemetry-hz", "50"])
+            res["run"] = run_over_bus(
+                bench,
+                "realtime",
+                "udp",
+                keep=procs,
+                extra_world=period,
+                extra_vehicle=period + ["--vehicle-id", vid, "--link-listen", endpoint, "--telemetry-hz", "50"],
+            )
         except BaseException as err:  # noqa: BLE001 - stopped on purpose; the exit codes are not ours to judge
             res["error"] = err
 
@@ -113,8 +135,9 @@ def _real_possible() -> bool:
 
     from drivers import netns
 
-    return netns.in_private_netns() or (os.geteuid() == 0 and shutil.which("unshare") is not None
-                                        and shutil.which("ip") is not None)
+    return netns.in_private_netns() or (
+        os.geteuid() == 0 and shutil.which("unshare") is not None and shutil.which("ip") is not None
+    )
 
 
 def run(budget_s: float = 60.0) -> dict[str, Any]:
@@ -128,8 +151,9 @@ def run(budget_s: float = 60.0) -> dict[str, Any]:
         return _run_real(budget_s)
     t0 = time.monotonic()
     cmd = netns.private_netns_command([sys.executable, "-m", "hil.perf_tui", "--real", str(budget_s - 2.0)])
-    env = dict(os.environ, **{netns.ENV_MARK: "1"},
-               PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = dict(
+        os.environ, **{netns.ENV_MARK: "1"}, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")
+    )
     r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT, timeout=budget_s + 30)
     line = [ln for ln in r.stdout.splitlines() if ln.startswith("{")]
     if r.returncode != 0 or not line:
@@ -140,7 +164,7 @@ def run(budget_s: float = 60.0) -> dict[str, Any]:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    if sys.argv[1:2] == ["--real"]:   # the child under `unshare --net` (see run)
+    if sys.argv[1:2] == ["--real"]:  # the child under `unshare --net` (see run)
         print(json.dumps(_run_real(float(sys.argv[2]))), flush=True)
     else:
         print(json.dumps(run(float(sys.argv[1]) if len(sys.argv) > 1 else 60.0), indent=2))

@@ -9,6 +9,7 @@ depth positive down, heading psi). SI units throughout.
     (skew-symmetric: nu . C(nu) nu = 0, so Coriolis does no work; Table 3 as printed differs,
      see docs/paper-readings.md)
 """
+
 from __future__ import annotations
 
 import math
@@ -59,13 +60,13 @@ class PlantParams:
     x_w: float
     x_r: float
     tether_N_per_m_s: float
-    down_force_N: float          # weight minus buoyancy, + pushes down
+    down_force_N: float  # weight minus buoyancy, + pushes down
     current_tank_m_s: tuple[float, float, float]
-    c_t: float                   # true thrust coefficient N/(rad/s)^2
-    k_advance: float             # bilinear advance-speed loss N/((rad/s)(m/s))
+    c_t: float  # true thrust coefficient N/(rad/s)^2
+    k_advance: float  # bilinear advance-speed loss N/((rad/s)(m/s))
     lever_arm_m: float
     speed_tau_s: float
-    coriolis_surge_kg: float     # table form coefficients (used only when not skew-symmetric)
+    coriolis_surge_kg: float  # table form coefficients (used only when not skew-symmetric)
     coriolis_yaw_kg: float
     skew: bool
     centre_radius_max_m: float
@@ -73,13 +74,14 @@ class PlantParams:
     depth_max_m: float
 
     @staticmethod
-    def build(vehicle: VehicleConfig, truth: TruthProfile, thrusters: ThrustersConfig,
-              conditions: Conditions | None = None) -> "PlantParams":
+    def build(
+        vehicle: VehicleConfig, truth: TruthProfile, thrusters: ThrustersConfig, conditions: Conditions | None = None
+    ) -> PlantParams:
         n, rb = vehicle.nominal, vehicle.rigid_body
         am, dr = truth.added_mass_scale, truth.drag_scale
 
         def mass(total: float, rigid: float, scale: float) -> float:
-            return rigid + scale * (total - rigid)   # added mass = total - rigid body
+            return rigid + scale * (total - rigid)  # added mass = total - rigid body
 
         cond = conditions or Conditions()
         net_buoy = truth.net_buoyancy_N + cond.extra_net_buoyancy_N
@@ -106,7 +108,7 @@ class PlantParams:
             coriolis_surge_kg=n.surge_coriolis_kg,
             coriolis_yaw_kg=n.yaw_coriolis_kg,
             skew=truth.skew_symmetric_coriolis,
-            centre_radius_max_m=vehicle.tank.radius_m - half_len,   # configs/vehicle.toml [tank]
+            centre_radius_max_m=vehicle.tank.radius_m - half_len,  # configs/vehicle.toml [tank]
             depth_min_m=0.5 * rb.height_m,
             depth_max_m=vehicle.tank.depth_m - 0.5 * rb.height_m,
         )
@@ -125,8 +127,9 @@ def thrust_N(p: PlantParams, omega: float, advance_m_s: float) -> float:
     return p.c_t * omega * abs(omega) - p.k_advance * abs(omega) * advance_m_s
 
 
-def body_forces(p: PlantParams, u: float, w: float, r: float,
-                omega: tuple[float, float, float, float]) -> tuple[float, float, float, tuple[float, ...]]:
+def body_forces(
+    p: PlantParams, u: float, w: float, r: float, omega: tuple[float, float, float, float]
+) -> tuple[float, float, float, tuple[float, ...]]:
     """(tau_u N, tau_w N, tau_r N m, per-thruster thrusts) from propeller speeds.
 
     Port thruster at y = -d, starboard at y = +d: axial inflow u + r d / u - r d,
@@ -193,8 +196,9 @@ def _bound(p: PlantParams, s: list[float]) -> Contact:
     return Contact(surface, floor, wall)
 
 
-def step(p: PlantParams, state: PlantState, omega_cmd: tuple[float, float, float, float],
-         dt: float) -> tuple[PlantState, Contact]:
+def step(
+    p: PlantParams, state: PlantState, omega_cmd: tuple[float, float, float, float], dt: float
+) -> tuple[PlantState, Contact]:
     """Advance one fixed step dt (s) with RK4; propeller speeds follow their first-order loop exactly.
 
     omega_cmd: propeller-speed setpoints the thruster nodes hold over the step (rad/s).

@@ -8,6 +8,7 @@ One PNG per experiment, the four controllers overlaid on the test DOF:
     4. f_hat and 5. g_hat of the adaptive controllers (afsm, afsm-aw) over time
 The adaptation window is shaded. matplotlib's Agg backend: no display needed.
 """
+
 from __future__ import annotations
 
 import math
@@ -36,12 +37,24 @@ def _series(job: tuple[str, str, str | None, int | None]) -> tuple[str, str, dic
     kind = bench.scenario.reference_for(dof).kind
     key = "x" if kind == "position" else "v"
     i0 = DOF_THRUSTERS[dof][0]
-    return exp, ctl, {
-        "t": t, "dof": dof, "kind": kind, "ref": cols[f"{dof}.{key}_d"], "act": cols[f"{dof}.{key}"],
-        "thrust": sp[:, i0], "f_hat": cols[f"{dof}.f_hat"], "g_hat": cols[f"{dof}.g_hat"],
-        "thrust_max": bench.thrusters.thrust_max_N, "window": bench.scenario.adaptation_window_s,
-        "plant": bench.truth.name, "seed": bench.seed,
-    }
+    return (
+        exp,
+        ctl,
+        {
+            "t": t,
+            "dof": dof,
+            "kind": kind,
+            "ref": cols[f"{dof}.{key}_d"],
+            "act": cols[f"{dof}.{key}"],
+            "thrust": sp[:, i0],
+            "f_hat": cols[f"{dof}.f_hat"],
+            "g_hat": cols[f"{dof}.g_hat"],
+            "thrust_max": bench.thrusters.thrust_max_N,
+            "window": bench.scenario.adaptation_window_s,
+            "plant": bench.truth.name,
+            "seed": bench.seed,
+        },
+    )
 
 
 def _labels(dof: str, kind: str) -> tuple[str, float]:
@@ -95,8 +108,13 @@ def plot_experiment(exp: str, runs: dict[str, dict], path: Path) -> Path:
     return path
 
 
-def write_paper_plots(out_dir: str | os.PathLike, plant: str | None = None, seed: int | None = None,
-                      workers: int | None = None, scheduler: str | None = None) -> list[Path]:
+def write_paper_plots(
+    out_dir: str | os.PathLike,
+    plant: str | None = None,
+    seed: int | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> list[Path]:
     """Run the five experiments x four controllers (one campaign-engine task each, as `paper`)
     and write <out_dir>/<experiment>.png each."""
     from hil.campaign.engine import map_tasks

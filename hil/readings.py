@@ -15,6 +15,7 @@
 Each table or figure replaces the text between `<!-- hil.readings:NAME -->` and
 `<!-- /hil.readings:NAME -->` in its document; the prose around it is kept.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -32,8 +33,12 @@ READINGS = ROOT / "docs" / "paper-readings.md"
 ROBUSTNESS = ROOT / "docs" / "robustness.md"
 FIGURES = ROOT / "docs" / "figures"
 BUOYANCY_N = (-4.0, -2.0, 0.0, 1.0, 1.8, 3.0, 5.0)
-REMEDY_PAIRS = (("paper-5.3-square", "heave"), ("paper-5.2-square", "yaw"), ("paper-5.2-triangle", "yaw"),
-                ("bench-5.2-triangle-fast", "yaw"))
+REMEDY_PAIRS = (
+    ("paper-5.3-square", "heave"),
+    ("paper-5.2-square", "yaw"),
+    ("paper-5.2-triangle", "yaw"),
+    ("bench-5.2-triangle-fast", "yaw"),
+)
 
 
 def _f(x: float, nd: int = 3) -> str:
@@ -44,28 +49,37 @@ def _f(x: float, nd: int = 3) -> str:
 def spread_table(rows: list[dict]) -> str:
     """Markdown: every finding's decisive ratio over the seed groups of rows (min/median/max)."""
     sp = paper.seed_spread([r for r in rows if r["seed"] is not None])
-    out = ["| experiment | finding | measure | limit | min | median | max | holds on | verdict |",
-           "|---|---|---|---|---|---|---|---|---|"]
+    out = [
+        "| experiment | finding | measure | limit | min | median | max | holds on | verdict |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for s in sp:
         n_ok = s["groups"] - len(s["failing_seeds"])
         verdict = "reported" if s["reported_only"] else ("holds" if s["holds_all"] else "**does not hold**")
         fs = s["failing_seeds"]
         fail = f" (not: {', '.join(map(str, fs))})" if fs and len(fs) < s["groups"] else ""
-        out.append(f"| {s['experiment']} | {s['claim']} | `{s['measure']}` | {s['ratio_limit']:g} | {_f(s['ratio_min'])} | "
-                   f"{_f(s['ratio_median'])} | {_f(s['ratio_max'])} | {n_ok} of {s['groups']}{fail} | {verdict} |")
+        out.append(
+            f"| {s['experiment']} | {s['claim']} | `{s['measure']}` | {s['ratio_limit']:g} | {_f(s['ratio_min'])} | "
+            f"{_f(s['ratio_median'])} | {_f(s['ratio_max'])} | {n_ok} of {s['groups']}{fail} | {verdict} |"
+        )
         if "truth_ratio_min" in s:
             tf = s["truth_failing_seeds"]
-            out.append(f"| | same, against the true yaw angle (reported) | `yaw.position_error` | 1 | "
-                       f"{_f(s['truth_ratio_min'])} | {_f(s['truth_ratio_median'])} | {_f(s['truth_ratio_max'])} | "
-                       f"{s['groups'] - len(tf)} of {s['groups']}{' (not: ' + ', '.join(map(str, tf)) + ')' if tf else ''} | |")
+            out.append(
+                f"| | same, against the true yaw angle (reported) | `yaw.position_error` | 1 | "
+                f"{_f(s['truth_ratio_min'])} | {_f(s['truth_ratio_median'])} | {_f(s['truth_ratio_max'])} | "
+                f"{s['groups'] - len(tf)} of {s['groups']}{' (not: ' + ', '.join(map(str, tf)) + ')' if tf else ''} | |"
+            )
     return "\n".join(out)
 
 
 def measure_table(rows: list[dict]) -> str:
     """Markdown: 5.1 yaw position error per controller, measured (the paper's) vs true, median
     [min, max] over the seeds of rows."""
-    out = ["| experiment | controller | integrated gyro rate vs integrated reference (rad) | true yaw vs integrated reference (rad) |",
-           "|---|---|---|---|"]
+    out = [
+        "| experiment | controller | integrated gyro rate vs integrated reference (rad) "
+        "| true yaw vs integrated reference (rad) |",
+        "|---|---|---|---|",
+    ]
     for exp in ("paper-5.1-square", "paper-5.1-triangle"):
         for c in paper.CONTROLLERS:
             rs = [r for r in rows if r["scenario"] == exp and r["controller"] == c and r["seed"] is not None]
@@ -86,7 +100,10 @@ def declared_table(out_dir: Path) -> str:
 
     campaign = load_campaign("robustness-declared-spread")
     gf = group_findings(campaign, read_results(out_dir))
-    out = ["| experiment | finding | min | median | max | holds in | fails in (profile, seed) |", "|---|---|---|---|---|---|---|"]
+    out = [
+        "| experiment | finding | min | median | max | holds in | fails in (profile, seed) |",
+        "|---|---|---|---|---|---|---|",
+    ]
     order: list[tuple[str, str]] = []
     for f in gf:
         if (f.experiment, f.claim) not in order:
@@ -95,10 +112,16 @@ def declared_table(out_dir: Path) -> str:
         fs = [f for f in gf if (f.experiment, f.claim) == (exp, claim)]
         r = np.array([f.ratio for f in fs])
         bad = [f"{f.group[0]}, {f.group[1]}" for f in fs if not f.holds]
-        shown = "all" if bad and len(bad) == len(fs) else "; ".join(bad[:6]) + (f"; ... ({len(bad)})" if len(bad) > 6 else "")
+        shown = (
+            "all"
+            if bad and len(bad) == len(fs)
+            else "; ".join(bad[:6]) + (f"; ... ({len(bad)})" if len(bad) > 6 else "")
+        )
         tag = " (reported)" if not fs[0].checked else ""
-        out.append(f"| {exp} | {claim}{tag} | {np.nanmin(r):.3f} | {np.nanmedian(r):.3f} | {np.nanmax(r):.3f} | "
-                   f"{len(fs) - len(bad)} of {len(fs)} | {shown or '-'} |")
+        out.append(
+            f"| {exp} | {claim}{tag} | {np.nanmin(r):.3f} | {np.nanmedian(r):.3f} | {np.nanmax(r):.3f} | "
+            f"{len(fs) - len(bad)} of {len(fs)} | {shown or '-'} |"
+        )
     return "\n".join(out)
 
 
@@ -111,15 +134,20 @@ def _median(rows: list[dict], scenario: str, ctl: str, key: str) -> float:
 def remedy_table(rows: list[dict]) -> str:
     """Markdown: each experiment with Table 5's filter and with the saturated-velocity reference,
     four controllers, medians over the campaign's seeds."""
-    out = ["| experiment | reference | controller | position error | saturated fraction | effort (N) | effort / pi's |",
-           "|---|---|---|---|---|---|---|"]
+    out = [
+        "| experiment | reference | controller | position error | saturated fraction | effort (N) | effort / pi's |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for base, dof in REMEDY_PAIRS:
         for scen, label in ((base, "Table 5 filter"), (base + "-saturated", "saturated velocity")):
             pi_eff = _median(rows, scen, "pi", f"{dof}.effort")
             for c in paper.CONTROLLERS:
                 eff = _median(rows, scen, c, f"{dof}.effort")
-                out.append(f"| {base} | {label} | {c} | {_f(_median(rows, scen, c, f'{dof}.position_error'), 4)} | "
-                           f"{_f(_median(rows, scen, c, f'{dof}.saturated_fraction'))} | {_f(eff, 2)} | {_f(eff / pi_eff, 2)} |")
+                out.append(
+                    f"| {base} | {label} | {c} | {_f(_median(rows, scen, c, f'{dof}.position_error'), 4)} | "
+                    f"{_f(_median(rows, scen, c, f'{dof}.saturated_fraction'))} | {_f(eff, 2)} | "
+                    f"{_f(eff / pi_eff, 2)} |"
+                )
     return "\n".join(out)
 
 
@@ -137,8 +165,11 @@ def _run_columns(scenario: str, dof: str, ctl: str, seed: int = 1) -> tuple[np.n
 def common_reference_table(seed: int = 1, window_s: float = 40.0) -> str:
     """Markdown: each law's position error against Table 5's x_d, with Table 5's reference and
     with the saturated-velocity one (which it then does not track): the same trajectory for both."""
-    out = ["| experiment (seed 1) | controller | error vs Table 5 x_d, Table 5 reference | "
-           "error vs Table 5 x_d, saturated-velocity reference | ratio |", "|---|---|---|---|---|"]
+    out = [
+        "| experiment (seed 1) | controller | error vs Table 5 x_d, Table 5 reference | "
+        "error vs Table 5 x_d, saturated-velocity reference | ratio |",
+        "|---|---|---|---|---|",
+    ]
     for base, dof in REMEDY_PAIRS:
         for c in paper.CONTROLLERS:
             t, x_d5, x_a = _run_columns(base, dof, c, seed)
@@ -166,8 +197,11 @@ def goal_lines(rows: list[dict]) -> str:
                 g = {r["controller"]: r for r in rows if r["scenario"] == scen and r["seed"] == s}
                 best = min(g["pi"]["heave.position_error"], g["sm"]["heave.position_error"])
                 m = g[c]
-                if (m["heave.position_error"] < best and m["heave.saturated_fraction"] <= 0.10
-                        and m["heave.effort"] <= 1.3 * g["pi"]["heave.effort"]):
+                if (
+                    m["heave.position_error"] < best
+                    and m["heave.saturated_fraction"] <= 0.10
+                    and m["heave.effort"] <= 1.3 * g["pi"]["heave.effort"]
+                ):
                     ok_seeds.append(s)
             out.append(f"- `{scen}` with `{c}`: meets all three on {len(ok_seeds)} of {len(seeds)} seeds")
     return "\n".join(out)
@@ -175,15 +209,21 @@ def goal_lines(rows: list[dict]) -> str:
 
 def aw_lines(rows: list[dict]) -> str:
     """afsm-aw against afsm: position-error ratio and saturated fractions, medians over seeds."""
-    out = ["| experiment | reference | afsm-aw / afsm position error | saturated: afsm | saturated: afsm-aw | target |",
-           "|---|---|---|---|---|---|"]
+    out = [
+        "| experiment | reference | afsm-aw / afsm position error | saturated: afsm | saturated: afsm-aw | target |",
+        "|---|---|---|---|---|---|",
+    ]
     for base, dof in REMEDY_PAIRS[1:]:
         for scen, label in ((base, "Table 5 filter"), (base + "-saturated", "saturated velocity")):
             sat = _median(rows, scen, "afsm", f"{dof}.saturated_fraction")
-            ratio = _median(rows, scen, "afsm-aw", f"{dof}.position_error") / _median(rows, scen, "afsm", f"{dof}.position_error")
+            ratio = _median(rows, scen, "afsm-aw", f"{dof}.position_error") / _median(
+                rows, scen, "afsm", f"{dof}.position_error"
+            )
             target = "<= 0.80 and fewer saturated" if sat > 0 else "within 0.95-1.05"
-            out.append(f"| {base} | {label} | {ratio:.3f} | {sat:.3f} | "
-                       f"{_median(rows, scen, 'afsm-aw', f'{dof}.saturated_fraction'):.3f} | {target} |")
+            out.append(
+                f"| {base} | {label} | {ratio:.3f} | {sat:.3f} | "
+                f"{_median(rows, scen, 'afsm-aw', f'{dof}.saturated_fraction'):.3f} | {target} |"
+            )
     return "\n".join(out)
 
 
@@ -203,13 +243,16 @@ def saturation_share(scenario: str, ctl: str = "afsm", seed: int = 1) -> tuple[f
     after = int(round(b.ctrl.reference_model["yaw_time_constant_s"] / b.ctrl.control_period_s))
     near = sat.copy()
     for k in np.flatnonzero(sat):
-        near[k:k + after + 1] = True
+        near[k : k + after + 1] = True
     return float(sat.mean()), float(e[sat].sum() / e.sum()), float(e[near].sum() / e.sum())
 
 
 def share_lines(scenarios: tuple[str, ...] = ("paper-5.2-square", "bench-5.2-triangle-fast")) -> str:
-    out = ["| experiment (afsm, seed 1) | saturated fraction | share of position error while saturated | "
-           "same, + T = 1.66 s after each saturated period |", "|---|---|---|---|"]
+    out = [
+        "| experiment (afsm, seed 1) | saturated fraction | share of position error while saturated | "
+        "same, + T = 1.66 s after each saturated period |",
+        "|---|---|---|---|",
+    ]
     for scen in scenarios:
         f, s0, s1 = saturation_share(scen)
         out.append(f"| {scen} | {f:.3f} | {s0:.2f} | {s1:.2f} |")
@@ -233,12 +276,16 @@ def buoyancy_rows(workers: int | None) -> list[dict]:
 
 
 def buoyancy_table(rows: list[dict], ki: float) -> str:
-    out = ["| profile net_buoyancy_N | unmodelled (N) | pi | sm | afsm | afsm / min(pi, sm) | (6 - b) / K_i (m) |",
-           "|---|---|---|---|---|---|---|"]
+    out = [
+        "| profile net_buoyancy_N | unmodelled (N) | pi | sm | afsm | afsm / min(pi, sm) | (6 - b) / K_i (m) |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for b in BUOYANCY_N:
         e = {r["controller"]: r["heave.position_error"] for r in rows if r["dev.net_buoyancy_N"] == b}
-        out.append(f"| {b:+.1f} | {b - 6.0:+.1f} | {e['pi']:.4f} | {e['sm']:.4f} | {e['afsm']:.4f} | "
-                   f"{e['afsm'] / min(e['pi'], e['sm']):.3f} | {(6.0 - b) / ki:.3f} |")
+        out.append(
+            f"| {b:+.1f} | {b - 6.0:+.1f} | {e['pi']:.4f} | {e['sm']:.4f} | {e['afsm']:.4f} | "
+            f"{e['afsm'] / min(e['pi'], e['sm']):.3f} | {(6.0 - b) / ki:.3f} |"
+        )
     return "\n".join(out)
 
 
@@ -250,8 +297,10 @@ def buoyancy_figure(rows: list[dict], path: Path) -> Path:
 
     fig, ax = plt.subplots(figsize=(7, 4))
     for c, col in (("pi", "tab:blue"), ("sm", "tab:orange"), ("afsm", "tab:green")):
-        y = [next(r["heave.position_error"] for r in rows if r["dev.net_buoyancy_N"] == b and r["controller"] == c)
-             for b in BUOYANCY_N]
+        y = [
+            next(r["heave.position_error"] for r in rows if r["dev.net_buoyancy_N"] == b and r["controller"] == c)
+            for b in BUOYANCY_N
+        ]
         ax.plot(BUOYANCY_N, y, "o-", color=col, label=c)
     ax.set_xlabel("profile net_buoyancy_N (N, + up; 5.3 adds -6 N)")
     ax.set_ylabel("5.3 heave.position_error (m)")
@@ -264,8 +313,9 @@ def buoyancy_figure(rows: list[dict], path: Path) -> Path:
 
 
 # ------------------------------------------------------------------ 5.3 chattering
-def chatter_series(scenario: str, ctl: str, noise_scale: float | None = None, seed: int = 1,
-                   r2: float | None = None) -> dict:
+def chatter_series(
+    scenario: str, ctl: str, noise_scale: float | None = None, seed: int = 1, r2: float | None = None
+) -> dict:
     """One 5.3 run's heave columns and AFSM's eq. 7 terms (N, two thrusters together).
     noise_scale replaces the scenario's depth_noise_scale; r2 (a diagnostic outside Table 7)
     replaces the heave g adaptation rate."""
@@ -285,27 +335,49 @@ def chatter_series(scenario: str, ctl: str, noise_scale: float | None = None, se
     sg = b.ctrl.sliding["heave"]
     g = c["heave.g_hat"]
     v_d = c["heave.v_d"]
-    a_d = np.diff(v_d, prepend=0.0) / b.ctrl.control_period_s      # the reference's backward difference
+    a_d = np.diff(v_d, prepend=0.0) / b.ctrl.control_period_s  # the reference's backward difference
     de = c["heave.v_meas"] - v_d
-    terms = {"-f_hat / g_hat": -c["heave.f_hat"] / g, "a_d / g_hat": a_d / g, "-lambda de / g_hat": -sg.lam * de / g,
-             "-eta sat(B s) / g_hat": -sg.eta * np.clip(sg.B * c["heave.s"], -1.0, 1.0) / g}
-    return {"t": t, "x_d": c["heave.x_d"], "x": c["heave.x"], "x_meas": c["heave.x_meas"], "s": c["heave.s"],
-            "g_hat": g, "f_hat": c["heave.f_hat"], "thrust": sp[:, 2], "v_err": c["heave.v_meas"] - c["heave.v"],
-            "terms": terms, "window": b.scenario.adaptation_window_s, "thrust_max": b.thrusters.thrust_max_N,
-            "eps": b.ctrl.adaptation["heave"].eps, "g_true": 1.0 / b.vehicle.nominal.heave_mass_kg, "B": sg.B,
-            "metrics": rec.metrics()["heave"]}
+    terms = {
+        "-f_hat / g_hat": -c["heave.f_hat"] / g,
+        "a_d / g_hat": a_d / g,
+        "-lambda de / g_hat": -sg.lam * de / g,
+        "-eta sat(B s) / g_hat": -sg.eta * np.clip(sg.B * c["heave.s"], -1.0, 1.0) / g,
+    }
+    return {
+        "t": t,
+        "x_d": c["heave.x_d"],
+        "x": c["heave.x"],
+        "x_meas": c["heave.x_meas"],
+        "s": c["heave.s"],
+        "g_hat": g,
+        "f_hat": c["heave.f_hat"],
+        "thrust": sp[:, 2],
+        "v_err": c["heave.v_meas"] - c["heave.v"],
+        "terms": terms,
+        "window": b.scenario.adaptation_window_s,
+        "thrust_max": b.thrusters.thrust_max_N,
+        "eps": b.ctrl.adaptation["heave"].eps,
+        "g_true": 1.0 / b.vehicle.nominal.heave_mass_kg,
+        "B": sg.B,
+        "metrics": rec.metrics()["heave"],
+    }
 
 
 def chatter_table(runs: dict[str, dict]) -> str:
-    out = ["| run | heave velocity noise std (m/s) | s std | g_hat median | " + " | ".join(
-        f"{k} std (N)" for k in next(iter(runs.values()))["terms"]) + " | saturated fraction | position error (m) | effort (N) |",
-        "|---" * 11 + "|"]
+    out = [
+        "| run | heave velocity noise std (m/s) | s std | g_hat median | "
+        + " | ".join(f"{k} std (N)" for k in next(iter(runs.values()))["terms"])
+        + " | saturated fraction | position error (m) | effort (N) |",
+        "|---" * 11 + "|",
+    ]
     for name, r in runs.items():
         m = r["t"] >= r["window"] - 1e-9
         cells = " | ".join(f"{v[m].std():.1f}" for v in r["terms"].values())
-        out.append(f"| {name} | {r['v_err'][m].std():.3f} | {r['s'][m].std():.3f} | {np.median(r['g_hat'][m]):.4f} | "
-                   f"{cells} | {r['metrics']['saturated_fraction']:.3f} | {r['metrics']['position_error']:.3f} | "
-                   f"{r['metrics']['effort']:.2f} |")
+        out.append(
+            f"| {name} | {r['v_err'][m].std():.3f} | {r['s'][m].std():.3f} | {np.median(r['g_hat'][m]):.4f} | "
+            f"{cells} | {r['metrics']['saturated_fraction']:.3f} | {r['metrics']['position_error']:.3f} | "
+            f"{r['metrics']['effort']:.2f} |"
+        )
     return "\n".join(out)
 
 
@@ -366,9 +438,14 @@ def main(argv: list[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(prog="python -m hil.readings", description=__doc__.split("\n")[0])
     ap.add_argument("--seeds-dir", default="logs/campaigns/i15-paper-seeds", help="paper-seeds campaign folder")
-    ap.add_argument("--remedy-dir", default="logs/campaigns/i15-reference-remedy", help="reference-remedy campaign folder")
-    ap.add_argument("--declared-dir", default="logs/campaigns/i15-robustness-declared-spread",
-                    help="robustness-declared-spread campaign folder ('': leave its block as it is)")
+    ap.add_argument(
+        "--remedy-dir", default="logs/campaigns/i15-reference-remedy", help="reference-remedy campaign folder"
+    )
+    ap.add_argument(
+        "--declared-dir",
+        default="logs/campaigns/i15-robustness-declared-spread",
+        help="robustness-declared-spread campaign folder ('': leave its block as it is)",
+    )
     ap.add_argument("--workers", type=int, default=1, help="embedded Dask workers for the buoyancy sweep")
     ap.add_argument("--figures", default=str(FIGURES))
     a = ap.parse_args(argv)
@@ -385,16 +462,22 @@ def main(argv: list[str] | None = None) -> int:
     rd = replace_block(rd, "goal", goal_lines(remedy))
     rd = replace_block(rd, "remedy-common", common_reference_table())
     rd = replace_block(rd, "aw", aw_lines(remedy) + "\n\n" + share_lines())
-    runs = {"afsm, 5.3 as specified (depth noise x2)": chatter_series("paper-5.3-square", "afsm"),
-            "afsm, depth noise x1": chatter_series("paper-5.3-square", "afsm", 1.0),
-            "afsm, no added depth noise (quantisation only)": chatter_series("paper-5.3-square", "afsm", 0.0),
-            "afsm, saturated-velocity reference": chatter_series("paper-5.3-square-saturated", "afsm"),
-            "sm, 5.3 as specified": chatter_series("paper-5.3-square", "sm"),
-            "diagnostic, outside Table 7: afsm with r_2 = 0 (g_hat frozen)": chatter_series("paper-5.3-square", "afsm",
-                                                                                           r2=0.0)}
+    runs = {
+        "afsm, 5.3 as specified (depth noise x2)": chatter_series("paper-5.3-square", "afsm"),
+        "afsm, depth noise x1": chatter_series("paper-5.3-square", "afsm", 1.0),
+        "afsm, no added depth noise (quantisation only)": chatter_series("paper-5.3-square", "afsm", 0.0),
+        "afsm, saturated-velocity reference": chatter_series("paper-5.3-square-saturated", "afsm"),
+        "sm, 5.3 as specified": chatter_series("paper-5.3-square", "sm"),
+        "diagnostic, outside Table 7: afsm with r_2 = 0 (g_hat frozen)": chatter_series(
+            "paper-5.3-square", "afsm", r2=0.0
+        ),
+    }
     rd = replace_block(rd, "chatter", chatter_table(runs))
-    chatter_figure(chatter_series("paper-5.3-square", "pi"), runs["afsm, 5.3 as specified (depth noise x2)"],
-                   figs / "5.3-chattering.png")
+    chatter_figure(
+        chatter_series("paper-5.3-square", "pi"),
+        runs["afsm, 5.3 as specified (depth noise x2)"],
+        figs / "5.3-chattering.png",
+    )
     brows = buoyancy_rows(a.workers)
     bad = [r["case_id"] for r in brows if r.get("error")]
     if bad:

@@ -1,5 +1,6 @@
 """Per-control-step record of a run: truth columns (world side) and control columns (vehicle
 side), kept apart so each process of a bus run writes its own half and the parent joins them."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -12,18 +13,26 @@ from hil.config import DOFS, Scenario
 from hil.metrics import dof_metrics
 
 # column names, in the order add_truth / add_control append their values
-TRUTH_KEYS = ("t", *(f"{d}.x" for d in DOFS), "surge.v", "heave.v", "yaw.v",
-              *(k for i in range(4) for k in (f"thrust{i}.true", f"omega{i}")))
-CONTROL_KEYS = ("t", *(f"{d}.{k}" for d in DOFS for k in ("x_d", "v_d", "x_meas", "v_meas", "tau", "s", "f_hat",
-                                                              "g_hat")),
-                *(f"setpoint{i}" for i in range(4)))
+TRUTH_KEYS = (
+    "t",
+    *(f"{d}.x" for d in DOFS),
+    "surge.v",
+    "heave.v",
+    "yaw.v",
+    *(k for i in range(4) for k in (f"thrust{i}.true", f"omega{i}")),
+)
+CONTROL_KEYS = (
+    "t",
+    *(f"{d}.{k}" for d in DOFS for k in ("x_d", "v_d", "x_meas", "v_meas", "tau", "s", "f_hat", "g_hat")),
+    *(f"setpoint{i}" for i in range(4)),
+)
 
 
 @dataclass
 class RunRecord:
     scenario: Scenario
     thrust_max_N: float
-    position_kind: dict[str, str]          # dof -> "position" | "velocity" reference
+    position_kind: dict[str, str]  # dof -> "position" | "velocity" reference
     truth_cols: dict[str, list[float]] = field(default_factory=dict)
     control_cols: dict[str, list[float]] = field(default_factory=dict)
     _origin: dict[str, float] = field(default_factory=dict)
@@ -37,7 +46,7 @@ class RunRecord:
     def add_truth(self, truth) -> None:
         """World side: the true state at a control instant (a hil.world.TruthSample)."""
         st = truth.state
-        pos = (truth.surge_distance_m, st.depth, st.psi)          # in DOFS order
+        pos = (truth.surge_distance_m, st.depth, st.psi)  # in DOFS order
         if not self._origin:
             self._origin = dict(zip(DOFS, pos))
         row = [truth.t_s]
@@ -86,8 +95,17 @@ class RunRecord:
         out = {}
         for d in DOFS:
             xs, vs = (f"{d}.x_meas", f"{d}.v_meas") if measured else (f"{d}.x", f"{d}.v")
-            out[d] = dof_metrics(t, c[f"{d}.x_d"], c[f"{d}.v_d"], c[xs], c[vs], sp, self.thrust_max_N, d,
-                                 self.scenario.adaptation_window_s,
-                                 angular_position=(d == "yaw" and self.position_kind[d] == "position"),
-                                 x_meas=c[f"{d}.x_meas"])
+            out[d] = dof_metrics(
+                t,
+                c[f"{d}.x_d"],
+                c[f"{d}.v_d"],
+                c[xs],
+                c[vs],
+                sp,
+                self.thrust_max_N,
+                d,
+                self.scenario.adaptation_window_s,
+                angular_position=(d == "yaw" and self.position_kind[d] == "position"),
+                x_meas=c[f"{d}.x_meas"],
+            )
         return out

@@ -18,6 +18,7 @@ v_d moves towards the speed that reaches y within a step, never faster than v_ma
 speed from which a_max can still stop at y (sqrt(2 a_max |y - x_d|)), and changes by at most
 a_max dt per step. Nothing here is tuned: F, X and m are the configs' thruster limits and Table 3.
 """
+
 from __future__ import annotations
 
 import math
@@ -36,11 +37,11 @@ def shape_value(spec: ReferenceSpec, t_s: float) -> float:
     if spec.shape == "step":
         return off + a
     if spec.shape == "ramp":
-        return off + a * t            # amplitude per second
+        return off + a * t  # amplitude per second
     phase = math.fmod(f * t, 1.0)
     if spec.shape == "square":
         return off + (a if phase < 0.5 else -a)
-    if spec.shape == "triangle":      # starts at offset rising, peaks +a at 1/4 period
+    if spec.shape == "triangle":  # starts at offset rising, peaks +a at 1/4 period
         tri = 4.0 * phase if phase < 0.25 else (2.0 - 4.0 * phase if phase < 0.75 else 4.0 * phase - 4.0)
         return off + a * tri
     if spec.shape == "sine":
@@ -64,13 +65,16 @@ def shape_function(spec: ReferenceSpec):
     if shape == "constant":
         return lambda t_s: off
     if shape == "square":
+
         def square(t_s: float) -> float:
             t = t_s - start
             if t < 0.0:
                 return off
             return off + (a if fmod(f * t, 1.0) < 0.5 else -a)
+
         return square
     if shape == "triangle":
+
         def triangle(t_s: float) -> float:
             t = t_s - start
             if t < 0.0:
@@ -78,6 +82,7 @@ def shape_function(spec: ReferenceSpec):
             phase = fmod(f * t, 1.0)
             tri = 4.0 * phase if phase < 0.25 else (2.0 - 4.0 * phase if phase < 0.75 else 4.0 * phase - 4.0)
             return off + a * tri
+
         return triangle
     return lambda t_s: shape_value(spec, t_s)
 
@@ -85,8 +90,14 @@ def shape_function(spec: ReferenceSpec):
 class ReferenceGenerator:
     """One DOF's reference model state (Table 5). Call `step(t)` once per control period."""
 
-    def __init__(self, spec: ReferenceSpec, time_constant_s: float, dt_s: float, initial_position: float,
-                 nominal: NominalDof | None = None):
+    def __init__(
+        self,
+        spec: ReferenceSpec,
+        time_constant_s: float,
+        dt_s: float,
+        initial_position: float,
+        nominal: NominalDof | None = None,
+    ):
         self.nominal = nominal
         self.spec = spec
         self.alpha = min(dt_s / time_constant_s, 1.0)
@@ -143,14 +154,14 @@ class ReferenceGenerator:
         if self.is_saturated:
             return self._saturated_step(y, r, force_max_si)
         if self.is_position:
-            v_new = (y - self.x_d) / dt             # backward difference
+            v_new = (y - self.x_d) / dt  # backward difference
             self.a_d = a_d = (v_new - self.v_d) / dt
             self.v_d = v_new
             self.x_d = y
             return ReferencePoint(y, v_new, a_d, r)
         self.a_d = a_d = (y - self.v_d) / dt
         self.v_d = y
-        self.x_d = x_d = self.x_d + dt * y              # Euler integral (Section 5.1)
+        self.x_d = x_d = self.x_d + dt * y  # Euler integral (Section 5.1)
         return ReferencePoint(x_d, y, a_d, r)
 
     def _saturated_step(self, y: float, r: float, force_max_si: float | None) -> ReferencePoint:
@@ -164,5 +175,5 @@ class ReferenceGenerator:
         dv = min(max(v_want - self.v_d, -a_max * dt), a_max * dt)
         self.a_d = a_d = dv / dt
         self.v_d = v = self.v_d + dv
-        self.x_d = x_d = self.x_d + dt * v           # Euler integral of the saturated v_d
+        self.x_d = x_d = self.x_d + dt * v  # Euler integral of the saturated v_d
         return ReferencePoint(x_d, v, a_d, r)

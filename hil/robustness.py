@@ -11,6 +11,7 @@ hand. Exit 0 when the declared campaign passes. Nothing here changes a controlle
 a stored profile: a sampled profile is a temporary TOML file (write_profile) handed to the run as
 --plant would be.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -26,9 +27,14 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "robustness.md"
 
 def profile_values(p: TruthProfile) -> dict[str, float]:
     """The six deviations of a profile (added mass and drag: the surge value, one for all DOFs)."""
-    return {"added_mass_scale": p.added_mass_scale.surge, "drag_scale": p.drag_scale.surge,
-            "thrust_coefficient_scale": p.thrust_coefficient_scale, "advance_speed_loss": p.advance_speed_loss,
-            "tether_drag_N_per_m_s": p.tether_drag_N_per_m_s, "net_buoyancy_N": p.net_buoyancy_N}
+    return {
+        "added_mass_scale": p.added_mass_scale.surge,
+        "drag_scale": p.drag_scale.surge,
+        "thrust_coefficient_scale": p.thrust_coefficient_scale,
+        "advance_speed_loss": p.advance_speed_loss,
+        "tether_drag_N_per_m_s": p.tether_drag_N_per_m_s,
+        "net_buoyancy_N": p.net_buoyancy_N,
+    }
 
 
 def _toml_value(v) -> str:
@@ -69,14 +75,16 @@ def campaign_section(name: str, out: Path) -> tuple[str, bool]:
     groups = sorted({f.group for f in gf})
     reported = {(f["experiment"], f["claim"]) for f in _template_findings() if f.get("reported_only")}
     failing = sorted({f.group for f in gf if not f.holds and (f.experiment, f.claim) not in reported})
-    head = (f"`{name}` ({campaign.path.name}): {sp.n if sp else 0} profiles, sampler seed {sp.seed if sp else '-'}, "
-            f"{ranges}; seeds {', '.join(sorted({'scenario' if r['seed'] is None else str(r['seed']) for r in rows}))}; "
-            f"{summary['cases']} runs, "
-            f"{summary['failed']} failed, {sum(r['wall_s'] for r in rows):.0f} s of run time on "
-            f"{len({r['worker'] for r in rows})} worker process(es). "
-            f"Findings {'checked' if campaign.spec.findings_checked else 'reported, not checked'}: "
-            f"**{len(failing)} of {len(groups)} (profile, seed) groups fail at least one finding** "
-            "(the 5.2 'pi wins' lines are reported in every campaign).")
+    head = (
+        f"`{name}` ({campaign.path.name}): {sp.n if sp else 0} profiles, sampler seed {sp.seed if sp else '-'}, "
+        f"{ranges}; seeds {', '.join(sorted({'scenario' if r['seed'] is None else str(r['seed']) for r in rows}))}; "
+        f"{summary['cases']} runs, "
+        f"{summary['failed']} failed, {sum(r['wall_s'] for r in rows):.0f} s of run time on "
+        f"{len({r['worker'] for r in rows})} worker process(es). "
+        f"Findings {'checked' if campaign.spec.findings_checked else 'reported, not checked'}: "
+        f"**{len(failing)} of {len(groups)} (profile, seed) groups fail at least one finding** "
+        "(the 5.2 'pi wins' lines are reported in every campaign)."
+    )
     text = "\n".join([head, "", findings_table(summarize_findings(gf)), "", group_table(campaign, rows, gf), ""])
     return text, summary.get("ok", False)
 
@@ -109,8 +117,14 @@ def main(argv: list[str] | None = None) -> int:
     outs, ok = {}, True
     for name in CAMPAIGNS:
         out = Path(a.out) / name
-        res = run_campaign(load_campaign(name), out, a.scheduler, a.workers, a.resume,
-                           progress=lambda line: print(line, file=sys.stderr, flush=True))
+        res = run_campaign(
+            load_campaign(name),
+            out,
+            a.scheduler,
+            a.workers,
+            a.resume,
+            progress=lambda line: print(line, file=sys.stderr, flush=True),
+        )
         outs[name] = out
         ok = ok and res.ok
         print(json.dumps(res.summary))

@@ -39,6 +39,7 @@ Failures: a log that cannot be opened (unwritable folder, full disk) prints one 
 on stderr and the run goes on without it; a write error later prints one line and the rest of
 the run is not recorded (the partial file can be repaired with ``snorkel-hil log recover``).
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -59,8 +60,17 @@ from hil.telemetry import vehicle_messages
 from hil.thrusters import NAMES
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("snorkel-hil", "mcap", "mcap-protobuf-support", "protobuf", "eclipse-zenoh", "python-can", "numpy",
-            "pydantic", "rerun-sdk")
+PACKAGES = (
+    "snorkel-hil",
+    "mcap",
+    "mcap-protobuf-support",
+    "protobuf",
+    "eclipse-zenoh",
+    "python-can",
+    "numpy",
+    "pydantic",
+    "rerun-sdk",
+)
 
 
 def _say(text: str) -> None:
@@ -74,10 +84,22 @@ def truth_message(s: Any, stamp_ns: int) -> truth_pb2.TruthState:
     """A hil.world.TruthSample as TruthState (every field)."""
     st = s.state
     msg = truth_pb2.TruthState(
-        stamp_ns=stamp_ns, sim_time_s=s.t_s, x_m=st.x, y_m=st.y, depth_m=st.depth, heading_rad=st.heading_rad,
-        yaw_unwrapped_rad=st.psi, u_m_s=st.u, v_m_s=st.v, w_m_s=st.w, r_rad_s=st.r,
-        prop_speed_rad_s=list(st.omega), thrust_N=list(s.thrust_N), thruster_names=list(NAMES),
-        surge_distance_m=s.surge_distance_m)
+        stamp_ns=stamp_ns,
+        sim_time_s=s.t_s,
+        x_m=st.x,
+        y_m=st.y,
+        depth_m=st.depth,
+        heading_rad=st.heading_rad,
+        yaw_unwrapped_rad=st.psi,
+        u_m_s=st.u,
+        v_m_s=st.v,
+        w_m_s=st.w,
+        r_rad_s=st.r,
+        prop_speed_rad_s=list(st.omega),
+        thrust_N=list(s.thrust_N),
+        thruster_names=list(NAMES),
+        surge_distance_m=s.surge_distance_m,
+    )
     c = s.contact
     msg.contact["surface"] = bool(c.surface)
     msg.contact["floor"] = bool(c.floor)
@@ -85,11 +107,18 @@ def truth_message(s: Any, stamp_ns: int) -> truth_pb2.TruthState:
     return msg
 
 
-def can_frame(codec: Any, arbitration_id: int, data: bytes, stamp_ns: int, direction: str, bus: str,
-              is_extended_id: bool = False) -> can_pb2.CanFrame:
+def can_frame(
+    codec: Any, arbitration_id: int, data: bytes, stamp_ns: int, direction: str, bus: str, is_extended_id: bool = False
+) -> can_pb2.CanFrame:
     """One CAN frame, raw and decoded with the DBC ('' / no signals when it does not decode)."""
-    msg = can_pb2.CanFrame(stamp_ns=stamp_ns, arbitration_id=arbitration_id, data=bytes(data), direction=direction,
-                           bus=bus, is_extended_id=is_extended_id)
+    msg = can_pb2.CanFrame(
+        stamp_ns=stamp_ns,
+        arbitration_id=arbitration_id,
+        data=bytes(data),
+        direction=direction,
+        bus=bus,
+        is_extended_id=is_extended_id,
+    )
     if not is_extended_id:
         try:
             name, sig = codec.decode(arbitration_id, bytes(data))
@@ -128,8 +157,11 @@ def config_paths(bench: Any) -> list[Path]:
 def versions() -> dict[str, str]:
     from importlib import metadata as md
 
-    out = {"python": sys.version.split()[0], "python_implementation": platform.python_implementation(),
-           "platform": platform.platform()}
+    out = {
+        "python": sys.version.split()[0],
+        "python_implementation": platform.python_implementation(),
+        "platform": platform.platform(),
+    }
     for p in PACKAGES:
         try:
             out[p] = md.version(p)
@@ -140,36 +172,53 @@ def versions() -> dict[str, str]:
 
 def git_revision() -> dict[str, str]:
     def git(*a: str) -> str:
-        return subprocess.run(["git", *a], cwd=ROOT, capture_output=True, text=True, timeout=5,
-                              check=True).stdout.rstrip("\n")
+        return subprocess.run(
+            ["git", *a], cwd=ROOT, capture_output=True, text=True, timeout=5, check=True
+        ).stdout.rstrip("\n")
+
     try:
         rev = git("rev-parse", "HEAD")
         dirty = git("status", "--porcelain", "--untracked-files=no")
     except (OSError, subprocess.SubprocessError):
         return {"revision": "unknown", "dirty": "unknown"}
-    return {"revision": rev.strip(), "dirty": "true" if dirty.strip() else "false",
-            "dirty_files": ",".join(line[3:] for line in dirty.splitlines())[:4000]}
+    return {
+        "revision": rev.strip(),
+        "dirty": "true" if dirty.strip() else "false",
+        "dirty_files": ",".join(line[3:] for line in dirty.splitlines())[:4000],
+    }
 
 
 def run_metadata(bench: Any, transport: str, vehicle_id: str) -> dict[str, dict[str, str]]:
     refs = bench.references()
-    run = {"scenario": bench.scenario.name, "controller": controller_name(bench),
-           "controllers": json.dumps(bench.controllers), "transport": transport,
-           "adaptation_window_s": repr(float(bench.scenario.adaptation_window_s)),
-           "thrust_max_N": repr(float(bench.thrusters.thrust_max_N)),
-           "control_period_s": repr(float(bench.ctrl.control_period_s)),
-           "seed": str(bench.seed), "plant": bench.truth.name, "vehicle_id": vehicle_id,
-           "n_steps": str(bench.n_steps), "duration_s": repr(float(bench.scenario.duration_s)),
-           "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    run = {
+        "scenario": bench.scenario.name,
+        "controller": controller_name(bench),
+        "controllers": json.dumps(bench.controllers),
+        "transport": transport,
+        "adaptation_window_s": repr(float(bench.scenario.adaptation_window_s)),
+        "thrust_max_N": repr(float(bench.thrusters.thrust_max_N)),
+        "control_period_s": repr(float(bench.ctrl.control_period_s)),
+        "seed": str(bench.seed),
+        "plant": bench.truth.name,
+        "vehicle_id": vehicle_id,
+        "n_steps": str(bench.n_steps),
+        "duration_s": repr(float(bench.scenario.duration_s)),
+        "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
     for d in DOFS:
         run[f"position_kind_{d}"] = refs[d].kind
     configs = {}
     for p in config_paths(bench):
         configs[_rel(p)] = "sha256:" + hashlib.sha256(p.read_bytes()).hexdigest()
     truth = {"name": bench.truth.name, "json": bench.truth.model_dump_json()}
-    return {"run": run, "truth_profile": truth, "scenario": {"name": bench.scenario.name,
-                                                            "json": bench.scenario.model_dump_json()},
-            "versions": versions(), "git": git_revision(), "configs": configs}
+    return {
+        "run": run,
+        "truth_profile": truth,
+        "scenario": {"name": bench.scenario.name, "json": bench.scenario.model_dump_json()},
+        "versions": versions(),
+        "git": git_revision(),
+        "configs": configs,
+    }
 
 
 def _rel(p: Path) -> str:
@@ -188,8 +237,10 @@ def run_end(info: dict, steps: int) -> dict[str, str]:
 
 def attach_paths(bench: Any) -> list[dict[str, str]]:
     """Every config file of the run as an attachment: name (path from the repo root), path, media type."""
-    return [{"name": _rel(p), "path": str(p), "media_type": "application/toml" if p.suffix == ".toml" else "text/plain"}
-            for p in config_paths(bench)]
+    return [
+        {"name": _rel(p), "path": str(p), "media_type": "application/toml" if p.suffix == ".toml" else "text/plain"}
+        for p in config_paths(bench)
+    ]
 
 
 def attach_configs(q: Any, bench: Any) -> None:
@@ -229,8 +280,10 @@ class InprocLog:
         self.bench = bench
         self.path = Path(path)
         self.vehicle_id = vehicle_id or unique_vehicle_id("run")
-        self.topics = {k: keys.key(self.vehicle_id, k) for k in ("control", "state", "thrusters", "nodes", "mode",
-                                                                  "truth", "can", "events")}
+        self.topics = {
+            k: keys.key(self.vehicle_id, k)
+            for k in ("control", "state", "thrusters", "nodes", "mode", "truth", "can", "events")
+        }
         self.t0 = time.time_ns()
         self.n_steps = bench.n_steps
         self.steps = 0
@@ -282,8 +335,7 @@ class CanTap:
         self.codec = codec
         self.bus = bus
         self.frames = 0
-        self.queue = open_queue(path, {"can": {"vehicle_id": vehicle_id, "bus": bus, "side": "vehicle"}},
-                                "vehicle")
+        self.queue = open_queue(path, {"can": {"vehicle_id": vehicle_id, "bus": bus, "side": "vehicle"}}, "vehicle")
         if self.queue is None:
             return
         send, recv = handle.send_frame, handle.recv
@@ -305,9 +357,10 @@ class CanTap:
         handle.recv = recv_frame
 
     def _put(self, fid: int, data: bytes, ns: int, direction: str, ext: bool) -> None:
-        self.frames += 1   # the sequence: the order the vehicle's loop saw (replay reads it, hil/replay/source.py)
-        self.queue.put(self.topic, can_frame(self.codec, fid, data, ns, direction, self.bus, ext), time.time_ns(), ns,
-                       self.frames)
+        self.frames += 1  # the sequence: the order the vehicle's loop saw (replay reads it, hil/replay/source.py)
+        self.queue.put(
+            self.topic, can_frame(self.codec, fid, data, ns, direction, self.bus, ext), time.time_ns(), ns, self.frames
+        )
 
     def close(self) -> None:
         if self.queue is not None:
@@ -335,8 +388,10 @@ class TruthLink:
             while not self.pub.matching_status.matching and time.monotonic() < deadline:
                 time.sleep(0.01)
             if not self.pub.matching_status.matching:
-                _say(f"warning: no subscriber of snorkel/{vehicle_id}/truth within {wait_s:g} s; "
-                     "the world starts anyway (the truth of the first steps may not be recorded)")
+                _say(
+                    f"warning: no subscriber of snorkel/{vehicle_id}/truth within {wait_s:g} s; "
+                    "the world starts anyway (the truth of the first steps may not be recorded)"
+                )
 
     def __call__(self, sample: Any) -> None:
         self.pub.put(truth_message(sample, time.time_ns()).SerializeToString())

@@ -1,8 +1,8 @@
 """Build a run from a scenario (configs) and run it in-process: same world, same autopilot, same
 DBC encode/decode and sample instants as over the bus, only without the bus (issue 3 parity)."""
+
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,7 +39,9 @@ def parse_controllers(spec: str | None) -> dict[str, str]:
         if dof not in C.DOFS:
             raise C.ConfigError(f"--controller: unknown DOF '{dof}' in '{part}' (expected {', '.join(C.DOFS)})")
         if name not in CTRL:
-            raise C.ConfigError(f"--controller: unknown controller '{name}' in '{part}' (expected one of {', '.join(CTRL)})")
+            raise C.ConfigError(
+                f"--controller: unknown controller '{name}' in '{part}' (expected one of {', '.join(CTRL)})"
+            )
         out[dof] = name
     return out
 
@@ -56,36 +58,65 @@ class Bench:
     ctrl: C.ControllersConfig
     controllers: dict[str, str]
     seed: int
-    scenario_path: Path | None = None   # where the scenario came from (passed on to bus processes)
-    plant_ref: str | None = None        # --plant as given (None: the scenario's own)
+    scenario_path: Path | None = None  # where the scenario came from (passed on to bus processes)
+    plant_ref: str | None = None  # --plant as given (None: the scenario's own)
 
     @staticmethod
-    def load(scenario: str | C.Scenario, controllers: str | dict[str, str] | None = None, plant: str | None = None,
-             seed: int | None = None) -> "Bench":
+    def load(
+        scenario: str | C.Scenario,
+        controllers: str | dict[str, str] | None = None,
+        plant: str | None = None,
+        seed: int | None = None,
+    ) -> Bench:
         sc = scenario if isinstance(scenario, C.Scenario) else C.load_scenario(scenario)
         ctl = controllers if isinstance(controllers, dict) else parse_controllers(controllers)
         path = None if isinstance(scenario, C.Scenario) else C.resolve("scenarios", scenario)
-        return Bench(sc, C.load_plant(plant or sc.plant), C.load_vehicle(), C.load_thrusters(), C.load_sensors(),
-                     C.load_controllers(), ctl, sc.seed if seed is None else seed, path, plant)
+        return Bench(
+            sc,
+            C.load_plant(plant or sc.plant),
+            C.load_vehicle(),
+            C.load_thrusters(),
+            C.load_sensors(),
+            C.load_controllers(),
+            ctl,
+            sc.seed if seed is None else seed,
+            path,
+            plant,
+        )
 
     def references(self) -> dict[str, C.ReferenceSpec]:
         return {d: self.scenario.reference_for(d) for d in C.DOFS}
 
-    def make_world(self, codec: CanCodec) -> "World":
+    def make_world(self, codec: CanCodec) -> World:
         from hil.world import World  # here, not at import: the vehicle process never loads the plant
 
-        return World(self.scenario, self.truth, self.vehicle, self.thrusters, self.sensors, codec,
-                     self.ctrl.control_period_s, self.seed)
+        return World(
+            self.scenario,
+            self.truth,
+            self.vehicle,
+            self.thrusters,
+            self.sensors,
+            codec,
+            self.ctrl.control_period_s,
+            self.seed,
+        )
 
     def make_autopilot(self, inputs: VehicleInputs) -> Autopilot:
-        return Autopilot(self.ctrl, self.vehicle.nominal, Allocation.from_config(self.thrusters), self.controllers,
-                         self.references(), inputs.sensors)
+        return Autopilot(
+            self.ctrl,
+            self.vehicle.nominal,
+            Allocation.from_config(self.thrusters),
+            self.controllers,
+            self.references(),
+            inputs.sensors,
+        )
 
     def make_vehicle(self, inputs: VehicleInputs, codec: CanCodec) -> VehicleSoftware:
         periods = {n: codec.heartbeat_period_s(n) for n in codec.node_names()}
         ids = {n: codec.node_id(n) for n in codec.node_names()}
-        return VehicleSoftware(inputs, self.make_autopilot(inputs), periods, node_ids=ids,
-                               can_errors=C.load_can_errors())
+        return VehicleSoftware(
+            inputs, self.make_autopilot(inputs), periods, node_ids=ids, can_errors=C.load_can_errors()
+        )
 
     def make_record(self) -> RunRecord:
         return RunRecord(self.scenario, self.thrusters.thrust_max_N, {d: r.kind for d, r in self.references().items()})
@@ -95,8 +126,9 @@ class Bench:
         return int(round(self.scenario.duration_s / self.ctrl.control_period_s))
 
 
-def run_inproc(bench: Bench, codec: CanCodec | None = None, on_step=None, on_output=None,
-               on_frame=None) -> tuple[RunRecord, dict]:
+def run_inproc(
+    bench: Bench, codec: CanCodec | None = None, on_step=None, on_output=None, on_frame=None
+) -> tuple[RunRecord, dict]:
     """Run the scenario with world and vehicle in this process, frames through the DBC codec.
 
     Recording hooks (hil.run_log.InprocLog): ``on_output(k, truth, vehicle, out)`` at every control
@@ -171,13 +203,17 @@ def result_json(bench: Bench, record: RunRecord, info: dict, measured: bool = Fa
     if info["transport"] != "inproc":
         out["bus_frames"] = info["bus_frames"]
         if info.get("phases_s"):
-            out["phases_s"] = info["phases_s"]     # start-up to the first SYNC, stepping, shutdown (wall s)
+            out["phases_s"] = info["phases_s"]  # start-up to the first SYNC, stepping, shutdown (wall s)
     return out
 
 
-def run_scenario(scenario: str, controllers: str | dict | None = None, plant: str | None = None,
-                 seed: int | None = None, measured: bool = False) -> dict:
+def run_scenario(
+    scenario: str,
+    controllers: str | dict | None = None,
+    plant: str | None = None,
+    seed: int | None = None,
+    measured: bool = False,
+) -> dict:
     bench = Bench.load(scenario, controllers, plant, seed)
     record, info = run_inproc(bench)
     return result_json(bench, record, info, measured)
-

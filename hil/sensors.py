@@ -5,6 +5,7 @@ bias; quantisation to Table 2's precision happens in the CAN encoding (configs/c
 as on the real boards. The pressure node differentiates its own *quantised* depth, so it gets
 the DBC quantiser injected. Deterministic per seed: every model draws from its own stream.
 """
+
 from __future__ import annotations
 
 import math
@@ -80,8 +81,15 @@ class PressureModel:
     """600 kPa depth sensor; heave velocity from an alpha-beta filter of the node's quantised
     depth (a raw difference of 5 cm steps at 10 Hz would be 0.5 m/s of noise: Table 2 says 1 cm/s)."""
 
-    def __init__(self, cfg: SensorsConfig, noise: Noise, period_s: float, quantise_depth: Callable[[float], float],
-                 noise_scale: float = 1.0, initial_depth_m: float = 0.0):
+    def __init__(
+        self,
+        cfg: SensorsConfig,
+        noise: Noise,
+        period_s: float,
+        quantise_depth: Callable[[float], float],
+        noise_scale: float = 1.0,
+        initial_depth_m: float = 0.0,
+    ):
         p = cfg.pressure
         self.noise = noise
         self.sigma = p.noise_std_m * noise_scale

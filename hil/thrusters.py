@@ -6,6 +6,7 @@ and differential yaw; two vertical thrusters share heave.
     T_port = tau_u / 2 + N / (2 d),  T_stbd = tau_u / 2 - N / (2 d),  T_vfwd = T_vaft = tau_w / 2
     tau_u = T_port + T_stbd,  N = d (T_port - T_stbd),  tau_w = T_vfwd + T_vaft
 """
+
 from __future__ import annotations
 
 import math
@@ -20,14 +21,15 @@ DOF_THRUSTERS = {"surge": (0, 1), "yaw": (0, 1), "heave": (2, 3)}
 @dataclass(frozen=True)
 class Allocation:
     lever_arm_m: float
-    thrust_max_N: float        # per thruster, from the 300 W supply (config)
-    c_t_nominal: float         # datasheet C_t, N/(rad/s)^2, used by the node
+    thrust_max_N: float  # per thruster, from the 300 W supply (config)
+    c_t_nominal: float  # datasheet C_t, N/(rad/s)^2, used by the node
     prop_speed_max_rad_s: float
 
     @staticmethod
     def from_config(cfg: ThrustersConfig) -> Allocation:
-        return Allocation(cfg.model.lever_arm_m, cfg.thrust_max_N, cfg.thrust_coefficient_N_s2,
-                          cfg.limits.prop_speed_max_rad_s)
+        return Allocation(
+            cfg.model.lever_arm_m, cfg.thrust_max_N, cfg.thrust_coefficient_N_s2, cfg.limits.prop_speed_max_rad_s
+        )
 
     def allocate(self, tau_u_N: float, tau_w_N: float, tau_r_N_m: float) -> tuple[float, float, float, float]:
         """Generalised forces -> per-thruster thrust demands (N), before limits."""
@@ -37,9 +39,13 @@ class Allocation:
     def limit(self, thrusts: tuple[float, ...]) -> tuple[float, float, float, float]:
         """Clip each thruster to +-thrust_max (the saturation of Section 5.2)."""
         m = self.thrust_max_N
-        a, b, c, d = thrusts        # unrolled: this runs at every control period
-        return (m if a > m else (-m if a < -m else a), m if b > m else (-m if b < -m else b),
-                m if c > m else (-m if c < -m else c), m if d > m else (-m if d < -m else d))
+        a, b, c, d = thrusts  # unrolled: this runs at every control period
+        return (
+            m if a > m else (-m if a < -m else a),
+            m if b > m else (-m if b < -m else b),
+            m if c > m else (-m if c < -m else c),
+            m if d > m else (-m if d < -m else d),
+        )
 
     def forces(self, thrusts: tuple[float, ...]) -> tuple[float, float, float]:
         """Per-thruster thrusts -> (tau_u N, tau_w N, tau_r N m)."""

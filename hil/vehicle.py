@@ -4,6 +4,7 @@ Runs identically in-process, in lockstep and in real time; the caller supplies d
 the clock (simulated in lockstep, wall in real time) and sends the setpoints. Never imports
 the plant (tests/test_bus_*.py checks the import graph).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -21,7 +22,7 @@ class VehicleOutput:
     setpoints_N: tuple[float, float, float, float]
     safe: SafeState
     node_states: dict[str, str]
-    can_states: dict[str, str] | None = None   # node -> error_active | error_passive | bus_off | bus_off_fault
+    can_states: dict[str, str] | None = None  # node -> error_active | error_passive | bus_off | bus_off_fault
 
 
 MODES = ("disarmed", "armed", "failsafe")
@@ -32,6 +33,8 @@ def _latest(a: float | None, b: float | None) -> float | None:
     if a is None:
         return b
     return a if b is None or a >= b else b
+
+
 FAILSAFE_ACTIONS = ("hold_depth", "zero_thrust", "surface")
 
 
@@ -40,25 +43,33 @@ class VehicleSoftware:
     `failsafe_action` (hold_depth: zero horizontal thrust, keep depth control; zero_thrust;
     surface: zero horizontal thrust, depth reference to the surface) until the operator re-arms."""
 
-    def __init__(self, inputs: VehicleInputs, pilot: Autopilot, periods_s: dict[str, float],
-                 health: HealthConfig = HealthConfig(), mode: str = "armed", failsafe_action: str = "hold_depth",
-                 node_ids: dict[str, int] | None = None, can_errors: CanErrorRule | None = None):
+    def __init__(
+        self,
+        inputs: VehicleInputs,
+        pilot: Autopilot,
+        periods_s: dict[str, float],
+        health: HealthConfig = HealthConfig(),
+        mode: str = "armed",
+        failsafe_action: str = "hold_depth",
+        node_ids: dict[str, int] | None = None,
+        can_errors: CanErrorRule | None = None,
+    ):
         if failsafe_action not in FAILSAFE_ACTIONS:
             raise ValueError(f"failsafe_action must be one of {FAILSAFE_ACTIONS}, got {failsafe_action!r}")
         self.inputs = inputs
         self.pilot = pilot
         self.periods = periods_s
-        self.node_ids = dict(node_ids or {})       # node -> CANopen node id (the DBC's NodeId)
-        self.health_now_s = 0.0                    # the health clock of the last step (node ages)
-        self.scenario_time_s = 0.0                 # the references' clock: stands still while disarmed
-        self._held_s = 0.0                         # time spent disarmed (not in the scenario's clock)
+        self.node_ids = dict(node_ids or {})  # node -> CANopen node id (the DBC's NodeId)
+        self.health_now_s = 0.0  # the health clock of the last step (node ages)
+        self.scenario_time_s = 0.0  # the references' clock: stands still while disarmed
+        self._held_s = 0.0  # time spent disarmed (not in the scenario's clock)
         self._last_t_s: float | None = None
         self.health = health
         self.safe = SafeState()
         self.mode = mode
         self.mode_reason = "start"
         self.failsafe_action = failsafe_action
-        self.data_faults: dict[str, str] = {}     # sensor node -> "stuck ..." / "delayed ..." (docs/can.md)
+        self.data_faults: dict[str, str] = {}  # sensor node -> "stuck ..." / "delayed ..." (docs/can.md)
         self._delayed: dict[str, str] = {}
         self._seen: dict[str, int] = {}
         if can_errors is None:  # the packaged rule (configs/can_errors.toml)
@@ -75,7 +86,8 @@ class VehicleSoftware:
             from hil.config import ReferenceSpec  # surface: depth reference to 0 m (the filter ramps it)
 
             self.pilot.channels["heave"].set_reference(
-                ReferenceSpec(shape="constant", kind="position", amplitude=0.0, offset=0.0))
+                ReferenceSpec(shape="constant", kind="position", amplitude=0.0, offset=0.0)
+            )
         self.mode, self.mode_reason = mode, reason
 
     def _check_data(self, step_k: int | None) -> dict[str, str]:
@@ -116,9 +128,13 @@ class VehicleSoftware:
         for n in SENSOR_NODES:
             out[n] = node_state(now_s, _latest(data.get(n), beat.get(n)), periods.get(n, 0.1), n in faults, health)
         for i, n in enumerate(THRUSTER_NODES):
-            out[n] = node_state(now_s, _latest(data.get(n), beat.get(n)), periods.get(n, 0.1),
-                                bool(inp.thrusters[i].fault_bits & 0b1011) or self.can_states[n] == BUS_OFF_FAULT,
-                                health)
+            out[n] = node_state(
+                now_s,
+                _latest(data.get(n), beat.get(n)),
+                periods.get(n, 0.1),
+                bool(inp.thrusters[i].fault_bits & 0b1011) or self.can_states[n] == BUS_OFF_FAULT,
+                health,
+            )
         return out
 
     def step(self, t_s: float, health_now_s: float | None = None) -> VehicleOutput:
@@ -137,7 +153,7 @@ class VehicleSoftware:
         self._last_t_s = t_s
         self.scenario_time_s = t_s - self._held_s
         cs = self.pilot.step(self.scenario_time_s, self.inputs.sensors)
-        cs.t_s = t_s   # the record's time is the control instant, not the references' clock
+        cs.t_s = t_s  # the record's time is the control instant, not the references' clock
         if self.mode == "disarmed":
             self._hold_references(cs)
         sp = cs.setpoints_N

@@ -1,5 +1,6 @@
 """Vehicle side of the CAN data: decoded frames -> latest sensor values, thruster status and
 per-node heartbeat bookkeeping. No I/O: the transport hands in decoded frames with a time."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -7,10 +8,14 @@ from operator import itemgetter
 
 from hil.autopilot import SensorValues
 
-SENSOR_MESSAGES = {"GYRO_RATES": "gyro", "HMR3000_ATTITUDE": "hmr3000", "PRESSURE_DEPTH": "pressure",
-                   "DVL_VELOCITY": "dvl"}
+SENSOR_MESSAGES = {
+    "GYRO_RATES": "gyro",
+    "HMR3000_ATTITUDE": "hmr3000",
+    "PRESSURE_DEPTH": "pressure",
+    "DVL_VELOCITY": "dvl",
+}
 THRUSTER_STATUS = {"THR_STATUS_PORT": 0, "THR_STATUS_STBD": 1, "THR_STATUS_VFWD": 2, "THR_STATUS_VAFT": 3}
-THRUSTER_NODE = {m: f"thruster_{m[len('THR_STATUS_'):].lower()}" for m in THRUSTER_STATUS}
+THRUSTER_NODE = {m: f"thruster_{m[len('THR_STATUS_') :].lower()}" for m in THRUSTER_STATUS}
 
 
 @dataclass
@@ -25,17 +30,17 @@ class ThrusterStatus:
 class VehicleInputs:
     sensors: SensorValues = field(default_factory=SensorValues)
     thrusters: list[ThrusterStatus] = field(default_factory=lambda: [ThrusterStatus() for _ in range(4)])
-    last_data_s: dict[str, float] = field(default_factory=dict)        # node -> time of last data frame
-    last_heartbeat_s: dict[str, float] = field(default_factory=dict)   # node -> time of last heartbeat
+    last_data_s: dict[str, float] = field(default_factory=dict)  # node -> time of last data frame
+    last_heartbeat_s: dict[str, float] = field(default_factory=dict)  # node -> time of last heartbeat
     nmt_state: dict[str, int] = field(default_factory=dict)
     frames_rx: int = 0
-    data_frames: dict[str, int] = field(default_factory=dict)   # sensor node -> data frames accepted
-    same_run: dict[str, int] = field(default_factory=dict)      # sensor node -> consecutive identical frames
-    data_step: dict[str, int] = field(default_factory=dict)     # sensor node -> step stamp of its newest frame
+    data_frames: dict[str, int] = field(default_factory=dict)  # sensor node -> data frames accepted
+    same_run: dict[str, int] = field(default_factory=dict)  # sensor node -> consecutive identical frames
+    data_step: dict[str, int] = field(default_factory=dict)  # sensor node -> step stamp of its newest frame
     emcy: list[tuple[str, int, float]] = field(default_factory=list)  # (node, error code, t_s), not yet judged
     _last_values: dict[str, tuple] = field(default_factory=dict)
     _last_step: dict[str, int] = field(default_factory=dict)
-    _values_of: dict[str, itemgetter] = field(default_factory=dict)   # message -> its signals but "step"
+    _values_of: dict[str, itemgetter] = field(default_factory=dict)  # message -> its signals but "step"
 
     def _newer(self, name: str, sig: dict[str, float]) -> bool:
         """Frames of one message may arrive out of order (several sockets): keep the newest step."""
@@ -69,11 +74,11 @@ class VehicleInputs:
             th.fault_bits = int(sig["fault_bits"])
             self.last_data_s[THRUSTER_NODE[name]] = t_s
             return
-        elif name.startswith("EMCY_"):   # CAN error state reports (hil/can_error_rule.py reads them)
-            self.emcy.append((name[len("EMCY_"):].lower(), int(sig["error_code"]), t_s))
+        elif name.startswith("EMCY_"):  # CAN error state reports (hil/can_error_rule.py reads them)
+            self.emcy.append((name[len("EMCY_") :].lower(), int(sig["error_code"]), t_s))
             return
         elif name.startswith("HEARTBEAT_"):
-            node = name[len("HEARTBEAT_"):].lower()
+            node = name[len("HEARTBEAT_") :].lower()
             self.last_heartbeat_s[node] = t_s
             self.nmt_state[node] = int(sig["state"])
             return
@@ -81,7 +86,7 @@ class VehicleInputs:
             return
         node = SENSOR_MESSAGES[name]
         get = self._values_of.get(name)
-        if get is None:     # the signals of a message come in the DBC's order, every frame the same
+        if get is None:  # the signals of a message come in the DBC's order, every frame the same
             get = self._values_of[name] = itemgetter(*(k for k in sig if k != "step"))
         vals = get(sig)
         self.same_run[node] = self.same_run.get(node, 0) + 1 if self._last_values.get(node) == vals else 1

@@ -5,6 +5,7 @@ hil.operator under the control-loop lock. Failsafe (issue 4): when the station h
 for longer than `failsafe_s` while armed, the vehicle enters failsafe and stays there after the
 link returns until the operator re-arms. Without a station (headless) failsafe is off.
 """
+
 from __future__ import annotations
 
 import math
@@ -16,8 +17,8 @@ import zenoh
 
 from drivers.link import keys
 from drivers.link.commands import CommandServer
-from drivers.link.fault_relay import forward_fault
 from drivers.link.config import LinkConfig, open_session
+from drivers.link.fault_relay import forward_fault
 from drivers.link.presence import PresenceWatcher, declare_presence
 from drivers.link.telemetry import TelemetryPublisher
 from drivers.proto import VehicleSnapshot
@@ -28,10 +29,22 @@ from hil.telemetry import vehicle_messages
 
 
 class VehicleLink:
-    def __init__(self, vehicle_id: str, listen: str, station_mode: bool, telemetry_hz: float,
-                 control_period_s: float, failsafe_s: float = 1.0, security=None, scenario: str = "",
-                 failsafe_action: str = "hold_depth", config: dict | None = None,
-                 lease_ms: int = 500, world_timeout_s: float = 1.0, allow_lan: bool = False):
+    def __init__(
+        self,
+        vehicle_id: str,
+        listen: str,
+        station_mode: bool,
+        telemetry_hz: float,
+        control_period_s: float,
+        failsafe_s: float = 1.0,
+        security=None,
+        scenario: str = "",
+        failsafe_action: str = "hold_depth",
+        config: dict | None = None,
+        lease_ms: int = 500,
+        world_timeout_s: float = 1.0,
+        allow_lan: bool = False,
+    ):
         self.vehicle_id = vehicle_id
         # wall clock of every stamp (SIL snapshot tests inject a fixed one); tap(kind, msg) sees every
         # message published (SIL tests read what the station would receive, without the network's timing)
@@ -45,27 +58,27 @@ class VehicleLink:
         self.scenario = scenario
         self.lease_s = lease_ms / 1000.0
         self.world_timeout_s = world_timeout_s
-        self.config = dict(config or {})       # static part of the snapshot's TOML (procs: from the Bench)
-        self.port = None                       # the vehicle loop's FramePort (BusStats), set by procs
+        self.config = dict(config or {})  # static part of the snapshot's TOML (procs: from the Bench)
+        self.port = None  # the vehicle loop's FramePort (BusStats), set by procs
         self.transport = ""
         self.control_period_s = control_period_s
         self.telemetry_hz = telemetry_hz
         self._scenario_start_s = 0.0
         self._scenario_s = float(self.config.get("scenario", {}).get("duration_s", 0.0) or 0.0)
-        self._last: dict[str, object] = {}      # latest message per kind (snapshot)
+        self._last: dict[str, object] = {}  # latest message per kind (snapshot)
         self._bus_every = max(1, round(1.0 / control_period_s))
         self._bus_prev: tuple[float, int] | None = None
         self._sim_time_s = 0.0
-        eps = tuple(e for e in listen.split(",") if e)   # e.g. "tcp/127.0.0.1:A,udp/127.0.0.1:B"
-        self.session = open_session(LinkConfig("vehicle", vehicle_id, listen=eps, security=security,
-                                               lease_ms=lease_ms, allow_lan=allow_lan))
+        eps = tuple(e for e in listen.split(",") if e)  # e.g. "tcp/127.0.0.1:A,udp/127.0.0.1:B"
+        self.session = open_session(
+            LinkConfig("vehicle", vehicle_id, listen=eps, security=security, lease_ms=lease_ms, allow_lan=allow_lan)
+        )
         self.pub = TelemetryPublisher(self.session, vehicle_id)
         self.token = declare_presence(self.session, vehicle_id, "vehicle")
         self.station = PresenceWatcher(self.session, vehicle_id, "station")
         self.server = CommandServer(self.session, vehicle_id, self._handle)
         self.snapshots_served = 0
-        self._config_q = self.session.declare_queryable(keys.key(vehicle_id, "config"), self._on_config,
-                                                        complete=True)
+        self._config_q = self.session.declare_queryable(keys.key(vehicle_id, "config"), self._on_config, complete=True)
         self.every = max(1, round(1.0 / (telemetry_hz * control_period_s)))
         self._station_lost_at: float | None = None
         self._station_seen_at = time.monotonic()
@@ -125,14 +138,18 @@ class VehicleLink:
         except ValueError as err:
             return self._rejected(cmd, "inject_fault", str(err))
         applied, reason = forward_fault(self.session, self.vehicle_id, f, self.world_timeout_s)
-        self._event(f"command {cmd.id} inject_fault {f.kind} on {f.node}: "
-                    f"{'applied' if applied else 'rejected'} ({reason})", severity="info" if applied else "warning")
+        self._event(
+            f"command {cmd.id} inject_fault {f.kind} on {f.node}: {'applied' if applied else 'rejected'} ({reason})",
+            severity="info" if applied else "warning",
+        )
         return applied, reason
 
     def _event(self, text: str, source: str = "vehicle", severity: str = "info") -> None:
         self.events.append(text)
-        self._put("events", E.Event(stamp_ns=self.wall_ns(), sim_time_s=self._sim_time_s, source=source,
-                                    severity=severity, text=text))
+        self._put(
+            "events",
+            E.Event(stamp_ns=self.wall_ns(), sim_time_s=self._sim_time_s, source=source, severity=severity, text=text),
+        )
 
     def _put(self, kind: str, msg) -> None:
         if kind != "events":
@@ -148,11 +165,22 @@ class VehicleLink:
             # the scenario's clock waits while disarmed (hil/vehicle.py): so does its progress
             progress = min(1.0, max(0.0, (v.scenario_time_s - self._scenario_start_s) / self._scenario_s))
         if v is None:
-            return T.Mode(stamp_ns=self.wall_ns(), mode="disarmed" if self.station_mode else "armed",
-                          reason="waiting for the first CAN step", scenario=self.scenario,
-                          failsafe_action=self.failsafe_action)
-        return T.Mode(stamp_ns=self.wall_ns(), sim_time_s=self._sim_time_s, mode=v.mode, reason=v.mode_reason,
-                      scenario=self.scenario, scenario_progress=progress, failsafe_action=v.failsafe_action)
+            return T.Mode(
+                stamp_ns=self.wall_ns(),
+                mode="disarmed" if self.station_mode else "armed",
+                reason="waiting for the first CAN step",
+                scenario=self.scenario,
+                failsafe_action=self.failsafe_action,
+            )
+        return T.Mode(
+            stamp_ns=self.wall_ns(),
+            sim_time_s=self._sim_time_s,
+            mode=v.mode,
+            reason=v.mode_reason,
+            scenario=self.scenario,
+            scenario_progress=progress,
+            failsafe_action=v.failsafe_action,
+        )
 
     def _publish_mode(self) -> None:
         self._put("mode", self._mode_msg())
@@ -162,22 +190,35 @@ class VehicleLink:
         """The configuration the vehicle runs now: the launch config plus the live controllers,
         gains and references per DOF (commands change them)."""
         cfg = dict(self.config)
-        cfg["link"] = {"vehicle_id": self.vehicle_id, "station_mode": self.station_mode,
-                       "telemetry_hz": self.telemetry_hz, "control_period_s": self.control_period_s,
-                       "failsafe_s": self.failsafe_s, "failsafe_action": self.failsafe_action,
-                       "lease_ms": int(self.lease_s * 1000), "running_scenario": self.scenario}
+        cfg["link"] = {
+            "vehicle_id": self.vehicle_id,
+            "station_mode": self.station_mode,
+            "telemetry_hz": self.telemetry_hz,
+            "control_period_s": self.control_period_s,
+            "failsafe_s": self.failsafe_s,
+            "failsafe_action": self.failsafe_action,
+            "lease_ms": int(self.lease_s * 1000),
+            "running_scenario": self.scenario,
+        }
         v = self.vehicle
         if v is not None:
             cfg["vehicle"] = self.describe()
             live = {}
             for d, ch in v.pilot.channels.items():
                 ctl = ch.controllers[ch.active]
-                gains = {g: float(getattr(ctl, a)) for g, a in (("Kp", "kp"), ("Ki", "ki"), ("lambda", "lam"),
-                                                                 ("eta", "eta"), ("B", "B")) if hasattr(ctl, a)}
+                gains = {
+                    g: float(getattr(ctl, a))
+                    for g, a in (("Kp", "kp"), ("Ki", "ki"), ("lambda", "lam"), ("eta", "eta"), ("B", "B"))
+                    if hasattr(ctl, a)
+                }
                 spec = ch.reference.spec
-                live[d] = {"controller": ch.active, "gains": gains,
-                           "reference": {k: getattr(spec, k) for k in ("shape", "kind", "amplitude", "offset",
-                                                                         "frequency_hz", "start_s")}}
+                live[d] = {
+                    "controller": ch.active,
+                    "gains": gains,
+                    "reference": {
+                        k: getattr(spec, k) for k in ("shape", "kind", "amplitude", "offset", "frequency_hz", "start_s")
+                    },
+                }
             cfg["live"] = live
         return to_toml(cfg)
 
@@ -190,23 +231,42 @@ class VehicleLink:
         from hil.thrusters import DOF_THRUSTERS, NAMES
 
         v = self.vehicle
-        return {"dofs": list(v.pilot.channels), "controllers": list(CONTROLLERS),
-                "shapes": list(operator.SHAPES), "scenarios": C.scenario_names(),
-                "thrust_max_N": float(v.pilot.alloc.thrust_max_N), "thrusters": list(NAMES),
-                "while_disarmed": "refs held, scenario clock waits",   # hil/vehicle.py VehicleSoftware.step
-                "dof_thrusters": {d: [NAMES[i] for i in ix] for d, ix in DOF_THRUSTERS.items()},
-                "presets": [{"name": n, "dof": operator.PRESETS[n][0], "label": label}
-                            for n, label in operator.PRESET_LABELS.items()],
-                "nodes": [{"name": n, "node_id": v.node_ids.get(n, 0), "heartbeat_period_s": float(p)}
-                          for n, p in v.periods.items() if n in v.node_ids and n not in ("vehicle", "world")]}
+        return {
+            "dofs": list(v.pilot.channels),
+            "controllers": list(CONTROLLERS),
+            "shapes": list(operator.SHAPES),
+            "scenarios": C.scenario_names(),
+            "thrust_max_N": float(v.pilot.alloc.thrust_max_N),
+            "thrusters": list(NAMES),
+            "while_disarmed": "refs held, scenario clock waits",  # hil/vehicle.py VehicleSoftware.step
+            "dof_thrusters": {d: [NAMES[i] for i in ix] for d, ix in DOF_THRUSTERS.items()},
+            "presets": [
+                {"name": n, "dof": operator.PRESETS[n][0], "label": label}
+                for n, label in operator.PRESET_LABELS.items()
+            ],
+            "nodes": [
+                {"name": n, "node_id": v.node_ids.get(n, 0), "heartbeat_period_s": float(p)}
+                for n, p in v.periods.items()
+                if n in v.node_ids and n not in ("vehicle", "world")
+            ],
+        }
 
     def snapshot(self) -> VehicleSnapshot:
         with self.lock:
-            snap = VehicleSnapshot(stamp_ns=self.wall_ns(), vehicle_id=self.vehicle_id,
-                                   config_toml=self.config_toml(), software_version=_version())
+            snap = VehicleSnapshot(
+                stamp_ns=self.wall_ns(),
+                vehicle_id=self.vehicle_id,
+                config_toml=self.config_toml(),
+                software_version=_version(),
+            )
             snap.mode.CopyFrom(self._mode_msg())
-            for kind, field in (("control", "control"), ("state", "state"), ("thrusters", "thrusters"),
-                                ("nodes", "nodes"), ("bus", "bus")):
+            for kind, field in (
+                ("control", "control"),
+                ("state", "state"),
+                ("thrusters", "thrusters"),
+                ("nodes", "nodes"),
+                ("bus", "bus"),
+            ):
                 m = self._last.get(kind)
                 if m is not None:
                     getattr(snap, field).CopyFrom(m)
@@ -215,16 +275,17 @@ class VehicleLink:
     def _on_config(self, query) -> None:
         snap = self.snapshot()
         self.snapshots_served += 1
-        query.reply(query.key_expr, snap.SerializeToString(),
-                    encoding=_SNAP_ENCODING)
+        query.reply(query.key_expr, snap.SerializeToString(), encoding=_SNAP_ENCODING)
 
     # -- per control step ----------------------------------------------------------------
     def attach(self, vehicle) -> None:
         with self.lock:
             self.vehicle = vehicle
             vehicle.failsafe_action = self.failsafe_action
-            vehicle.set_mode("disarmed" if self.station_mode else "armed",
-                             "waiting for the operator" if self.station_mode else "headless run")
+            vehicle.set_mode(
+                "disarmed" if self.station_mode else "armed",
+                "waiting for the operator" if self.station_mode else "headless run",
+            )
 
     def on_step(self, k: int, out, n_steps: int, sim_time_s: float) -> None:
         v = self.vehicle
@@ -233,7 +294,7 @@ class VehicleLink:
             now = time.monotonic()
             if self.station.present:
                 if self._station_lost_at is not None or not self._station_seen:
-                    self._station_seen_at = now       # (re)arrival: never count a loss from before it
+                    self._station_seen_at = now  # (re)arrival: never count a loss from before it
                 self._station_seen = True
                 self._station_lost_at = None
             elif self._station_lost_at is None:
@@ -245,9 +306,12 @@ class VehicleLink:
                 with self.lock:
                     v.set_mode("failsafe", f"station link lost for more than {self.failsafe_s:g} s")
                 wall = self.wall_ns() / 1e9
-                self._event(f"FAILSAFE: {v.mode_reason}; action {v.failsafe_action} (wall {wall:.3f}: silent since "
-                            f"{wall - (now - self._station_lost_at):.3f}, noticed {wall - (now - self._station_noticed_at):.3f})",
-                            severity="warning")
+                self._event(
+                    f"FAILSAFE: {v.mode_reason}; action {v.failsafe_action} (wall {wall:.3f}: silent since "
+                    f"{wall - (now - self._station_lost_at):.3f}, "
+                    f"noticed {wall - (now - self._station_noticed_at):.3f})",
+                    severity="warning",
+                )
                 self._publish_mode()
         if k % self._bus_every == 0 and self.port is not None:
             self._publish_bus(sim_time_s)
@@ -271,9 +335,18 @@ class VehicleLink:
             if total > 0:  # the DBC's frame mix, scaled to the measured frame rate (rx + tx)
                 load = p.codec.bus_load_percent(nominal) * rate / total
         self._bus_prev = (now, frames)
-        self._put("bus", T.BusStats(stamp_ns=self.wall_ns(), sim_time_s=sim_time_s, frames_rx=p.received,
-                                    frames_tx=p.sent, bad_frames_by_kind={k: int(n) for k, n in p.bad.as_dict().items()},
-                                    bus_load_percent=load, transport=self.transport))
+        self._put(
+            "bus",
+            T.BusStats(
+                stamp_ns=self.wall_ns(),
+                sim_time_s=sim_time_s,
+                frames_rx=p.received,
+                frames_tx=p.sent,
+                bad_frames_by_kind={k: int(n) for k, n in p.bad.as_dict().items()},
+                bus_load_percent=load,
+                transport=self.transport,
+            ),
+        )
 
     def close(self) -> None:
         for c in (self.server, self.station, self.pub, self._config_q):
@@ -293,10 +366,12 @@ _SNAP_ENCODING = zenoh.Encoding.APPLICATION_PROTOBUF.with_schema(VehicleSnapshot
 
 def bench_config(bench) -> dict:
     """The static part of the snapshot's TOML: what the vehicle was launched with."""
-    return {"scenario": {**bench.scenario.model_dump(mode="json"),
-                         "file": str(getattr(bench, "scenario_path", "") or "")},
-            "controllers": dict(bench.controllers), "seed": bench.seed,
-            "controllers_config": bench.ctrl.model_dump(mode="json", by_alias=True)}
+    return {
+        "scenario": {**bench.scenario.model_dump(mode="json"), "file": str(getattr(bench, "scenario_path", "") or "")},
+        "controllers": dict(bench.controllers),
+        "seed": bench.seed,
+        "controllers_config": bench.ctrl.model_dump(mode="json", by_alias=True),
+    }
 
 
 def _version() -> str:

@@ -13,6 +13,7 @@ Two ways to drive it:
 - ``start(rate=1.0)``: a thread steps at ``rate`` x real time until ``stop()`` (Pilot tests,
   the station's perf suite when no private network namespace can be had).
 """
+
 from __future__ import annotations
 
 import threading
@@ -30,29 +31,51 @@ from hil.vehicle_link import VehicleLink, bench_config
 class SilVehicle:
     """See the module docstring.  ``listen``: the link's Zenoh endpoint(s), comma-separated."""
 
-    def __init__(self, vehicle_id: str, listen: str, *, scenario: str = "sine-yaw-demo",
-                 controllers: str | None = None, seed: int | None = None, station_mode: bool = True,
-                 control_period_s: float | None = None,
-                 telemetry_hz: float | None = None, failsafe_s: float = 1.0, lease_ms: int = 500,
-                 security: Any = None, fault_wait_s: float = 0.5) -> None:
+    def __init__(
+        self,
+        vehicle_id: str,
+        listen: str,
+        *,
+        scenario: str = "sine-yaw-demo",
+        controllers: str | None = None,
+        seed: int | None = None,
+        station_mode: bool = True,
+        control_period_s: float | None = None,
+        telemetry_hz: float | None = None,
+        failsafe_s: float = 1.0,
+        lease_ms: int = 500,
+        security: Any = None,
+        fault_wait_s: float = 0.5,
+    ) -> None:
         self.bench = bench = Bench.load(scenario, controllers, None, seed)
-        if control_period_s is not None:   # as `snorkel-hil vehicle --control-period` (validated the same way)
-            bench.ctrl = type(bench.ctrl).model_validate({**bench.ctrl.model_dump(by_alias=True),
-                                                          "control_period_s": control_period_s})
+        if control_period_s is not None:  # as `snorkel-hil vehicle --control-period` (validated the same way)
+            bench.ctrl = type(bench.ctrl).model_validate(
+                {**bench.ctrl.model_dump(by_alias=True), "control_period_s": control_period_s}
+            )
         self.period_s = period = bench.ctrl.control_period_s
         self.codec = codec = CanCodec()
         self.world = bench.make_world(codec)
         self.inputs = VehicleInputs()
-        self.link = VehicleLink(vehicle_id, listen, station_mode, telemetry_hz or 1.0 / period, period,
-                                failsafe_s=failsafe_s, security=security, scenario=bench.scenario.name,
-                                config=bench_config(bench), lease_ms=lease_ms)
+        self.link = VehicleLink(
+            vehicle_id,
+            listen,
+            station_mode,
+            telemetry_hz or 1.0 / period,
+            period,
+            failsafe_s=failsafe_s,
+            security=security,
+            scenario=bench.scenario.name,
+            config=bench_config(bench),
+            lease_ms=lease_ms,
+        )
         self._fid = {m: codec.frame_id(m) for m in codec.message_names()}
         self._deliver(self.world.start(), 0.0)
         self.vehicle = bench.make_vehicle(self.inputs, codec)
         self.link.attach(self.vehicle)
         world = self.world
-        self.faults = FaultRelayServer(self.link.session, vehicle_id,
-                                       lambda m: apply_fault_command(world, m, wait_s=fault_wait_s))
+        self.faults = FaultRelayServer(
+            self.link.session, vehicle_id, lambda m: apply_fault_command(world, m, wait_s=fault_wait_s)
+        )
         self.k = 0
         self.out: Any = None
         self._stop = threading.Event()
@@ -86,6 +109,7 @@ class SilVehicle:
 
     def start(self, rate: float = 1.0) -> SilVehicle:
         """Step in a thread at ``rate`` x real time (a failure is kept in ``failure``; ``check()``)."""
+
         def run() -> None:
             t0 = time.monotonic()
             try:

@@ -9,6 +9,7 @@ Per control step k -> k+1 (lockstep and in-process alike):
   3. the frames sampled up to t_{k+1} (and due heartbeats) are returned for the bus.
 No I/O here: the transport encodes, sends and receives.
 """
+
 from __future__ import annotations
 
 import math
@@ -44,15 +45,24 @@ class TruthSample:
 
 
 class World:
-    def __init__(self, scenario: Scenario, truth: TruthProfile, vehicle: VehicleConfig, thrusters: ThrustersConfig,
-                 sensors: SensorsConfig, codec: CanCodec, control_period_s: float, seed: int,
-                 plant_dt_s: float = 0.01):
+    def __init__(
+        self,
+        scenario: Scenario,
+        truth: TruthProfile,
+        vehicle: VehicleConfig,
+        thrusters: ThrustersConfig,
+        sensors: SensorsConfig,
+        codec: CanCodec,
+        control_period_s: float,
+        seed: int,
+        plant_dt_s: float = 0.01,
+    ):
         self.codec = codec
         self.period = control_period_s
         self.n_sub = max(1, round(control_period_s / plant_dt_s))
         self.dt = control_period_s / self.n_sub
         self.params = P.PlantParams.build(vehicle, truth, thrusters, scenario.conditions)
-        self._packed = pack(self.params)      # the compiled kernel's view of the same numbers
+        self._packed = pack(self.params)  # the compiled kernel's view of the same numbers
         self.alloc = Allocation.from_config(thrusters)
         self.state = P.PlantState(depth=scenario.initial_depth_m, psi=math.radians(scenario.initial_heading_deg))
         self.contact = P.Contact()
@@ -62,32 +72,48 @@ class World:
         per = {n: codec.cycle_time_s(codec.messages_sent_by(n)[0]) for n in SENSOR_NODES}
         self.gyro = GyroModel(sensors, Noise(seeds[0]), per["gyro"])
         self.hmr = HmrModel(sensors, Noise(seeds[1]))
+
         def qd(d: float) -> float:  # the depth the DBC can carry [m]
             return codec.quantise("PRESSURE_DEPTH", {"depth_m": d, "heave_velocity_m_s": 0.0, "step": 0})["depth_m"]
 
-        self.pressure = PressureModel(sensors, Noise(seeds[2]), per["pressure"], qd,
-                                      scenario.conditions.depth_noise_scale, scenario.initial_depth_m)
+        self.pressure = PressureModel(
+            sensors,
+            Noise(seeds[2]),
+            per["pressure"],
+            qd,
+            scenario.conditions.depth_noise_scale,
+            scenario.initial_depth_m,
+        )
         self.dvl = DvlModel(sensors, Noise(seeds[3]))
         hb = codec.heartbeat_period_s
         self.sensor_nodes = {
             "gyro": SensorNode("gyro", "HEARTBEAT_GYRO", hb("gyro"), self._read_gyro, Noise(seeds[4])),
             "hmr3000": SensorNode("hmr3000", "HEARTBEAT_HMR3000", hb("hmr3000"), self._read_hmr, Noise(seeds[5])),
-            "pressure": SensorNode("pressure", "HEARTBEAT_PRESSURE", hb("pressure"), self._read_pressure,
-                                   Noise(seeds[6])),
+            "pressure": SensorNode(
+                "pressure", "HEARTBEAT_PRESSURE", hb("pressure"), self._read_pressure, Noise(seeds[6])
+            ),
             "dvl": SensorNode("dvl", "HEARTBEAT_DVL", hb("dvl"), self._read_dvl, Noise(seeds[7])),
         }
         self._period_sub = {n: max(1, round(per[n] / self.dt)) for n in SENSOR_NODES}
-        lcm = math.lcm(*self._period_sub.values())   # sub-steps at which some sensor samples, mod lcm
+        lcm = math.lcm(*self._period_sub.values())  # sub-steps at which some sensor samples, mod lcm
         self._due = tuple(any(j % k == 0 for k in self._period_sub.values()) for j in range(lcm))
         self._stops_at: dict[int, tuple[int, ...]] = {}
         v_bus = thrusters.model.bus_voltage_V
         npw = thrusters.limits.thrust_per_watt_N_per_W
+
         def current(t: float) -> float:  # thruster current [A] from thrust [N], the DBC's 12.75 A range
             return min(abs(t) / npw / v_bus, 12.75)
 
         self.thruster_nodes = [
-            ThrusterNode(node, f"HEARTBEAT_{node.upper()}", hb(node), f"THR_STATUS_{n.upper()}",
-                         self.alloc.speed_setpoint, thrusters.model.setpoint_timeout_s, current)
+            ThrusterNode(
+                node,
+                f"HEARTBEAT_{node.upper()}",
+                hb(node),
+                f"THR_STATUS_{n.upper()}",
+                self.alloc.speed_setpoint,
+                thrusters.model.setpoint_timeout_s,
+                current,
+            )
             for node, n in zip(THRUSTER_NODES, NAMES)
         ]
         self.omega_cmd = (0.0, 0.0, 0.0, 0.0)
@@ -96,7 +122,7 @@ class World:
         for node in self.nodes.values():  # CAN fault confinement per board (drivers/can_errors.py)
             node.can = controller_for(node.name, codec)
         self.faults = FaultSchedule(scenario.faults)
-        self.external: frozenset[str] = frozenset()         # sensor nodes run by `snorkel-hil node NAME`
+        self.external: frozenset[str] = frozenset()  # sensor nodes run by `snorkel-hil node NAME`
         self.external_events: dict[str, list] = {}
 
     # -- external nodes (hil/transport/external_nodes.py, `snorkel-hil node NAME`) ---------------
@@ -106,8 +132,10 @@ class World:
         ("c", kind) fault on/off) instead of producing their frames; `take_external_events()`."""
         bad = [n for n in names if n not in self.sensor_nodes]
         if bad:
-            raise ValueError(f"external nodes: only sensor boards can run in a process of their own "
-                             f"({', '.join(self.sensor_nodes)}), got {', '.join(bad)}")
+            raise ValueError(
+                f"external nodes: only sensor boards can run in a process of their own "
+                f"({', '.join(self.sensor_nodes)}), got {', '.join(bad)}"
+            )
         self.external = frozenset(names)
         self.external_events = {n: [] for n in self.external}
 
@@ -166,8 +194,9 @@ class World:
         return self.step_index * self.period
 
     def truth(self) -> TruthSample:
-        return TruthSample(self.step_index, self.t_s, self.state, self.thrust_N, self.omega_cmd, self.contact,
-                           self.surge_distance_m)
+        return TruthSample(
+            self.step_index, self.t_s, self.state, self.thrust_N, self.omega_cmd, self.contact, self.surge_distance_m
+        )
 
     def _sample_all(self, t_s: float, sub_total: int) -> list[Frame]:
         frames: list[Frame] = []
@@ -204,8 +233,9 @@ class World:
 
     def _watchdog_deadline(self) -> float:
         """Latest sub-step start time at which no armed thruster watchdog has fired yet (inf: none armed)."""
-        return min((n.last_setpoint_s + n.timeout_s + 1e-9 for n in self.thruster_nodes if not n.timed_out),
-                   default=math.inf)
+        return min(
+            (n.last_setpoint_s + n.timeout_s + 1e-9 for n in self.thruster_nodes if not n.timed_out), default=math.inf
+        )
 
     def _watchdog_fire(self, t_s: float, omega: tuple[float, ...]) -> float:
         """The thruster nodes whose setpoint timed out by t_s zero their speed command from this plant
@@ -224,8 +254,9 @@ class World:
         stops = self._stops_at.get(key)
         if stops is None:
             due = self._due
-            stops = self._stops_at[key] = tuple(j for j in range(1, self.n_sub) if due[(base + j) % len(due)]) \
-                + (self.n_sub,)
+            stops = self._stops_at[key] = tuple(j for j in range(1, self.n_sub) if due[(base + j) % len(due)]) + (
+                self.n_sub,
+            )
         return stops
 
     def advance(self) -> list[Frame]:
@@ -236,7 +267,7 @@ class World:
         nodes see the state of that very sub-step, as if stepped one by one.
         """
         t0 = self.t_s
-        om = tuple(map(float, self.state.omega))      # floats: the kernel's one compiled signature
+        om = tuple(map(float, self.state.omega))  # floats: the kernel's one compiled signature
         self.omega_cmd = tuple([float(n.speed_command(t0, om[i])) for i, n in enumerate(self.thruster_nodes)])  # type: ignore[assignment]
         frames: list[Frame] = []
         base = self.step_index * self.n_sub
@@ -245,17 +276,18 @@ class World:
         surface = floor = wall = False
         wd = self._watchdog_deadline()
         j = 1
-        for stop in self._stops(base):              # sub-steps after which sensors sample, then n_sub
+        for stop in self._stops(base):  # sub-steps after which sensors sample, then n_sub
             while j <= stop:
-                if j > 1 and t0 + (j - 1) * dt > wd:   # a thruster watchdog fires inside the period
+                if j > 1 and t0 + (j - 1) * dt > wd:  # a thruster watchdog fires inside the period
                     wd = self._watchdog_fire(t0 + (j - 1) * dt, om)
                 j_end = stop
-                if t0 + (stop - 1) * dt > wd:          # ... before `stop`: the segment ends where it fires
+                if t0 + (stop - 1) * dt > wd:  # ... before `stop`: the segment ends where it fires
                     j_end = j
                     while j_end < stop and not t0 + j_end * dt > wd:
                         j_end += 1
                 s, om, c_s, c_f, c_w, self.surge_distance_m = integrate(
-                    p, s, om, tuple(map(float, self.omega_cmd)), dt, j_end - j + 1, self.surge_distance_m)
+                    p, s, om, tuple(map(float, self.omega_cmd)), dt, j_end - j + 1, self.surge_distance_m
+                )
                 surface, floor, wall = surface or c_s, floor or c_f, wall or c_w
                 self.state = P.PlantState(*s, omega=om)
                 if j_end == stop < n_sub:

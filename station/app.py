@@ -20,6 +20,7 @@ The app does not know where telemetry comes from: give it a ``LinkConfig``
 (snapshot tests), or any object with the ``LinkClient`` methods
 (``send``, ``start_recording``, ``stop_recording``, ``stop``).
 """
+
 from __future__ import annotations
 
 import time
@@ -111,10 +112,20 @@ class StationApp(App[None]):
 
     selected_dof: reactive[str] = reactive("yaw")
 
-    def __init__(self, vehicle_id: str = "demo", *, link: LinkConfig | None = None, client: Any = None,
-                 model: VehicleModel | None = None, redraw_hz: float = 12.0, log_dir: Path | str = "logs",
-                 plot_hz: float | None = 2.0, table_hz: float | None = 4.0,
-                 on_redraw: Callable[[StationApp], None] | None = None, run_log: Any = None) -> None:
+    def __init__(
+        self,
+        vehicle_id: str = "demo",
+        *,
+        link: LinkConfig | None = None,
+        client: Any = None,
+        model: VehicleModel | None = None,
+        redraw_hz: float = 12.0,
+        log_dir: Path | str = "logs",
+        plot_hz: float | None = 2.0,
+        table_hz: float | None = 4.0,
+        on_redraw: Callable[[StationApp], None] | None = None,
+        run_log: Any = None,
+    ) -> None:
         super().__init__()
         self.vehicle_id = vehicle_id
         self.model = model if model is not None else VehicleModel(vehicle_id)
@@ -124,7 +135,7 @@ class StationApp(App[None]):
         self.redraw_hz = redraw_hz
         self.plot_every = 1 if plot_hz is None else max(1, round(redraw_hz / plot_hz))  # None: every redraw
         self.plot_points = 120
-        self.table_hz = table_hz   # None: the status row with every redraw
+        self.table_hz = table_hz  # None: the status row with every redraw
         self._slow_alarms: tuple = ()
         self.log_dir = log_dir
         self.on_redraw = on_redraw
@@ -162,8 +173,9 @@ class StationApp(App[None]):
         self._w_events = self.query_one(EventLog)
         self.watch_selected_dof(self.selected_dof)
         if self.client is None and self._link_config is not None:
-            self.client = LinkClient(self._link_config, self.post_message, log_dir=self.log_dir,
-                                     run_log=self._run_log).start()
+            self.client = LinkClient(
+                self._link_config, self.post_message, log_dir=self.log_dir, run_log=self._run_log
+            ).start()
         self.redraw_status()
         self.redraw()
         self.set_interval(1.0 / self.redraw_hz, self.redraw)
@@ -173,8 +185,7 @@ class StationApp(App[None]):
             # the redraw timer, so that it paints in its own compositor pass.  Textual repaints the
             # bounding box of all the widgets dirty in one pass: the DOF numbers alone (every redraw)
             # are a 2-line band, the DOF numbers plus the status row would be most of the screen.
-            self.set_timer(0.5 / self.redraw_hz,
-                           lambda: self.set_interval(1.0 / self.table_hz, self.redraw_status))
+            self.set_timer(0.5 / self.redraw_hz, lambda: self.set_interval(1.0 / self.table_hz, self.redraw_status))
 
     def on_unmount(self) -> None:
         if self.client is not None:
@@ -190,7 +201,7 @@ class StationApp(App[None]):
         m = self.model
         plot = self.redraws % self.plot_every == 0
         for panel in self._w_panels:
-            if not panel.is_mounted:   # mounted after the vehicle described its DOFs: next redraw
+            if not panel.is_mounted:  # mounted after the vehicle described its DOFs: next redraw
                 continue
             view = m.dof_view(panel.dof, max_points=self.plot_points if plot else 0)
             panel.view = view
@@ -199,7 +210,7 @@ class StationApp(App[None]):
         link = m.link_view()
         self._w_banner.view = link
         if self.table_hz is None or self._status_alarms(link) != self._slow_alarms:
-            self.redraw_status(link)   # a state changed (link, mode, node, saturation, fault): now
+            self.redraw_status(link)  # a state changed (link, mode, node, saturation, fault): now
         if m.event_seq != self._w_events.seq:
             self._w_events.show(list(m.events), m.event_seq)
         self.redraws += 1
@@ -209,11 +220,13 @@ class StationApp(App[None]):
     def _status_alarms(self, link: LinkView) -> tuple:
         m = self.model
         mode = m.mode
-        return ((link.up, link.present, link.ever_up, link.endpoint),
-                (mode.mode, mode.reason, mode.scenario, mode.failsafe_action) if mode is not None else None,
-                (m.recording, m.log_file),
-                tuple((t.name, t.saturated, t.fault_bits) for t in m.thrusters.thrusters) if m.thrusters else (),
-                tuple((n.name, n.state, n.bad_frames) for n in m.nodes.nodes) if m.nodes else ())
+        return (
+            (link.up, link.present, link.ever_up, link.endpoint),
+            (mode.mode, mode.reason, mode.scenario, mode.failsafe_action) if mode is not None else None,
+            (m.recording, m.log_file),
+            tuple((t.name, t.saturated, t.fault_bits) for t in m.thrusters.thrusters) if m.thrusters else (),
+            tuple((n.name, n.state, n.bad_frames) for n in m.nodes.nodes) if m.nodes else (),
+        )
 
     def redraw_status(self, link: LinkView | None = None) -> None:
         """The status row: thrusters, nodes, mode, link figures (own timer at ``table_hz``, see on_mount)."""
@@ -255,7 +268,7 @@ class StationApp(App[None]):
     def on_vehicle_described(self, msg: VehicleDescribed) -> None:
         self.model.describe(msg.description)
         shown = [p.dof for p in self._w_panels]
-        if shown != list(msg.description.dofs):   # the panels are the vehicle's DOFs, in its order
+        if shown != list(msg.description.dofs):  # the panels are the vehicle's DOFs, in its order
             box = self.query_one("#dofs", Horizontal)
             box.remove_children()
             self._w_panels = [DofPanel(d) for d in msg.description.dofs]
@@ -268,8 +281,11 @@ class StationApp(App[None]):
         """The vehicle's description, or None (and one line saying why ``what`` cannot be offered)."""
         d = self.model.description
         if d is None:
-            self.model.log("error", "station", f"{what}: the vehicle has not described itself yet "
-                                               "(no late-joiner snapshot received)")
+            self.model.log(
+                "error",
+                "station",
+                f"{what}: the vehicle has not described itself yet (no late-joiner snapshot received)",
+            )
         return d
 
     def on_rtt_measured(self, msg: RttMeasured) -> None:
@@ -324,8 +340,9 @@ class StationApp(App[None]):
         if d is None:
             return
         current = self.model.controller_of(dof)
-        self.push_screen(PickScreen(f"Controller for {dof} (now {current})",
-                                    [(c, c.upper()) for c in d.controllers], current), done)
+        self.push_screen(
+            PickScreen(f"Controller for {dof} (now {current})", [(c, c.upper()) for c in d.controllers], current), done
+        )
 
     def action_reference(self) -> None:
         dof = self.selected_dof

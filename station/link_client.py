@@ -21,6 +21,7 @@ and a reason beginning ``NO REPLY``.
 Nothing here knows whether the vehicle is on a bench (HIL), in software in the loop or in
 the water: only the keys and protobuf messages of docs/link.md matter.
 """
+
 from __future__ import annotations
 
 import threading
@@ -53,10 +54,13 @@ COMMAND_TOPIC, REPLY_TOPIC = "station/cmd", "station/reply"
 def log_topic(vehicle_id: str, name: str) -> str:
     """``snorkel/<vehicle_id>/<name>``: the one topic name of a station record in every log."""
     return f"{keys.root(vehicle_id)}/{name}"
+
+
 MAX_CONTROL_PER_BATCH = 200
 
 
 # ---- messages posted to the app ----------------------------------------------------------------
+
 
 class TelemetryBatch(Message):
     """Coalesced telemetry: ``samples`` is a list of (kind, message, monotonic receive time)."""
@@ -83,8 +87,9 @@ class CommandSent(Message):
 class CommandDone(Message):
     """``reply`` is None when no reply came (``error`` says why)."""
 
-    def __init__(self, cmd: proto.Command, summary: str, reply: proto.CommandReply | None,
-                 error: str, rtt_ms: float | None) -> None:
+    def __init__(
+        self, cmd: proto.Command, summary: str, reply: proto.CommandReply | None, error: str, rtt_ms: float | None
+    ) -> None:
         super().__init__()
         self.cmd = cmd
         self.summary = summary
@@ -127,8 +132,11 @@ def summarize(cmd: proto.Command) -> str:
     """One line for the event log: kind and its fields."""
     kind = command_kind(cmd)
     sub = getattr(cmd, kind) if kind else None
-    fields = ", ".join(f"{f.name}={v:g}" if isinstance(v, float) else f"{f.name}={v}"
-                       for f, v in sub.ListFields()) if sub is not None else ""
+    fields = (
+        ", ".join(f"{f.name}={v:g}" if isinstance(v, float) else f"{f.name}={v}" for f, v in sub.ListFields())
+        if sub is not None
+        else ""
+    )
     return f"{kind}({fields})" if fields else kind or "?"
 
 
@@ -141,9 +149,16 @@ class _Recording:
 class LinkClient:
     """Owns one station Zenoh session on its own thread; see the module docstring."""
 
-    def __init__(self, config: LinkConfig, post: Callable[[Message], Any], *,
-                 batch_period_s: float = 0.02, ping_period_s: float = 1.0,
-                 log_dir: Path | str = "logs", run_log: Any = None) -> None:
+    def __init__(
+        self,
+        config: LinkConfig,
+        post: Callable[[Message], Any],
+        *,
+        batch_period_s: float = 0.02,
+        ping_period_s: float = 1.0,
+        log_dir: Path | str = "logs",
+        run_log: Any = None,
+    ) -> None:
         self.config = config
         self.vehicle_id = config.vehicle_id
         self._post = post
@@ -161,7 +176,7 @@ class LinkClient:
         self._pool = ThreadPoolExecutor(max_workers=4, thread_name_prefix="station-cmd")
         self._thread = threading.Thread(target=self._run, name="station-link", daemon=True)
         self._recording: _Recording | None = None
-        self._run_log = run_log   # the bench's RecorderQueue: every command and reply goes into the run's log
+        self._run_log = run_log  # the bench's RecorderQueue: every command and reply goes into the run's log
         self.failure: BaseException | None = None
         self.received = 0
         self._snapshot_seen = False
@@ -192,8 +207,12 @@ class LinkClient:
             for kind in TELEMETRY_KINDS:
                 subs.append(TelemetrySubscriber(self._session, self.vehicle_id, kind, self._receiver(kind)))
             token = declare_presence(self._session, self.vehicle_id, "station")
-            watcher = PresenceWatcher(self._session, self.vehicle_id, "vehicle",
-                                      lambda _k, present, at: self._post(PresenceChanged(present, at)))
+            watcher = PresenceWatcher(
+                self._session,
+                self.vehicle_id,
+                "vehicle",
+                lambda _k, present, at: self._post(PresenceChanged(present, at)),
+            )
             self._ready.set()
             next_ping = time.monotonic()
             ping: Any = None
@@ -275,17 +294,20 @@ class LinkClient:
             try:
                 desc = VehicleDescription.from_config(tomllib.loads(snap.config_toml))
             except (tomllib.TOMLDecodeError, KeyError, TypeError, ValueError) as err:
-                self._described = True   # said once; the station goes on without it
+                self._described = True  # said once; the station goes on without it
                 self._post(LinkFailed(f"the vehicle's snapshot has no usable [vehicle] table: {err}"))
             else:
-                if desc is not None:    # None: the vehicle has not run its first step yet; next ping
+                if desc is not None:  # None: the vehicle has not run its first step yet; next ping
                     self._described = True
                     self._post(VehicleDescribed(desc))
         if self._snapshot_seen:
             return
         self._snapshot_seen = True
-        samples = [(kind, getattr(snap, kind), rx)
-                   for kind in ("mode", "control", "state", "thrusters", "nodes", "bus") if snap.HasField(kind)]
+        samples = [
+            (kind, getattr(snap, kind), rx)
+            for kind in ("mode", "control", "state", "thrusters", "nodes", "bus")
+            if snap.HasField(kind)
+        ]
         if samples:
             self._post(TelemetryBatch(samples))
 
@@ -338,8 +360,11 @@ class LinkClient:
         path = self._log_dir / f"station-{self.vehicle_id}-{time.strftime('%Y%m%d-%H%M%S')}.mcap"
         try:
             self._log_dir.mkdir(parents=True, exist_ok=True)
-            rec = Recorder(path, metadata={"station": {"vehicle_id": self.vehicle_id}},
-                           on_error=lambda err: self._post(RecordingChanged(False, str(path), str(err))))
+            rec = Recorder(
+                path,
+                metadata={"station": {"vehicle_id": self.vehicle_id}},
+                on_error=lambda err: self._post(RecordingChanged(False, str(path), str(err))),
+            )
         except Exception as err:  # noqa: BLE001 - LogError / OSError: shown, recording stays off
             self._post(RecordingChanged(False, str(path), f"cannot record: {err}"))
             return

@@ -12,6 +12,7 @@ given seconds (set-up excluded) and returns, all from inside this process:
 - ``tui_cpu_fraction``: this process's CPU time (UI thread, link thread, Zenoh threads) over wall
   time; 1.0 = one core.
 """
+
 from __future__ import annotations
 
 import time
@@ -44,8 +45,9 @@ async def measure(vid: str, link: LinkConfig, seconds: float, warmup_budget_s: f
         t0 = time.monotonic()
         while not app.model.link_up():
             if time.monotonic() - t0 > warmup_budget_s:
-                raise LinkError(f"station --measure-s: the vehicle's telemetry never arrived "
-                                f"within {warmup_budget_s:g} s")
+                raise LinkError(
+                    f"station --measure-s: the vehicle's telemetry never arrived within {warmup_budget_s:g} s"
+                )
             await pilot.pause(0.05)
         await pilot.pause(1.0)  # warm-up
         ages.clear()

@@ -11,6 +11,7 @@ change on the vehicle.
 reads immutable ``*View`` snapshots from it on its redraw timer; tests and the
 snapshot suite feed it directly with deterministic data.
 """
+
 from __future__ import annotations
 
 import math
@@ -31,6 +32,8 @@ DISPLAY_UNITS: dict[str, tuple[str, str]] = {"surge": ("m", "m/s"), "heave": ("m
 
 def dof_units(dof: str) -> tuple[str, str]:
     return DISPLAY_UNITS.get(dof, ("SI", "SI/s"))
+
+
 #: Telemetry older than this marks the link down even while the presence token is alive.
 TELEMETRY_STALE_S = 0.6
 #: Seconds of history kept per DOF for the plots.
@@ -68,7 +71,7 @@ class VehicleDescription:
     nodes: tuple[NodeInfo, ...] = ()
     thrusters: tuple[str, ...] = ()
     thrust_max_N: float = math.nan
-    while_disarmed: str = ""     # what the vehicle does with its references while disarmed
+    while_disarmed: str = ""  # what the vehicle does with its references while disarmed
 
     @staticmethod
     def from_config(cfg: dict) -> VehicleDescription | None:
@@ -77,11 +80,16 @@ class VehicleDescription:
         if not isinstance(v, dict):
             return None
         return VehicleDescription(
-            tuple(v.get("dofs", ())), tuple(v.get("controllers", ())), tuple(v.get("shapes", ())),
+            tuple(v.get("dofs", ())),
+            tuple(v.get("controllers", ())),
+            tuple(v.get("shapes", ())),
             tuple(v.get("scenarios", ())),
             tuple(PresetInfo(p["name"], p["dof"], p.get("label", "")) for p in v.get("presets", ())),
             tuple(NodeInfo(n["name"], int(n["node_id"]), float(n["heartbeat_period_s"])) for n in v.get("nodes", ())),
-            tuple(v.get("thrusters", ())), float(v.get("thrust_max_N", math.nan)), str(v.get("while_disarmed", "")))
+            tuple(v.get("thrusters", ())),
+            float(v.get("thrust_max_N", math.nan)),
+            str(v.get("while_disarmed", "")),
+        )
 
 
 def to_display(dof: str, value: float) -> float:
@@ -108,7 +116,7 @@ class DofView:
     t: tuple[float, ...] = ()
     ref_series: tuple[float, ...] = ()
     meas_series: tuple[float, ...] = ()
-    note: str = ""     # while disarmed: the vehicle's word on its references (VehicleDescription.while_disarmed)
+    note: str = ""  # while disarmed: the vehicle's word on its references (VehicleDescription.while_disarmed)
 
 
 @dataclass(frozen=True)
@@ -159,7 +167,7 @@ class ModeView:
 @dataclass(frozen=True)
 class EventLine:
     wall_s: float
-    severity: str   # info | warning | error
+    severity: str  # info | warning | error
     source: str
     text: str
 
@@ -178,9 +186,15 @@ class VehicleModel:
     that snapshot tests render the same screen every time.
     """
 
-    def __init__(self, vehicle_id: str = "", *, history_s: float = HISTORY_S,
-                 clock: Callable[[], float] = time.monotonic, wall: Callable[[], float] = time.time,
-                 max_events: int = 500) -> None:
+    def __init__(
+        self,
+        vehicle_id: str = "",
+        *,
+        history_s: float = HISTORY_S,
+        clock: Callable[[], float] = time.monotonic,
+        wall: Callable[[], float] = time.time,
+        max_events: int = 500,
+    ) -> None:
         self.vehicle_id = vehicle_id
         self.history_s = history_s
         self.clock = clock
@@ -199,11 +213,11 @@ class VehicleModel:
         self.recording = False
         self.log_file = ""
         self.events: deque[EventLine] = deque(maxlen=max_events)
-        self.event_seq = 0             # bumps on every new event line (widgets redraw on change)
-        self._traces: dict[str, _Trace] = {}   # per DOF the vehicle reports, created on its first sample
+        self.event_seq = 0  # bumps on every new event line (widgets redraw on change)
+        self._traces: dict[str, _Trace] = {}  # per DOF the vehicle reports, created on its first sample
         self._steps: deque[int] = deque(maxlen=200)
         self._node_states: dict[str, str] = {}
-        self.description: VehicleDescription | None = None   # from the vehicle's snapshot
+        self.description: VehicleDescription | None = None  # from the vehicle's snapshot
 
     # ---- input ---------------------------------------------------------------------------------
 
@@ -238,7 +252,7 @@ class VehicleModel:
             if tr is None:
                 tr = self._traces[dc.dof] = _Trace()
             if prev is not None and msg.sim_time_s < (tr.t[-1] if tr.t else -math.inf):
-                tr.t.clear()   # vehicle restarted its clock
+                tr.t.clear()  # vehicle restarted its clock
                 tr.ref.clear()
                 tr.meas.clear()
             tr.t.append(msg.sim_time_s)
@@ -276,8 +290,12 @@ class VehicleModel:
     def describe(self, description: VehicleDescription) -> None:
         """The vehicle's own description (late-joiner snapshot): dialogs offer what it accepts."""
         if self.description is None:
-            self.log("info", "vehicle", f"vehicle described itself: {len(description.dofs)} DOFs, "
-                                        f"{len(description.nodes)} CAN nodes, {len(description.presets)} presets")
+            self.log(
+                "info",
+                "vehicle",
+                f"vehicle described itself: {len(description.dofs)} DOFs, "
+                f"{len(description.nodes)} CAN nodes, {len(description.presets)} presets",
+            )
         self.description = description
 
     def presence(self, present: bool) -> None:
@@ -337,16 +355,29 @@ class VehicleModel:
         return max(0.0, 1.0 - len(s) / expected) if expected > 0 else math.nan
 
     def link_view(self) -> LinkView:
-        return LinkView(up=self.link_up(), ever_up=self.ever_up, present=self.present, rtt_ms=self.rtt_ms,
-                        loss_fraction=self.loss_fraction(), since_telemetry_s=self.since_telemetry_s(),
-                        endpoint=self.endpoint)
+        return LinkView(
+            up=self.link_up(),
+            ever_up=self.ever_up,
+            present=self.present,
+            rtt_ms=self.rtt_ms,
+            loss_fraction=self.loss_fraction(),
+            since_telemetry_s=self.since_telemetry_s(),
+            endpoint=self.endpoint,
+        )
 
     def mode_view(self) -> ModeView:
         m = self.mode
         if m is None:
             return ModeView(recording=self.recording, log_file=self.log_file)
-        return ModeView(m.mode or "unknown", m.reason, m.scenario, m.scenario_progress, m.failsafe_action,
-                        self.recording, self.log_file)
+        return ModeView(
+            m.mode or "unknown",
+            m.reason,
+            m.scenario,
+            m.scenario_progress,
+            m.failsafe_action,
+            self.recording,
+            self.log_file,
+        )
 
     def dof_view(self, dof: str, max_points: int = 200) -> DofView:
         c = self.control
@@ -366,9 +397,20 @@ class VehicleModel:
         d, mode = self.description, self.mode
         note = d.while_disarmed if d is not None and mode is not None and mode.mode == "disarmed" else ""
         return DofView(
-            dof, dc.controller or "-", to_display(dof, dc.reference_position), to_display(dof, dc.measured_position),
-            to_display(dof, dc.position_error), dc.tau_demand, dc.tau_applied, dc.saturated,
-            dc.theta_f_norm, dc.g_hat, ts, ref, meas, note,
+            dof,
+            dc.controller or "-",
+            to_display(dof, dc.reference_position),
+            to_display(dof, dc.measured_position),
+            to_display(dof, dc.position_error),
+            dc.tau_demand,
+            dc.tau_applied,
+            dc.saturated,
+            dc.theta_f_norm,
+            dc.g_hat,
+            ts,
+            ref,
+            meas,
+            note,
         )
 
     def controller_of(self, dof: str) -> str:
@@ -379,14 +421,22 @@ class VehicleModel:
             return ()
         # thrust_setpoint_N: the thrust the vehicle commands after limits and mode (0 when disarmed); the
         # real vehicle has no thrust measurement, so thrust_applied_N stays 0 there and is not shown.
-        return tuple(ThrusterRow(t.name, t.prop_speed_setpoint_rad_s, t.prop_speed_rad_s, t.thrust_setpoint_N,
-                                 t.saturated, t.fault_bits) for t in self.thrusters.thrusters)
+        return tuple(
+            ThrusterRow(
+                t.name, t.prop_speed_setpoint_rad_s, t.prop_speed_rad_s, t.thrust_setpoint_N, t.saturated, t.fault_bits
+            )
+            for t in self.thrusters.thrusters
+        )
 
     def node_rows(self) -> tuple[NodeRow, ...]:
         if self.nodes is None:
             return ()
-        return tuple(NodeRow(n.name, n.node_id, n.state, n.heartbeat_age_s, n.bad_frames,
-                             n.can_state or "error_active", n.bus_offs) for n in self.nodes.nodes)
+        return tuple(
+            NodeRow(
+                n.name, n.node_id, n.state, n.heartbeat_age_s, n.bad_frames, n.can_state or "error_active", n.bus_offs
+            )
+            for n in self.nodes.nodes
+        )
 
     def control_stamp_ns(self) -> int:
         """Vehicle stamp of the control sample on screen (0 if none): the perf suite's telemetry age."""

@@ -5,6 +5,7 @@ Log time = when the sample arrived here; publish time = the message's own ``stam
 the sender built it). ``kinds`` are subscribed at once; :meth:`add` subscribes one more later
 (hil.run_log subscribes the truth last: the world waits for that subscriber before it starts).
 """
+
 from __future__ import annotations
 
 import time
@@ -19,8 +20,15 @@ RECORDED = ("state", "control", "thrusters", "nodes", "bus", "mode", "events", "
 
 
 class LinkRecorder:
-    def __init__(self, session, vehicle_id: str, path: str, metadata: dict[str, dict[str, str]] | None = None,
-                 kinds: Iterable[str] = RECORDED, on_error: Callable[[LogError], None] | None = None):
+    def __init__(
+        self,
+        session,
+        vehicle_id: str,
+        path: str,
+        metadata: dict[str, dict[str, str]] | None = None,
+        kinds: Iterable[str] = RECORDED,
+        on_error: Callable[[LogError], None] | None = None,
+    ):
         self.path = path
         self.session = session
         self.vehicle_id = vehicle_id
@@ -43,6 +51,7 @@ class LinkRecorder:
         def write(msg) -> None:
             self.counts[name] = self.counts.get(name, 0) + 1
             self.queue.put(topic, msg, time.time_ns(), getattr(msg, "stamp_ns", 0) or None)
+
         return write
 
     def close(self) -> None:

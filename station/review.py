@@ -32,6 +32,7 @@ Entities (all scalars are sent with ``send_columns``, one call per series):
 Only the control channel is required; every other missing channel is
 reported in :attr:`ReviewResult.notes` and its views stay empty.
 """
+
 from __future__ import annotations
 
 import math
@@ -64,8 +65,7 @@ THRUSTER_NAMES = ("port", "stbd", "vfwd", "vaft")
 VEHICLE_CONFIG = "configs/vehicle.toml"
 NODE_STATES = {"ok": 0.0, "stale": 1.0, "lost": 2.0, "fault": 3.0}
 MODE_CODES = {"disarmed": 0.0, "armed": 1.0, "failsafe": 2.0}
-LEVELS = {"debug": "DEBUG", "info": "INFO", "warning": "WARN", "warn": "WARN", "error": "ERROR",
-          "critical": "CRITICAL"}
+LEVELS = {"debug": "DEBUG", "info": "INFO", "warning": "WARN", "warn": "WARN", "error": "ERROR", "critical": "CRITICAL"}
 
 #: link kind -> protobuf full name of its payload (drivers.link.keys.KINDS)
 SCHEMAS = {
@@ -82,9 +82,17 @@ SCHEMAS = {
 }
 REQUIRED = ("control",)
 _COLORS = {
-    "reference": (230, 159, 0), "measured": (0, 114, 178), "true": (0, 158, 115), "error": (213, 94, 0),
-    "setpoint": (0, 114, 178), "applied": (0, 158, 115), "limit": (200, 0, 0),
-    "f_hat": (0, 114, 178), "g_hat": (213, 94, 0), "theta_f_norm": (0, 158, 115), "theta_g_norm": (204, 121, 167),
+    "reference": (230, 159, 0),
+    "measured": (0, 114, 178),
+    "true": (0, 158, 115),
+    "error": (213, 94, 0),
+    "setpoint": (0, 114, 178),
+    "applied": (0, 158, 115),
+    "limit": (200, 0, 0),
+    "f_hat": (0, 114, 178),
+    "g_hat": (213, 94, 0),
+    "theta_f_norm": (0, 158, 115),
+    "theta_g_norm": (204, 121, 167),
 }
 
 
@@ -93,7 +101,7 @@ _COLORS = {
 
 @dataclass
 class _Series:
-    sim: list[float] = field(default_factory=list)   # NaN = unknown, filled from log time
+    sim: list[float] = field(default_factory=list)  # NaN = unknown, filled from log time
     log: list[int] = field(default_factory=list)
     val: list[float] = field(default_factory=list)
 
@@ -123,7 +131,7 @@ class TankGeometry:
 
     radius_m: float
     depth_m: float
-    vehicle_size_m: tuple[float, float, float]   # length x beam x height
+    vehicle_size_m: tuple[float, float, float]  # length x beam x height
 
 
 def _tank_geometry(path: str | os.PathLike[str], notes: list[str]) -> TankGeometry | None:
@@ -140,11 +148,16 @@ def _tank_geometry(path: str | os.PathLike[str], notes: list[str]) -> TankGeomet
     try:
         cfg = tomllib.loads(raw.decode("utf-8"))
         tank, rb = cfg["tank"], cfg["rigid_body"]
-        return TankGeometry(float(tank["radius_m"]), float(tank["depth_m"]),
-                            (float(rb["length_m"]), float(rb["beam_m"]), float(rb["height_m"])))
+        return TankGeometry(
+            float(tank["radius_m"]),
+            float(tank["depth_m"]),
+            (float(rb["length_m"]), float(rb["beam_m"]), float(rb["height_m"])),
+        )
     except (UnicodeDecodeError, tomllib.TOMLDecodeError, KeyError, TypeError, ValueError) as err:
-        notes.append(f"the log's {VEHICLE_CONFIG} gives no tank geometry ({type(err).__name__}: {err}): "
-                     "the 3D view has no tank walls")
+        notes.append(
+            f"the log's {VEHICLE_CONFIG} gives no tank geometry ({type(err).__name__}: {err}): "
+            "the 3D view has no tank walls"
+        )
         return None
 
 
@@ -153,21 +166,21 @@ class ReviewData:
     """What the recording is built from (plain arrays and lists)."""
 
     path: str
-    topics: dict[str, str]                       # kind -> topic used
-    counts: dict[str, int]                       # kind -> messages read
+    topics: dict[str, str]  # kind -> topic used
+    counts: dict[str, int]  # kind -> messages read
     metadata: dict[str, dict[str, str]]
-    channels: list[tuple[str, str, int]]         # (topic, schema, count) of the whole log
-    series: dict[str, _Series]                   # entity path -> scalar series
-    texts: dict[str, _Texts]                     # entity path -> text log
-    pose: dict[str, np.ndarray]                  # sim, log, x, y, depth, heading (truth)
-    thrust_max_N: float | None                   # None: the log does not state it
+    channels: list[tuple[str, str, int]]  # (topic, schema, count) of the whole log
+    series: dict[str, _Series]  # entity path -> scalar series
+    texts: dict[str, _Texts]  # entity path -> text log
+    pose: dict[str, np.ndarray]  # sim, log, x, y, depth, heading (truth)
+    thrust_max_N: float | None  # None: the log does not state it
     thrust_max_source: str
     thrusters: list[str]
     nodes: list[str]
     control_sim: np.ndarray
     control_log: np.ndarray
     notes: list[str]
-    tank: TankGeometry | None = None             # None: the log has no vehicle config attached
+    tank: TankGeometry | None = None  # None: the log has no vehicle config attached
 
 
 def _find_topics(channels: Iterable[Any]) -> tuple[dict[str, str], list[str]]:
@@ -226,7 +239,7 @@ def load_review_data(path: str | os.PathLike[str]) -> ReviewData:
     inf = logread.info(path)
     chans = inf.channels
     topics, notes = _find_topics(chans)
-    for c in chans:   # `replay --out`: the replayed software beside the recorded one (docs/replay.md)
+    for c in chans:  # `replay --out`: the replayed software beside the recorded one (docs/replay.md)
         if c.topic.rsplit("/", 1)[-1] in ("replay_control", "replay_thrusters"):
             topics[c.topic.rsplit("/", 1)[-1]] = c.topic
     counts_in_log = {c.topic: c.message_count for c in chans}
@@ -360,8 +373,9 @@ def load_review_data(path: str | os.PathLike[str]) -> ReviewData:
             txt("/events/commands").add(nan, lt, f"command {msg.id}: {which} {detail}".strip(), "INFO")
         elif kind == "reply":
             state = "applied" if msg.applied else "REJECTED"
-            txt("/events/commands").add(nan, lt, f"reply {msg.id}: {state} {msg.reason}".strip(),
-                                        "INFO" if msg.applied else "WARN")
+            txt("/events/commands").add(
+                nan, lt, f"reply {msg.id}: {state} {msg.reason}".strip(), "INFO" if msg.applied else "WARN"
+            )
 
     if counts.get("control", 0) == 0:
         raise _missing_error(path, "control", chans)
@@ -382,8 +396,21 @@ def load_review_data(path: str | os.PathLike[str]) -> ReviewData:
             s = ser(f"/dof/{dof}/true")
             s.sim, s.log, s.val = list(pose["sim"]), list(pose["log"]), list(v)
     return ReviewData(
-        str(path), topics, counts, inf.metadata, [(c.topic, c.schema_name, c.message_count) for c in chans],
-        S, T, pose, thrust_max, thrust_src, thr_names, node_names, control_sim, control_log, notes,
+        str(path),
+        topics,
+        counts,
+        inf.metadata,
+        [(c.topic, c.schema_name, c.message_count) for c in chans],
+        S,
+        T,
+        pose,
+        thrust_max,
+        thrust_src,
+        thr_names,
+        node_names,
+        control_sim,
+        control_log,
+        notes,
         _tank_geometry(path, notes),
     )
 
@@ -424,8 +451,9 @@ def build_blueprint(data: ReviewData) -> Any:
         rrb.TextDocumentView(origin="/run", name="run"),
         row_shares=[3, 2, 1],
     )
-    return rrb.Blueprint(rrb.Horizontal(left, right, column_shares=[3, 2]),
-                         rrb.TimePanel(timeline="sim_time"), collapse_panels=False)
+    return rrb.Blueprint(
+        rrb.Horizontal(left, right, column_shares=[3, 2]), rrb.TimePanel(timeline="sim_time"), collapse_panels=False
+    )
 
 
 def _fill_sim(sim: Iterable[float], log: Iterable[int], data: ReviewData) -> np.ndarray:
@@ -445,8 +473,12 @@ def _indexes(sim: np.ndarray, log: Iterable[int]) -> list[Any]:
 
     return [
         rr.TimeColumn("sim_time", duration=sim),
-        rr.TimeColumn("log_time", timestamp=np.asarray(list(log) if not isinstance(log, np.ndarray) else log,
-                                                       dtype=np.int64).astype("datetime64[ns]")),
+        rr.TimeColumn(
+            "log_time",
+            timestamp=np.asarray(list(log) if not isinstance(log, np.ndarray) else log, dtype=np.int64).astype(
+                "datetime64[ns]"
+            ),
+        ),
     ]
 
 
@@ -489,7 +521,8 @@ def send_recording(rec: Any, data: ReviewData) -> None:
         sim = _fill_sim(tx.sim, tx.log, data)
         order = np.argsort(sim, kind="stable")
         rec.send_columns(
-            p, indexes=_indexes(sim[order], np.asarray(tx.log, dtype=np.int64)[order]),
+            p,
+            indexes=_indexes(sim[order], np.asarray(tx.log, dtype=np.int64)[order]),
             columns=rr.TextLog.columns(text=[tx.text[i] for i in order], level=[tx.level[i] for i in order]),
         )
     # 3D: the tank (centre of the floor circle at x = y = 0, depth 0 = surface, z down) and the vehicle,
@@ -498,24 +531,39 @@ def send_recording(rec: Any, data: ReviewData) -> None:
     tank = data.tank
     if tank is not None:
         r, depth = tank.radius_m, tank.depth_m
-        rec.log("/tank/walls", rr.Cylinders3D(lengths=[depth], radii=[r], centers=[[0.0, 0.0, depth / 2]],
-                                              colors=[(80, 140, 200, 60)], fill_mode="MajorWireframe",
-                                              labels=[f"tank {2 * r:g} m x {depth:g} m"]), static=True)
+        rec.log(
+            "/tank/walls",
+            rr.Cylinders3D(
+                lengths=[depth],
+                radii=[r],
+                centers=[[0.0, 0.0, depth / 2]],
+                colors=[(80, 140, 200, 60)],
+                fill_mode="MajorWireframe",
+                labels=[f"tank {2 * r:g} m x {depth:g} m"],
+            ),
+            static=True,
+        )
         rec.log("/tank/surface", rr.Boxes3D(half_sizes=[[r, r, 0.001]], colors=[(120, 180, 255, 40)]), static=True)
         half = [v / 2 for v in tank.vehicle_size_m]
-        rec.log("/tank/vehicle/body", rr.Boxes3D(half_sizes=[half], colors=[(250, 200, 40)], labels=["snorkel"],
-                                                 fill_mode="Solid"), static=True)
-    rec.log("/tank/vehicle/forward", rr.Arrows3D(origins=[[0.0, 0.0, 0.0]], vectors=[[0.6, 0.0, 0.0]],
-                                                 colors=[(220, 60, 60)]), static=True)
+        rec.log(
+            "/tank/vehicle/body",
+            rr.Boxes3D(half_sizes=[half], colors=[(250, 200, 40)], labels=["snorkel"], fill_mode="Solid"),
+            static=True,
+        )
+    rec.log(
+        "/tank/vehicle/forward",
+        rr.Arrows3D(origins=[[0.0, 0.0, 0.0]], vectors=[[0.6, 0.0, 0.0]], colors=[(220, 60, 60)]),
+        static=True,
+    )
     if data.pose:
         P = data.pose
         sim = np.asarray(P["sim"], float)
         h = np.asarray(P["heading"], float)
         quat = np.stack([np.zeros_like(h), np.zeros_like(h), np.sin(h / 2), np.cos(h / 2)], axis=1)  # xyzw, about z
         rec.send_columns(
-            "/tank/vehicle", indexes=_indexes(sim, P["log"]),
-            columns=rr.Transform3D.columns(translation=np.stack([P["x"], P["y"], P["depth"]], axis=1),
-                                           quaternion=quat),
+            "/tank/vehicle",
+            indexes=_indexes(sim, P["log"]),
+            columns=rr.Transform3D.columns(translation=np.stack([P["x"], P["y"], P["depth"]], axis=1), quaternion=quat),
         )
         pts = np.stack([P["x"], P["y"], P["depth"]], axis=1)
         step = max(1, len(pts) // 4000)
@@ -531,9 +579,9 @@ def has_display(env: Mapping[str, str] | None = None) -> bool:
 @dataclass
 class ReviewResult:
     log: str
-    rrd: str | None          # the .rrd written, None if only spawned
+    rrd: str | None  # the .rrd written, None if only spawned
     spawned: bool
-    seconds: float           # read + build + write time
+    seconds: float  # read + build + write time
     counts: dict[str, int]
     notes: list[str]
 
@@ -586,5 +634,11 @@ def review(
     send_recording(rec, data)
     rec.flush()
     rec.disconnect()
-    return ReviewResult(str(log), str(out) if out is not None else None, do_spawn, time.perf_counter() - t_start,
-                        data.counts, data.notes)
+    return ReviewResult(
+        str(log),
+        str(out) if out is not None else None,
+        do_spawn,
+        time.perf_counter() - t_start,
+        data.counts,
+        data.notes,
+    )

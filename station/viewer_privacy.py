@@ -12,6 +12,7 @@ so not even its own queued event lands where an opted-in viewer would send it.  
 its UI state, which lives under ``XDG_DATA_HOME``, untouched.  ``review --rerun-analytics``
 (opt in) spawns it with the user's environment as is.
 """
+
 from __future__ import annotations
 
 import json
@@ -58,13 +59,16 @@ def analytics_disabled_env(env: Mapping[str, str] | None = None) -> dict[str, st
         run_env = {**base, "XDG_CONFIG_HOME": str(home), "XDG_DATA_HOME": str(home / "data")}
         run_env.pop("FORCE_RERUN_ANALYTICS", None)
         try:
-            r = subprocess.run([rerun_executable(), "analytics", "disable"], env=run_env, capture_output=True,
-                               text=True, timeout=60)
+            r = subprocess.run(
+                [rerun_executable(), "analytics", "disable"], env=run_env, capture_output=True, text=True, timeout=60
+            )
         except (OSError, subprocess.TimeoutExpired) as err:
             raise LogError(f"review: `rerun analytics disable` failed: {err}") from err
         if r.returncode != 0 or not _disabled(config):
-            raise LogError(f"review: `rerun analytics disable` did not write {config} "
-                           f"(exit {r.returncode}: {r.stderr.strip()[-300:]})")
+            raise LogError(
+                f"review: `rerun analytics disable` did not write {config} "
+                f"(exit {r.returncode}: {r.stderr.strip()[-300:]})"
+            )
     return {"XDG_CONFIG_HOME": str(home)}
 
 

@@ -10,6 +10,7 @@
    most of the time, so three files at once share two cores without starving each other.
 A file is a real-time test by being listed here or by ``pytestmark = pytest.mark.realtime``.
 """
+
 from __future__ import annotations
 
 import pytest

@@ -5,6 +5,7 @@ the link keys snorkel/<vehicle-id>/{control,thrusters,nodes,bus,mode,events,trut
 the real protobuf messages, truth at every control instant, and the 'run' metadata record
 that hil.log_metrics documents.  The returned SyntheticRun holds the arrays written.
 """
+
 from __future__ import annotations
 
 import math
@@ -23,8 +24,9 @@ VEHICLE_ID = "fixture-7"
 KINDS = ("control", "thrusters", "nodes", "bus", "mode", "events", "truth", "can")
 
 
-def run_log(folder: Path, duration_s: float = 30.0, *, omit: Iterable[str] = (), name: str = "run.mcap",
-            **kw) -> SyntheticRun:
+def run_log(
+    folder: Path, duration_s: float = 30.0, *, omit: Iterable[str] = (), name: str = "run.mcap", **kw
+) -> SyntheticRun:
     """Write a synthetic run log into ``folder``; ``omit`` drops link kinds (e.g. ("truth",))."""
     return write_synthetic_log(folder / name, duration_s, vehicle_id=VEHICLE_ID, omit=omit, **kw)
 
@@ -44,13 +46,13 @@ class SyntheticRun:
 
     path: str
     vehicle_id: str
-    t: np.ndarray                          # control instants (sim s)
-    x_d: dict[str, np.ndarray]             # reference position per DOF
+    t: np.ndarray  # control instants (sim s)
+    x_d: dict[str, np.ndarray]  # reference position per DOF
     v_d: dict[str, np.ndarray]
-    true_pos: dict[str, np.ndarray]        # surge distance / depth / unwrapped yaw (truth)
-    true_vel: dict[str, np.ndarray]        # u / w / r (truth)
-    measured_pos: dict[str, np.ndarray]    # the vehicle's measured position per DOF (control channel)
-    setpoints: np.ndarray                  # (n, 4) limited setpoints, port stbd vfwd vaft
+    true_pos: dict[str, np.ndarray]  # surge distance / depth / unwrapped yaw (truth)
+    true_vel: dict[str, np.ndarray]  # u / w / r (truth)
+    measured_pos: dict[str, np.ndarray]  # the vehicle's measured position per DOF (control channel)
+    setpoints: np.ndarray  # (n, 4) limited setpoints, port stbd vfwd vaft
     thrust_max_N: float
     window_s: float
     position_kind: dict[str, str]
@@ -133,16 +135,30 @@ def write_synthetic_log(
     gains = {"surge": 60.0, "heave": 80.0, "yaw": 25.0}
     tau = {d: gains[d] * (x_d[d] - pos[d]) + 10.0 * (v_d[d] - vel[d]) for d in DOFS}
     tau["surge"] = gains["surge"] * (u_d - vel["surge"])
-    demand = np.stack([0.5 * tau["surge"] + tau["yaw"] / (2 * arm), 0.5 * tau["surge"] - tau["yaw"] / (2 * arm),
-                       0.5 * tau["heave"], 0.5 * tau["heave"]], axis=1)
+    demand = np.stack(
+        [
+            0.5 * tau["surge"] + tau["yaw"] / (2 * arm),
+            0.5 * tau["surge"] - tau["yaw"] / (2 * arm),
+            0.5 * tau["heave"],
+            0.5 * tau["heave"],
+        ],
+        axis=1,
+    )
     sp = np.clip(demand, -tmax, tmax)
     sat = np.abs(sp) >= tmax - 1e-6
     applied_tau = {"surge": sp[:, 0] + sp[:, 1], "heave": sp[:, 2] + sp[:, 3], "yaw": arm * (sp[:, 0] - sp[:, 1])}
 
     md_run = {
-        "scenario": "synthetic-yaw-square", "controller": "afsm", "controllers": "surge=pi,heave=pi,yaw=afsm",
-        "transport": "lockstep", "seed": str(seed), "plant": "tank", "control_period_s": repr(period_s),
-        "adaptation_window_s": repr(window), "thrust_max_N": repr(tmax), "sim_s": repr(n * period_s),
+        "scenario": "synthetic-yaw-square",
+        "controller": "afsm",
+        "controllers": "surge=pi,heave=pi,yaw=afsm",
+        "transport": "lockstep",
+        "seed": str(seed),
+        "plant": "tank",
+        "control_period_s": repr(period_s),
+        "adaptation_window_s": repr(window),
+        "thrust_max_N": repr(tmax),
+        "sim_s": repr(n * period_s),
         "wall_s": repr(round(n * period_s / 8.0, 3)),
         **{f"position_kind_{d}": kind[d] for d in DOFS},
     }
@@ -157,10 +173,16 @@ def write_synthetic_log(
     can_per_step = can_per_s * period_s
     can_acc = 0.0
     frames_rx = frames_tx = 0
-    can_names = [("THR_SETPOINT_" + m.upper(), 0x100 + i, "tx") for i, m in enumerate(THRUSTER_NAMES)] + \
-                [("THR_STATUS_" + m.upper(), 0x180 + i, "rx") for i, m in enumerate(THRUSTER_NAMES)] + \
-                [("GYRO_RATES", 0x200, "rx"), ("HMR3000_ATTITUDE", 0x210, "rx"), ("PRESSURE_DEPTH", 0x220, "rx"),
-                 ("DVL_VELOCITY", 0x230, "rx")]
+    can_names = (
+        [("THR_SETPOINT_" + m.upper(), 0x100 + i, "tx") for i, m in enumerate(THRUSTER_NAMES)]
+        + [("THR_STATUS_" + m.upper(), 0x180 + i, "rx") for i, m in enumerate(THRUSTER_NAMES)]
+        + [
+            ("GYRO_RATES", 0x200, "rx"),
+            ("HMR3000_ATTITUDE", 0x210, "rx"),
+            ("PRESSURE_DEPTH", 0x220, "rx"),
+            ("DVL_VELOCITY", 0x230, "rx"),
+        ]
+    )
     cf = proto.CanFrame()
     with Recorder(path, metadata) as rec:
         vehicle = (CONFIG_DIR / "vehicle.toml").read_bytes() if vehicle_toml is None else vehicle_toml
@@ -177,27 +199,52 @@ def write_synthetic_log(
             put("events", proto.Event(stamp_ns=lt, sim_time_s=sim, source=src, severity=sev, text=text), lt)
 
         event("run started: synthetic-yaw-square", "info", "station", 0.0, t0_ns - 1_000_000)
-        put("mode", proto.Mode(stamp_ns=t0_ns, sim_time_s=0.0, mode="armed", reason="headless",
-                               scenario="synthetic-yaw-square"), t0_ns)
+        put(
+            "mode",
+            proto.Mode(
+                stamp_ns=t0_ns, sim_time_s=0.0, mode="armed", reason="headless", scenario="synthetic-yaw-square"
+            ),
+            t0_ns,
+        )
         for k in range(n):
             tk = float(t[k])
             lt = t0_ns + int(round(tk * 1e9 / 8.0))  # lockstep: 8x faster than real time
-            put("truth", proto.TruthState(
-                stamp_ns=lt, sim_time_s=tk, x_m=xs[k], y_m=ys[k], depth_m=pos["heave"][k], heading_rad=heading[k],
-                yaw_unwrapped_rad=pos["yaw"][k], u_m_s=vel["surge"][k], v_m_s=0.0, w_m_s=vel["heave"][k],
-                r_rad_s=vel["yaw"][k], prop_speed_rad_s=list(np.sign(sp[k]) * np.sqrt(np.abs(sp[k]) / tmax) * 314.0),
-                thrust_N=list(sp[k]), thruster_names=list(THRUSTER_NAMES), surge_distance_m=surge_dist[k],
-                contact={"surface": False, "bottom": False, "wall": bool(abs(xs[k]) >= 0.6 or abs(ys[k]) >= 0.6)},
-            ), lt)
+            put(
+                "truth",
+                proto.TruthState(
+                    stamp_ns=lt,
+                    sim_time_s=tk,
+                    x_m=xs[k],
+                    y_m=ys[k],
+                    depth_m=pos["heave"][k],
+                    heading_rad=heading[k],
+                    yaw_unwrapped_rad=pos["yaw"][k],
+                    u_m_s=vel["surge"][k],
+                    v_m_s=0.0,
+                    w_m_s=vel["heave"][k],
+                    r_rad_s=vel["yaw"][k],
+                    prop_speed_rad_s=list(np.sign(sp[k]) * np.sqrt(np.abs(sp[k]) / tmax) * 314.0),
+                    thrust_N=list(sp[k]),
+                    thruster_names=list(THRUSTER_NAMES),
+                    surge_distance_m=surge_dist[k],
+                    contact={"surface": False, "bottom": False, "wall": bool(abs(xs[k]) >= 0.6 or abs(ys[k]) >= 0.6)},
+                ),
+                lt,
+            )
             c = proto.Control(stamp_ns=lt + 200_000, sim_time_s=tk, step=k)
             for d in DOFS:
                 measured[d][k] = pos[d][k] + rng.normal(0, 0.002)
                 c.dofs.add(
-                    dof=d, controller=ctl.get(d, "pi"), reference_position=x_d[d][k], reference_velocity=v_d[d][k],
+                    dof=d,
+                    controller=ctl.get(d, "pi"),
+                    reference_position=x_d[d][k],
+                    reference_velocity=v_d[d][k],
                     measured_position=measured[d][k],
                     measured_velocity=vel[d][k] + rng.normal(0, 0.002),
-                    position_error=x_d[d][k] - pos[d][k], velocity_error=v_d[d][k] - vel[d][k],
-                    sliding_surface=(v_d[d][k] - vel[d][k]) + 0.5 * (x_d[d][k] - pos[d][k]), tau_demand=tau[d][k],
+                    position_error=x_d[d][k] - pos[d][k],
+                    velocity_error=v_d[d][k] - vel[d][k],
+                    sliding_surface=(v_d[d][k] - vel[d][k]) + 0.5 * (x_d[d][k] - pos[d][k]),
+                    tau_demand=tau[d][k],
                     tau_applied=applied_tau[d][k],
                     saturated=bool(sat[k, 0] | sat[k, 1]) if d != "heave" else bool(sat[k, 2]),
                     f_hat=0.1 * math.sin(0.05 * tk) if ctl.get(d) == "afsm" else 0.0,
@@ -208,28 +255,63 @@ def write_synthetic_log(
             put("control", c, lt + 300_000)
             th = proto.Thrusters(stamp_ns=lt + 200_000, sim_time_s=tk)
             for i, m in enumerate(THRUSTER_NAMES):
-                th.thrusters.add(name=m, thrust_setpoint_N=sp[k, i], thrust_applied_N=sp[k, i] * 0.9,
-                                 prop_speed_rad_s=314.0 * math.sqrt(abs(sp[k, i]) / tmax),
-                                 current_A=abs(sp[k, i]) / 0.27 / 48.0, saturated=bool(sat[k, i]))
+                th.thrusters.add(
+                    name=m,
+                    thrust_setpoint_N=sp[k, i],
+                    thrust_applied_N=sp[k, i] * 0.9,
+                    prop_speed_rad_s=314.0 * math.sqrt(abs(sp[k, i]) / tmax),
+                    current_A=abs(sp[k, i]) / 0.27 / 48.0,
+                    saturated=bool(sat[k, i]),
+                )
             put("thrusters", th, lt + 350_000)
             if k % node_every == 0:
                 nh = proto.NodeHealth(stamp_ns=lt, sim_time_s=tk)
                 for j, name in enumerate(nodes):
                     stale = name == "dvl" and 0.4 < (tk / max(duration_s, 1e-9)) < 0.45
-                    nh.nodes.add(name=name, node_id=j + 1, state="stale" if stale else "ok",
-                                 heartbeat_age_s=0.6 if stale else 0.05 + 0.01 * (j % 3), bad_frames=k // 500)
+                    nh.nodes.add(
+                        name=name,
+                        node_id=j + 1,
+                        state="stale" if stale else "ok",
+                        heartbeat_age_s=0.6 if stale else 0.05 + 0.01 * (j % 3),
+                        bad_frames=k // 500,
+                    )
                 put("nodes", nh, lt + 400_000)
             if k % bus_every == 0:
-                put("bus", proto.BusStats(stamp_ns=lt, sim_time_s=tk, frames_rx=frames_rx, frames_tx=frames_tx,
-                                          bad_frames_by_kind={"crc": k // 1000, "short": 0},
-                                          bus_load_percent=18.0 + rng.normal(0, 0.5), transport="vcan"), lt + 450_000)
-                put("mode", proto.Mode(stamp_ns=lt, sim_time_s=tk, mode="armed", reason="headless",
-                                       scenario="synthetic-yaw-square", scenario_progress=k / n), lt + 460_000)
+                put(
+                    "bus",
+                    proto.BusStats(
+                        stamp_ns=lt,
+                        sim_time_s=tk,
+                        frames_rx=frames_rx,
+                        frames_tx=frames_tx,
+                        bad_frames_by_kind={"crc": k // 1000, "short": 0},
+                        bus_load_percent=18.0 + rng.normal(0, 0.5),
+                        transport="vcan",
+                    ),
+                    lt + 450_000,
+                )
+                put(
+                    "mode",
+                    proto.Mode(
+                        stamp_ns=lt,
+                        sim_time_s=tk,
+                        mode="armed",
+                        reason="headless",
+                        scenario="synthetic-yaw-square",
+                        scenario_progress=k / n,
+                    ),
+                    lt + 460_000,
+                )
             if k == n // 2:
                 event("dvl heartbeat late", "warning", "dvl", tk, lt + 500_000)
             if sat[k].any() and (k == 0 or not sat[k - 1].any()):
-                event(f"thrust saturated ({', '.join(m for m, s in zip(THRUSTER_NAMES, sat[k]) if s)})", "debug",
-                      "vehicle", tk, lt + 500_000)
+                event(
+                    f"thrust saturated ({', '.join(m for m, s in zip(THRUSTER_NAMES, sat[k]) if s)})",
+                    "debug",
+                    "vehicle",
+                    tk,
+                    lt + 500_000,
+                )
             if "can" not in omit:
                 can_acc += can_per_step
                 nf = int(can_acc)
@@ -253,11 +335,32 @@ def write_synthetic_log(
                     else:
                         frames_rx += 1
         tend = t0_ns + int(round(n * period_s * 1e9 / 8.0))
-        put("mode", proto.Mode(stamp_ns=tend, sim_time_s=n * period_s, mode="disarmed", reason="scenario finished",
-                               scenario="synthetic-yaw-square", scenario_progress=1.0), tend)
+        put(
+            "mode",
+            proto.Mode(
+                stamp_ns=tend,
+                sim_time_s=n * period_s,
+                mode="disarmed",
+                reason="scenario finished",
+                scenario="synthetic-yaw-square",
+                scenario_progress=1.0,
+            ),
+            tend,
+        )
         event("run finished", "info", "station", 0.0, tend + 1_000_000)
     return SyntheticRun(
-        str(path), vehicle_id, t, x_d, v_d, {d: pos[d].copy() for d in DOFS}, {d: vel[d].copy() for d in DOFS},
+        str(path),
+        vehicle_id,
+        t,
+        x_d,
+        v_d,
+        {d: pos[d].copy() for d in DOFS},
+        {d: vel[d].copy() for d in DOFS},
         measured,
-        sp, tmax, window, kind, metadata, counts,
+        sp,
+        tmax,
+        window,
+        kind,
+        metadata,
+        counts,
     )

@@ -1,5 +1,6 @@
 """Test support: a vehicle session joined to station sessions only through a real Tether (LinkRig),
 and ``wait_for`` for polling a condition that has no event to await."""
+
 from __future__ import annotations
 
 import socket
@@ -52,13 +53,25 @@ class LinkRig:
             raise
         return self
 
-    def open(self, role: str, *, listen: tuple[str, ...] = (), connect: tuple[str, ...] | None = None,
-             security: LinkSecurity | None = None) -> zenoh.Session:
+    def open(
+        self,
+        role: str,
+        *,
+        listen: tuple[str, ...] = (),
+        connect: tuple[str, ...] | None = None,
+        security: LinkSecurity | None = None,
+    ) -> zenoh.Session:
         """Open a session (default: a connecting one through the tether), closed with the rig."""
         if connect is None:
             connect = () if listen else (self.tether_endpoint,)
-        lc = LinkConfig(role, self.vehicle_id, listen=listen, connect=connect,  # type: ignore[arg-type]
-                        lease_ms=self.lease_ms, security=security)
+        lc = LinkConfig(
+            role,
+            self.vehicle_id,
+            listen=listen,
+            connect=connect,  # type: ignore[arg-type]
+            lease_ms=self.lease_ms,
+            security=security,
+        )
         session = open_session(lc)
         self._stack.callback(session.close)
         return session

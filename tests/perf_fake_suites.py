@@ -1,5 +1,6 @@
 """Suites for tests/test_perf_command.py: what `perf` must do with a suite that works, fails,
 overruns its budget or leaves a process behind (the machinery, not any benchmark)."""
+
 from __future__ import annotations
 
 import os
@@ -23,7 +24,7 @@ def slow() -> dict:
 
 def leaves_a_child() -> dict:
     p = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
-    with open(os.environ["PERF_FAKE_PID_FILE"], "w") as f:      # for the test to check
+    with open(os.environ["PERF_FAKE_PID_FILE"], "w") as f:  # for the test to check
         f.write(str(p.pid))
     time.sleep(30)
     return {}

@@ -1,4 +1,5 @@
 """Adaptation law eq. 12a-c with discrete projection: the invariants hold after every step."""
+
 from __future__ import annotations
 
 import math
@@ -95,9 +96,13 @@ def test_steps_are_bit_identical_to_the_straightforward_law(dof, seq):
 
 
 @settings(max_examples=100, deadline=None)
-@given(dof=st.sampled_from(("surge", "heave", "yaw")), name=st.sampled_from(("afsm", "afsm-aw")),
-       seq=st.lists(st.tuples(bounded, bounded, bounded, st.tuples(speeds, speeds, speeds, speeds)),
-                    min_size=1, max_size=60))
+@given(
+    dof=st.sampled_from(("surge", "heave", "yaw")),
+    name=st.sampled_from(("afsm", "afsm-aw")),
+    seq=st.lists(
+        st.tuples(bounded, bounded, bounded, st.tuples(speeds, speeds, speeds, speeds)), min_size=1, max_size=60
+    ),
+)
 def test_controller_update_keeps_theta_admissible_after_every_step(dof, name, seq):
     ad = CFG.adaptation[dof]
     c = make(name, dof, ctx=CTX)
@@ -115,8 +120,9 @@ def test_adaptation_actually_moves_theta_so_the_bounds_are_exercised():
     for _ in range(200):
         c.update(DofSample(e=5.0, de=5.0, a_d=0.0, xi=(0.0, 0.0, 0.0, 0.7), tau_max_si=100.0, dt_s=0.1))
     np.testing.assert_allclose(math.sqrt(float(c.theta_f @ c.theta_f)), ad.M_f, rtol=1e-9)
-    assert float(c.theta_g.min()) <= ad.eps * (1 + 1e-9) \
-        or math.sqrt(float(c.theta_g @ c.theta_g)) >= ad.M_g * (1 - 1e-9)
+    assert float(c.theta_g.min()) <= ad.eps * (1 + 1e-9) or math.sqrt(float(c.theta_g @ c.theta_g)) >= ad.M_g * (
+        1 - 1e-9
+    )
 
 
 vec = st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=1, max_size=8).map(np.array)
@@ -125,13 +131,13 @@ vec = st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=1, max_size=8).ma
 @settings(max_examples=300, deadline=None)
 @given(theta=vec, m=st.floats(0.01, 1.0), k=st.floats(0.0, 0.999))
 def test_project_g_lands_in_both_constraints_and_is_idempotent(theta, m, k):
-    eps = k * m / math.sqrt(theta.size)          # the set {|t| <= m, t >= eps} is non-empty
+    eps = k * m / math.sqrt(theta.size)  # the set {|t| <= m, t >= eps} is non-empty
     p = project_g(theta, m, eps)
     assert math.sqrt(float(p @ p)) <= m * (1 + REL)
     assert float(p.min()) >= eps
     np.testing.assert_allclose(project_g(p, m, eps), p, rtol=1e-12, atol=0.0)
     inside = np.maximum(theta, eps)
-    if float(inside @ inside) <= m * m:           # already admissible after the clip: untouched
+    if float(inside @ inside) <= m * m:  # already admissible after the clip: untouched
         np.testing.assert_array_equal(p, inside)
 
 

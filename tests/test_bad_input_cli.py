@@ -1,6 +1,7 @@
 """Bad numbers on the command line: every numeric option of every command, given NaN, +-inf, a
 negative count or a value outside its range, exits 2 with a message naming the option, and the
 command never runs (nothing applied).  Hypothesis draws the values from each option's own bounds."""
+
 from __future__ import annotations
 
 import argparse
@@ -15,10 +16,14 @@ from hil.commands.common import seed_arg
 
 # the required arguments of each command (valid), so only the option under test is wrong
 REQUIRED = {
-    "run": ["paper-5.1-square"], "world": ["paper-5.1-square"], "vehicle": ["paper-5.1-square"],
-    "node": ["gyro", "paper-5.1-square", "--bench-port", "9"], "campaign": ["x.toml"],
+    "run": ["paper-5.1-square"],
+    "world": ["paper-5.1-square"],
+    "vehicle": ["paper-5.1-square"],
+    "node": ["gyro", "paper-5.1-square", "--bench-port", "9"],
+    "campaign": ["x.toml"],
     "tether": ["--listen", "tcp/127.0.0.1:7448", "--forward", "tcp/127.0.0.1:7447"],
-    "log": ["info", "x.mcap"], "review": ["x.mcap"],
+    "log": ["info", "x.mcap"],
+    "review": ["x.mcap"],
     "record": ["--vehicle", "v", "--connect", "tcp/127.0.0.1:1", "--out", "x.mcap"],
     "sil": ["--vehicle-id", "v", "--link-listen", "tcp/127.0.0.1:1"],
 }
@@ -67,11 +72,9 @@ def _bad_values(typ) -> st.SearchStrategy[str]:
     lo, hi, lo_open, hi_open = b
     parts = [specials]
     if lo is not None:
-        parts.append(st.floats(max_value=lo, exclude_max=not lo_open, allow_nan=False, allow_infinity=False)
-                     .map(repr))
+        parts.append(st.floats(max_value=lo, exclude_max=not lo_open, allow_nan=False, allow_infinity=False).map(repr))
     if hi is not None:
-        parts.append(st.floats(min_value=hi, exclude_min=not hi_open, allow_nan=False, allow_infinity=False)
-                     .map(repr))
+        parts.append(st.floats(min_value=hi, exclude_min=not hi_open, allow_nan=False, allow_infinity=False).map(repr))
     return st.one_of(*parts)
 
 
@@ -110,11 +113,14 @@ def test_a_value_inside_the_bounds_is_accepted(cmd, option, typ, never_run):
     assert never_run == [cmd]
 
 
-@pytest.mark.parametrize("argv", [
-    ["tether", *REQUIRED["tether"], "--schedule", "nan:cut"],
-    ["tether", *REQUIRED["tether"], "--schedule", "inf:restore"],
-    ["tether", *REQUIRED["tether"], "--schedule", "-1:cut"],
-])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["tether", *REQUIRED["tether"], "--schedule", "nan:cut"],
+        ["tether", *REQUIRED["tether"], "--schedule", "inf:restore"],
+        ["tether", *REQUIRED["tether"], "--schedule", "-1:cut"],
+    ],
+)
 def test_a_non_finite_or_negative_schedule_time_is_a_usage_error(argv, never_run, capsys):
     assert main(argv) == EXIT_USAGE
     assert "--schedule" in capsys.readouterr().err and never_run == []

@@ -2,6 +2,7 @@
 a value outside its range, is rejected by the real vehicle handler (hil/vehicle_link.py, the one the
 CommandServer calls) with a reason that names the field, and nothing changes in the vehicle.
 Hypothesis draws the bad values and the other fields (which are valid)."""
+
 from __future__ import annotations
 
 import math
@@ -26,8 +27,16 @@ NON_FINITE = st.sampled_from([math.nan, math.inf, -math.inf])
 def rig():
     bench = Bench.load("sine-yaw-demo", "yaw=pi")
     vid = unique_vehicle_id("badcmd")
-    link = VehicleLink(vid, f"tcp/127.0.0.1:{free_port()}", True, 10.0, bench.ctrl.control_period_s,
-                       scenario=bench.scenario.name, config=bench_config(bench), world_timeout_s=0.2)
+    link = VehicleLink(
+        vid,
+        f"tcp/127.0.0.1:{free_port()}",
+        True,
+        10.0,
+        bench.ctrl.control_period_s,
+        scenario=bench.scenario.name,
+        config=bench_config(bench),
+        world_timeout_s=0.2,
+    )
     vehicle = bench.make_vehicle(VehicleInputs(), CanCodec())
     link.attach(vehicle)
     for k in range(3):
@@ -46,8 +55,11 @@ def _rejected(rig, field, **kind):
 
 
 def _outside(lo: float, hi: float) -> st.SearchStrategy[float]:
-    return st.one_of(NON_FINITE, st.floats(max_value=lo, exclude_max=True, allow_nan=False, allow_infinity=False),
-                     st.floats(min_value=hi, exclude_min=True, allow_nan=False, allow_infinity=False))
+    return st.one_of(
+        NON_FINITE,
+        st.floats(max_value=lo, exclude_max=True, allow_nan=False, allow_infinity=False),
+        st.floats(min_value=hi, exclude_min=True, allow_nan=False, allow_infinity=False),
+    )
 
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -57,29 +69,45 @@ SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[Healt
 @given(dof=st.sampled_from(["yaw", "surge"]), amplitude=st.data())
 def test_set_reference_amplitude_nan_inf_or_beyond_the_dof_limit(rig, dof, amplitude):
     lim = LIMITS[(dof, "velocity")]
-    a = amplitude.draw(st.one_of(NON_FINITE, st.floats(min_value=lim, exclude_min=True, allow_infinity=False),
-                                 st.floats(max_value=-lim, exclude_max=True, allow_infinity=False)))
+    a = amplitude.draw(
+        st.one_of(
+            NON_FINITE,
+            st.floats(min_value=lim, exclude_min=True, allow_infinity=False),
+            st.floats(max_value=-lim, exclude_max=True, allow_infinity=False),
+        )
+    )
     _rejected(rig, "amplitude", set_reference=C.SetReference(dof=dof, shape="sine", amplitude=a, frequency_hz=0.1))
 
 
 @SETTINGS
-@given(offset=st.one_of(NON_FINITE, st.floats(min_value=0.7, exclude_min=True, allow_infinity=False),
-                        st.floats(max_value=-0.7, exclude_max=True, allow_infinity=False)))
+@given(
+    offset=st.one_of(
+        NON_FINITE,
+        st.floats(min_value=0.7, exclude_min=True, allow_infinity=False),
+        st.floats(max_value=-0.7, exclude_max=True, allow_infinity=False),
+    )
+)
 def test_set_reference_offset_nan_inf_or_beyond_the_limit(rig, offset):
-    _rejected(rig, "offset", set_reference=C.SetReference(dof="yaw", shape="sine", amplitude=0.0, offset=offset,
-                                                          frequency_hz=0.1))
+    _rejected(
+        rig,
+        "offset",
+        set_reference=C.SetReference(dof="yaw", shape="sine", amplitude=0.0, offset=offset, frequency_hz=0.1),
+    )
 
 
 @SETTINGS
 @given(f=_outside(0.0, 1.0))
 def test_set_reference_frequency_nan_inf_negative_or_above_1_hz(rig, f):
-    _rejected(rig, "frequency_hz", set_reference=C.SetReference(dof="yaw", shape="sine", amplitude=0.1,
-                                                                frequency_hz=f))
+    _rejected(rig, "frequency_hz", set_reference=C.SetReference(dof="yaw", shape="sine", amplitude=0.1, frequency_hz=f))
 
 
 @SETTINGS
-@given(name=st.sampled_from(["Kp", "Ki"]), value=st.one_of(NON_FINITE, st.floats(max_value=0.0, allow_infinity=False),
-                                                          st.floats(min_value=1e4, allow_infinity=False)))
+@given(
+    name=st.sampled_from(["Kp", "Ki"]),
+    value=st.one_of(
+        NON_FINITE, st.floats(max_value=0.0, allow_infinity=False), st.floats(min_value=1e4, allow_infinity=False)
+    ),
+)
 def test_set_gain_value_nan_inf_non_positive_or_huge(rig, name, value):
     _rejected(rig, "value", set_gain=C.SetGain(dof="yaw", name=name, value=value))
 
@@ -98,8 +126,11 @@ def test_inject_fault_duration_nan_inf_or_negative(rig, d):
 
 def test_valid_values_of_the_same_fields_are_applied(rig):
     link, vehicle = rig
-    ok, why = link._handle(C.Command(id="ok1", set_reference=C.SetReference(dof="yaw", shape="sine", amplitude=0.2,
-                                                                          offset=0.1, frequency_hz=0.1)))
+    ok, why = link._handle(
+        C.Command(
+            id="ok1", set_reference=C.SetReference(dof="yaw", shape="sine", amplitude=0.2, offset=0.1, frequency_hz=0.1)
+        )
+    )
     assert ok, why
     assert vehicle.pilot.channels["yaw"].reference.spec.amplitude == pytest.approx(0.2)
     ok, why = link._handle(C.Command(id="ok2", set_gain=C.SetGain(dof="yaw", name="Kp", value=2.5)))
@@ -107,8 +138,14 @@ def test_valid_values_of_the_same_fields_are_applied(rig):
 
 
 # -- the tether's control socket: `set key=value` (drivers/link/tether_control.py) -----------------
-TETHER_KEYS = {"latency_ms": (0.0, 60_000.0), "jitter_ms": (0.0, 60_000.0), "loss": (0.0, 1.0),
-               "stall_ms": (0.0, 60_000.0), "reset_rate_hz": (0.0, 100.0), "bandwidth_kbit_s": (1.0, 1e7)}
+TETHER_KEYS = {
+    "latency_ms": (0.0, 60_000.0),
+    "jitter_ms": (0.0, 60_000.0),
+    "loss": (0.0, 1.0),
+    "stall_ms": (0.0, 60_000.0),
+    "reset_rate_hz": (0.0, 100.0),
+    "bandwidth_kbit_s": (1.0, 1e7),
+}
 
 
 @SETTINGS

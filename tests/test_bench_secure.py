@@ -1,5 +1,6 @@
 """`snorkel-hil bench` over its default secured link: TLS + usrpwd + the vehicle's default-deny ACL
 (docs/link.md "Security").  The session script runs the real processes in a private namespace."""
+
 from __future__ import annotations
 
 import json
@@ -11,15 +12,31 @@ from pathlib import Path
 import pytest
 
 HERE = Path(__file__).resolve().parent
-SETUP = "ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec env SNORKEL_NETNS=1 \"$@\""
+SETUP = 'ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec env SNORKEL_NETNS=1 "$@"'
 
-pytestmark = [pytest.mark.timeout(240),
-              pytest.mark.skipif(shutil.which("unshare") is None, reason="needs unshare for a private namespace")]
+pytestmark = [
+    pytest.mark.timeout(240),
+    pytest.mark.skipif(shutil.which("unshare") is None, reason="needs unshare for a private namespace"),
+]
 
 
 def test_viewer_reads_but_cannot_command_and_plain_tcp_meets_nothing() -> None:
-    r = subprocess.run(["unshare", "--net", "--", "sh", "-c", SETUP, "x", sys.executable,
-                        str(HERE / "scripts" / "bench_secure_session.py")], capture_output=True, text=True, timeout=200)
+    r = subprocess.run(
+        [
+            "unshare",
+            "--net",
+            "--",
+            "sh",
+            "-c",
+            SETUP,
+            "x",
+            sys.executable,
+            str(HERE / "scripts" / "bench_secure_session.py"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=200,
+    )
     line = [ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")]
     assert line, r.stdout[-2000:] + r.stderr[-3000:]
     out = json.loads(line[0][7:])
@@ -43,8 +60,20 @@ def test_viewer_reads_but_cannot_command_and_plain_tcp_meets_nothing() -> None:
 @pytest.mark.parametrize("insecure", [False, True])
 def test_headless_bench_cli(tmp_path: Path, insecure: bool) -> None:
     log = tmp_path / "b.mcap"
-    cmd = [sys.executable, "-m", "drivers.cli", "bench", "--headless", "--transport", "lockstep",
-           "--scenario", "paper-5.1-square", "--json", "--log", str(log)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "drivers.cli",
+        "bench",
+        "--headless",
+        "--transport",
+        "lockstep",
+        "--scenario",
+        "paper-5.1-square",
+        "--json",
+        "--log",
+        str(log),
+    ]
     cmd += ["--insecure"] if insecure else ["--secrets", str(tmp_path / "secrets")]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=200, cwd=HERE.parent)
     assert r.returncode == 0, r.stderr[-3000:]

@@ -16,6 +16,7 @@ what the vehicle says about every node and what it does (hil/health.py, docs/can
 - noise, bias: the node stays `ok` (no redundancy to detect them: documented), and the corrupted
   values demonstrably reach the controller (for stuck and delay too).
 """
+
 from __future__ import annotations
 
 import json
@@ -42,12 +43,21 @@ HORIZONTAL_SENSORS = ("gyro", "hmr3000", "dvl")
 
 # ------------------------------------------------------------------ rig (inside the namespace)
 def rig_lockstep(params: dict, tmp: Path) -> dict:
-    pair = Pair(params["scenario"], params.get("controller", "yaw=afsm"), "lockstep", tmp,
-                world_args=params.get("world_args", []), vehicle_args=["--health-json", str(tmp / "health.json")])
+    pair = Pair(
+        params["scenario"],
+        params.get("controller", "yaw=afsm"),
+        "lockstep",
+        tmp,
+        world_args=params.get("world_args", []),
+        vehicle_args=["--health-json", str(tmp / "health.json")],
+    )
     try:
         rcs = pair.wait(params.get("timeout", 60))
-        out = {"rc": rcs, "stderr": {s: pair.stderr(s) for s in pair.procs},
-               "transport": pair.stats("vehicle").get("transport")}
+        out = {
+            "rc": rcs,
+            "stderr": {s: pair.stderr(s) for s in pair.procs},
+            "transport": pair.stats("vehicle").get("transport"),
+        }
         if all(v == 0 for v in rcs.values()):
             out["health"] = json.loads((tmp / "health.json").read_text())
             with np.load(tmp / "world.npz") as z:
@@ -108,9 +118,15 @@ def test_fault_spec_parsing_and_validation():
     assert (f.at_s, f.node, f.kind, f.value, f.duration_s) == (5.0, "gyro", "silence", 0.0, 2.0)
     assert parse_fault("10:pressure:bias:0.5:3").value == 0.5
     assert parse_fault("1.5:thruster_port:prop_dead").duration_s is None
-    for bad, why in [("1:gyro:prop_dead", "thruster"), ("1:gyro:melt", "unknown fault kind"),
-                     ("1:sonar:silence", "sonar"), ("x:gyro:silence", "numbers"), ("-1:gyro:silence", "0"),
-                     ("1:gyro:noise", "value > 0"), ("1:gyro", "AT:NODE:KIND")]:
+    for bad, why in [
+        ("1:gyro:prop_dead", "thruster"),
+        ("1:gyro:melt", "unknown fault kind"),
+        ("1:sonar:silence", "sonar"),
+        ("x:gyro:silence", "numbers"),
+        ("-1:gyro:silence", "0"),
+        ("1:gyro:noise", "value > 0"),
+        ("1:gyro", "AT:NODE:KIND"),
+    ]:
         with pytest.raises(ConfigError, match=why):
             parse_fault(bad)
 
@@ -127,8 +143,14 @@ def test_schedule_orders_starts_and_ends():
 
 
 def test_bad_fault_option_is_refused_before_the_bus_opens():
-    p = subprocess.run(snorkel() + ["world", "fault-thruster", "--fault", "3:gyro:prop_stuck"], capture_output=True,
-                       text=True, env=ENV, cwd=ROOT, timeout=60)
+    p = subprocess.run(
+        snorkel() + ["world", "fault-thruster", "--fault", "3:gyro:prop_stuck"],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        cwd=ROOT,
+        timeout=60,
+    )
     assert p.returncode == 2 and "for thruster nodes" in p.stderr, p.stderr
 
 
@@ -137,8 +159,10 @@ def test_inproc_world_applies_schedule_at_control_instants():
     from hil.runner import Bench, run_inproc
 
     seen = []
-    run_inproc(Bench.load("fault-thruster", "yaw=afsm"),
-               on_step=lambda k, w, cs: seen.append((round(w.t_s, 6), w.nodes["thruster_port"].faults.prop_dead)))
+    run_inproc(
+        Bench.load("fault-thruster", "yaw=afsm"),
+        on_step=lambda k, w, cs: seen.append((round(w.t_s, 6), w.nodes["thruster_port"].faults.prop_dead)),
+    )
     on = [t for t, dead in seen if dead]
     assert on[0] == 4.0 and on[-1] == pytest.approx(6.9) and len(on) == 30
 
@@ -163,13 +187,15 @@ def test_silence_detected_and_recovered(node, at, dur, record_property):
     states = [s for _, s in got]
     if dur > STALE_S + PERIOD:
         first_stale = next(t for t, s in got if s == "stale")
-        assert first_stale - last_rx(node, at) == pytest.approx(STALE_S + PERIOD, abs=EPS), \
+        assert first_stale - last_rx(node, at) == pytest.approx(STALE_S + PERIOD, abs=EPS), (
             "stale at the first step more than 3 periods after the last frame"
+        )
         record_property("detected_stale_after_s", first_stale - at)
     if dur > LOST_S + PERIOD:
         first_lost = next(t for t, s in got if s == "lost")
-        assert first_lost - last_rx(node, at) == pytest.approx(LOST_S + PERIOD, abs=EPS), \
+        assert first_lost - last_rx(node, at) == pytest.approx(LOST_S + PERIOD, abs=EPS), (
             "lost at the first step more than 1 s after the last frame"
+        )
         record_property("detected_lost_after_s", first_lost - at)
     assert states[-1] == "ok"
     for x in window:
@@ -204,18 +230,20 @@ def test_silence_from_the_command_line(record_property):
 
 @pytest.mark.hil
 @needs_bus
-@pytest.mark.parametrize("node,kind,index,at,dur", [("thruster_port", "prop_dead", 0, 4.0, 3.0),
-                                                     ("thruster_vfwd", "prop_stuck", 2, 10.0, 3.0)],
-                         ids=[f"{TRANSPORT}-prop_dead", f"{TRANSPORT}-prop_stuck"])
+@pytest.mark.parametrize(
+    "node,kind,index,at,dur",
+    [("thruster_port", "prop_dead", 0, 4.0, 3.0), ("thruster_vfwd", "prop_stuck", 2, 10.0, 3.0)],
+    ids=[f"{TRANSPORT}-prop_dead", f"{TRANSPORT}-prop_stuck"],
+)
 def test_thruster_fault_bits(node, kind, index, at, dur, record_property):
     say_transport(record_property, f"{kind} {node}")
     r = cached("fault-thruster")
     h, tr = r["health"], r["truth"]
     win = steps(h, at - 1.0, at + dur + 1.0)
-    assert [x["states"][node] for x in win] == ["fault" if at - EPS <= x["t"] < at + dur - EPS else "ok"
-                                                for x in win]
-    assert all(x["horizontal"] == "control" and x["vertical"] == "control" for x in win), \
+    assert [x["states"][node] for x in win] == ["fault" if at - EPS <= x["t"] < at + dur - EPS else "ok" for x in win]
+    assert all(x["horizontal"] == "control" and x["vertical"] == "control" for x in win), (
         "thruster faults are reported, the others keep controlling (docs/can.md)"
+    )
     t = np.array(tr["t"])
     om = np.array(tr[f"omega{index}"])
     during = (t >= at + 0.5) & (t < at + dur)
@@ -273,28 +301,29 @@ def test_content_faults_reach_the_vehicle(kind, record_property):
     at, dur = spec.at_s, spec.duration_s
     win = steps(h, at - 1.0, at + dur + 1.0)
     if kind in ("noise", "bias"):
-        assert all(all(s == "ok" for s in x["states"].values()) and x["horizontal"] == "control" for x in win), \
+        assert all(all(s == "ok" for s in x["states"].values()) and x["horizontal"] == "control" for x in win), (
             "frames and heartbeats keep coming, values plausible: the vehicle cannot tell"
+        )
     t = np.array([x["t"] for x in h])
     tt = np.array(tr["t"])
     assert np.allclose(t, tt[: len(t)])
     during = (t >= at + 0.6) & (t < at + dur)
     before = (t >= at - 3.0) & (t < at)
-    if kind == "stuck":        # gyro: the yaw rate the controller sees is frozen while the truth moves
+    if kind == "stuck":  # gyro: the yaw rate the controller sees is frozen while the truth moves
         meas = np.array([x["vel"]["yaw"] for x in h])
         assert np.ptp(meas[(t >= at) & (t < at + dur)]) == 0.0
         # (the truth moves less than before detection existed: horizontal thrust is zero from at + 0.6 s)
         assert np.ptp(np.array(tr["yaw.v"])[: len(t)][(t >= at) & (t < at + dur)]) > math.radians(1)
         assert np.ptp(meas[(t >= at + dur) & (t < at + dur + 1.0)]) > 0
-    elif kind == "noise":      # DVL: surge velocity error std ~ the injected 0.05 m/s
+    elif kind == "noise":  # DVL: surge velocity error std ~ the injected 0.05 m/s
         err = np.array([x["vel"]["surge"] for x in h]) - np.array(tr["surge.v"])[: len(t)]
         assert 0.03 < np.std(err[during]) < 0.08 and np.std(err[before]) < 0.01
-    elif kind == "bias":       # pressure: measured depth - true depth ~ +0.5 m (5 cm quantisation)
+    elif kind == "bias":  # pressure: measured depth - true depth ~ +0.5 m (5 cm quantisation)
         err = np.array([x["pos"]["heave"] for x in h]) - np.array(tr["heave.x"])[: len(t)]
         assert abs(np.mean(err[(t >= at) & (t < at + dur)]) - spec.value) < 0.06
         assert abs(np.mean(err[before])) < 0.06
         assert abs(np.mean(err[(t >= at + dur + 0.2) & (t < at + dur + 1.0)])) < 0.1
-    else:                      # delay: the gyro rate the controller sees lags the truth by 5 periods
+    else:  # delay: the gyro rate the controller sees lags the truth by 5 periods
         meas = np.array([x["vel"]["yaw"] for x in h])
         true = np.array(tr["yaw.v"])[: len(t)]
         idx = np.nonzero(during)[0]

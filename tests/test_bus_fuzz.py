@@ -20,6 +20,7 @@ the scenario ran all its steps), and per process
 i.e. equality when the kernel dropped nothing (drops read from /proc/self/net/udp in the namespace
 while the processes still run, and reported).
 """
+
 from __future__ import annotations
 
 import json
@@ -36,7 +37,7 @@ from test_bus_rig import TRANSPORT, Pair, needs_bus, rig, rig_main, say_transpor
 N_FRAMES = 100_000
 RATE_PER_S = 4_500
 KINDS = ("unknown_id", "bad_dlc", "out_of_range", "extended", "remote", "error")
-FORMAT_KINDS = ("extended", "remote", "error")   # FramePort counts these as "bad_format"
+FORMAT_KINDS = ("extended", "remote", "error")  # FramePort counts these as "bad_format"
 
 
 def make_frames(codec, n: int, seed: int):
@@ -47,7 +48,7 @@ def make_frames(codec, n: int, seed: int):
     names = codec.message_names()
     known = {codec.frame_id(m) for m in names}
     unknown = [i for i in range(0x800) if i not in known]
-    ranged = []   # (message, signal index) whose raw range is narrower than its integer type
+    ranged = []  # (message, signal index) whose raw range is narrower than its integer type
     for m in names:
         spec = codec._spec(m)
         for i, s in enumerate(spec.signals):
@@ -71,21 +72,33 @@ def make_frames(codec, n: int, seed: int):
             spec = codec._spec(m)
             raws = [rng.randint(s.raw_lo, s.raw_hi) for s in spec.signals]
             s = spec.signals[i]
-            choices = ([rng.randint(lo, s.raw_lo - 1)] if s.raw_lo > lo else []) + \
-                      ([rng.randint(s.raw_hi + 1, hi)] if s.raw_hi < hi else [])
+            choices = ([rng.randint(lo, s.raw_lo - 1)] if s.raw_lo > lo else []) + (
+                [rng.randint(s.raw_hi + 1, hi)] if s.raw_hi < hi else []
+            )
             raws[i] = rng.choice(choices)
             order = sorted(range(len(spec.signals)), key=lambda k: spec.signals[k].start)
             data = spec.struct.pack(*(raws[k] for k in order))
             msg = can.Message(arbitration_id=codec.frame_id(m), data=data, is_extended_id=False)
         elif kind == "extended":
-            msg = can.Message(arbitration_id=rng.randint(0x800, (1 << 29) - 1), data=rng.randbytes(rng.randint(0, 8)),
-                              is_extended_id=True)
+            msg = can.Message(
+                arbitration_id=rng.randint(0x800, (1 << 29) - 1),
+                data=rng.randbytes(rng.randint(0, 8)),
+                is_extended_id=True,
+            )
         elif kind == "remote":
-            msg = can.Message(arbitration_id=rng.choice(sorted(known) + unknown[:50]), is_remote_frame=True,
-                              dlc=rng.randint(0, 8), is_extended_id=False)
+            msg = can.Message(
+                arbitration_id=rng.choice(sorted(known) + unknown[:50]),
+                is_remote_frame=True,
+                dlc=rng.randint(0, 8),
+                is_extended_id=False,
+            )
         else:
-            msg = can.Message(arbitration_id=rng.randint(0, 0x7FF), is_error_frame=True,
-                              data=rng.randbytes(rng.randint(0, 8)), is_extended_id=False)
+            msg = can.Message(
+                arbitration_id=rng.randint(0, 0x7FF),
+                is_error_frame=True,
+                data=rng.randbytes(rng.randint(0, 8)),
+                is_extended_id=False,
+            )
         out.append((kind, msg))
     return out
 
@@ -126,17 +139,25 @@ def rig_fuzz(params: dict, tmp: Path) -> dict:
             sec = int(time.monotonic() - t0)
             per_second[sec] = per_second.get(sec, 0) + 1
         fuzz_s = time.monotonic() - t0
-        time.sleep(1.0)   # let the processes drain their sockets
+        time.sleep(1.0)  # let the processes drain their sockets
         sockets = {s: udp_sockets(p.pid) for s, p in pair.procs.items()}
         alive_after_fuzz = {s: p.poll() is None for s, p in pair.procs.items()}
         rcs = pair.wait(params["duration_s"] + 30)
-        own = {"world": frozenset().union(*(codec.frame_ids_sent_by(n) for n in codec.node_names() if n != "vehicle")),
-               "vehicle": codec.frame_ids_sent_by("vehicle")}
-        return {"rc": rcs, "alive_after_fuzz": alive_after_fuzz, "fuzz_s": fuzz_s,
-                "max_per_s": max(per_second.values()), "sent": {k: sum(1 for x, _ in frames if x == k) for k in KINDS},
-                "expected": {s: expected_counts(frames, own[s]) for s in own},
-                "stats": {s: pair.stats(s) for s in pair.procs}, "sockets": sockets,
-                "stderr": {s: pair.stderr(s) for s in pair.procs}}
+        own = {
+            "world": frozenset().union(*(codec.frame_ids_sent_by(n) for n in codec.node_names() if n != "vehicle")),
+            "vehicle": codec.frame_ids_sent_by("vehicle"),
+        }
+        return {
+            "rc": rcs,
+            "alive_after_fuzz": alive_after_fuzz,
+            "fuzz_s": fuzz_s,
+            "max_per_s": max(per_second.values()),
+            "sent": {k: sum(1 for x, _ in frames if x == k) for k in KINDS},
+            "expected": {s: expected_counts(frames, own[s]) for s in own},
+            "stats": {s: pair.stats(s) for s in pair.procs},
+            "sockets": sockets,
+            "stderr": {s: pair.stderr(s) for s in pair.procs},
+        }
     finally:
         if bus is not None:
             bus.shutdown()
@@ -161,8 +182,12 @@ def rig_garbage(params: dict, tmp: Path) -> dict:
         time.sleep(0.5)
         sockets = {s: udp_sockets(p.pid) for s, p in pair.procs.items()}
         rcs = pair.wait(params["duration_s"] + 30)
-        return {"rc": rcs, "stats": {s: pair.stats(s) for s in pair.procs}, "sockets": sockets,
-                "stderr": {s: pair.stderr(s) for s in pair.procs}}
+        return {
+            "rc": rcs,
+            "stats": {s: pair.stats(s) for s in pair.procs},
+            "sockets": sockets,
+            "stderr": {s: pair.stderr(s) for s in pair.procs},
+        }
     finally:
         sock.close()
         pair.stop()
@@ -190,13 +215,23 @@ def test_generated_frames_are_all_rejected():
 @needs_bus
 def test_fuzz_realtime_scenario(record_property):
     say_transport(record_property, f"{N_FRAMES} bad frames at {RATE_PER_S}/s during a 40 s realtime run")
-    r = rig(__file__, "fuzz", {"n": N_FRAMES, "seed": 1, "rate": RATE_PER_S, "start_s": 4.0, "duration_s": 40.0},
-            timeout=150)
-    report = {"fuzz_s": r["fuzz_s"], "max_per_s": r["max_per_s"], "sent": r["sent"],
-              "expected": r["expected"], "counted": {s: r["stats"][s].get("bad_frames") for s in r["stats"]},
-              "kernel_drops": {s: sum(x["drops"] for x in socks) for s, socks in r["sockets"].items()},
-              "sockets": r["sockets"], "vehicle_events": r["stats"]["vehicle"].get("events"),
-              "steps": r["stats"]["vehicle"].get("steps")}
+    r = rig(
+        __file__,
+        "fuzz",
+        {"n": N_FRAMES, "seed": 1, "rate": RATE_PER_S, "start_s": 4.0, "duration_s": 40.0},
+        timeout=150,
+    )
+    report = {
+        "fuzz_s": r["fuzz_s"],
+        "max_per_s": r["max_per_s"],
+        "sent": r["sent"],
+        "expected": r["expected"],
+        "counted": {s: r["stats"][s].get("bad_frames") for s in r["stats"]},
+        "kernel_drops": {s: sum(x["drops"] for x in socks) for s, socks in r["sockets"].items()},
+        "sockets": r["sockets"],
+        "vehicle_events": r["stats"]["vehicle"].get("events"),
+        "steps": r["stats"]["vehicle"].get("steps"),
+    }
     print(json.dumps(report, indent=1))
     for k in ("kernel_drops", "counted", "expected", "max_per_s"):
         record_property(k, json.dumps(report[k]))
@@ -213,8 +248,14 @@ def test_fuzz_realtime_scenario(record_property):
         for k, v in expected.items():
             assert counted.get(k, 0) <= v, (side, k, counted, expected)
         missing = sum(expected.values()) - sum(counted.values())
-        assert 0 <= missing <= drops, (side, "bad frames not counted and not dropped by the kernel",
-                                       missing, drops, counted, expected)
+        assert 0 <= missing <= drops, (
+            side,
+            "bad frames not counted and not dropped by the kernel",
+            missing,
+            drops,
+            counted,
+            expected,
+        )
         if drops == 0:
             assert {k: v for k, v in counted.items() if v} == expected
 

@@ -7,6 +7,7 @@
   thrust, the world counts the missing DONEs and reports them, world and vehicle end normally;
 - lockstep: a killed node fails the run with a message naming it (like a stopped vehicle).
 """
+
 from __future__ import annotations
 
 import json
@@ -26,10 +27,15 @@ from hil.runner import run_scenario  # noqa: E402
 
 
 def _node(name, scen, ctl, port, bench_port, tmp):
-    return subprocess.Popen(snorkel() + ["node", name, scen, "--controller", ctl, "--bus", TRANSPORT]
-                            + (["--port", str(port)] if port else []) +
-                            ["--bench-port", str(bench_port), "--stats", str(tmp / f"node-{name}.json")],
-                            stdout=subprocess.DEVNULL, stderr=open(tmp / f"node-{name}.err", "w"), env=ENV)
+    return subprocess.Popen(
+        snorkel()
+        + ["node", name, scen, "--controller", ctl, "--bus", TRANSPORT]
+        + (["--port", str(port)] if port else [])
+        + ["--bench-port", str(bench_port), "--stats", str(tmp / f"node-{name}.json")],
+        stdout=subprocess.DEVNULL,
+        stderr=open(tmp / f"node-{name}.err", "w"),
+        env=ENV,
+    )
 
 
 def rig_kill_node(params: dict, tmp: Path) -> dict:
@@ -37,9 +43,15 @@ def rig_kill_node(params: dict, tmp: Path) -> dict:
     port = free_udp_port() if TRANSPORT == "udp" else None
     bp = free_udp_port()
     node = _node("gyro", scen, "yaw=afsm", port, bp, tmp)
-    pair = Pair(scen, "yaw=afsm", params["clock"], tmp, port=port,
-                world_args=["--external-nodes", "gyro", "--bench-port", str(bp)],
-                vehicle_args=["--health-json", str(tmp / "health.json")])
+    pair = Pair(
+        scen,
+        "yaw=afsm",
+        params["clock"],
+        tmp,
+        port=port,
+        world_args=["--external-nodes", "gyro", "--bench-port", str(bp)],
+        vehicle_args=["--health-json", str(tmp / "health.json")],
+    )
     try:
         time.sleep(params["kill_after_s"])
         cmdline = Path(f"/proc/{node.pid}/cmdline").read_bytes().split(b"\0")
@@ -55,9 +67,15 @@ def rig_kill_node(params: dict, tmp: Path) -> dict:
                 pass
             pair.procs["vehicle"].send_signal(signal.SIGTERM)
         rcs = pair.wait(params["duration_s"] + 30)
-        out = {"rc": rcs, "node_rc": node.returncode, "alive_before": alive_before,
-               "cmdline": [c.decode() for c in cmdline if c], "stats": {s: pair.stats(s) for s in pair.procs},
-               "stderr": {s: pair.stderr(s) for s in pair.procs}, "t_kill": t_kill}
+        out = {
+            "rc": rcs,
+            "node_rc": node.returncode,
+            "alive_before": alive_before,
+            "cmdline": [c.decode() for c in cmdline if c],
+            "stats": {s: pair.stats(s) for s in pair.procs},
+            "stderr": {s: pair.stderr(s) for s in pair.procs},
+            "t_kill": t_kill,
+        }
         if rcs.get("vehicle") == 0:
             out["health"] = json.loads((tmp / "health.json").read_text())
         return out
@@ -73,14 +91,35 @@ RIGS = {"kill_node": rig_kill_node}
 
 @pytest.mark.hil
 @needs_bus
-@pytest.mark.parametrize("name,nodes", [("paper-5.1-square", "gyro,hmr3000,pressure,dvl"), ("fault-signals", "gyro")],
-                         ids=[f"{TRANSPORT}-all-sensors", f"{TRANSPORT}-fault-signals-gyro"])
+@pytest.mark.parametrize(
+    "name,nodes",
+    [("paper-5.1-square", "gyro,hmr3000,pressure,dvl"), ("fault-signals", "gyro")],
+    ids=[f"{TRANSPORT}-all-sensors", f"{TRANSPORT}-fault-signals-gyro"],
+)
 def test_external_nodes_lockstep_parity(name, nodes, record_property):
     say_transport(record_property, f"{name} --external-nodes {nodes}")
     ctl = "yaw=afsm"
-    p = subprocess.run(snorkel() + ["run", name, "--controller", ctl, "--transport", "lockstep", "--bus", TRANSPORT,
-                                    "--external-nodes", nodes, "--json"],
-                       capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=120)
+    p = subprocess.run(
+        snorkel()
+        + [
+            "run",
+            name,
+            "--controller",
+            ctl,
+            "--transport",
+            "lockstep",
+            "--bus",
+            TRANSPORT,
+            "--external-nodes",
+            nodes,
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        cwd=ROOT,
+        timeout=120,
+    )
     assert p.returncode == 0, p.stderr
     bus = json.loads(p.stdout)
     ref = run_scenario(name, ctl)
@@ -97,7 +136,7 @@ def test_killed_node_is_lost_in_realtime(record_property):
     # 4.5 s on a loaded machine and the board must still be heard for 2.5 s of scenario time
     r = rig(__file__, "kill_node", {"clock": "realtime", "duration_s": 12.0, "kill_after_s": 7.0}, timeout=90)
     assert r["alive_before"] and r["node_rc"] == -signal.SIGKILL
-    i = r["cmdline"].index("node")          # ps shows `snorkel-hil node gyro ...`
+    i = r["cmdline"].index("node")  # ps shows `snorkel-hil node gyro ...`
     assert r["cmdline"][i + 1] == "gyro" and r["cmdline"][i - 1].endswith(("snorkel-hil", "drivers.cli")), r["cmdline"]
     assert r["rc"] == {"vehicle": 0, "world": 0}, r["stderr"]
     h = r["health"]
@@ -110,8 +149,8 @@ def test_killed_node_is_lost_in_realtime(record_property):
     assert lost and all(x["states"]["gyro"] == "lost" for x in h if x["t"] >= lost[0])
     stale = next(x["t"] for x in h if x["states"]["gyro"] == "stale")
     record_property("stale_to_lost_s", lost[0] - stale)
-    assert 2.5 <= lost[0] - 1.0 <= 6.0, lost[0]      # lost 1 s after the last frame
-    assert lost[0] - stale == pytest.approx(0.7, abs=0.15)   # stale after 3 periods, lost after 1 s
+    assert 2.5 <= lost[0] - 1.0 <= 6.0, lost[0]  # lost 1 s after the last frame
+    assert lost[0] - stale == pytest.approx(0.7, abs=0.15)  # stale after 3 periods, lost after 1 s
     assert all(x["horizontal"] == "zero" for x in h if x["t"] >= lost[0])
     ext = r["stats"]["world"]["external_nodes"]
     record_property("missed_steps", ext["missed_steps"]["gyro"])
@@ -123,8 +162,12 @@ def test_killed_node_is_lost_in_realtime(record_property):
 def test_killed_node_fails_a_lockstep_run(record_property):
     say_transport(record_property, "kill -9 `snorkel-hil node gyro` mid lockstep run")
     # 6 s: past the start-up even on a loaded machine (numba's kernels load in world and vehicle first)
-    r = rig(__file__, "kill_node", {"clock": "lockstep", "duration_s": 3000.0, "kill_after_s": 6.0, "timeout_s": 5.0},
-            timeout=90)
+    r = rig(
+        __file__,
+        "kill_node",
+        {"clock": "lockstep", "duration_s": 3000.0, "kill_after_s": 6.0, "timeout_s": 5.0},
+        timeout=90,
+    )
     assert r["rc"] == {"vehicle": 0, "world": 1} and r["node_rc"] == -signal.SIGKILL, r  # 1: runtime error
     assert "no DONE from external node(s) gyro" in r["stderr"]["world"], r["stderr"]["world"]
 

@@ -4,6 +4,7 @@ same metrics as the in-process run (hil.runner.run_scenario), exactly (same kern
 The lockstep run is the real CLI: `snorkel-hil run NAME --transport lockstep --bus TRANSPORT --json`
 re-executes itself into a private namespace (udp) and starts world and vehicle as processes.
 """
+
 from __future__ import annotations
 
 import json
@@ -32,8 +33,14 @@ def test_there_are_paper_experiments():
 def test_lockstep_matches_inproc(name, record_property):
     ctl = f"{load_scenario(name).test_dof}=afsm"
     say_transport(record_property, f"{name} {ctl}")
-    p = subprocess.run(snorkel() + ["run", name, "--controller", ctl, "--transport", "lockstep", "--bus", TRANSPORT,
-                                    "--json"], capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=120)
+    p = subprocess.run(
+        snorkel() + ["run", name, "--controller", ctl, "--transport", "lockstep", "--bus", TRANSPORT, "--json"],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        cwd=ROOT,
+        timeout=120,
+    )
     assert p.returncode == 0, p.stderr
     bus = json.loads(p.stdout)
     ref = run_scenario(name, ctl)

@@ -1,4 +1,5 @@
 """`snorkel-hil perf --suite can --json`: every key of issue 3 is there and plausible, within 60 s."""
+
 from __future__ import annotations
 
 import json
@@ -13,8 +14,14 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_bus_rig import ENV, ROOT, TRANSPORT, needs_bus, say_transport, snorkel  # noqa: E402
 
-KEYS = ("lockstep_realtime_factor", "lockstep_transport", "bus_frames_per_s", "vehicle_latency_ms_p50",
-        "vehicle_latency_ms_p99", "inproc_latency_ms_p99")
+KEYS = (
+    "lockstep_realtime_factor",
+    "lockstep_transport",
+    "bus_frames_per_s",
+    "vehicle_latency_ms_p50",
+    "vehicle_latency_ms_p99",
+    "inproc_latency_ms_p99",
+)
 
 
 @pytest.mark.hil
@@ -23,8 +30,9 @@ KEYS = ("lockstep_realtime_factor", "lockstep_transport", "bus_frames_per_s", "v
 def test_perf_can_suite(record_property):
     say_transport(record_property, "perf --suite can")
     t0 = time.monotonic()
-    p = subprocess.run(snorkel() + ["perf", "--suite", "can", "--json"], capture_output=True, text=True, env=ENV,
-                       cwd=ROOT, timeout=120)
+    p = subprocess.run(
+        snorkel() + ["perf", "--suite", "can", "--json"], capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=120
+    )
     wall = time.monotonic() - t0
     assert p.returncode == 0, p.stderr
     out = json.loads(p.stdout)

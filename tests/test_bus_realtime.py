@@ -1,6 +1,7 @@
 """Real time over the bus agrees with in-process within the stated tolerance (docs/can.md):
 every metric of every DOF within 5 % relative or 1e-4 absolute. (Real time is data-triggered
 like lockstep, so on an unloaded machine it is usually exact; a late frame or a stall moves it.)"""
+
 import json
 import subprocess
 import sys
@@ -15,18 +16,34 @@ TOL_REL, TOL_ABS = 0.05, 1e-4
 def test_realtime_metrics_agree_with_inproc_within_tolerance(tmp_path, record_property):
     src = (ROOT / "configs/scenarios/paper-5.1-square.toml").read_text()
     sc = tmp_path / "rt-5.1-square-30s.toml"
-    sc.write_text(src.replace("duration_s = 160.0", "duration_s = 30.0")
-                  .replace("adaptation_window_s = 40.0", "adaptation_window_s = 10.0")
-                  .replace('name = "paper-5.1-square"', 'name = "rt-5.1-square-30s"'))
-    r = subprocess.run([str(Path(sys.executable).parent / "snorkel-hil"), "run", str(sc), "--controller", "yaw=afsm",
-                        "--transport", "realtime", "--bus", "udp", "--json"],
-                       capture_output=True, text=True, timeout=120)
+    sc.write_text(
+        src.replace("duration_s = 160.0", "duration_s = 30.0")
+        .replace("adaptation_window_s = 40.0", "adaptation_window_s = 10.0")
+        .replace('name = "paper-5.1-square"', 'name = "rt-5.1-square-30s"')
+    )
+    r = subprocess.run(
+        [
+            str(Path(sys.executable).parent / "snorkel-hil"),
+            "run",
+            str(sc),
+            "--controller",
+            "yaw=afsm",
+            "--transport",
+            "realtime",
+            "--bus",
+            "udp",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     rt = json.loads(r.stdout)
     record_property("transport", rt["transport"])
     print("transport:", rt["transport"])
     assert rt["transport"] == "realtime-udp"
-    assert rt["wall_s"] >= 30.0 - 0.5            # it really ran on the wall clock
+    assert rt["wall_s"] >= 30.0 - 0.5  # it really ran on the wall clock
     ref = run_scenario(str(sc), "yaw=afsm")
     for dof, m in ref["dofs"].items():
         for k, v in m.items():

@@ -11,6 +11,7 @@ Tests here: the vehicle side never imports the plant; world and vehicle end clea
 SIGINT/SIGTERM (exit 0 within seconds, no orphan, the bus socket released), and `run` forwards
 SIGTERM to both sides.
 """
+
 from __future__ import annotations
 
 import json
@@ -33,9 +34,13 @@ HERE = Path(__file__).resolve().parent
 ENV = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1")
 ENV.pop("SNORKEL_BUS", None)
 VCAN = vcan_available()
-TRANSPORT = "vcan" if VCAN else "udp"   # every test says which bus it ran on (id, property, print)
-CAN_NS_OK = VCAN or (os.geteuid() == 0 and bool(shutil.which("unshare")) and bool(shutil.which("ip")) and
-                     subprocess.run(netns.private_netns_command(["true"]), capture_output=True).returncode == 0)
+TRANSPORT = "vcan" if VCAN else "udp"  # every test says which bus it ran on (id, property, print)
+CAN_NS_OK = VCAN or (
+    os.geteuid() == 0
+    and bool(shutil.which("unshare"))
+    and bool(shutil.which("ip"))
+    and subprocess.run(netns.private_netns_command(["true"]), capture_output=True).returncode == 0
+)
 needs_bus = pytest.mark.skipif(not CAN_NS_OK, reason="needs vcan0, or root + unshare + ip for a private namespace")
 
 
@@ -68,8 +73,9 @@ def rig(test_file: str | Path, name: str, params: dict, timeout: float) -> dict:
     cmd = [sys.executable, str(test_file), "--rig", name, json.dumps(params)]
     if TRANSPORT == "udp":
         cmd = netns.private_netns_command(cmd)
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT,
-                         start_new_session=True)
+    p = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT, start_new_session=True
+    )
     try:
         out, err = p.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -92,20 +98,44 @@ def rig(test_file: str | Path, name: str, params: dict, timeout: float) -> dict:
 class Pair:
     """`snorkel-hil vehicle` and `snorkel-hil world` on one bus (started in that order)."""
 
-    def __init__(self, scenario: str, controller: str, clock: str, tmp: Path, world_args=(), vehicle_args=(),
-                 port: int | None = None, timeout_s: float = 5.0):
+    def __init__(
+        self,
+        scenario: str,
+        controller: str,
+        clock: str,
+        tmp: Path,
+        world_args=(),
+        vehicle_args=(),
+        port: int | None = None,
+        timeout_s: float = 5.0,
+    ):
         self.tmp = tmp
         self.port = port or (free_udp_port() if TRANSPORT == "udp" else None)
-        common = [scenario, "--controller", controller, "--bus", TRANSPORT, "--clock", clock,
-                  "--timeout", str(timeout_s)] + (["--port", str(self.port)] if self.port else [])
+        common = [
+            scenario,
+            "--controller",
+            controller,
+            "--bus",
+            TRANSPORT,
+            "--clock",
+            clock,
+            "--timeout",
+            str(timeout_s),
+        ] + (["--port", str(self.port)] if self.port else [])
         self.procs: dict[str, subprocess.Popen] = {}
         self.err: dict[str, Path] = {}
         for side, extra in (("vehicle", list(vehicle_args)), ("world", list(world_args))):
             self.err[side] = tmp / f"{side}.err"
             self.procs[side] = subprocess.Popen(
-                snorkel() + [side] + common + extra + ["--record", str(tmp / f"{side}.npz"),
-                                                       "--stats", str(tmp / f"{side}.json")],
-                stdout=subprocess.DEVNULL, stderr=open(self.err[side], "w"), env=ENV)
+                snorkel()
+                + [side]
+                + common
+                + extra
+                + ["--record", str(tmp / f"{side}.npz"), "--stats", str(tmp / f"{side}.json")],
+                stdout=subprocess.DEVNULL,
+                stderr=open(self.err[side], "w"),
+                env=ENV,
+            )
 
     @property
     def pids(self) -> dict[str, int]:
@@ -158,12 +188,14 @@ def udp_sockets(pid: int) -> list[dict]:
 def udp_ports_bound(port: int) -> int:
     """How many sockets of this namespace are bound to `port`."""
     hexport = f"{port:04X}"
-    return sum(1 for line in Path("/proc/self/net/udp").read_text().splitlines()[1:]
-               if line.split()[1].endswith(":" + hexport))
+    return sum(
+        1 for line in Path("/proc/self/net/udp").read_text().splitlines()[1:] if line.split()[1].endswith(":" + hexport)
+    )
 
 
-def short_scenario(base: str, tmp: Path, duration_s: float, window_s: float = 2.0, name: str | None = None,
-                   extra: str = "") -> str:
+def short_scenario(
+    base: str, tmp: Path, duration_s: float, window_s: float = 2.0, name: str | None = None, extra: str = ""
+) -> str:
     """A copy of scenario `base` with another duration (a .toml path in tmp)."""
     from hil.config import resolve
 
@@ -212,10 +244,15 @@ def rig_signal(params: dict, tmp: Path) -> dict:
             p.send_signal(sig)
         rcs = pair.wait(10.0)
         ended_s = time.monotonic() - t0
-        return {"running_before": running, "rc": rcs, "ended_s": ended_s, "bound_before": bound_before,
-                "bound_after": udp_ports_bound(pair.port) if pair.port else None,
-                "stats_written": {s: bool(pair.stats(s)) for s in pair.procs},
-                "stderr": {s: pair.stderr(s) for s in pair.procs}}
+        return {
+            "running_before": running,
+            "rc": rcs,
+            "ended_s": ended_s,
+            "bound_before": bound_before,
+            "bound_after": udp_ports_bound(pair.port) if pair.port else None,
+            "stats_written": {s: bool(pair.stats(s)) for s in pair.procs},
+            "stderr": {s: pair.stderr(s) for s in pair.procs},
+        }
     finally:
         pair.stop()
 
@@ -223,8 +260,13 @@ def rig_signal(params: dict, tmp: Path) -> dict:
 def rig_run_sigterm(params: dict, tmp: Path) -> dict:
     """`snorkel-hil run --transport realtime` gets SIGTERM: do its world and vehicle end too?"""
     scen = short_scenario("paper-5.1-square", tmp, 20.0)
-    p = subprocess.Popen(snorkel() + ["run", scen, "--transport", "realtime", "--bus", TRANSPORT, "--json"],
-                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=ENV)
+    p = subprocess.Popen(
+        snorkel() + ["run", scen, "--transport", "realtime", "--bus", TRANSPORT, "--json"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
     try:
         time.sleep(params["after_s"])
         kids = [int(x) for x in Path(f"/proc/{p.pid}/task/{p.pid}/children").read_text().split()]
@@ -254,9 +296,16 @@ def rig_world_alone(params: dict, tmp: Path) -> dict:
     vehicle's boot-up heartbeat (or still starts up); how it ends."""
     scen = short_scenario("paper-5.1-square", tmp, 60.0)
     port = free_udp_port() if TRANSPORT == "udp" else None
-    p = subprocess.Popen(snorkel() + ["world", scen, "--controller", "afsm", "--bus", TRANSPORT, "--clock", "lockstep"]
-                         + (["--port", str(port)] if port else []) + ["--stats", str(tmp / "world.json")],
-                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=ENV)
+    p = subprocess.Popen(
+        snorkel()
+        + ["world", scen, "--controller", "afsm", "--bus", TRANSPORT, "--clock", "lockstep"]
+        + (["--port", str(port)] if port else [])
+        + ["--stats", str(tmp / "world.json")],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
     try:
         time.sleep(params["after_s"])
         running = p.poll() is None
@@ -268,8 +317,13 @@ def rig_world_alone(params: dict, tmp: Path) -> dict:
             p.kill()
             _, err = p.communicate()
         stats = tmp / "world.json"
-        return {"running_before": running, "rc": p.returncode, "ended_s": time.monotonic() - t0, "stderr": err[-2000:],
-                "stats": json.loads(stats.read_text()) if stats.exists() else None}
+        return {
+            "running_before": running,
+            "rc": p.returncode,
+            "ended_s": time.monotonic() - t0,
+            "stderr": err[-2000:],
+            "stats": json.loads(stats.read_text()) if stats.exists() else None,
+        }
     finally:
         if p.poll() is None:
             p.kill()
@@ -284,8 +338,10 @@ def test_vehicle_side_never_imports_the_plant():
     """The controller process knows only what arrives on CAN: importing the vehicle side
     (vehicle loop, VehicleSoftware, inputs, health, and the Bench the vehicle process loads its
     configs with) must not import hil.plant or hil.world."""
-    code = ("import sys; import hil.transport.vehicle_loop, hil.vehicle, hil.vehicle_inputs, hil.health, hil.runner; "
-            "print(sorted(m for m in ('hil.plant', 'hil.world', 'hil.sensors') if m in sys.modules))")
+    code = (
+        "import sys; import hil.transport.vehicle_loop, hil.vehicle, hil.vehicle_inputs, hil.health, hil.runner; "
+        "print(sorted(m for m in ('hil.plant', 'hil.world', 'hil.sensors') if m in sys.modules))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ENV, cwd=ROOT, check=True)
     assert out.stdout.strip() == "[]", out.stdout
 

@@ -10,6 +10,7 @@ THR_STATUS frame. At t = 8 s it SIGSTOPs the vehicle, at 11 s SIGCONTs it. Check
 - after SIGCONT the vehicle sends setpoints again, the timeout bits clear, the vehicle reports
   the gap in its --stats events, runs all its steps and both processes exit 0.
 """
+
 from __future__ import annotations
 
 import json
@@ -28,7 +29,7 @@ from drivers.nodes import FAULT_TIMEOUT  # noqa: E402
 from hil.config import load_thrusters  # noqa: E402
 
 NAMES = ("PORT", "STBD", "VFWD", "VAFT")
-JITTER_S = 0.005   # real-time scheduling of the world's and vehicle's loops, as seen by a third listener
+JITTER_S = 0.005  # real-time scheduling of the world's and vehicle's loops, as seen by a third listener
 
 
 def rig_sigstop(params: dict, tmp: Path) -> dict:
@@ -69,8 +70,14 @@ def rig_sigstop(params: dict, tmp: Path) -> dict:
         rcs = pair.wait(params["duration_s"] + 30)
         done.set()
         th.join(2)
-        return {"rc": rcs, "t_stop": t_stop, "t_cont": t_cont, "log": [(t, n, s) for t, n, s in log],
-                "stats": {s: pair.stats(s) for s in pair.procs}, "stderr": {s: pair.stderr(s) for s in pair.procs}}
+        return {
+            "rc": rcs,
+            "t_stop": t_stop,
+            "t_cont": t_cont,
+            "log": [(t, n, s) for t, n, s in log],
+            "stats": {s: pair.stats(s) for s in pair.procs},
+            "stderr": {s: pair.stderr(s) for s in pair.procs},
+        }
     finally:
         done.set()
         bus.shutdown()
@@ -151,11 +158,19 @@ def sigstop_run() -> dict:
             holds[n] = all(s["prop_speed_setpoint_rad_s"] == 0.0 for t, s in st if t >= z)
             slow = next((t for t, s in st if t >= z and abs(s["prop_speed_rad_s"]) <= 1.0), None)
             spun_down_after[n] = None if slow is None else slow - last_sp
-        r.update(sp_times=sp_times, last_sp=last_sp, zero_after=zero_after, spun_down_after=spun_down_after,
-                 holds=holds)
-        print(json.dumps({"zero_setpoint_after_last_setpoint_s": zero_after,
-                          "prop_below_1_rad_s_after_s": spun_down_after,
-                          "vehicle_events": r["stats"]["vehicle"]["events"]}, indent=1))
+        r.update(
+            sp_times=sp_times, last_sp=last_sp, zero_after=zero_after, spun_down_after=spun_down_after, holds=holds
+        )
+        print(
+            json.dumps(
+                {
+                    "zero_setpoint_after_last_setpoint_s": zero_after,
+                    "prop_below_1_rad_s_after_s": spun_down_after,
+                    "vehicle_events": r["stats"]["vehicle"]["events"],
+                },
+                indent=1,
+            )
+        )
         _RUN.update(r)
     return _RUN
 

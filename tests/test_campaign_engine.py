@@ -1,6 +1,7 @@
 """The campaign engine on Dask: identical metrics to the bit in every set-up, --resume after a
 SIGKILL, failed cases recorded (never lost), junit.xml valid against the JUnit XSD, unsafe
 schedulers and workers with other code refused. Tiny campaigns of 20 s runs."""
+
 from __future__ import annotations
 
 import json
@@ -23,15 +24,26 @@ from hil.errors import SnorkelError
 SHORT = Path(__file__).resolve().parents[1] / "configs" / "campaigns" / "scenarios" / "square-yaw-20s.toml"
 XSD = Path(__file__).parent / "data" / "junit.xsd"
 BIN = Path(sys.executable).parent
-METRIC_COLS = [f"{d}.{m}" for d in ("surge", "heave", "yaw") for m in
-               ("position_error", "velocity_error", "effort", "saturated_fraction", "position_error_rms",
-                "velocity_error_rms")]
+METRIC_COLS = [
+    f"{d}.{m}"
+    for d in ("surge", "heave", "yaw")
+    for m in (
+        "position_error",
+        "velocity_error",
+        "effort",
+        "saturated_fraction",
+        "position_error_rms",
+        "velocity_error_rms",
+    )
+]
 
 
 def _campaign(tmp_path, name="tiny", seeds="[1, 2]", extra="", scenario=SHORT, controllers='["pi", "afsm"]'):
     p = tmp_path / f"{name}.toml"
-    p.write_text(f'name = "{name}"\nscenarios = ["{scenario}"]\ncontrollers = {controllers}\nseeds = {seeds}\n'
-                 f'plants = ["tank"]\n{extra}')
+    p.write_text(
+        f'name = "{name}"\nscenarios = ["{scenario}"]\ncontrollers = {controllers}\nseeds = {seeds}\n'
+        f'plants = ["tank"]\n{extra}'
+    )
     return p
 
 
@@ -61,16 +73,50 @@ def test_metrics_identical_to_the_bit_embedded_external_and_one_process(tmp_path
     embedded = run_cases(cases, workers=2)
     port = _free_port()
     env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "True"}
-    sched = subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                              "--no-dashboard", "--dashboard-address", "127.0.0.1:0", "--no-show"], cwd=tmp_path, env=env, start_new_session=True,
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    sched = subprocess.Popen(
+        [
+            str(BIN / "dask"),
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--no-dashboard",
+            "--dashboard-address",
+            "127.0.0.1:0",
+            "--no-show",
+        ],
+        cwd=tmp_path,
+        env=env,
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     worker = None
     try:
-        worker = subprocess.Popen([str(BIN / "dask"), "worker", f"tcp://127.0.0.1:{port}", "--host", "127.0.0.1",
-                                   "--nworkers", "1", "--nthreads", "1", "--no-dashboard",
-                                   "--dashboard-address", "127.0.0.1:0",
-                                   "--local-directory", str(tmp_path / "dask-worker")], cwd=tmp_path, env=env,
-                                  start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        worker = subprocess.Popen(
+            [
+                str(BIN / "dask"),
+                "worker",
+                f"tcp://127.0.0.1:{port}",
+                "--host",
+                "127.0.0.1",
+                "--nworkers",
+                "1",
+                "--nthreads",
+                "1",
+                "--no-dashboard",
+                "--dashboard-address",
+                "127.0.0.1:0",
+                "--local-directory",
+                str(tmp_path / "dask-worker"),
+            ],
+            cwd=tmp_path,
+            env=env,
+            start_new_session=True,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         with K.open_cluster(f"tcp://127.0.0.1:{port}", workers=1, wait_s=60) as c:
             assert c.workers == 1
             external = run_cases(cases, cluster=c)
@@ -80,8 +126,10 @@ def test_metrics_identical_to_the_bit_embedded_external_and_one_process(tmp_path
                 _end(p)
     assert all(r["error"] is None for r in one + embedded + external)
     assert len({r["worker"] for r in external}) == 1 and external[0]["worker"] != one[0]["worker"]
-    assert _metrics(one) == _metrics(embedded) == _metrics(external)   # exact float equality
-    assert len(_metrics(one)) == 4 and all(v[METRIC_COLS.index("yaw.velocity_error")] > 0 for v in _metrics(one).values())
+    assert _metrics(one) == _metrics(embedded) == _metrics(external)  # exact float equality
+    assert len(_metrics(one)) == 4 and all(
+        v[METRIC_COLS.index("yaw.velocity_error")] > 0 for v in _metrics(one).values()
+    )
 
 
 def _journal_lines(out: Path) -> int:
@@ -90,7 +138,7 @@ def _journal_lines(out: Path) -> int:
 
 
 def test_resume_after_sigkill_completes_with_no_duplicate_and_no_missing_row(tmp_path):
-    path = _campaign(tmp_path, "killed", seeds="{ from = 1, count = 6 }")   # 12 cases
+    path = _campaign(tmp_path, "killed", seeds="{ from = 1, count = 6 }")  # 12 cases
     out = tmp_path / "out"
     cmd = [str(BIN / "snorkel-hil"), "campaign", str(path), "--workers", "1", "--out", str(out), "--json"]
     p = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -99,7 +147,7 @@ def test_resume_after_sigkill_completes_with_no_duplicate_and_no_missing_row(tmp
         while _journal_lines(out) < 3 and p.poll() is None and time.monotonic() < deadline:
             time.sleep(0.05)
         assert p.poll() is None, "campaign ended before it could be killed"
-        os.killpg(p.pid, signal.SIGKILL)    # the campaign, its scheduler and its worker, mid-run
+        os.killpg(p.pid, signal.SIGKILL)  # the campaign, its scheduler and its worker, mid-run
         p.wait(10)
     finally:
         _end(p)
@@ -109,8 +157,18 @@ def test_resume_after_sigkill_completes_with_no_duplicate_and_no_missing_row(tmp
     r = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout)
-    assert set(summary) == {"campaign", "cases", "done", "resumed", "failed", "wall_s", "workers", "scheduler",
-                            "findings", "checks"}
+    assert set(summary) == {
+        "campaign",
+        "cases",
+        "done",
+        "resumed",
+        "failed",
+        "wall_s",
+        "workers",
+        "scheduler",
+        "findings",
+        "checks",
+    }
     assert summary["cases"] == summary["done"] == 12 and summary["failed"] == 0
     assert summary["resumed"] >= before
     rows = pq.read_table(out / "results.parquet").to_pylist()
@@ -118,7 +176,9 @@ def test_resume_after_sigkill_completes_with_no_duplicate_and_no_missing_row(tmp
     assert sorted(ids) == sorted(c.case_id for c in load_campaign(str(path)).cases)
     assert len(ids) == len(set(ids)) == 12
     # a second --resume runs nothing and changes nothing
-    again = json.loads(subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=120, check=True).stdout)
+    again = json.loads(
+        subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=120, check=True).stdout
+    )
     assert again["resumed"] == 12 and pq.read_table(out / "results.parquet").num_rows == 12
 
 
@@ -134,10 +194,14 @@ def test_raising_case_is_failed_with_its_message_in_parquet_and_junit(tmp_path):
     broken = tmp_path / "broken.toml"
     broken.write_text(SHORT.read_text().replace('name = "square-yaw-20s"', 'name = "broken"'))
     path = tmp_path / "c.toml"
-    path.write_text(f'name = "c"\nscenarios = ["{SHORT}", "{broken}"]\ncontrollers = ["pi"]\nseeds = [1]\n'
-                    '[[check]]\nmetric = "yaw.velocity_error"\nmax = 0.02\n')
+    path.write_text(
+        f'name = "c"\nscenarios = ["{SHORT}", "{broken}"]\ncontrollers = ["pi"]\nseeds = [1]\n'
+        '[[check]]\nmetric = "yaw.velocity_error"\nmax = 0.02\n'
+    )
     campaign = load_campaign(str(path))
-    broken.write_text(broken.read_text().replace("duration_s = 20.0", "duration_s = -3.0"))   # goes bad after the campaign was loaded: the run raises
+    broken.write_text(
+        broken.read_text().replace("duration_s = 20.0", "duration_s = -3.0")
+    )  # goes bad after the campaign was loaded: the run raises
     res = run_campaign(campaign, tmp_path / "out", workers=1)
     assert not res.ok
     assert res.summary["failed"] == 1 and res.summary["done"] == 2
@@ -170,12 +234,13 @@ def test_timeout_and_failed_check_are_failures_with_the_mcap_of_each_failing_cas
     row = res.rows[0]
     assert row["error"].startswith("CaseTimeout: ") and "timeout_s" in row["error"]
     assert res.summary["failed"] == 1 and not res.ok
-    assert len(list((tmp_path / "b" / "failing").glob("*.mcap"))) == 1   # the partial log up to the timeout
+    assert len(list((tmp_path / "b" / "failing").glob("*.mcap"))) == 1  # the partial log up to the timeout
 
 
 def test_out_folder_of_another_campaign_is_not_resumed(tmp_path):
-    run_campaign(load_campaign(str(_campaign(tmp_path, "one", seeds="[1]", controllers='["pi"]'))), tmp_path / "o",
-                 workers=0)
+    run_campaign(
+        load_campaign(str(_campaign(tmp_path, "one", seeds="[1]", controllers='["pi"]'))), tmp_path / "o", workers=0
+    )
     other = load_campaign(str(_campaign(tmp_path, "one", seeds="[2]", controllers='["pi"]')))
     with pytest.raises(SnorkelError, match="other cases or keys"):
         run_campaign(other, tmp_path / "o", workers=0, resume=True)
@@ -198,7 +263,7 @@ def test_loopback_tcp_and_any_tls_address_are_accepted_and_junk_is_named():
 
 def test_worker_running_other_code_is_refused_by_name(monkeypatch):
     real = K.code_identity()
-    monkeypatch.setattr(K, "code_identity", lambda: {**real, "revision": "0" * 40})   # this process only
+    monkeypatch.setattr(K, "code_identity", lambda: {**real, "revision": "0" * 40})  # this process only
     with pytest.raises(K.ClusterError, match=r"worker tcp://127\.0\.0\.1:\d+ .* revision"):
         with K.open_cluster(None, workers=1):
             pass
@@ -209,9 +274,9 @@ def test_embedded_cluster_listens_on_loopback_only():
         pids = {os.getpid(), *c.client.run(os.getpid).values()}
         ss = subprocess.run(["ss", "-ltnpH"], capture_output=True, text=True, check=True).stdout
     mine = [line.split() for line in ss.splitlines() if any(f"pid={p}," in line for p in pids)]
-    assert len(mine) >= 3   # scheduler comm, its HTTP routes, the worker (and its nanny)
+    assert len(mine) >= 3  # scheduler comm, its HTTP routes, the worker (and its nanny)
     assert all(fields[3].startswith("127.0.0.1:") for fields in mine), mine
-    assert not any(fields[3] == "127.0.0.1:8787" for fields in mine)   # no default dashboard port
+    assert not any(fields[3] == "127.0.0.1:8787" for fields in mine)  # no default dashboard port
 
 
 def test_tls_cluster_with_the_bench_ca_runs_cases(tmp_path):
@@ -222,19 +287,57 @@ def test_tls_cluster_with_the_bench_ca_runs_cases(tmp_path):
     s = ensure_bench_secrets(tmp_path / "secrets")
     tls = ["--tls-ca-file", str(s.ca_cert), "--tls-cert", str(s.vehicle_cert), "--tls-key", str(s.vehicle_key)]
     port = _free_port()
-    sched = subprocess.Popen([str(BIN / "dask"), "scheduler", "--protocol", "tls", "--host", "127.0.0.1", "--port",
-                              str(port), "--no-dashboard", "--dashboard-address", "127.0.0.1:0", "--no-show", *tls],
-                             cwd=tmp_path, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    sched = subprocess.Popen(
+        [
+            str(BIN / "dask"),
+            "scheduler",
+            "--protocol",
+            "tls",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--no-dashboard",
+            "--dashboard-address",
+            "127.0.0.1:0",
+            "--no-show",
+            *tls,
+        ],
+        cwd=tmp_path,
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     worker = None
     try:
-        worker = subprocess.Popen([str(BIN / "dask"), "worker", f"tls://127.0.0.1:{port}", "--host", "127.0.0.1",
-                                   "--nworkers", "1", "--nthreads", "1", "--no-dashboard", "--dashboard-address",
-                                   "127.0.0.1:0", "--local-directory", str(tmp_path / "w"), *tls], cwd=tmp_path,
-                                  start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        worker = subprocess.Popen(
+            [
+                str(BIN / "dask"),
+                "worker",
+                f"tls://127.0.0.1:{port}",
+                "--host",
+                "127.0.0.1",
+                "--nworkers",
+                "1",
+                "--nthreads",
+                "1",
+                "--no-dashboard",
+                "--dashboard-address",
+                "127.0.0.1:0",
+                "--local-directory",
+                str(tmp_path / "w"),
+                *tls,
+            ],
+            cwd=tmp_path,
+            start_new_session=True,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         with K.open_cluster(f"tls://127.0.0.1:{port}", workers=1, secrets_dir=tmp_path / "secrets") as c:
             addrs = list(c.client.scheduler_info()["workers"])
-            rows = run_cases(list(load_campaign(str(_campaign(tmp_path, seeds="[1]", controllers='["pi"]'))).cases),
-                             cluster=c)
+            rows = run_cases(
+                list(load_campaign(str(_campaign(tmp_path, seeds="[1]", controllers='["pi"]'))).cases), cluster=c
+            )
     finally:
         for p in (worker, sched):
             if p is not None:
@@ -261,13 +364,14 @@ def test_ci_smoke_lockstep_cases_on_workers_match_inproc(tmp_path):
 
 
 def test_cli_exit_1_on_a_failed_check_and_2_with_one_line_on_a_bad_file(tmp_path):
-    path = _campaign(tmp_path, "cli", seeds="[1]", controllers='["pi"]',
-                     extra='[[check]]\nmetric = "yaw.effort"\nmax = 1e-9\n')
+    path = _campaign(
+        tmp_path, "cli", seeds="[1]", controllers='["pi"]', extra='[[check]]\nmetric = "yaw.effort"\nmax = 1e-9\n'
+    )
     cmd = [str(BIN / "snorkel-hil"), "campaign", str(path), "--workers", "0", "--out", str(tmp_path / "o"), "--json"]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert r.returncode == 1, r.stderr
     assert json.loads(r.stdout)["checks"] == {"passed": 0, "failed": 1}
-    path.write_text(path.read_text().replace('max = 1e-9', 'max = "low"'))
+    path.write_text(path.read_text().replace("max = 1e-9", 'max = "low"'))
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and r.stdout == ""
     errors = [ln for ln in r.stderr.splitlines() if ln.startswith("snorkel-hil campaign: error:")]

@@ -1,5 +1,6 @@
 """Campaign files: the shipped ones load, bad ones are refused naming file, key and range, and
 sampled profiles are reproducible and inside their ranges."""
+
 from __future__ import annotations
 
 import pytest
@@ -31,8 +32,10 @@ def test_ci_smoke_is_lockstep():
 
 def test_sampler_is_reproducible_and_per_dof_ranges_draw_each_dof(tmp_path):
     p = tmp_path / "s.toml"
-    p.write_text('name = "s"\nscenarios = ["paper-5.1-square"]\ncontrollers = ["pi"]\n[sample]\nn = 4\nseed = 9\n'
-                 '[sample.range]\ndrag_scale = { yaw = [1.5, 2.0], surge = [0.5, 0.6] }\nnet_buoyancy_N = [-1, 1]\n')
+    p.write_text(
+        'name = "s"\nscenarios = ["paper-5.1-square"]\ncontrollers = ["pi"]\n[sample]\nn = 4\nseed = 9\n'
+        "[sample.range]\ndrag_scale = { yaw = [1.5, 2.0], surge = [0.5, 0.6] }\nnet_buoyancy_N = [-1, 1]\n"
+    )
     a, b = load_campaign(str(p)), load_campaign(str(p))
     assert [x.deviations for x in a.cases] == [x.deviations for x in b.cases]
     assert len({x.plant for x in a.cases}) == 4
@@ -40,7 +43,7 @@ def test_sampler_is_reproducible_and_per_dof_ranges_draw_each_dof(tmp_path):
         d = dict(x.deviations)
         assert set(d) == {"drag_scale.surge", "drag_scale.yaw", "net_buoyancy_N"}
         assert 1.5 <= d["drag_scale.yaw"] <= 2.0 and 0.5 <= d["drag_scale.surge"] <= 0.6
-        assert x.profile["drag_scale"]["heave"] == 1.0        # not sampled: the base (nominal)
+        assert x.profile["drag_scale"]["heave"] == 1.0  # not sampled: the base (nominal)
 
 
 def test_declared_profiles_inside_the_declared_box_and_not_tank():
@@ -61,18 +64,21 @@ def _write(tmp_path, body: str):
     return p
 
 
-@pytest.mark.parametrize("body, names", [
-    ("seeds = { from = 1, count = 0 }\n", ["seeds", "count", "greater than or equal to 1"]),
-    ("transport = \"carrier-pigeon\"\n", ["transport", "inproc", "lockstep"]),
-    ("[[check]]\nmetric = \"yaw.wobble\"\nmax = 1.0\n", ["check.metric", "position_error", "yaw.wobble"]),
-    ("[[check]]\nmetric = \"yaw.effort\"\n", ["check", "max or min"]),
-    ("[sample]\nn = 3\n[sample.range]\ndrag_scale = [2.0, 1.0]\n", ["sample.range.drag_scale", "low <= high"]),
-    ("[sample]\nn = 3\n[sample.range]\nwobble = [0.0, 1.0]\n", ["sample.range.wobble", "thrust_coefficient_scale"]),
-    ("[sample]\nn = 3\n[sample.range]\ndrag_scale = { pitch = [1.0, 2.0] }\n", ["drag_scale", "pitch", "yaw"]),
-    ("[sample]\nn = 3\n[sample.range]\ndrag_scale = [1.0, 20.0]\n", ["drag_scale", "less than or equal to 10"]),
-    ("timeout_s = -1\n", ["timeout_s", "greater than 0"]),
-    ("wobble = 1\n", ["wobble", "Extra inputs"]),
-])
+@pytest.mark.parametrize(
+    "body, names",
+    [
+        ("seeds = { from = 1, count = 0 }\n", ["seeds", "count", "greater than or equal to 1"]),
+        ('transport = "carrier-pigeon"\n', ["transport", "inproc", "lockstep"]),
+        ('[[check]]\nmetric = "yaw.wobble"\nmax = 1.0\n', ["check.metric", "position_error", "yaw.wobble"]),
+        ('[[check]]\nmetric = "yaw.effort"\n', ["check", "max or min"]),
+        ("[sample]\nn = 3\n[sample.range]\ndrag_scale = [2.0, 1.0]\n", ["sample.range.drag_scale", "low <= high"]),
+        ("[sample]\nn = 3\n[sample.range]\nwobble = [0.0, 1.0]\n", ["sample.range.wobble", "thrust_coefficient_scale"]),
+        ("[sample]\nn = 3\n[sample.range]\ndrag_scale = { pitch = [1.0, 2.0] }\n", ["drag_scale", "pitch", "yaw"]),
+        ("[sample]\nn = 3\n[sample.range]\ndrag_scale = [1.0, 20.0]\n", ["drag_scale", "less than or equal to 10"]),
+        ("timeout_s = -1\n", ["timeout_s", "greater than 0"]),
+        ("wobble = 1\n", ["wobble", "Extra inputs"]),
+    ],
+)
 def test_bad_campaign_file_names_file_key_and_range(tmp_path, body, names):
     p = _write(tmp_path, body)
     with pytest.raises(ConfigError) as err:

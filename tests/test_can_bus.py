@@ -4,6 +4,7 @@ Every udp bus here is opened inside a network namespace whose only interface
 is lo (nothing leaves the machine); each test uses its own port, and ends the
 processes and namespaces it starts.
 """
+
 from __future__ import annotations
 
 import json
@@ -32,8 +33,12 @@ from drivers.bus import (
 from hil.errors import SnorkelError
 
 ROOT = Path(__file__).resolve().parents[1]
-CAN_NS_OK = os.geteuid() == 0 and shutil.which("unshare") and shutil.which("ip") and subprocess.run(
-    netns.private_netns_command(["true"]), capture_output=True).returncode == 0
+CAN_NS_OK = (
+    os.geteuid() == 0
+    and shutil.which("unshare")
+    and shutil.which("ip")
+    and subprocess.run(netns.private_netns_command(["true"]), capture_output=True).returncode == 0
+)
 needs_netns = pytest.mark.skipif(not CAN_NS_OK, reason="needs root, unshare and ip for a private network namespace")
 ENV = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1")
 
@@ -83,17 +88,25 @@ def test_udp_in_default_namespace_is_refused():
         open_bus("udp", port=free_udp_port())
     assert "vcan-up" in str(err.value) and "--bus udp" in str(err.value)
     # and in a separate process, through the command line, without --bus udp re-exec (allow nothing)
-    r = subprocess.run([sys.executable, "-c", "from drivers.bus import open_bus; open_bus('udp', port=45999)"],
-                       capture_output=True, text=True, env=ENV, timeout=30)
+    r = subprocess.run(
+        [sys.executable, "-c", "from drivers.bus import open_bus; open_bus('udp', port=45999)"],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=30,
+    )
     assert r.returncode == 1 and "refusing to open a udp_multicast CAN bus" in r.stderr
 
 
 @needs_netns
 def test_namespace_without_multicast_route_is_not_private():
-    code = ("from drivers import netns; from drivers.bus import open_bus; print(netns.in_private_netns()); "
-            "open_bus('udp', port=45998)")
-    r = subprocess.run(["unshare", "--net", "--", sys.executable, "-c", code], capture_output=True, text=True,
-                       env=ENV, timeout=30)
+    code = (
+        "from drivers import netns; from drivers.bus import open_bus; print(netns.in_private_netns()); "
+        "open_bus('udp', port=45998)"
+    )
+    r = subprocess.run(
+        ["unshare", "--net", "--", sys.executable, "-c", code], capture_output=True, text=True, env=ENV, timeout=30
+    )
     assert r.stdout.strip() == "False" and "refusing" in r.stderr
 
 
@@ -162,8 +175,14 @@ def test_two_processes_exchange_frames_in_a_private_namespace(tmp_path):
     script.write_text(SENDER)
     port = free_udp_port()
     before = _net_ns_inodes()
-    r = subprocess.run(netns.private_netns_command([sys.executable, str(script), str(port)]),
-                       capture_output=True, text=True, env=ENV, timeout=60, cwd=ROOT)
+    r = subprocess.run(
+        netns.private_netns_command([sys.executable, str(script), str(port)]),
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=60,
+        cwd=ROOT,
+    )
     assert r.returncode == 0, r.stderr
     res = json.loads(r.stdout.strip().splitlines()[-1])
     assert res["transport"] == "udp"
@@ -188,8 +207,25 @@ def test_two_processes_exchange_frames_in_a_private_namespace(tmp_path):
 def test_candump_reexecs_itself_into_a_private_namespace():
     if netns.in_private_netns():
         pytest.skip("already in a private namespace")
-    r = subprocess.run([sys.executable, "-m", "drivers.cli", "candump", "--bus", "udp", "--port", str(free_udp_port()),
-                        "--timeout", "0.3"], capture_output=True, text=True, env=ENV, timeout=30, cwd=ROOT)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "drivers.cli",
+            "candump",
+            "--bus",
+            "udp",
+            "--port",
+            str(free_udp_port()),
+            "--timeout",
+            "0.3",
+        ],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=30,
+        cwd=ROOT,
+    )
     assert r.returncode == 0, r.stderr
     assert "entering a private network namespace" in r.stderr and "listening on udp" in r.stderr
 
@@ -203,9 +239,30 @@ def test_named_namespace_shared_by_two_commands_and_deleted():
         netns.create_named_netns(name)
         netns.create_named_netns(name)  # idempotent
         assert netns.named_netns_exists(name)
-        dump = subprocess.Popen([sys.executable, "-m", "drivers.cli", "candump", "--bus", "udp", "--port", str(port),
-                                 "--netns", name, "--decode", "-n", "1", "--timeout", "10"],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT)
+        dump = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "drivers.cli",
+                "candump",
+                "--bus",
+                "udp",
+                "--port",
+                str(port),
+                "--netns",
+                name,
+                "--decode",
+                "-n",
+                "1",
+                "--timeout",
+                "10",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=ENV,
+            cwd=ROOT,
+        )
         assert "listening on udp" in dump.stderr.readline()
         code = textwrap.dedent(f"""
             from drivers.bus import BusHandle
@@ -215,8 +272,14 @@ def test_named_namespace_shared_by_two_commands_and_deleted():
                 h.send_frame(c.frame_id("GYRO_RATES"), c.encode("GYRO_RATES", dict(
                     roll_rate_rad_s=0.1, pitch_rate_rad_s=-0.2, yaw_rate_rad_s=1.234, step=9)))
         """)
-        r = subprocess.run(["ip", "netns", "exec", name, sys.executable, "-c", code], capture_output=True,
-                           text=True, env=ENV, timeout=30, cwd=ROOT)
+        r = subprocess.run(
+            ["ip", "netns", "exec", name, sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            env=ENV,
+            timeout=30,
+            cwd=ROOT,
+        )
         assert r.returncode == 0, r.stderr
         out, err = dump.communicate(timeout=15)
         assert dump.returncode == 0, err
@@ -252,6 +315,9 @@ def test_vcan_exchange_and_transport_name():
 
 
 def test_no_named_test_namespaces_left():
-    left = [n for n in subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout.split()
-            if n.startswith("snorkel-test-")]
+    left = [
+        n
+        for n in subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout.split()
+        if n.startswith("snorkel-test-")
+    ]
     assert left == []

@@ -1,4 +1,5 @@
 """The DBC and the fast codec: same bytes and values as cantools, strict decode, bus load."""
+
 from __future__ import annotations
 
 import math
@@ -20,14 +21,28 @@ MESSAGES = sorted(m.name for m in DB.messages)
 
 def test_node_ids_and_canopen_ids():
     ids = {n: CODEC.node_id(n) for n in CODEC.node_names()}
-    assert ids == {"thruster_port": 1, "thruster_stbd": 2, "thruster_vfwd": 3, "thruster_vaft": 4, "gyro": 5,
-                   "hmr3000": 6, "pressure": 7, "dvl": 8, "vehicle": 16, "world": 32}
+    assert ids == {
+        "thruster_port": 1,
+        "thruster_stbd": 2,
+        "thruster_vfwd": 3,
+        "thruster_vaft": 4,
+        "gyro": 5,
+        "hmr3000": 6,
+        "pressure": 7,
+        "dvl": 8,
+        "vehicle": 16,
+        "world": 32,
+    }
     assert CODEC.frame_id("SYNC") == 0x080
     for i, t in enumerate(("PORT", "STBD", "VFWD", "VAFT"), start=1):
         assert CODEC.frame_id(f"THR_SETPOINT_{t}") == 0x200 + i
         assert CODEC.frame_id(f"THR_STATUS_{t}") == 0x180 + i
     assert [CODEC.frame_id(m) for m in ("GYRO_RATES", "HMR3000_ATTITUDE", "PRESSURE_DEPTH", "DVL_VELOCITY")] == [
-        0x185, 0x186, 0x187, 0x188]
+        0x185,
+        0x186,
+        0x187,
+        0x188,
+    ]
     for node, nid in ids.items():
         assert CODEC.frame_id(f"HEARTBEAT_{node.upper()}") == 0x700 + nid
         assert CODEC.length(f"HEARTBEAT_{node.upper()}") == 1
@@ -49,15 +64,24 @@ def test_rates_lengths_senders_and_scales():
     assert CODEC.length("PRESSURE_DEPTH") == 6 and CODEC.length("THR_SETPOINT_STBD") == 4
     assert CODEC.messages_sent_by("world") == ["SYNC", "HEARTBEAT_WORLD"]
     assert set(CODEC.messages_sent_by("vehicle")) == {
-        "THR_SETPOINT_PORT", "THR_SETPOINT_STBD", "THR_SETPOINT_VFWD", "THR_SETPOINT_VAFT", "HEARTBEAT_VEHICLE"}
+        "THR_SETPOINT_PORT",
+        "THR_SETPOINT_STBD",
+        "THR_SETPOINT_VFWD",
+        "THR_SETPOINT_VAFT",
+        "HEARTBEAT_VEHICLE",
+    }
     assert CODEC.frame_ids_sent_by("pressure") == {0x187, 0x087, 0x707}
     assert CODEC.signal_scale("GYRO_RATES", "yaw_rate_rad_s") == pytest.approx(math.radians(0.14), rel=1e-12)
     assert CODEC.signal_scale("HMR3000_ATTITUDE", "heading_rad") == pytest.approx(math.radians(0.1), rel=1e-12)
     assert CODEC.signal_range("HMR3000_ATTITUDE", "heading_rad") == pytest.approx((0.0, 2 * math.pi))
     assert CODEC.signal_scale("PRESSURE_DEPTH", "depth_m") == 0.05
     assert CODEC.signal_scale("DVL_VELOCITY", "surge_m_s") == 0.001
-    assert CODEC.choices("HEARTBEAT_GYRO", "state") == {0: "boot_up", 4: "stopped", 5: "operational",
-                                                        127: "pre_operational"}
+    assert CODEC.choices("HEARTBEAT_GYRO", "state") == {
+        0: "boot_up",
+        4: "stopped",
+        5: "operational",
+        127: "pre_operational",
+    }
     assert CODEC.bitrate == 500_000
 
 
@@ -74,11 +98,15 @@ def message_and_values(draw, inside: bool = True):
         if inside:
             # include exact boundaries and exact half-quantum points (rounding ties)
             raw = draw(st.integers(round(lo / s.scale), round(hi / s.scale)))
-            v = draw(st.one_of(
-                st.floats(lo, hi, allow_nan=False),
-                st.just(raw * s.scale), st.just((raw + 0.5) * s.scale), st.just((raw - 0.5) * s.scale),
-                st.sampled_from([lo, hi]),
-            ))
+            v = draw(
+                st.one_of(
+                    st.floats(lo, hi, allow_nan=False),
+                    st.just(raw * s.scale),
+                    st.just((raw + 0.5) * s.scale),
+                    st.just((raw - 0.5) * s.scale),
+                    st.sampled_from([lo, hi]),
+                )
+            )
             v = min(max(v, lo), hi)
         else:
             v = draw(st.floats(allow_nan=True, allow_infinity=True))
@@ -146,14 +174,16 @@ def test_concrete_quantisation():
     b = CODEC.encode("PRESSURE_DEPTH", {"depth_m": 2.02, "heave_velocity_m_s": -0.126, "step": 65535})
     assert b == bytes([40, 0, 0xF3, 0xFF, 0xFF, 0xFF])  # 2.02/0.05 = 40.4 -> 40; -12.6 -> -13
     assert CODEC.decode(0x187, b) == ("PRESSURE_DEPTH", {"depth_m": 2.0, "heave_velocity_m_s": -0.13, "step": 65535})
-    q = CODEC.quantise("HMR3000_ATTITUDE", {"heading_rad": 2 * math.pi, "pitch_rad": 0.0, "roll_rad": -math.pi,
-                                            "step": 1})
+    q = CODEC.quantise(
+        "HMR3000_ATTITUDE", {"heading_rad": 2 * math.pi, "pitch_rad": 0.0, "roll_rad": -math.pi, "step": 1}
+    )
     assert q["heading_rad"] == pytest.approx(2 * math.pi) and q["roll_rad"] == pytest.approx(-math.pi)
     # a rounding tie goes to even, as in cantools (round()): 0.025 N is 2.5 quanta -> 2
     assert CODEC.encode("THR_SETPOINT_PORT", {"thrust_setpoint_N": 0.125, "step": 0})[:2] == (12).to_bytes(2, "little")
     assert CODEC.encode("HEARTBEAT_WORLD", {"state": "operational"}) == b"\x05"
-    assert CODEC.encode("EMCY_GYRO", {"error_code": 0x1000, "error_register": 1, "fault_bits": 2, "step": 9}) == \
-        bytes([0x00, 0x10, 1, 2, 9, 0, 0, 0])
+    assert CODEC.encode("EMCY_GYRO", {"error_code": 0x1000, "error_register": 1, "fault_bits": 2, "step": 9}) == bytes(
+        [0x00, 0x10, 1, 2, 9, 0, 0, 0]
+    )
 
 
 def test_strict_decode_rejects():

@@ -1,6 +1,7 @@
 """CAN error states (issue 14): fault confinement of each emulated node (drivers/can_errors.py), its
 EMCY reports, the vehicle's rule (hil/can_error_rule.py, configs/can_errors.toml) and what the
 station shows; each transition and its timing."""
+
 from __future__ import annotations
 
 import math
@@ -34,8 +35,8 @@ def test_tec_crosses_to_error_passive_after_16_and_bus_off_after_32_transmit_err
     for _ in range(32):
         c = c.tx_error()
         states.append(c.state)
-    assert states[14] == ERROR_ACTIVE and c.tec == 256           # 15 errors: TEC 120
-    assert states[15] == ERROR_PASSIVE                            # 16: TEC 128 > 127
+    assert states[14] == ERROR_ACTIVE and c.tec == 256  # 15 errors: TEC 120
+    assert states[15] == ERROR_PASSIVE  # 16: TEC 128 > 127
     assert states[30] == ERROR_PASSIVE and states[31] == BUS_OFF  # 31: 248; 32: 256 > 255
 
 
@@ -65,8 +66,11 @@ def test_bus_off_recovery_is_128_times_11_recessive_bits_2_816_ms_at_the_dbc_bit
 def test_dbc_names_the_emcy_codes_the_nodes_send():
     for node in ("gyro", "thruster_port", "dvl"):
         choices = CODEC.choices(f"EMCY_{node.upper()}", "error_code")
-        assert choices == {EMCY_ERROR_RESET: "error_reset", EMCY_ERROR_PASSIVE: "can_error_passive",
-                           EMCY_BUS_OFF_RECOVERED: "recovered_from_bus_off"}
+        assert choices == {
+            EMCY_ERROR_RESET: "error_reset",
+            EMCY_ERROR_PASSIVE: "can_error_passive",
+            EMCY_BUS_OFF_RECOVERED: "recovered_from_bus_off",
+        }
 
 
 # ---------------------------------------------------------------- one node's controller
@@ -152,11 +156,11 @@ def test_rule_passive_is_a_warning_one_bus_off_is_reported_two_within_the_window
     assert m.state("gyro", 1.0) == "error_passive"
     m.report("gyro", EMCY_BUS_OFF_RECOVERED, 2.0)
     assert m.state("gyro", 2.0) == "bus_off" and m.bus_offs("gyro") == 1
-    m.report("gyro", EMCY_BUS_OFF_RECOVERED, 11.9)          # 9.9 s later: within 10 s
+    m.report("gyro", EMCY_BUS_OFF_RECOVERED, 11.9)  # 9.9 s later: within 10 s
     assert m.state("gyro", 11.9) == BUS_OFF_FAULT
     assert m.state("gyro", 11.9 + 2.99) == BUS_OFF_FAULT
-    assert m.state("gyro", 11.9 + 3.0) == "error_active"     # quiet_s without a report: recovered
-    assert m.state("dvl", 20.0) == "error_active"            # other nodes untouched
+    assert m.state("gyro", 11.9 + 3.0) == "error_active"  # quiet_s without a report: recovered
+    assert m.state("dvl", 20.0) == "error_active"  # other nodes untouched
 
 
 def test_rule_two_bus_offs_further_apart_than_the_window_are_no_fault():
@@ -171,8 +175,8 @@ def test_rule_a_new_report_during_the_fault_restarts_the_quiet_time_and_error_re
     for t in (1.0, 2.0):
         m.report("gyro", EMCY_BUS_OFF_RECOVERED, t)
     m.report("gyro", EMCY_ERROR_PASSIVE, 4.0)
-    assert m.state("gyro", 6.5) == BUS_OFF_FAULT            # 2.5 s after the passive report
-    assert m.state("gyro", 7.0) == "error_passive"          # quiet: the fault ends, passive stands
+    assert m.state("gyro", 6.5) == BUS_OFF_FAULT  # 2.5 s after the passive report
+    assert m.state("gyro", 7.0) == "error_passive"  # quiet: the fault ends, passive stands
     m.report("gyro", EMCY_ERROR_RESET, 8.0)
     assert m.state("gyro", 8.0) == "error_active"
 
@@ -191,8 +195,14 @@ def _sil_nodes(scenario: str, steps: int):
     from hil.vehicle_sil import SilVehicle
 
     seen = []
-    with SilVehicle(unique_vehicle_id("canerr"), f"tcp/127.0.0.1:{free_port()}", scenario=scenario,
-                    controllers="yaw=pi", station_mode=False, telemetry_hz=10.0) as sil:
+    with SilVehicle(
+        unique_vehicle_id("canerr"),
+        f"tcp/127.0.0.1:{free_port()}",
+        scenario=scenario,
+        controllers="yaw=pi",
+        station_mode=False,
+        telemetry_hz=10.0,
+    ) as sil:
         sil.link.tap = lambda kind, msg: seen.append(msg) if kind == "nodes" else None
         outs = []
         for _ in range(steps):
@@ -231,7 +241,7 @@ def test_corrupt_gyro_cycles_passive_bus_off_then_fault_and_recovers_after_the_q
     last_report = max(t.t_s for t in node_tr if t.state in (ERROR_PASSIVE, ERROR_ACTIVE) and t.t_s < t_end)
     assert t_end - last_report == pytest.approx(RULE.quiet_s, abs=2 * period + 1e-9)
     assert [h for t, _, _, h in can if t >= t_end - 1e-9][:1] == ["control"]
-    assert all(o.node_states["gyro"] != "lost" for o in outs)   # the node never fell silent
+    assert all(o.node_states["gyro"] != "lost" for o in outs)  # the node never fell silent
 
 
 def test_the_station_shows_each_state_from_the_vehicle_s_telemetry(fault_can):
@@ -251,7 +261,7 @@ def test_the_station_shows_each_state_from_the_vehicle_s_telemetry(fault_can):
     assert states[:5] == ["error_active", "error_passive", "bus_off", "error_passive", BUS_OFF_FAULT]
     texts = {}
     for state, text in shown:
-        texts.setdefault(state, text)   # as each state first appears
+        texts.setdefault(state, text)  # as each state first appears
     assert texts["error_active"] == "ok" and texts["error_passive"] == "ok passive"
     assert texts["bus_off"] == "ok bus-off 1" and texts[BUS_OFF_FAULT] == "fault BUS-OFF 2"
     assert states[-1] == "error_active" or states[-1] == "error_passive"
@@ -279,5 +289,5 @@ def test_over_the_bus_in_lockstep_the_vehicle_sees_the_same_can_states_as_in_pro
     bus = [(round(h["t"], 6), h["can"]["gyro"], h["states"]["gyro"], h["horizontal"]) for h in r["health"]]
     _seen, outs, _ = fault_can
     sil = [(round(o.step.t_s, 6), o.can_states["gyro"], o.node_states["gyro"], o.safe.horizontal) for o in outs]
-    assert bus[:len(sil)] == sil
+    assert bus[: len(sil)] == sil
     assert BUS_OFF_FAULT in {c for _, c, _, _ in bus}

@@ -3,6 +3,7 @@
 The same VehicleSoftware runs over the bus (tests/test_bus_faults.py checks it there); here the
 in-process runs check the detection instants and that healthy runs never trip it.
 """
+
 from __future__ import annotations
 
 import pytest
@@ -17,9 +18,12 @@ EPS = 1e-6
 
 def _states(scenario: str, ctl: str = "yaw=afsm"):
     out = []
-    run_inproc(Bench.load(scenario, ctl),
-               on_output=lambda k, truth, vehicle, o: out.append((round(k * PERIOD, 6), dict(o.node_states),
-                                                                   o.safe.horizontal, o.safe.reason)))
+    run_inproc(
+        Bench.load(scenario, ctl),
+        on_output=lambda k, truth, vehicle, o: out.append(
+            (round(k * PERIOD, 6), dict(o.node_states), o.safe.horizontal, o.safe.reason)
+        ),
+    )
     return out
 
 
@@ -28,8 +32,9 @@ def test_stuck_and_delayed_gyro_are_faults_over_exactly_the_stated_steps():
     n = HealthConfig().stuck_samples
     for t_on, t_off, why in ((8.0 + (n - 2) * PERIOD, 11.0, "stuck: "), (28.5, 31.0, "delayed 0.50 s")):
         win = [x for x in h if t_on - 1.0 - EPS <= x[0] < t_off + 1.0 - EPS]
-        assert [(t, s["gyro"]) for t, s, _, _ in win] == \
-            [(t, "fault" if t_on - EPS <= t < t_off - EPS else "ok") for t, _, _, _ in win]
+        assert [(t, s["gyro"]) for t, s, _, _ in win] == [
+            (t, "fault" if t_on - EPS <= t < t_off - EPS else "ok") for t, _, _, _ in win
+        ]
         for _t, s, horiz, reason in win:
             assert horiz == ("zero" if s["gyro"] == "fault" else "control")
             assert (f"fault: gyro ({why}" in reason) == (s["gyro"] == "fault")
@@ -43,13 +48,19 @@ def test_healthy_runs_never_trip_the_data_checks(name, ctl):
 
 def test_stuck_needs_every_signal_identical_and_a_noisy_node():
     inp = VehicleInputs()
-    for k in range(20):   # yaw rate frozen, roll rate noisy: not stuck
-        inp.ingest("GYRO_RATES", {"roll_rate_rad_s": 0.001 * (k % 3), "pitch_rate_rad_s": 0.0,
-                                  "yaw_rate_rad_s": 0.1, "step": k}, k * PERIOD)
+    for k in range(20):  # yaw rate frozen, roll rate noisy: not stuck
+        inp.ingest(
+            "GYRO_RATES",
+            {"roll_rate_rad_s": 0.001 * (k % 3), "pitch_rate_rad_s": 0.0, "yaw_rate_rad_s": 0.1, "step": k},
+            k * PERIOD,
+        )
     assert inp.same_run["gyro"] == 1
     for k in range(20, 40):
-        inp.ingest("GYRO_RATES", {"roll_rate_rad_s": 0.0, "pitch_rate_rad_s": 0.0, "yaw_rate_rad_s": 0.1,
-                                  "step": k}, k * PERIOD)
+        inp.ingest(
+            "GYRO_RATES",
+            {"roll_rate_rad_s": 0.0, "pitch_rate_rad_s": 0.0, "yaw_rate_rad_s": 0.1, "step": k},
+            k * PERIOD,
+        )
         inp.ingest("PRESSURE_DEPTH", {"depth_m": 1.0, "heave_velocity_m_s": 0.0, "step": k}, k * PERIOD)
     assert inp.same_run["gyro"] == 20 and inp.same_run["pressure"] == 20
     assert "pressure" not in HealthConfig().stuck_nodes

@@ -2,6 +2,7 @@
 a World with external boards plus one NodeReplica per board, the events passed through JSON as on
 the bench channel, produce exactly the frames of the integrated World, step by step, faults included
 (fault-signals: stuck, noise, bias, delay; fault-silence: silences). Lockstep parity rests on this."""
+
 from __future__ import annotations
 
 import json
@@ -13,9 +14,6 @@ from hil.runner import Bench
 from hil.transport.external_nodes import NodeReplica
 
 SENSORS = ("gyro", "hmr3000", "pressure", "dvl")
-
-
-
 
 
 @pytest.mark.parametrize("scenario", ["fault-signals", "fault-silence"])
@@ -31,7 +29,7 @@ def test_external_boards_send_exactly_the_integrated_frames(scenario):
         return [f for f in frames if f[0] in sensor_msgs], [f for f in frames if f[0] not in sensor_msgs]
 
     def played():
-        ev = json.loads(json.dumps(ext.take_external_events()))     # as on the bench channel
+        ev = json.loads(json.dumps(ext.take_external_events()))  # as on the bench channel
         return [f for n in SENSORS for f in nodes[n].play(ev[n])]
 
     a_s, a_o = split(ref.start())

@@ -4,6 +4,7 @@
 re-execute under `unshare --net` first; what was imported before that exec is paid twice. The test
 replaces os.execvpe in a child interpreter and records which heavy modules are loaded at the exec.
 """
+
 from __future__ import annotations
 
 import json
@@ -21,8 +22,9 @@ ROOT = Path(__file__).resolve().parents[1]
 ENV = dict(os.environ, PYTHONPATH=str(ROOT))
 ENV.pop("SNORKEL_BUS", None)
 ENV.pop(netns.ENV_MARK, None)
-CAN_NS_OK = os.geteuid() == 0 and subprocess.run(netns.private_netns_command(["true"]),
-                                                 capture_output=True).returncode == 0
+CAN_NS_OK = (
+    os.geteuid() == 0 and subprocess.run(netns.private_netns_command(["true"]), capture_output=True).returncode == 0
+)
 HEAVY = ("numpy", "can", "pydantic", "cantools", "hil.runner", "hil.config", "hil.world")
 
 PROBE = """
@@ -42,7 +44,7 @@ def test_which_invocations_need_the_namespace(monkeypatch):
     monkeypatch.setattr("hil.commands.early_netns._vcan", lambda channel="vcan0": False)
     assert needs_udp_netns("run", ["paper-5.1-square", "--transport", "lockstep"])
     assert needs_udp_netns("run", ["x", "--transport=realtime", "--bus", "auto"])
-    assert not needs_udp_netns("run", ["paper-5.1-square"])                       # inproc
+    assert not needs_udp_netns("run", ["paper-5.1-square"])  # inproc
     assert not needs_udp_netns("run", ["x", "--transport", "lockstep", "--bus", "vcan"])
     assert needs_udp_netns("world", ["x", "--bus", "udp", "--port", "4000"])
     assert not needs_udp_netns("world", ["x", "--bus", "udp", "--allow-lan"])
@@ -54,17 +56,23 @@ def test_which_invocations_need_the_namespace(monkeypatch):
     assert not needs_udp_netns("perf", ["--suite", "core"])
     assert not needs_udp_netns("paper", ["--json"])
     monkeypatch.setattr("hil.commands.early_netns._vcan", lambda channel="vcan0": True)
-    assert not needs_udp_netns("run", ["x", "--transport", "lockstep"])            # auto -> vcan
+    assert not needs_udp_netns("run", ["x", "--transport", "lockstep"])  # auto -> vcan
 
 
 @pytest.mark.skipif(not CAN_NS_OK or netns.in_private_netns(), reason="needs root + unshare, outside a namespace")
-@pytest.mark.parametrize("argv", [["run", "paper-5.1-square", "--transport", "lockstep", "--bus", "udp", "--json"],
-                                  ["world", "paper-5.1-square", "--bus", "udp", "--port", "45123"],
-                                  ["vehicle", "paper-5.1-square", "--bus", "udp", "--port", "45123"]],
-                         ids=lambda a: a[0])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["run", "paper-5.1-square", "--transport", "lockstep", "--bus", "udp", "--json"],
+        ["world", "paper-5.1-square", "--bus", "udp", "--port", "45123"],
+        ["vehicle", "paper-5.1-square", "--bus", "udp", "--port", "45123"],
+    ],
+    ids=lambda a: a[0],
+)
 def test_reexec_happens_before_heavy_imports(argv):
-    p = subprocess.run([sys.executable, "-c", PROBE, *argv], capture_output=True, text=True, env=ENV, cwd=ROOT,
-                       timeout=60)
+    p = subprocess.run(
+        [sys.executable, "-c", PROBE, *argv], capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=60
+    )
     assert p.returncode == 0, p.stderr
     res = json.loads(p.stdout.strip().splitlines()[-1])
     assert res["exec"] == argv

@@ -7,6 +7,7 @@
 - a real receive error is reported by FramePort.recv_or_report (what the world loop uses) instead
   of ending the loop.
 """
+
 from __future__ import annotations
 
 import json
@@ -27,8 +28,9 @@ from hil.transport.frames import FramePort
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1")
-CAN_NS_OK = os.geteuid() == 0 and subprocess.run(netns.private_netns_command(["true"]),
-                                                 capture_output=True).returncode == 0
+CAN_NS_OK = (
+    os.geteuid() == 0 and subprocess.run(netns.private_netns_command(["true"]), capture_output=True).returncode == 0
+)
 needs_netns = pytest.mark.skipif(not CAN_NS_OK, reason="needs root, unshare and ip for a private network namespace")
 
 
@@ -96,12 +98,18 @@ SCRIPT = textwrap.dedent("""
 def test_udp_drops_own_before_unpack_and_counts_non_can(tmp_path):
     script = tmp_path / "s.py"
     script.write_text(SCRIPT)
-    r = subprocess.run(netns.private_netns_command([sys.executable, str(script), str(free_udp_port())]),
-                       capture_output=True, text=True, env=ENV, timeout=60, cwd=ROOT)
+    r = subprocess.run(
+        netns.private_netns_command([sys.executable, str(script), str(free_udp_port())]),
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=60,
+        cwd=ROOT,
+    )
     assert r.returncode == 0, r.stderr
     res = json.loads(r.stdout.strip().splitlines()[-1])
-    assert res["cls"] == "UdpMulticastBus" and res["transport"] == "udp"   # python-can's interface underneath
-    assert res["got"] == ["SYNC"], res                                      # the frame queued behind the junk
+    assert res["cls"] == "UdpMulticastBus" and res["transport"] == "udp"  # python-can's interface underneath
+    assert res["got"] == ["SYNC"], res  # the frame queued behind the junk
     assert res["bad"]["not_can"] == 6 and res["bus"]["not_can"] == 6
     assert res["bus"]["reopens"] == 0 and res["bus"]["receive_errors"] == 0
     assert res["bus_dropped_before_unpack"] == 1 and res["filter_dropped"] == 0 and res["bus"]["own_dropped"] == 1
@@ -119,7 +127,7 @@ def test_fast_send_writes_exactly_what_python_can_packs():
         def send(self, data, timeout=None):
             self.out.append(data)
 
-    bus = object.__new__(_udp_bus_class())      # no socket: only the packing is under test
+    bus = object.__new__(_udp_bus_class())  # no socket: only the packing is under test
     bus._templates, bus._multicast = {}, Sink()
     codec = CanCodec()
     ids = sorted({codec.frame_id(m) for m in codec.message_names()} | {0, 0x7F, 0x80, 0xFF, 0x100, 0x7FF})

@@ -5,6 +5,7 @@ setpoint_timeout_s = 0.3 s, every thruster's speed command is zero from the sub-
 0.31 s (the first one past the timeout), and the status frame at t = 0.4 s (the next one) reports
 the zero setpoint with the timeout bit; the one at 0.3 s still reports the setpoint.
 """
+
 from __future__ import annotations
 
 import pytest
@@ -28,7 +29,7 @@ def test_watchdog_fires_at_the_first_substep_past_the_timeout(monkeypatch):
     real = W.integrate
     t = [0.0]
 
-    def spy(p, s, om, omega_cmd, dt, n, dist):      # the kernel runs n sub-steps at one command
+    def spy(p, s, om, omega_cmd, dt, n, dist):  # the kernel runs n sub-steps at one command
         for _ in range(n):
             calls.append((round(t[0], 6), tuple(omega_cmd)))
             t[0] += dt
@@ -36,7 +37,7 @@ def test_watchdog_fires_at_the_first_substep_past_the_timeout(monkeypatch):
 
     monkeypatch.setattr(W, "integrate", spy)
     world.start()
-    world.apply_setpoints({0: 20.0, 1: -15.0, 2: 10.0, 3: 5.0}, 0.0)   # then the controller freezes
+    world.apply_setpoints({0: 20.0, 1: -15.0, 2: 10.0, 3: 5.0}, 0.0)  # then the controller freezes
     status = {}
     for k in range(1, 7):
         for name, sig in world.advance():

@@ -3,6 +3,7 @@
 In-process through drivers.cli.main (no bus: inproc runs, log files, the tether's option checks), so
 each case is cheap; the one-line message must name what was wrong.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -22,29 +23,37 @@ def test_negative_seed_is_a_usage_error_naming_the_option(capsys):
     assert "--seed" in err and "expected an integer >= 0" in err and "internal error" not in err
 
 
-@pytest.mark.parametrize("argv, named", [
-    (["run", "no-such-scenario"], "no-such-scenario"),
-    (["run", "paper-5.1-square", "--controller", "bogus"], "--controller"),
-    (["run", "paper-5.1-square", "--plant", "no-such-plant"], "no-such-plant"),
-    (["run", "paper-5.1-square", "--seed", "x"], "--seed"),
-    (["run"], "SCENARIO"),
-    (["paper", "--plant", "no-such-plant"], "no-such-plant"),
-    (["perf", "--suite", "nope"], "--suite"),
-    (["tether", "--listen", "tcp/127.0.0.1:0", "--forward", "tcp/127.0.0.1:9", "--schedule", "1:boom"], "--schedule"),
-    (["tether", "--listen", "tcp/127.0.0.1:0", "--forward", "tcp/127.0.0.1:9", "--loss", "2"], "loss"),
-    (["tether", "--listen", "nowhere", "--forward", "tcp/127.0.0.1:9"], "'nowhere'"),
-    (["log", "export-can", "a.mcap", "out.unknown"], "--format"),
-    # bench (--bus vcan: no namespace to enter; every check runs before any process starts)
-    (["bench", "--bus", "vcan", "--headless", "--seed", "-1"], "--seed"),
-    (["bench", "--bus", "vcan", "--headless", "--secrets", "s", "--insecure"], "--secrets and --insecure"),
-    (["bench", "--bus", "vcan", "--headless", "--tether-listen", "tcp/127.0.0.1:7000"], "--tether-listen"),
-    (["bench", "--bus", "vcan", "--headless", "--scenario", "no-such-scenario"], "no-such-scenario"),
-    (["bench", "--bus", "vcan", "--headless", "--telemetry-hz", "0"], "--telemetry-hz"),
-    (["record", "--vehicle", "v", "--connect", "tcp/127.0.0.1:9", "--out", "x.mcap", "--wait-vehicle-s", "-1"],
-     "--wait-vehicle-s"),
-    (["station", "--measure-s", "0"], "--measure-s"),
-    (["no-such-command"], None),
-])
+@pytest.mark.parametrize(
+    "argv, named",
+    [
+        (["run", "no-such-scenario"], "no-such-scenario"),
+        (["run", "paper-5.1-square", "--controller", "bogus"], "--controller"),
+        (["run", "paper-5.1-square", "--plant", "no-such-plant"], "no-such-plant"),
+        (["run", "paper-5.1-square", "--seed", "x"], "--seed"),
+        (["run"], "SCENARIO"),
+        (["paper", "--plant", "no-such-plant"], "no-such-plant"),
+        (["perf", "--suite", "nope"], "--suite"),
+        (
+            ["tether", "--listen", "tcp/127.0.0.1:0", "--forward", "tcp/127.0.0.1:9", "--schedule", "1:boom"],
+            "--schedule",
+        ),
+        (["tether", "--listen", "tcp/127.0.0.1:0", "--forward", "tcp/127.0.0.1:9", "--loss", "2"], "loss"),
+        (["tether", "--listen", "nowhere", "--forward", "tcp/127.0.0.1:9"], "'nowhere'"),
+        (["log", "export-can", "a.mcap", "out.unknown"], "--format"),
+        # bench (--bus vcan: no namespace to enter; every check runs before any process starts)
+        (["bench", "--bus", "vcan", "--headless", "--seed", "-1"], "--seed"),
+        (["bench", "--bus", "vcan", "--headless", "--secrets", "s", "--insecure"], "--secrets and --insecure"),
+        (["bench", "--bus", "vcan", "--headless", "--tether-listen", "tcp/127.0.0.1:7000"], "--tether-listen"),
+        (["bench", "--bus", "vcan", "--headless", "--scenario", "no-such-scenario"], "no-such-scenario"),
+        (["bench", "--bus", "vcan", "--headless", "--telemetry-hz", "0"], "--telemetry-hz"),
+        (
+            ["record", "--vehicle", "v", "--connect", "tcp/127.0.0.1:9", "--out", "x.mcap", "--wait-vehicle-s", "-1"],
+            "--wait-vehicle-s",
+        ),
+        (["station", "--measure-s", "0"], "--measure-s"),
+        (["no-such-command"], None),
+    ],
+)
 def test_wrong_command_lines_exit_2_with_a_message_naming_it(capsys, argv, named):
     assert main(argv) == EXIT_USAGE
     if named is not None:

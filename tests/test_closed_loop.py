@@ -3,6 +3,7 @@ controller stays bounded on every scenario; runs are reproducible per seed.
 
 Findings are never tuned to pass: if one fails here on a seed, that is a result to report.
 """
+
 from __future__ import annotations
 
 import math
@@ -16,7 +17,7 @@ from hil.config import scenario_names
 from hil.paper import CONTROLLERS, findings, run_all
 from hil.runner import Bench, run_inproc, run_scenario
 
-SEEDS = [None, 2, 3, 4, 5, 6]          # None: each scenario's own seed (the default run)
+SEEDS = [None, 2, 3, 4, 5, 6]  # None: each scenario's own seed (the default run)
 _cache: dict[int | None, list[dict]] = {}
 
 
@@ -52,11 +53,17 @@ def _bounded_job(job: tuple[str, str]) -> tuple[str, str, dict]:
     t, cols, sp = record.arrays()
     finite = bool(np.all(np.isfinite(sp)) and all(np.all(np.isfinite(v)) for v in cols.values()))
     metrics = record.metrics()
-    return scenario, ctl, {
-        "finite": finite and all(math.isfinite(v) for m in metrics.values() for v in m.values()),
-        "max_abs_setpoint": float(np.max(np.abs(sp))), "thrust_max": bench.thrusters.thrust_max_N,
-        "steps": int(t.size), "n_steps": bench.n_steps,
-    }
+    return (
+        scenario,
+        ctl,
+        {
+            "finite": finite and all(math.isfinite(v) for m in metrics.values() for v in m.values()),
+            "max_abs_setpoint": float(np.max(np.abs(sp))),
+            "thrust_max": bench.thrusters.thrust_max_N,
+            "steps": int(t.size),
+            "n_steps": bench.n_steps,
+        },
+    )
 
 
 @pytest.mark.slow

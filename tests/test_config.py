@@ -1,5 +1,6 @@
 """Config loading: a bad file raises ConfigError naming the file and the key (configs are typed,
 frozen objects validated once at load, so nothing downstream meets a bad value)."""
+
 from __future__ import annotations
 
 import re
@@ -33,7 +34,7 @@ def test_shipped_configs_load():
 
 
 def test_invalid_toml_names_the_file(tmp_path):
-    p = _write(tmp_path, "broken.toml", "name = \"tank\"\ndrag_scale = [1.0,\n")
+    p = _write(tmp_path, "broken.toml", 'name = "tank"\ndrag_scale = [1.0,\n')
     with pytest.raises(ConfigError, match=re.escape(str(p))) as ei:
         C.load_plant(str(p))
     assert "not valid TOML" in str(ei.value)
@@ -51,14 +52,17 @@ def test_unknown_plant_name_lists_the_known_ones():
         C.load_plant("tnak")
 
 
-@pytest.mark.parametrize("line,key,found", [
-    ("tether_drag_N_per_m_s = -1.0", "tether_drag_N_per_m_s", "-1.0"),
-    ("thrust_coefficient_scale = 3.0", "thrust_coefficient_scale", "3.0"),
-    ("advance_speed_loss = 1.5", "advance_speed_loss", "1.5"),
-    ("net_buoyancy_N = 90.0", "net_buoyancy_N", "90.0"),
-    ("drag_scale = { surge = 0.0 }", "drag_scale.surge", "0.0"),
-    ("added_mass_scale = 11", "added_mass_scale.surge", "11"),
-])
+@pytest.mark.parametrize(
+    "line,key,found",
+    [
+        ("tether_drag_N_per_m_s = -1.0", "tether_drag_N_per_m_s", "-1.0"),
+        ("thrust_coefficient_scale = 3.0", "thrust_coefficient_scale", "3.0"),
+        ("advance_speed_loss = 1.5", "advance_speed_loss", "1.5"),
+        ("net_buoyancy_N = 90.0", "net_buoyancy_N", "90.0"),
+        ("drag_scale = { surge = 0.0 }", "drag_scale.surge", "0.0"),
+        ("added_mass_scale = 11", "added_mass_scale.surge", "11"),
+    ],
+)
 def test_out_of_range_truth_values_name_file_key_and_value(tmp_path, line, key, found):
     p = _write(tmp_path, "bad-plant.toml", f'name = "bad"\n{line}\n')
     with pytest.raises(ConfigError) as ei:
@@ -105,8 +109,11 @@ def test_thrusters_in_the_wrong_order_are_refused(tmp_path):
 
 
 def test_a_depth_reference_band_beyond_the_tank_floor_is_refused(tmp_path):
-    text = (C.CONFIG_DIR / "vehicle.toml").read_text().replace("reference_depth_max_m = 1.75",
-                                                              "reference_depth_max_m = 2.5")
+    text = (
+        (C.CONFIG_DIR / "vehicle.toml")
+        .read_text()
+        .replace("reference_depth_max_m = 1.75", "reference_depth_max_m = 2.5")
+    )
     p = _write(tmp_path, "vehicle.toml", text)
     with pytest.raises(ConfigError, match=re.escape(str(p)) + r".*tank.*reference_depth_max_m <= depth_m"):
         C.load_vehicle(p)
@@ -126,8 +133,9 @@ def test_the_plant_walls_and_the_operator_depth_band_come_from_the_tank_config()
 
 
 def _scenario(tmp_path, ref: str, extra: str = "") -> Path:
-    return _write(tmp_path, "sc.toml", f'name = "sc"\nduration_s = 10.0\ntest_dof = "yaw"\n{extra}\n'
-                                       f"[reference.yaw]\n{ref}\n")
+    return _write(
+        tmp_path, "sc.toml", f'name = "sc"\nduration_s = 10.0\ntest_dof = "yaw"\n{extra}\n[reference.yaw]\n{ref}\n'
+    )
 
 
 def test_scenario_reference_with_a_wrong_unit_names_key_and_units(tmp_path):
@@ -139,8 +147,9 @@ def test_scenario_reference_with_a_wrong_unit_names_key_and_units(tmp_path):
 
 
 def test_scenario_window_not_shorter_than_duration(tmp_path):
-    p = _scenario(tmp_path, 'shape = "square"\namplitude_deg_s = 10.0\nfrequency_hz = 0.1',
-                  extra="adaptation_window_s = 10.0")
+    p = _scenario(
+        tmp_path, 'shape = "square"\namplitude_deg_s = 10.0\nfrequency_hz = 0.1', extra="adaptation_window_s = 10.0"
+    )
     with pytest.raises(ConfigError, match=re.escape(str(p)) + r".*adaptation_window_s"):
         C.load_scenario(str(p))
 

@@ -1,4 +1,5 @@
 """Controllers: eq. 16 reproduces Table 6; a switch between laws is bumpless."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -72,16 +73,16 @@ def _run_with_switches(switches: dict[int, str], scenario="paper-5.1-square", fi
 
 @pytest.mark.slow
 def test_switch_pi_afsm_sm_mid_run_shows_no_bump_in_the_yaw_demand():
-    switches = {500: "afsm", 1100: "sm"}          # 50 s and 110 s: mid half-period of the square
+    switches = {500: "afsm", 1100: "sm"}  # 50 s and 110 s: mid half-period of the square
     taus, offsets, active = _run_with_switches(switches)
     assert active[499] == "pi" and active[500] == "afsm" and active[1099] == "afsm" and active[1100] == "sm"
-    d = np.abs(np.diff(taus))                       # d[k-1] = |tau_k - tau_{k-1}|
+    d = np.abs(np.diff(taus))  # d[k-1] = |tau_k - tau_{k-1}|
     near = {k - 1 + j for k in switches for j in (0, 1)}
     normal = d[[i for i in range(400, d.size) if i not in near]]
     p50, p99 = np.percentile(normal, [50, 99])
     for k in switches:
-        assert d[k - 1] <= p50, (k, d[k - 1], p50)          # the switch instant itself
-        assert d[k] <= p99, (k, d[k], p99)                  # and the first step of the decay
+        assert d[k - 1] <= p50, (k, d[k - 1], p50)  # the switch instant itself
+        assert d[k] <= p99, (k, d[k], p99)  # and the first step of the decay
         # not vacuous: without the carried offset the demand would have jumped by |offset|
         assert abs(offsets[k]) > p50, (k, offsets[k], p50)
     assert np.all(np.isfinite(taus))
@@ -101,7 +102,7 @@ def test_switch_back_keeps_the_afsm_estimator():
     pilot.select("yaw", "pi")
     pilot.step(3.0, s)
     assert ch.active == "pi"
-    np.testing.assert_array_equal(ch.controllers["afsm"].theta_f, theta)   # untouched while away
+    np.testing.assert_array_equal(ch.controllers["afsm"].theta_f, theta)  # untouched while away
     pilot.select("yaw", "afsm")
     pilot.step(3.1, s)
     assert ch.active == "afsm" and ch.controllers["afsm"] is not None
@@ -140,7 +141,7 @@ def test_afsm_compiled_step_agrees_with_eq_7_then_the_plain_adaptation_steps_wit
         assert _close([out.tau, out.s, out.f_hat, out.g_hat], [tau, s, f_hat, g_hat]), k
         assert _close([out.theta_f_norm, out.theta_g_norm], [np.sqrt(float(tf @ tf)), np.sqrt(float(tg @ tg))]), k
         assert _close(c.theta_f, tf) and _close(c.theta_g, tg), k
-        tf, tg = c.theta_f.copy(), c.theta_g.copy()     # one step's agreement at a time, not drift
+        tf, tg = c.theta_f.copy(), c.theta_g.copy()  # one step's agreement at a time, not drift
     assert np.sqrt(float(tf @ tf)) >= ad.M_f * (1 - 1e-9) and float(tg.min()) <= ad.eps * (1 + 1e-9)
 
 
@@ -150,7 +151,6 @@ def test_reference_shape_functions_equal_shape_value_for_every_shape():
 
     ts = [-1.0, 0.0, 1e-9] + list(np.random.default_rng(3).uniform(-5.0, 200.0, 3000))
     for shape in ("square", "triangle", "sine", "step", "ramp", "constant"):
-        spec = ReferenceSpec(shape=shape, kind="position", amplitude=0.7, offset=-0.2, frequency_hz=0.013,
-                             start_s=2.5)
+        spec = ReferenceSpec(shape=shape, kind="position", amplitude=0.7, offset=-0.2, frequency_hz=0.013, start_s=2.5)
         fn = shape_function(spec)
         assert [fn(float(t)) for t in ts] == [shape_value(spec, float(t)) for t in ts], shape

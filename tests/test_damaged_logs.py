@@ -3,6 +3,7 @@ docs/reliability.md): a real log from a lockstep bench run, truncated at record 
 random offsets and with bytes flipped inside its chunk, through every log reader: each ends with
 a correct partial result (exit 0; a recovered file passes `log check`) or a clear error (exit 1),
 never a traceback, an internal error or a hang."""
+
 from __future__ import annotations
 
 import subprocess
@@ -20,9 +21,26 @@ pytestmark = pytest.mark.timeout(240)
 @pytest.fixture(scope="module")
 def real_log(tmp_path_factory) -> Path:
     log = tmp_path_factory.mktemp("damaged") / "fault-can.mcap"
-    p = subprocess.run([sys.executable, "-m", "drivers.cli", "bench", "--headless", "--transport", "lockstep",
-                        "--scenario", "fault-can", "--insecure", "--log", str(log)],
-                       capture_output=True, text=True, cwd=ROOT, timeout=180)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "drivers.cli",
+            "bench",
+            "--headless",
+            "--transport",
+            "lockstep",
+            "--scenario",
+            "fault-can",
+            "--insecure",
+            "--log",
+            str(log),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=180,
+    )
     assert p.returncode == 0, p.stderr[-3000:]
     return log
 
@@ -38,4 +56,4 @@ def test_every_reader_survives_cuts_and_flips_of_a_real_log(real_log, monkeypatc
     assert rep.runs == sum(rep.variants.values()) * len(READERS)
     # something was readable and something was refused: the campaign is not vacuous
     assert rep.per_reader["recover"].get("ok", 0) > 0
-    assert rep.per_reader["check"].get("error", 0) == sum(rep.variants.values())   # all damaged
+    assert rep.per_reader["check"].get("error", 0) == sum(rep.variants.values())  # all damaged

@@ -1,4 +1,5 @@
 """Fuzzy basis of eq. 10-11 with Table 7-8's rule bases."""
+
 from __future__ import annotations
 
 import math
@@ -15,7 +16,8 @@ CFG = load_controllers()
 BASES = {(d, e): basis_for(CFG, d, e) for d in DOFS for e in ("f", "g")}
 
 big = st.floats(allow_nan=False, allow_infinity=True) | st.sampled_from(
-    [1e300, -1e300, math.inf, -math.inf, 0.0, -0.0, 5e-324])
+    [1e300, -1e300, math.inf, -math.inf, 0.0, -0.0, 5e-324]
+)
 xis = st.tuples(big, big, big, big)
 
 
@@ -54,7 +56,7 @@ def test_fast_zeta_is_bit_identical_to_the_straightforward_numpy_version(xi):
 
 
 def test_inputs_beyond_the_outermost_centres_fire_like_the_outermost_centre():
-    b = BASES[("yaw", "g")]            # yaw3: centres -0.7, 0, 0.7
+    b = BASES[("yaw", "g")]  # yaw3: centres -0.7, 0, 0.7
     np.testing.assert_array_equal(b.zeta((0, 0, 0, 1e300)), b.zeta((0, 0, 0, 0.7)))
     np.testing.assert_array_equal(b.zeta((0, 0, 0, -math.inf)), b.zeta((0, 0, 0, -0.7)))
     z = b.zeta((0, 0, 0, 0.7))
@@ -62,7 +64,7 @@ def test_inputs_beyond_the_outermost_centres_fire_like_the_outermost_centre():
 
 
 def test_estimate_at_a_centre_is_dominated_by_that_rule():
-    b = BASES[("heave", "f")]          # heave5: centres -0.3 .. 0.3, sigma 0.075
+    b = BASES[("heave", "f")]  # heave5: centres -0.3 .. 0.3, sigma 0.075
     z = b.zeta((0.0, 0.0, 0.15, 0.0))
     assert int(np.argmax(z)) == 3
     # neighbours at 2 sigma: exp(-2) relative firing

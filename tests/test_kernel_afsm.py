@@ -1,6 +1,7 @@
 """The compiled AFSM call (hil/kernel/afsm_law.py): its fuzzy basis is bit-identical to
 FuzzyBasis.zeta, and it never modifies theta in place. The whole call against eq. 7 and the plain
 adaptation steps on random inputs: tests/test_controllers.py (within 1e-12)."""
+
 from __future__ import annotations
 
 import numpy as np

@@ -2,6 +2,7 @@
 as plain Python (NUMBA_DISABLE_JIT=1, in a child process) give every metric within 1e-12 relative
 (absolute floor 1e-15), AFSM on each experiment's test DOF (it runs both kernels: plant and AFSM).
 All 20 runs of `paper`: `python -m hil.kernel.oracle --all` (docs/performance.md)."""
+
 from __future__ import annotations
 
 from hil.kernel import JIT_DISABLED
@@ -10,7 +11,7 @@ from hil.paper import EXPERIMENTS
 
 
 def test_this_process_runs_the_compiled_kernels():
-    assert not JIT_DISABLED      # else the comparison below would be plain against plain
+    assert not JIT_DISABLED  # else the comparison below would be plain against plain
 
 
 def test_compiled_and_plain_python_kernels_agree_on_every_paper_experiment():

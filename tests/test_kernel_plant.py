@@ -4,6 +4,7 @@ On random states, propeller speeds and commands, for both Coriolis forms and wit
 surface, floor and wall in reach, n kernel sub-steps agree with n calls of plant.step within
 1e-12 relative (absolute floor 1e-15): state, propeller speeds, contact flags, surge distance.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -44,8 +45,8 @@ def test_kernel_substeps_agree_with_plant_step_on_random_states(profile, skew):
     contacts = 0
     for _ in range(300):
         u, v, w, r = rng.uniform(-1.5, 1.5, 4)
-        x, y = rng.uniform(-0.9, 0.9, 2)              # some start beyond the wall radius
-        depth = rng.uniform(0.0, 2.1)                 # some above the surface / below the floor
+        x, y = rng.uniform(-0.9, 0.9, 2)  # some start beyond the wall radius
+        depth = rng.uniform(0.0, 2.1)  # some above the surface / below the floor
         psi = rng.uniform(-10.0, 10.0)
         om = tuple(float(o) for o in rng.uniform(-300.0, 300.0, 4))
         cmd = tuple(float(o) for o in rng.uniform(-300.0, 300.0, 4))
@@ -57,13 +58,19 @@ def test_kernel_substeps_agree_with_plant_step_on_random_states(profile, skew):
             st, c = P.step(p, st, cmd, dt)
             dist += dt * st.u
             flags = [a or b for a, b in zip(flags, c)]
-        s, om_k, c_s, c_f, c_w, dist_k = integrate(packed, tuple(st0 := (float(u), float(v), float(w), float(r),
-                                                                           float(x), float(y), float(depth),
-                                                                           float(psi))), om, cmd, dt, n, 0.25)
+        s, om_k, c_s, c_f, c_w, dist_k = integrate(
+            packed,
+            tuple(st0 := (float(u), float(v), float(w), float(r), float(x), float(y), float(depth), float(psi))),
+            om,
+            cmd,
+            dt,
+            n,
+            0.25,
+        )
         assert _close(s, st[:8]), (s, st)
         assert _close(om_k, st.omega)
         assert [c_s, c_f, c_w] == flags
         assert _close([dist_k], [dist])
         contacts += any(flags)
-        assert st0[0] == float(u)                     # inputs untouched
-    assert contacts > 30                              # the contact branches were exercised
+        assert st0[0] == float(u)  # inputs untouched
+    assert contacts > 30  # the contact branches were exercised

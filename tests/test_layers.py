@@ -9,6 +9,7 @@ and counts as a reference:
 
 Docstrings are prose and are not scanned.
 """
+
 from __future__ import annotations
 
 import ast
@@ -26,8 +27,11 @@ def _docstring_nodes(tree: ast.AST) -> set[int]:
     for node in ast.walk(tree):
         if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
             first = node.body[0]
-            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) \
-                    and isinstance(first.value.value, str):
+            if (
+                isinstance(first, ast.Expr)
+                and isinstance(first.value, ast.Constant)
+                and isinstance(first.value.value, str)
+            ):
                 ids.add(id(first.value))
     return ids
 
@@ -48,8 +52,12 @@ def references(source: str, importer: str) -> list[tuple[int, str]]:
         elif isinstance(node, ast.ImportFrom):
             mod = _resolve_relative(node.module, node.level, importer) if node.level else (node.module or "")
             out.append((node.lineno, mod))
-        elif isinstance(node, ast.Call) and node.args and isinstance(node.args[0], ast.Constant) \
-                and isinstance(node.args[0].value, str):
+        elif (
+            isinstance(node, ast.Call)
+            and node.args
+            and isinstance(node.args[0], ast.Constant)
+            and isinstance(node.args[0].value, str)
+        ):
             f = node.func
             name = f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else ""
             if name in ("import_module", "__import__"):
@@ -57,8 +65,12 @@ def references(source: str, importer: str) -> list[tuple[int, str]]:
         elif isinstance(node, (ast.List, ast.Tuple)):
             elts = node.elts
             for a, b in zip(elts, elts[1:]):
-                if isinstance(a, ast.Constant) and a.value == "-m" and isinstance(b, ast.Constant) \
-                        and isinstance(b.value, str):
+                if (
+                    isinstance(a, ast.Constant)
+                    and a.value == "-m"
+                    and isinstance(b, ast.Constant)
+                    and isinstance(b.value, str)
+                ):
                     out.append((b.lineno, b.value))
         if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docs:
             m = _MODULE_STRING.match(node.value.strip())
@@ -96,10 +108,24 @@ def f():
     not_a_module = "hil and station"
 '''
     mods = sorted(m for _, m in references(src, "drivers.x"))
-    assert mods == sorted(["hil.plant", "station", "hil.faults", "importlib", "station.perf_tui", "hil.cli",
-                           "hil.cli", "station.fake_vehicle", "station.perf_tui", "hil"])
+    assert mods == sorted(
+        [
+            "hil.plant",
+            "station",
+            "hil.faults",
+            "importlib",
+            "station.perf_tui",
+            "hil.cli",
+            "hil.cli",
+            "station.fake_vehicle",
+            "station.perf_tui",
+            "hil",
+        ]
+    )
     assert [m for _, m in references("from ..link import keys\nfrom . import bus\n", "drivers.link.x")] == [
-        "drivers.link", "drivers.link"]
+        "drivers.link",
+        "drivers.link",
+    ]
     assert [m for _, m in references("from .. import station\n", "hil.commands.x")] == ["hil"]
 
 
@@ -112,5 +138,6 @@ def test_hil_imports_no_station_code():
 
 
 def test_station_imports_no_hil_code():
-    assert violations("station") == [], ("station must not import hil (errors: drivers.errors; what it shows "
-                                         "about the vehicle: its snapshot or the log)")
+    assert violations("station") == [], (
+        "station must not import hil (errors: drivers.errors; what it shows about the vehicle: its snapshot or the log)"
+    )

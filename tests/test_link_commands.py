@@ -1,4 +1,5 @@
 """Command / reply over the tether: applied, rejected, idempotent, garbage dropped and counted."""
+
 import pytest
 from link_rig import LinkRig
 
@@ -72,7 +73,7 @@ def test_retried_id_returns_first_reply_without_reapplying(link):
     "payload, reason",
     [
         (b"\xff\xff\xff\xff", "malformed"),
-        (b"\x0a\x02id", "unknown command kind"),      # id set, no kind
+        (b"\x0a\x02id", "unknown command kind"),  # id set, no kind
         (proto.Command(arm=proto.Arm()).SerializeToString(), "without id"),
         (b"\x0a" + b"\x7f" + b"x" * 127 + b"\x00" * 2000, "exceeds"),
     ],

@@ -1,5 +1,6 @@
 """Nothing leaves the machine unless --allow-lan: listen addresses of the link and the tether, and
 LinkConfig.extra cannot turn scouting, gossip or a LAN listen back on (drivers/link/addresses.py)."""
+
 from __future__ import annotations
 
 import json
@@ -34,15 +35,18 @@ def test_allow_lan_lets_the_link_listen_on_an_interface_or_wildcard():
         assert json.loads(conf.get_json("listen/endpoints")) == [f"tcp/{host}:7447"]
 
 
-@pytest.mark.parametrize("extra", [
-    {"scouting.multicast.enabled": True},
-    {"scouting/multicast/enabled": True},
-    {"scouting": {"multicast": {"enabled": True}, "gossip": {"enabled": False}}},
-    {"scouting.gossip.enabled": True},
-    {"listen.endpoints": ["tcp/0.0.0.0:7447"]},
-    {"listen": {"endpoints": ["tcp/10.0.0.3:7447"]}},
-    {"listen.endpoints": {"peer": ["tcp/0.0.0.0:7447"]}},
-])
+@pytest.mark.parametrize(
+    "extra",
+    [
+        {"scouting.multicast.enabled": True},
+        {"scouting/multicast/enabled": True},
+        {"scouting": {"multicast": {"enabled": True}, "gossip": {"enabled": False}}},
+        {"scouting.gossip.enabled": True},
+        {"listen.endpoints": ["tcp/0.0.0.0:7447"]},
+        {"listen": {"endpoints": ["tcp/10.0.0.3:7447"]}},
+        {"listen.endpoints": {"peer": ["tcp/0.0.0.0:7447"]}},
+    ],
+)
 def test_extra_cannot_turn_scouting_gossip_or_a_lan_listen_back_on(extra):
     lc = LinkConfig("vehicle", "v1", listen=("tcp/127.0.0.1:7447",), extra=extra)
     with pytest.raises(ConfigError, match=r"allow-lan"):
@@ -50,11 +54,15 @@ def test_extra_cannot_turn_scouting_gossip_or_a_lan_listen_back_on(extra):
 
 
 def test_extra_with_allow_lan_may_turn_gossip_on_and_harmless_extra_is_kept():
-    conf = build_config(LinkConfig("vehicle", "v1", listen=("tcp/127.0.0.1:7447",), allow_lan=True,
-                                   extra={"scouting.gossip.enabled": True}))
+    conf = build_config(
+        LinkConfig(
+            "vehicle", "v1", listen=("tcp/127.0.0.1:7447",), allow_lan=True, extra={"scouting.gossip.enabled": True}
+        )
+    )
     assert json.loads(conf.get_json("scouting/gossip/enabled")) is True
-    conf = build_config(LinkConfig("vehicle", "v1", listen=("tcp/127.0.0.1:7447",),
-                                   extra={"transport.link.tx.lease": 900}))
+    conf = build_config(
+        LinkConfig("vehicle", "v1", listen=("tcp/127.0.0.1:7447",), extra={"transport.link.tx.lease": 900})
+    )
     assert json.loads(conf.get_json("transport/link/tx/lease")) == 900
     assert json.loads(conf.get_json("scouting/multicast/enabled")) is False
 

@@ -1,4 +1,5 @@
 """The tether's pure impairment model (drivers/link/impairment.py): no sockets, no loop."""
+
 from __future__ import annotations
 
 import pytest

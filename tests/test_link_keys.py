@@ -1,4 +1,5 @@
 """The key table, the protobuf messages and the config builder."""
+
 import json
 from pathlib import Path
 

@@ -1,4 +1,5 @@
 """Presence through liveliness: a cut tether is noticed within 1 s on both sides."""
+
 import time
 
 import pytest

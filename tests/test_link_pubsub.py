@@ -1,4 +1,5 @@
 """Telemetry through the tether: no loss when clean, latency as configured, UDP loss."""
+
 import time
 
 import pytest
@@ -20,8 +21,10 @@ def _publish(rig, n, rate_hz, got):
     got.clear()
     t0 = time.monotonic()
     for i in range(1, n + 1):
-        pub.put("control", proto.Control(step=i, stamp_ns=time.monotonic_ns(),
-                                         dofs=[proto.DofControl(dof="surge", controller="pi")]))
+        pub.put(
+            "control",
+            proto.Control(step=i, stamp_ns=time.monotonic_ns(), dofs=[proto.DofControl(dof="surge", controller="pi")]),
+        )
         time.sleep(max(0.0, t0 + i / rate_hz - time.monotonic()))
     return sub, pub
 
@@ -37,11 +40,16 @@ def test_control_at_50_hz_arrives_complete_and_in_order():
 def test_added_latency_is_within_tolerance():
     lat = []
     with LinkRig(impairment=Impairment(latency_ms=100.0)) as rig:
-        sub = TelemetrySubscriber(rig.open("station"), rig.vehicle_id, "control",
-                                  lambda m: lat.append((time.monotonic_ns() - m.stamp_ns) / 1e6))
+        sub = TelemetrySubscriber(
+            rig.open("station"),
+            rig.vehicle_id,
+            "control",
+            lambda m: lat.append((time.monotonic_ns() - m.stamp_ns) / 1e6),
+        )
         pub = TelemetryPublisher(rig.vehicle, rig.vehicle_id)
-        assert wait_for(lambda: (pub.put("control", proto.Control(stamp_ns=time.monotonic_ns())), bool(lat))[1],
-                        5.0, 0.05)
+        assert wait_for(
+            lambda: (pub.put("control", proto.Control(stamp_ns=time.monotonic_ns())), bool(lat))[1], 5.0, 0.05
+        )
         time.sleep(0.3)
         lat.clear()
         for _ in range(50):

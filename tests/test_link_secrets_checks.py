@@ -1,5 +1,6 @@
 """An existing secrets folder is checked before use: loose permissions, an expired certificate or
 one from another CA are refused with a message that names the file and the fix."""
+
 from __future__ import annotations
 
 import datetime as dt
@@ -57,9 +58,16 @@ def _issue(folder, not_before, not_after):
     ca_key = serialization.load_pem_private_key((folder / "ca.key").read_bytes(), password=None)
     ca = x509.load_pem_x509_certificate((folder / "ca.pem").read_bytes())
     key = ec.generate_private_key(ec.SECP256R1())
-    cert = (x509.CertificateBuilder().subject_name(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "vehicle")]))
-            .issuer_name(ca.subject).public_key(key.public_key()).serial_number(x509.random_serial_number())
-            .not_valid_before(not_before).not_valid_after(not_after).sign(ca_key, hashes.SHA256()))
+    cert = (
+        x509.CertificateBuilder()
+        .subject_name(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "vehicle")]))
+        .issuer_name(ca.subject)
+        .public_key(key.public_key())
+        .serial_number(x509.random_serial_number())
+        .not_valid_before(not_before)
+        .not_valid_after(not_after)
+        .sign(ca_key, hashes.SHA256())
+    )
     (folder / "vehicle.pem").write_bytes(cert.public_bytes(serialization.Encoding.PEM))
 
 

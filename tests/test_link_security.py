@@ -1,4 +1,5 @@
 """TLS + usrpwd + ACL: refused without the right identity; a viewer can read but not command."""
+
 import dataclasses
 import stat
 
@@ -52,11 +53,13 @@ def test_station_commands_over_tls(secure, secrets):
 
 
 def test_tls_through_tether_with_latency_and_cut(secrets):
-    with LinkRig(proto="tls", vehicle_security=secrets.for_role("vehicle"),
-                 impairment=Impairment(latency_ms=50.0)) as rig:
+    with LinkRig(
+        proto="tls", vehicle_security=secrets.for_role("vehicle"), impairment=Impairment(latency_ms=50.0)
+    ) as rig:
         token = declare_presence(rig.vehicle, rig.vehicle_id, "vehicle")
-        watcher = PresenceWatcher(rig.open("station", security=_client_sec(secrets, "station")),
-                                  rig.vehicle_id, "vehicle")
+        watcher = PresenceWatcher(
+            rig.open("station", security=_client_sec(secrets, "station")), rig.vehicle_id, "vehicle"
+        )
         assert watcher.wait(True, 5.0)
         rig.tether.cut()
         assert watcher.wait(False, 1.0)

@@ -2,6 +2,7 @@
 station in another, joined only by a veth pair through the tether: the station cannot reach the
 vehicle's endpoint directly, telemetry and commands pass through the tether, a cut -> failsafe kept
 after the restore until `rearm` (tests/scripts/link_session_veth.py)."""
+
 import json
 import os
 import shutil
@@ -14,20 +15,36 @@ import pytest
 HERE = Path(__file__).resolve().parent
 
 
-@pytest.mark.skipif(shutil.which("unshare") is None or shutil.which("nsenter") is None or os.geteuid() != 0,
-                    reason="needs root, unshare and nsenter for network namespaces and a veth pair")
+@pytest.mark.skipif(
+    shutil.which("unshare") is None or shutil.which("nsenter") is None or os.geteuid() != 0,
+    reason="needs root, unshare and nsenter for network namespaces and a veth pair",
+)
 def test_station_in_its_own_namespace_through_veth_and_tether():
-    setup = "ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec env SNORKEL_NETNS=1 \"$@\""
-    r = subprocess.run(["unshare", "--net", "--", "sh", "-c", setup, "x", sys.executable,
-                        str(HERE / "scripts" / "link_session_veth.py")], capture_output=True, text=True, timeout=180)
+    setup = 'ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec env SNORKEL_NETNS=1 "$@"'
+    r = subprocess.run(
+        [
+            "unshare",
+            "--net",
+            "--",
+            "sh",
+            "-c",
+            setup,
+            "x",
+            sys.executable,
+            str(HERE / "scripts" / "link_session_veth.py"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     line = [ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")]
     assert line, r.stdout[-2000:] + r.stderr[-3000:]
     out = json.loads(line[0][7:])
     assert out["error"] is None and out["transport"] == "realtime-udp", out
     st = out["station"]
-    assert st["direct_reaches_vehicle"] is False          # only the tether leads to the vehicle
+    assert st["direct_reaches_vehicle"] is False  # only the tether leads to the vehicle
     assert st["vehicle_seen"] and st["arm"][0]
     first, last, n = st["steps"]
-    assert n == last - first + 1 and n >= 25               # 10 Hz, nothing lost through veth + tether
+    assert n == last - first + 1 and n >= 25  # 10 Hz, nothing lost through veth + tether
     assert st["rejoined"] and st["mode_after_restore"] == "failsafe"
     assert st["rearm"][0] and st["mode_after_rearm"] == "armed"

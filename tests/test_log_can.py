@@ -1,4 +1,5 @@
 """export-can: CanFrame channel -> ASC / BLF / canutils .log with python-can's writers, read back equal."""
+
 from __future__ import annotations
 
 import subprocess
@@ -29,12 +30,23 @@ def _can_frame_class() -> type:
     entry.field.add(name="key", number=1, type=F.TYPE_STRING, label=F.LABEL_OPTIONAL)
     entry.field.add(name="value", number=2, type=F.TYPE_DOUBLE, label=F.LABEL_OPTIONAL)
     for i, (n, t) in enumerate(
-        [("stamp_ns", F.TYPE_INT64), ("arbitration_id", F.TYPE_UINT32), ("data", F.TYPE_BYTES),
-         ("direction", F.TYPE_STRING), ("bus", F.TYPE_STRING)], start=1
+        [
+            ("stamp_ns", F.TYPE_INT64),
+            ("arbitration_id", F.TYPE_UINT32),
+            ("data", F.TYPE_BYTES),
+            ("direction", F.TYPE_STRING),
+            ("bus", F.TYPE_STRING),
+        ],
+        start=1,
     ):
         m.field.add(name=n, number=i, type=t, label=F.LABEL_OPTIONAL)
-    m.field.add(name="decoded", number=6, type=F.TYPE_MESSAGE, label=F.LABEL_REPEATED,
-                type_name=".snorkeltest.CanFrame.DecodedEntry")
+    m.field.add(
+        name="decoded",
+        number=6,
+        type=F.TYPE_MESSAGE,
+        label=F.LABEL_REPEATED,
+        type_name=".snorkeltest.CanFrame.DecodedEntry",
+    )
     m.field.add(name="message_name", number=7, type=F.TYPE_STRING, label=F.LABEL_OPTIONAL)
     m.field.add(name="is_extended_id", number=8, type=F.TYPE_BOOL, label=F.LABEL_OPTIONAL)
     pool = descriptor_pool.DescriptorPool()
@@ -50,9 +62,15 @@ def _frames() -> list:
     for i in range(200):
         ext = i % 10 == 9
         arb = (0x18FF0000 + i) if ext else (0x180 + i % 0x40)
-        f = CanFrame(stamp_ns=T0 + i * 2_000_000 + 123_000, arbitration_id=arb,
-                     data=bytes((i + k) % 256 for k in range(i % 9)),
-                     direction="tx" if i % 4 == 0 else "rx", bus="vcan0", message_name="DEPTH", is_extended_id=ext)
+        f = CanFrame(
+            stamp_ns=T0 + i * 2_000_000 + 123_000,
+            arbitration_id=arb,
+            data=bytes((i + k) % 256 for k in range(i % 9)),
+            direction="tx" if i % 4 == 0 else "rx",
+            bus="vcan0",
+            message_name="DEPTH",
+            is_extended_id=ext,
+        )
         f.decoded["depth_m"] = i * 0.01
         out.append(f)
     return out
@@ -93,7 +111,9 @@ def test_exported_log_replays_with_can_player(log: Path, tmp_path: Path) -> None
     logread.export_can(log, "log", out)
     r = subprocess.run(
         [sys.executable, "-m", "can.player", "-i", "virtual", "-c", "replay", "--ignore-timestamps", str(out)],
-        capture_output=True, text=True, timeout=60,
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert r.returncode == 0, r.stderr
 

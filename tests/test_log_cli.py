@@ -1,4 +1,5 @@
 """`snorkel-hil log ...` and merge."""
+
 from __future__ import annotations
 
 import json
@@ -24,10 +25,18 @@ def _log(path: Path, topic: str, times: list[int], meta: dict | None = None) -> 
 
 
 def test_merge_two_sides_by_log_time(tmp_path: Path) -> None:
-    a = _log(tmp_path / "station.mcap", "snorkel/v1/telemetry", [T0 + i * 10_000_000 for i in range(100)],
-             {"run": {"seed": "3"}})
-    b = _log(tmp_path / "can.mcap", "snorkel/v1/can", [T0 + i * 1_000_000 + 500 for i in range(1000)],
-             {"run": {"seed": "3"}, "bus": {"interface": "vcan0"}})
+    a = _log(
+        tmp_path / "station.mcap",
+        "snorkel/v1/telemetry",
+        [T0 + i * 10_000_000 for i in range(100)],
+        {"run": {"seed": "3"}},
+    )
+    b = _log(
+        tmp_path / "can.mcap",
+        "snorkel/v1/can",
+        [T0 + i * 1_000_000 + 500 for i in range(1000)],
+        {"run": {"seed": "3"}, "bus": {"interface": "vcan0"}},
+    )
     inf = logread.merge(a, b, tmp_path / "run.mcap")
     assert inf.complete and inf.message_count == 1100
     assert {c.topic: c.message_count for c in inf.channels} == {"snorkel/v1/telemetry": 100, "snorkel/v1/can": 1000}
@@ -84,8 +93,9 @@ def test_cli_info_check_recover_merge(tmp_path: Path, capsys) -> None:
     assert json.loads(capsys.readouterr().out)["message_count"] == 3000  # fixed is a prefix of a: duplicates once
 
 
-@pytest.mark.parametrize("content, problem",
-                         [(None, "no such file"), (b"", "empty file"), (b"PK\x03\x04zip", "bad magic")])
+@pytest.mark.parametrize(
+    "content, problem", [(None, "no such file"), (b"", "empty file"), (b"PK\x03\x04zip", "bad magic")]
+)
 def test_cli_bad_input_one_line_error(tmp_path: Path, capsys, content, problem) -> None:
     p = tmp_path / "bad.mcap"
     if content is not None:

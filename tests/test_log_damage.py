@@ -1,4 +1,5 @@
 """Damaged logs: truncation at many offsets, a corrupt chunk, a real kill -9; check and recover."""
+
 from __future__ import annotations
 
 import io

@@ -1,4 +1,5 @@
 """`log metrics`: the run's metrics recomputed from its MCAP equal dof_metrics on the arrays written."""
+
 from __future__ import annotations
 
 import json
@@ -19,9 +20,19 @@ def _expected(run) -> dict:
     out = {}
     for d in DOFS:
         x = run.true_pos[d] if run.position_kind[d] == "position" else run.true_pos[d] - run.true_pos[d][0]
-        out[d] = dof_metrics(run.t, run.x_d[d], run.v_d[d], x, run.true_vel[d], run.setpoints, run.thrust_max_N, d,
-                             run.window_s, angular_position=(d == "yaw" and run.position_kind[d] == "position"),
-                             x_meas=run.measured_pos[d])
+        out[d] = dof_metrics(
+            run.t,
+            run.x_d[d],
+            run.v_d[d],
+            x,
+            run.true_vel[d],
+            run.setpoints,
+            run.thrust_max_N,
+            d,
+            run.window_s,
+            angular_position=(d == "yaw" and run.position_kind[d] == "position"),
+            x_meas=run.measured_pos[d],
+        )
     return out
 
 

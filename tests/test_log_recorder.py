@@ -1,4 +1,5 @@
 """Recorder: round trips, metadata/attachments, time-bounded chunks, failures, queue, throughput."""
+
 from __future__ import annotations
 
 import errno

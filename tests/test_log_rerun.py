@@ -1,4 +1,5 @@
 """Rerun's own MCAP loader (`rerun mcap convert`) decodes our protobuf channels into field columns."""
+
 from __future__ import annotations
 
 import os
@@ -27,8 +28,9 @@ def test_rerun_mcap_convert_yields_decoded_fields(tmp_path: Path) -> None:
             rec.write("/snorkel/v1/nav", Sample(seq=i, yaw=i * 0.01, name="ekf"), T0 + i * 10_000_000)
     rrd = tmp_path / "run.rrd"
     env = dict(os.environ, RERUN_ANALYTICS="0")  # no first-run banner / telemetry in CI
-    r = subprocess.run([RERUN, "mcap", "convert", str(log), "-o", str(rrd)], capture_output=True, text=True,
-                       timeout=120, env=env)
+    r = subprocess.run(
+        [RERUN, "mcap", "convert", str(log), "-o", str(rrd)], capture_output=True, text=True, timeout=120, env=env
+    )
     assert r.returncode == 0, r.stderr
     column = "/snorkel/v1/nav:snorkel.bench.Sample:message"
     with rr.server.Server(datasets={"d": [str(rrd)]}) as srv:

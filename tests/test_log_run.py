@@ -3,6 +3,7 @@ with the mcap library (not our reader): every channel, counts, decoded values, t
 recomputed from the log equal `run --json`, the live telemetry equals the logged one, the
 vehicle never subscribes to the truth, failures of the log do not stop the run, kill -9.
 """
+
 from __future__ import annotations
 
 import json
@@ -20,7 +21,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_bus_rig import ENV, ROOT, TRANSPORT, needs_bus, rig, rig_main, snorkel  # noqa: E402
 
-SCEN = "paper-5.1-square"      # 160 s at a 0.1 s control period: 1600 control instants
+SCEN = "paper-5.1-square"  # 160 s at a 0.1 s control period: 1600 control instants
 N = 1600
 EVERY_STEP = ("control", "state", "thrusters", "nodes", "mode", "truth")
 RERUN = shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.which("rerun")
@@ -46,8 +47,12 @@ def read_mcap(path: Path) -> dict:
         reader = make_reader(f)
         metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
         attachments = {a.name: a.media_type for a in reader.iter_attachments()}
-    return {"by_kind": by_kind, "metadata": metadata, "attachments": attachments,
-            "topics": {c.topic for c in summary.channels.values()}}
+    return {
+        "by_kind": by_kind,
+        "metadata": metadata,
+        "attachments": attachments,
+        "topics": {c.topic for c in summary.channels.values()},
+    }
 
 
 def assert_same(a, b, path="") -> None:
@@ -72,18 +77,21 @@ def check_run_log(log: Path, result: dict, transport: str) -> dict:
         assert len(kinds[k]) == N, (k, len(kinds[k]))
     assert {s for s, *_ in kinds["truth"]} == {"snorkel.TruthState"}
     truth = [m for *_, m in kinds["truth"]]
-    assert [round(m.sim_time_s * 10) for m in truth] == list(range(N))        # every control instant
-    assert all(m.sim_time_s == k * 0.1 for k, m in enumerate(truth))          # float64 simulated time, exact
+    assert [round(m.sim_time_s * 10) for m in truth] == list(range(N))  # every control instant
+    assert all(m.sim_time_s == k * 0.1 for k, m in enumerate(truth))  # float64 simulated time, exact
     assert truth[-1].surge_distance_m != 0.0 and len(truth[-1].prop_speed_rad_s) == 4
     assert list(truth[0].thruster_names) == ["port", "stbd", "vfwd", "vaft"] and set(truth[0].contact) == {
-        "surface", "floor", "wall"}
+        "surface",
+        "floor",
+        "wall",
+    }
     control = [m for *_, m in kinds["control"]]
     assert [m.step for m in control] == list(range(N))
     assert {x.dof for x in control[0].dofs} == {"surge", "heave", "yaw"}
     frames = [m for *_, m in kinds["can"]]
     assert {f.direction for f in frames} == {"rx", "tx"}
     tx = [f for f in frames if f.direction == "tx" and f.message_name.startswith("THR_SETPOINT")]
-    assert len(tx) == 4 * N, len(tx)                                          # every setpoint the vehicle sent
+    assert len(tx) == 4 * N, len(tx)  # every setpoint the vehicle sent
     assert all(f.data and f.decoded for f in tx)
     md = d["metadata"]
     assert {"run", "run_end", "truth_profile", "versions", "git", "configs", "scenario"} <= set(md)
@@ -93,8 +101,14 @@ def check_run_log(log: Path, result: dict, transport: str) -> dict:
     assert float(md["run_end"]["wall_s"]) == result["wall_s"]
     assert md["versions"]["python"] == sys.version.split()[0] and md["git"]["revision"]
     assert md["truth_profile"]["name"] == result["plant"]
-    assert {"configs/vehicle.toml", "configs/thrusters.toml", "configs/controllers.toml", "configs/sensors.toml",
-            f"configs/scenarios/{SCEN}.toml", "configs/plants/tank.toml"} <= set(d["attachments"])
+    assert {
+        "configs/vehicle.toml",
+        "configs/thrusters.toml",
+        "configs/controllers.toml",
+        "configs/sensors.toml",
+        f"configs/scenarios/{SCEN}.toml",
+        "configs/plants/tank.toml",
+    } <= set(d["attachments"])
     assert d["attachments"]["configs/vehicle.toml"] == "application/toml"
     return d
 
@@ -102,7 +116,7 @@ def check_run_log(log: Path, result: dict, transport: str) -> dict:
 def metrics_equal_run_json(log: Path, result: dict) -> None:
     p = cli("log", "metrics", str(log), "--json")
     assert p.returncode == 0, p.stderr
-    assert "warning" not in p.stderr, p.stderr                                # nothing approximated or assumed
+    assert "warning" not in p.stderr, p.stderr  # nothing approximated or assumed
     recomputed = json.loads(p.stdout)
     # phases: wall clock
     extra = {k: v for k, v in result.items() if k in ("processes", "log", "recorded", "phases_s")}
@@ -110,6 +124,7 @@ def metrics_equal_run_json(log: Path, result: dict) -> None:
 
 
 # ---------------------------------------------------------------------------------- inproc
+
 
 @pytest.fixture(scope="module")
 def inproc_log(tmp_path_factory) -> tuple[Path, dict]:
@@ -145,13 +160,20 @@ def test_rerun_mcap_convert_decodes_the_run_log(inproc_log, tmp_path: Path) -> N
     log, _ = inproc_log
     vid = read_mcap(log)["metadata"]["run"]["vehicle_id"]
     rrd = tmp_path / "run.rrd"
-    p = subprocess.run([RERUN, "mcap", "convert", str(log), "-o", str(rrd)], capture_output=True, text=True,
-                       timeout=180, env=dict(os.environ, RERUN_ANALYTICS="0"))
+    p = subprocess.run(
+        [RERUN, "mcap", "convert", str(log), "-o", str(rrd)],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        env=dict(os.environ, RERUN_ANALYTICS="0"),
+    )
     assert p.returncode == 0, p.stderr
-    want = {"control": ("snorkel.Control", {"sim_time_s", "step", "dofs"}),
-            "thrusters": ("snorkel.Thrusters", {"sim_time_s", "thrusters"}),
-            "state": ("snorkel.VehicleState", {"depth_m", "heading_rad", "u_m_s"}),
-            "truth": ("snorkel.TruthState", {"sim_time_s", "surge_distance_m", "yaw_unwrapped_rad"})}
+    want = {
+        "control": ("snorkel.Control", {"sim_time_s", "step", "dofs"}),
+        "thrusters": ("snorkel.Thrusters", {"sim_time_s", "thrusters"}),
+        "state": ("snorkel.VehicleState", {"depth_m", "heading_rad", "u_m_s"}),
+        "truth": ("snorkel.TruthState", {"sim_time_s", "surge_distance_m", "yaw_unwrapped_rad"}),
+    }
     with rr.server.Server(datasets={"d": [str(rrd)]}) as srv:
         client = srv.client()
         df = client.get_dataset("d").reader(index="message_log_time")
@@ -173,14 +195,20 @@ def test_an_unwritable_log_is_reported_and_the_run_completes(tmp_path: Path, whe
     (tmp_path / "file").write_text("x")
     path = str(tmp_path / "file" / "run.mcap") if where == "not-a-folder" else "/dev/full"
     p = cli("run", SCEN, "--log", path, "--json")
-    assert p.returncode == 1, p.stderr                      # the log failed ...
-    assert json.loads(p.stdout)["sim_s"] == 160.0          # ... the run did not
+    assert p.returncode == 1, p.stderr  # the log failed ...
+    assert json.loads(p.stdout)["sim_s"] == 160.0  # ... the run did not
     lines = [x for x in p.stderr.splitlines() if x.startswith("error:")]
     assert len(lines) == 1 and path in lines[0] and "goes on" in lines[0], p.stderr
 
 
-SMALL_FS_OK = os.geteuid() == 0 and shutil.which("unshare") is not None and subprocess.run(
-    ["unshare", "-m", "sh", "-c", "mount -t tmpfs -o size=64k tmpfs /mnt"], capture_output=True).returncode == 0
+SMALL_FS_OK = (
+    os.geteuid() == 0
+    and shutil.which("unshare") is not None
+    and subprocess.run(
+        ["unshare", "-m", "sh", "-c", "mount -t tmpfs -o size=64k tmpfs /mnt"], capture_output=True
+    ).returncode
+    == 0
+)
 
 
 @pytest.mark.skipif(not SMALL_FS_OK, reason="needs root and unshare -m to mount a small tmpfs")
@@ -191,10 +219,18 @@ def test_a_full_disk_mid_run_is_reported_and_the_run_completes(tmp_path: Path, t
         pytest.skip("needs vcan0, or root + unshare + ip for a private namespace")
     mnt = tmp_path / "small"
     mnt.mkdir()
-    run = " ".join(snorkel() + ["run", SCEN, "--transport", transport, "--bus", TRANSPORT, "--log",
-                                str(mnt / "run.mcap"), "--json"])
-    p = subprocess.run(["unshare", "-m", "sh", "-c", f"mount -t tmpfs -o size=300k tmpfs {mnt} && {run}"],
-                       capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=180)
+    run = " ".join(
+        snorkel()
+        + ["run", SCEN, "--transport", transport, "--bus", TRANSPORT, "--log", str(mnt / "run.mcap"), "--json"]
+    )
+    p = subprocess.run(
+        ["unshare", "-m", "sh", "-c", f"mount -t tmpfs -o size=300k tmpfs {mnt} && {run}"],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        cwd=ROOT,
+        timeout=180,
+    )
     assert p.returncode == 1, p.stderr
     assert json.loads(p.stdout)["sim_s"] == 160.0
     errors = [x for x in p.stderr.splitlines() if x.startswith("error:")]
@@ -222,7 +258,7 @@ def test_the_vehicle_never_subscribes_to_the_truth() -> None:
         assert PresenceWatcher(world, vid, "vehicle").wait(True, 10.0), "world never joined the vehicle"
         truth = world.declare_publisher(keys.key(vid, "truth"))
         control_probe = world.declare_subscriber(keys.key(vid, "control"), lambda s: None)
-        time.sleep(1.0)                      # declarations have long crossed the direct connection
+        time.sleep(1.0)  # declarations have long crossed the direct connection
         assert not truth.matching_status.matching, "a vehicle-side session subscribes to the truth"
         bench = open_session(LinkConfig("station", vid, connect=(world_ep,)))
         try:
@@ -237,8 +273,13 @@ def test_the_vehicle_never_subscribes_to_the_truth() -> None:
     finally:
         world.close()
         link.close()
-    vehicle_side = ["hil/vehicle_link.py", "hil/vehicle.py", "hil/vehicle_inputs.py", "hil/autopilot.py",
-                    "hil/transport/vehicle_loop.py"]
+    vehicle_side = [
+        "hil/vehicle_link.py",
+        "hil/vehicle.py",
+        "hil/vehicle_inputs.py",
+        "hil/autopilot.py",
+        "hil/transport/vehicle_loop.py",
+    ]
     for f in vehicle_side:
         text = (ROOT / f).read_text()
         for word in ("truth", "TruthState", "world.py", "hil.world"):
@@ -253,11 +294,12 @@ def test_perf_suite_log_keys(tmp_path: Path) -> None:
     assert time.monotonic() - t < 60
     for k in ("recorder_msgs_per_s", "mcap_raw_msgs_per_s", "review_s_per_10min", "review_process_wall_s_per_10min"):
         assert out[k] > 0, k
-    assert out["review_process_wall_s_per_10min"] > out["review_s_per_10min"]   # the process includes the review
+    assert out["review_process_wall_s_per_10min"] > out["review_s_per_10min"]  # the process includes the review
     assert out["recorder_msgs_per_s"] >= 20_000
 
 
 # ---------------------------------------------------------------------------------- over the bus
+
 
 @pytest.fixture(scope="module")
 def lockstep_log(tmp_path_factory) -> tuple[Path, dict]:
@@ -281,7 +323,7 @@ def test_lockstep_log_holds_every_channel_and_its_metrics(lockstep_log) -> None:
     log, result = lockstep_log
     check_run_log(log, result, f"lockstep-{TRANSPORT}")
     metrics_equal_run_json(log, result)
-    assert not log.with_name("run.can.mcap").exists()          # joined into the run's log
+    assert not log.with_name("run.can.mcap").exists()  # joined into the run's log
 
 
 @pytest.mark.hil
@@ -289,7 +331,8 @@ def test_lockstep_log_holds_every_channel_and_its_metrics(lockstep_log) -> None:
 def test_inproc_and_bus_logs_carry_the_same_messages(inproc_log, lockstep_log) -> None:
     """One reader serves all transports: same channels, same fields set, same values."""
     a, b = read_mcap(inproc_log[0])["by_kind"], read_mcap(lockstep_log[0])["by_kind"]
-    def fields(rows) -> set[str]:   # every field set in any message (proto3 leaves zeros unset)
+
+    def fields(rows) -> set[str]:  # every field set in any message (proto3 leaves zeros unset)
         out: set[str] = set()
         for *_, m in rows:
             out |= {f.name for f, _ in m.ListFields()}
@@ -310,7 +353,9 @@ def test_inproc_and_bus_logs_carry_the_same_messages(inproc_log, lockstep_log) -
             assert dx.tau_demand == pytest.approx(dy.tau_demand, abs=1e-6)
     # inproc has no bus protocol: no SYNC and no vehicle heartbeat; every other frame is there
     assert {f.message_name for *_, f in b["can"]} - {f.message_name for *_, f in a["can"]} == {
-        "SYNC", "HEARTBEAT_VEHICLE"}
+        "SYNC",
+        "HEARTBEAT_VEHICLE",
+    }
     assert {f.message_name for *_, f in a["can"]} <= {f.message_name for *_, f in b["can"]}
 
 
@@ -338,13 +383,37 @@ def rig_bench_live(params: dict, tmp: Path) -> dict:
     live: dict[str, list[str]] = {}
     subs = []
     for kind in ("control", "thrusters", "state", "mode", "truth"):
+
         def cb(sample, kind=kind) -> None:
             live.setdefault(kind, []).append(sample.payload.to_bytes().hex())
+
         subs.append(session.declare_subscriber(keys.key(vid, kind), cb))
-    p = subprocess.run(snorkel() + ["bench", "--headless", "--transport", "lockstep", "--bus", TRANSPORT,
-                                    "--scenario", SCEN, "--vehicle-id", vid, "--tether-listen", tether,
-                                    "--log", str(out / "bench.mcap"), "--json", "--insecure"],
-                       capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=120)
+    p = subprocess.run(
+        snorkel()
+        + [
+            "bench",
+            "--headless",
+            "--transport",
+            "lockstep",
+            "--bus",
+            TRANSPORT,
+            "--scenario",
+            SCEN,
+            "--vehicle-id",
+            vid,
+            "--tether-listen",
+            tether,
+            "--log",
+            str(out / "bench.mcap"),
+            "--json",
+            "--insecure",
+        ],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        cwd=ROOT,
+        timeout=120,
+    )
     time.sleep(0.3)
     for s in subs:
         s.undeclare()
@@ -367,7 +436,7 @@ def test_bench_headless_log_equals_the_live_telemetry(tmp_path: Path) -> None:
     for kind in ("control", "thrusters", "state", "mode"):
         logged = {data.hex() for _, _, data, _ in d["by_kind"][kind]}
         seen = live.get(kind, [])
-        assert len(seen) >= N // 2, (kind, len(seen))             # the viewer joined early in the run
+        assert len(seen) >= N // 2, (kind, len(seen))  # the viewer joined early in the run
         missing = [x for x in seen if x not in logged]
         assert not missing, f"{kind}: {len(missing)} of {len(seen)} live samples are not in the log"
     assert "truth" not in live, "the truth reached a session connected through the vehicle's tether"
@@ -378,9 +447,15 @@ def test_bench_headless_log_equals_the_live_telemetry(tmp_path: Path) -> None:
 def test_kill_9_of_a_real_run_keeps_all_but_the_last_second(tmp_path: Path) -> None:
     """A realtime run (its recorder a process in the run's process group), killed with SIGKILL mid-run."""
     log = tmp_path / "run.mcap"
-    p = subprocess.Popen(snorkel() + ["run", SCEN, "--transport", "realtime", "--bus", TRANSPORT, "--log", str(log)],
-                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT,
-                         start_new_session=True)
+    p = subprocess.Popen(
+        snorkel() + ["run", SCEN, "--transport", "realtime", "--bus", TRANSPORT, "--log", str(log)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+        cwd=ROOT,
+        start_new_session=True,
+    )
     from drivers import logread
 
     def recorded_control() -> int:
@@ -393,13 +468,13 @@ def test_kill_9_of_a_real_run_keeps_all_but_the_last_second(tmp_path: Path) -> N
     deadline = time.monotonic() + 40
     while recorded_control() < 30 and time.monotonic() < deadline and p.poll() is None:
         time.sleep(0.25)
-    time.sleep(1.5)                  # the run is well under way (>= 4.5 s of control recorded)
+    time.sleep(1.5)  # the run is well under way (>= 4.5 s of control recorded)
     assert p.poll() is None, p.stderr.read() if p.stderr else ""
     t_kill = time.time_ns()
     os.killpg(p.pid, signal.SIGKILL)
     p.wait(10)
     chk = cli("log", "check", str(log), "--json")
-    assert chk.returncode == 1, chk.stdout                      # damaged: no footer
+    assert chk.returncode == 1, chk.stdout  # damaged: no footer
     rep = json.loads(chk.stdout)
     assert not rep["complete"]
     counts = {c["topic"].rsplit("/", 1)[-1]: c["message_count"] for c in rep["channels"]}
@@ -411,7 +486,7 @@ def test_kill_9_of_a_real_run_keeps_all_but_the_last_second(tmp_path: Path) -> N
     assert {k: len(v) for k, v in fixed["by_kind"].items()} == {k: n for k, n in counts.items() if n}
     assert "run" in fixed["metadata"]
     ctl = [m.step for *_, m in fixed["by_kind"]["control"]]
-    assert ctl == list(range(ctl[0], ctl[0] + len(ctl)))         # a gapless prefix of the run
+    assert ctl == list(range(ctl[0], ctl[0] + len(ctl)))  # a gapless prefix of the run
 
 
 RIGS = {"bench_live": rig_bench_live}

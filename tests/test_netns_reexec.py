@@ -1,4 +1,5 @@
 """drivers/netns.py re-executes the program that called it (sys.orig_argv), never a module it names."""
+
 from __future__ import annotations
 
 import json
@@ -31,8 +32,10 @@ def test_reexec_of_a_script_runs_that_script(tmp_path):
 
 
 def test_a_rewritten_sys_argv_is_a_clear_error_not_a_wrong_command():
-    code = ("import sys; from drivers.errors import NetnsError; from drivers.netns import reexec_command\n"
-            "sys.argv = ['other', 'thing']\n"
-            "try:\n    reexec_command([])\nexcept NetnsError as e:\n    print(e)\n")
+    code = (
+        "import sys; from drivers.errors import NetnsError; from drivers.netns import reexec_command\n"
+        "sys.argv = ['other', 'thing']\n"
+        "try:\n    reexec_command([])\nexcept NetnsError as e:\n    print(e)\n"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert "cannot re-execute this program" in r.stdout, r.stdout + r.stderr

@@ -4,6 +4,7 @@ Fake suites (tests/perf_fake_suites.py) stand in for the benchmarks: a suite tha
 or overruns its budget makes perf exit 1 and says so, with or without --suite; an overrunning
 suite is stopped with every process it started and none of its figures is kept.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -22,9 +23,13 @@ HERE = Path(__file__).resolve().parent
 @pytest.fixture
 def fake_suites(monkeypatch):
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")]))
-    suites = {"good": ("perf_fake_suites:ok", 30.0), "broken": ("perf_fake_suites:fails", 30.0),
-              "absent": ("perf_fake_suites_not_there:run", 30.0), "slow": ("perf_fake_suites:slow", 3.0),
-              "orphan": ("perf_fake_suites:leaves_a_child", 3.0)}
+    suites = {
+        "good": ("perf_fake_suites:ok", 30.0),
+        "broken": ("perf_fake_suites:fails", 30.0),
+        "absent": ("perf_fake_suites_not_there:run", 30.0),
+        "slow": ("perf_fake_suites:slow", 3.0),
+        "orphan": ("perf_fake_suites:leaves_a_child", 3.0),
+    }
     monkeypatch.setattr(perf, "SUITES", suites)
     return suites
 
@@ -48,7 +53,7 @@ def test_a_failing_or_missing_suite_makes_plain_perf_exit_1_and_says_which(fake_
     out = json.loads(cap.out)
     assert out["suites"]["broken"]["status"] == "failed" and "the fake bench broke" in out["suites"]["broken"]["error"]
     assert out["suites"]["absent"]["status"] == "missing"
-    assert out["fake_rate_per_s"] == 200.0                       # the good suite's figures still there
+    assert out["fake_rate_per_s"] == 200.0  # the good suite's figures still there
     assert "suite 'broken' failed" in cap.err and "suite 'absent' missing" in cap.err
 
 
@@ -74,7 +79,7 @@ def test_an_over_budget_suite_is_stopped_with_the_processes_it_started(fake_suit
     monkeypatch.setenv("PERF_FAKE_PID_FILE", str(pid_file))
     figures, outcome = perf.run_suite("orphan")
     assert outcome["status"] == "over_budget" and figures == {}
-    pid = int(pid_file.read_text())             # the suite's own child, started before the budget ran out
+    pid = int(pid_file.read_text())  # the suite's own child, started before the budget ran out
     assert not _alive(pid)
 
 

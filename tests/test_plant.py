@@ -1,4 +1,5 @@
 """Plant (eq. 2, Fossen's skew-symmetric Coriolis), tank bounds and heading wrap."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -64,7 +65,7 @@ def test_coast_down_kinetic_energy_never_increases_in_open_water(u, v, w, r, pro
     assert worst <= 1e-12
     e0 = P.kinetic_energy_J(p, P.PlantState(u=u, v=v, w=w, r=r))
     assert e_end <= e0
-    if max(abs(u), abs(v), abs(w), abs(r)) > 1e-3:     # drag measurably dissipates in 3 s
+    if max(abs(u), abs(v), abs(w), abs(r)) > 1e-3:  # drag measurably dissipates in 3 s
         assert e_end < e0 * (1 - 1e-6)
 
 
@@ -83,8 +84,9 @@ def test_steady_surge_speed_is_sqrt_tau_over_x(tau_N):
 
 
 def test_steady_surge_speed_with_tether_solves_x_u2_plus_k_u_equals_tau():
-    p = dataclasses.replace(P.PlantParams.build(VEH, TruthProfile(tether_drag_N_per_m_s=2.0), THR),
-                            centre_radius_max_m=1e9)
+    p = dataclasses.replace(
+        P.PlantParams.build(VEH, TruthProfile(tether_drag_N_per_m_s=2.0), THR), centre_radius_max_m=1e9
+    )
     tau = 10.0
     om = _omega_for(tau / 2, p)
     s, _ = _run(p, P.PlantState(omega=(om, om, 0.0, 0.0)), (om, om, 0.0, 0.0), 60.0)
@@ -96,7 +98,7 @@ def test_steady_surge_speed_with_tether_solves_x_u2_plus_k_u_equals_tau():
 
 def test_steady_yaw_rate_is_sqrt_moment_over_x_r():
     p = CLEAN
-    n_moment = 0.5                                   # N m from differential thrust
+    n_moment = 0.5  # N m from differential thrust
     t = n_moment / (2 * p.lever_arm_m)
     om_p, om_s = _omega_for(t, p), _omega_for(-t, p)
     s, contacts = _run(p, P.PlantState(depth=1.0, omega=(om_p, om_s, 0.0, 0.0)), (om_p, om_s, 0.0, 0.0), 60.0)
@@ -121,7 +123,7 @@ def test_floor_and_surface_bound_the_depth_and_contact_is_reported(direction, at
     assert any(getattr(c, attr) for c in contacts)
     assert TANK.depth_min_m <= s.depth <= TANK.depth_max_m
     assert s.depth == getattr(TANK, bound)
-    assert direction * s.w <= 0.0                      # no velocity into the bound
+    assert direction * s.w <= 0.0  # no velocity into the bound
 
 
 def test_no_contact_reported_when_holding_still_mid_tank():
@@ -137,8 +139,17 @@ def test_heading_wraps_to_minus_pi_exclusive_pi_inclusive(a):
     assert abs(math.remainder(a - w, 2 * math.pi)) <= 1e-9 * max(1.0, abs(a))
 
 
-@pytest.mark.parametrize("a,expected", [(math.pi, math.pi), (-math.pi, math.pi), (3 * math.pi, math.pi),
-                                        (0.0, 0.0), (2 * math.pi + 0.1, 0.1), (-0.1, -0.1)])
+@pytest.mark.parametrize(
+    "a,expected",
+    [
+        (math.pi, math.pi),
+        (-math.pi, math.pi),
+        (3 * math.pi, math.pi),
+        (0.0, 0.0),
+        (2 * math.pi + 0.1, 0.1),
+        (-0.1, -0.1),
+    ],
+)
 def test_heading_wrap_values(a, expected):
     np.testing.assert_allclose(P.wrap_angle(a), expected, atol=1e-12)
     np.testing.assert_allclose(P.PlantState(psi=a).heading_rad, expected, atol=1e-12)

@@ -1,4 +1,5 @@
 """`paper --plots DIR`: one PNG per experiment (Figs. 6-16 style)."""
+
 from __future__ import annotations
 
 import pytest
@@ -16,4 +17,4 @@ def test_write_paper_plots_writes_one_png_per_experiment(tmp_path):
     assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == sorted(f"{e}.png" for e in EXPERIMENTS)
     for p in paths:
         data = p.read_bytes()
-        assert data[:8] == PNG and len(data) > 20_000     # a real figure, not an empty canvas
+        assert data[:8] == PNG and len(data) > 20_000  # a real figure, not an empty canvas

@@ -1,4 +1,5 @@
 """Section 5.3's remedy as a reference option, the 5.1 measure and the findings' spread (issue 15)."""
+
 from __future__ import annotations
 
 import math
@@ -12,12 +13,20 @@ from hil.metrics import dof_metrics
 from hil.nominal import nominal_dof
 from hil.reference import ReferenceGenerator
 
-HEAVE_CAPACITY_N = 2 * 17.55          # two vertical thrusters at the configs' limit
+HEAVE_CAPACITY_N = 2 * 17.55  # two vertical thrusters at the configs' limit
 
 
 def _gen(limit: str, amplitude_m: float = 0.3):
-    spec = parse_reference("heave", {"shape": "square", "amplitude_m": amplitude_m, "offset_m": 0.7,
-                                     "frequency_hz": 0.025, "velocity_limit": limit})
+    spec = parse_reference(
+        "heave",
+        {
+            "shape": "square",
+            "amplitude_m": amplitude_m,
+            "offset_m": 0.7,
+            "frequency_hz": 0.025,
+            "velocity_limit": limit,
+        },
+    )
     nominal = nominal_dof(load_vehicle().nominal, "heave")
     T = load_controllers().reference_model["heave_time_constant_s"]
     return ReferenceGenerator(spec, T, 0.1, 1.0, nominal), nominal
@@ -26,23 +35,23 @@ def _gen(limit: str, amplitude_m: float = 0.3):
 def test_saturated_reference_limits_derive_from_thrust_mass_and_drag_only():
     gen, n = _gen("propulsion")
     v_max, a_max = gen.saturation_limits(HEAVE_CAPACITY_N)
-    assert v_max == pytest.approx(math.sqrt(HEAVE_CAPACITY_N / 215.25), rel=1e-12)     # Table 3 heave drag
-    assert a_max == pytest.approx(HEAVE_CAPACITY_N / 226.0, rel=1e-12)                 # Table 3 heave mass
+    assert v_max == pytest.approx(math.sqrt(HEAVE_CAPACITY_N / 215.25), rel=1e-12)  # Table 3 heave drag
+    assert a_max == pytest.approx(HEAVE_CAPACITY_N / 226.0, rel=1e-12)  # Table 3 heave mass
     assert n.drag == 215.25 and n.mass == 226.0
 
 
 def test_saturated_reference_never_exceeds_its_speed_and_acceleration_and_reaches_the_step():
-    gen, _ = _gen("propulsion", amplitude_m=2.0)       # a 4 m square: the speed limit binds
+    gen, _ = _gen("propulsion", amplitude_m=2.0)  # a 4 m square: the speed limit binds
     v_max, a_max = gen.saturation_limits(HEAVE_CAPACITY_N)
-    pts = [gen.step(0.1 * k, HEAVE_CAPACITY_N) for k in range(400)]   # the first 40 s: 2.7 -> -1.3 m at 20 s
+    pts = [gen.step(0.1 * k, HEAVE_CAPACITY_N) for k in range(400)]  # the first 40 s: 2.7 -> -1.3 m at 20 s
     v = np.array([p.v_d for p in pts])
     a = np.array([p.a_d for p in pts])
     x = np.array([p.x_d for p in pts])
     assert np.max(np.abs(v)) <= v_max * (1 + 1e-12)
-    assert np.max(np.abs(v)) >= 0.99 * v_max          # and it does use it
+    assert np.max(np.abs(v)) >= 0.99 * v_max  # and it does use it
     assert np.max(np.abs(a)) <= a_max * (1 + 1e-9)
-    assert x[199] == pytest.approx(2.7, abs=0.01)      # reached the first level before the edge at 20 s
-    assert np.all(np.diff(x[:200]) >= -1e-12)          # no overshoot-and-return on the way up
+    assert x[199] == pytest.approx(2.7, abs=0.01)  # reached the first level before the edge at 20 s
+    assert np.all(np.diff(x[:200]) >= -1e-12)  # no overshoot-and-return on the way up
     # Euler integral of v_d
     np.testing.assert_allclose(np.diff(x), 0.1 * v[1:], rtol=0, atol=1e-12)
 
@@ -76,15 +85,15 @@ def test_saturated_scenarios_load_with_the_option_and_nothing_else_changed():
 def test_position_error_measured_is_the_error_against_the_vehicles_own_position():
     t = np.arange(0, 10, 0.1)
     x_d = np.sin(t)
-    x_true = x_d + 0.3                       # a drift only the truth has
+    x_true = x_d + 0.3  # a drift only the truth has
     x_meas = x_d + 0.01 * np.cos(t)
-    m = dof_metrics(t, x_d, np.cos(t), x_true, np.cos(t), np.zeros((t.size, 4)), 17.55, "yaw", 2.0,
-                    x_meas=x_meas)
+    m = dof_metrics(t, x_d, np.cos(t), x_true, np.cos(t), np.zeros((t.size, 4)), 17.55, "yaw", 2.0, x_meas=x_meas)
     assert m["position_error"] == pytest.approx(0.3, abs=1e-12)
     sel = t >= 2.0 - 1e-9
     assert m["position_error_measured"] == pytest.approx(np.mean(np.abs(0.01 * np.cos(t[sel]))), rel=1e-12)
-    assert "position_error_measured" not in dof_metrics(t, x_d, x_d, x_true, x_d, np.zeros((t.size, 4)), 17.55,
-                                                        "yaw", 2.0)
+    assert "position_error_measured" not in dof_metrics(
+        t, x_d, x_d, x_true, x_d, np.zeros((t.size, 4)), 17.55, "yaw", 2.0
+    )
 
 
 def _exps(measured: dict, truth: dict) -> list[dict]:
@@ -102,20 +111,29 @@ def _exps(measured: dict, truth: dict) -> list[dict]:
 
 
 def test_5_1_position_finding_is_decided_on_the_measured_error_with_the_truth_ratio_beside_it():
-    exps = _exps({"pi": 0.07, "sm": 0.03, "afsm": 0.006, "afsm-aw": 0.006},
-                 {"pi": 0.10, "sm": 0.06, "afsm": 0.062, "afsm-aw": 0.062})
+    exps = _exps(
+        {"pi": 0.07, "sm": 0.03, "afsm": 0.006, "afsm-aw": 0.006},
+        {"pi": 0.10, "sm": 0.06, "afsm": 0.062, "afsm-aw": 0.062},
+    )
     f = [x for x in paper.findings(exps) if x["experiment"] == "paper-5.1-triangle" and "position" in x["claim"]][0]
     assert f["measure"] == "yaw.position_error_measured"
     assert f["holds"] and f["ratio"] == pytest.approx(0.2)
-    assert f["truth_ratio"] == pytest.approx(0.062 / 0.06)       # the truth would have failed it
+    assert f["truth_ratio"] == pytest.approx(0.062 / 0.06)  # the truth would have failed it
 
 
 def _rows(seed: int, afsm_measured: float) -> list[dict]:
     rows = []
     for e in paper.EXPERIMENTS:
         for c in paper.CONTROLLERS:
-            r = {"scenario": e, "controller": c, "plant": "tank", "seed": seed, "run_seed": seed, "error": None,
-                 "transport": "inproc"}
+            r = {
+                "scenario": e,
+                "controller": c,
+                "plant": "tank",
+                "seed": seed,
+                "run_seed": seed,
+                "error": None,
+                "transport": "inproc",
+            }
             for dof in ("surge", "heave", "yaw"):
                 r[f"{dof}.position_error"] = 1.0 if c != "afsm" else 0.5
                 r[f"{dof}.velocity_error"] = 1.0

@@ -5,6 +5,7 @@ Two paper scenarios are recorded in lockstep here (AFSM on 5.1 square, PI on 5.3
 others are the documented command in docs/replay.md ("Every paper scenario").  Recorded frames
 are counted with the mcap library, not with our reader.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -46,8 +47,10 @@ def test_replay_never_imports_the_plant(logs) -> None:
 
     from test_bus_rig import ENV, ROOT
 
-    code = (f"import sys; from hil.replay.engine import replay_one; r = replay_one({str(logs['pi'])!r}); "
-            "print(r.steps, sorted(m for m in ('hil.plant', 'hil.world', 'hil.sensors') if m in sys.modules))")
+    code = (
+        f"import sys; from hil.replay.engine import replay_one; r = replay_one({str(logs['pi'])!r}); "
+        "print(r.steps, sorted(m for m in ('hil.plant', 'hil.world', 'hil.sensors') if m in sys.modules))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ENV, cwd=ROOT, check=True)
     assert out.stdout.strip() == "1600 []", out.stdout + out.stderr
 
@@ -59,8 +62,11 @@ def recorded_tx(path: Path) -> list[tuple[int, bytes]]:
 
     with open(path, "rb") as f:
         r = make_reader(f, decoder_factories=[DecoderFactory()])
-        return [(m.arbitration_id, bytes(m.data)) for _, ch, _, m in r.iter_decoded_messages()
-                if ch.topic.endswith("/can") and m.direction == "tx"]
+        return [
+            (m.arbitration_id, bytes(m.data))
+            for _, ch, _, m in r.iter_decoded_messages()
+            if ch.topic.endswith("/can") and m.direction == "tx"
+        ]
 
 
 def replay_cli(*args: str) -> tuple[int, str, str]:
@@ -82,9 +88,16 @@ def test_lockstep_log_replays_with_zero_mismatches_comparing_every_frame_the_veh
     sent = recorded_tx(logs[key])
     assert r["mismatches"] == 0 and r["first_divergence"] is None and r["exact"]
     assert r["steps"] == 1600 and r["frames_compared"] == len(sent)
-    assert len(sent) >= 5 * 1600     # 4 setpoints + 1 heartbeat per step, plus the boot heartbeats
-    assert r["realtime_factor"] > 1.0 and set(r) >= {"log", "steps", "frames_compared", "mismatches",
-                                                     "first_divergence", "wall_s", "realtime_factor"}
+    assert len(sent) >= 5 * 1600  # 4 setpoints + 1 heartbeat per step, plus the boot heartbeats
+    assert r["realtime_factor"] > 1.0 and set(r) >= {
+        "log",
+        "steps",
+        "frames_compared",
+        "mismatches",
+        "first_divergence",
+        "wall_s",
+        "realtime_factor",
+    }
 
 
 @pytest.mark.hil
@@ -94,7 +107,7 @@ def test_changed_afsm_constant_diverges_at_the_first_step_whose_setpoint_changed
     from hil.replay.engine import ReplayResult, replay_one
 
     codec = CanCodec()
-    same: ReplayResult = replay_one(logs["afsm"], sets=["adaptation.yaw.r1=10.0"])   # the recorded value
+    same: ReplayResult = replay_one(logs["afsm"], sets=["adaptation.yaw.r1=10.0"])  # the recorded value
     assert same.what_if and same.mismatches == 0
     r: ReplayResult = replay_one(logs["afsm"], sets=["adaptation.yaw.r1=2.5"])
     assert r.mismatches > 0 and r.steps == 1600 and r.what_if
@@ -105,8 +118,9 @@ def test_changed_afsm_constant_diverges_at_the_first_step_whose_setpoint_changed
     def q(i: int, v: float) -> float:
         return codec.quantise(names[i], {"thrust_setpoint_N": v, "step": 0})["thrust_setpoint_N"]
 
-    first = next(k for k, (a, b) in enumerate(zip(r.recorded_setpoints, rep))
-                 if any(q(i, a[i]) != q(i, b[i]) for i in range(4)))
+    first = next(
+        k for k, (a, b) in enumerate(zip(r.recorded_setpoints, rep)) if any(q(i, a[i]) != q(i, b[i]) for i in range(4))
+    )
     d = r.first_divergence
     assert d is not None and d.step == first and d.message.startswith("THR_SETPOINT")
     assert d.signal == "thrust_setpoint_N" and d.recorded != d.replayed
@@ -143,7 +157,7 @@ def test_exported_can_log_replayed_with_scenario_gives_the_mcap_setpoints(logs, 
     assert b.verdict == "matched" and not b.exact and b.mismatches == 0
     for i in range(4):
         assert b.record.control_cols[f"setpoint{i}"] == a.record.control_cols[f"setpoint{i}"]
-    rc, _, err = replay_cli(str(can_log))          # a CAN log names no scenario
+    rc, _, err = replay_cli(str(can_log))  # a CAN log names no scenario
     assert rc == 2 and "--scenario" in err
 
 
@@ -166,8 +180,12 @@ def test_check_dir_prints_one_line_per_log_and_fails_on_a_mismatch(logs, tmp_pat
     changed = 0
     for m in logread.iter_messages(logs["pi"]):
         f = m.message
-        if m.topic.endswith("/can") and f.direction == "tx" and f.message_name == "THR_SETPOINT_PORT" \
-                and f.decoded["step"] == 700:
+        if (
+            m.topic.endswith("/can")
+            and f.direction == "tx"
+            and f.message_name == "THR_SETPOINT_PORT"
+            and f.decoded["step"] == 700
+        ):
             f.data = bytes([f.data[0] ^ 1]) + f.data[1:]
             changed += 1
         rec.write(m.topic, f, m.log_time_ns, m.publish_time_ns, m.sequence)
@@ -210,9 +228,15 @@ def test_bad_logs_get_one_line_errors_naming_the_problem(tmp_path) -> None:
     (tmp_path / "cut.mcap").write_bytes(good.read_bytes()[:-40])
     (tmp_path / "junk.blf").write_bytes(b"\x00garbage" * 10)
     (tmp_path / "junk.asc").write_text("date Mon\nnot a frame line\n")
-    cases = {"text.mcap": "not an MCAP file", "empty.mcap": "empty file", "nocan.mcap": "no CanFrame channel",
-             "cut.mcap": "truncated or damaged", "junk.blf": "not a readable blf", "junk.asc": "no CAN frames",
-             "missing.mcap": "no such file"}
+    cases = {
+        "text.mcap": "not an MCAP file",
+        "empty.mcap": "empty file",
+        "nocan.mcap": "no CanFrame channel",
+        "cut.mcap": "truncated or damaged",
+        "junk.blf": "not a readable blf",
+        "junk.asc": "no CAN frames",
+        "missing.mcap": "no such file",
+    }
     for name, what in cases.items():
         rc, out, err = replay_cli(str(tmp_path / name), "--scenario", "paper-5.1-square")
         assert rc == 1, (name, err)
@@ -237,14 +261,25 @@ def test_lean_reader_yields_what_the_mcap_reader_yields(tmp_path) -> None:
     path = tmp_path / "many.mcap"
     rec = Recorder(path, chunk_size=4096)
     for k in range(3000):
-        rec.write("snorkel/x/can", can_pb2.CanFrame(stamp_ns=k, arbitration_id=0x180 + k % 9, data=bytes([k % 256] * 8),
-                                                    direction="rx" if k % 3 else "tx"), 10 * k, 10 * k, k + 1)
+        rec.write(
+            "snorkel/x/can",
+            can_pb2.CanFrame(
+                stamp_ns=k, arbitration_id=0x180 + k % 9, data=bytes([k % 256] * 8), direction="rx" if k % 3 else "tx"
+            ),
+            10 * k,
+            10 * k,
+            k + 1,
+        )
         if k % 10 == 0:
             rec.write("snorkel/x/control", T.Control(stamp_ns=k, sim_time_s=k * 0.1, step=k), 10 * k, 10 * k)
     rec.close()
     topics = ["snorkel/x/can"]
-    a = [(m.topic, m.sequence, m.log_time_ns, m.publish_time_ns, m.message.SerializeToString())
-         for m in logread.iter_messages(path, topics, log_time_order=False)]
-    b = [(m.topic, m.sequence, m.log_time_ns, m.publish_time_ns, m.message.SerializeToString())
-         for m in logread.iter_lean(path, topics)]
+    a = [
+        (m.topic, m.sequence, m.log_time_ns, m.publish_time_ns, m.message.SerializeToString())
+        for m in logread.iter_messages(path, topics, log_time_order=False)
+    ]
+    b = [
+        (m.topic, m.sequence, m.log_time_ns, m.publish_time_ns, m.message.SerializeToString())
+        for m in logread.iter_lean(path, topics)
+    ]
     assert len(a) == 3000 and a == b

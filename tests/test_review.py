@@ -1,4 +1,5 @@
 """`snorkel-hil review`: the .rrd read back through Rerun's own API matches the MCAP."""
+
 from __future__ import annotations
 
 import os
@@ -46,12 +47,17 @@ def test_yaw_reference_in_rrd_equals_the_mcap(reviewed) -> None:
     run, res = reviewed
     assert res.rrd and Path(res.rrd).stat().st_size > 0 and not res.spawned
     # the MCAP's yaw reference, read independently of station.review
-    mcap = [(m.message.sim_time_s, next(d.reference_position for d in m.message.dofs if d.dof == "yaw"))
-            for m in logread.iter_messages(run.path, [topic("control")])]
+    mcap = [
+        (m.message.sim_time_s, next(d.reference_position for d in m.message.dofs if d.dof == "yaw"))
+        for m in logread.iter_messages(run.path, [topic("control")])
+    ]
     col = "/dof/yaw/reference:Scalars:scalars"
     got = _read(Path(res.rrd), col)
-    rows = sorted((t.total_seconds() if hasattr(t, "total_seconds") else t / 1e9, v[0])
-                  for t, v in zip(got["sim_time"], got[col]) if v)
+    rows = sorted(
+        (t.total_seconds() if hasattr(t, "total_seconds") else t / 1e9, v[0])
+        for t, v in zip(got["sim_time"], got[col])
+        if v
+    )
     assert len(rows) == len(mcap) == len(run.t)
     assert [t for t, _ in rows] == pytest.approx([t for t, _ in mcap], abs=1e-9)
     assert [v for _, v in rows] == [v for _, v in mcap]  # float64 round trip, exact
@@ -59,11 +65,17 @@ def test_yaw_reference_in_rrd_equals_the_mcap(reviewed) -> None:
 
 def test_rrd_holds_every_view_and_verifies(reviewed) -> None:
     run, res = reviewed
-    cols = ("/dof/heave/true:Scalars:scalars", "/thrust/limit/max:Scalars:scalars",
-            "/thrust/stbd/setpoint:Scalars:scalars", "/afsm/yaw/theta_f_norm:Scalars:scalars",
-            "/nodes/heartbeat_age_s/dvl:Scalars:scalars", "/bus/load_percent:Scalars:scalars",
-            "/link/telemetry_gap_s:Scalars:scalars", "/events/log:TextLog:text",
-            "/tank/vehicle:Transform3D:translation")
+    cols = (
+        "/dof/heave/true:Scalars:scalars",
+        "/thrust/limit/max:Scalars:scalars",
+        "/thrust/stbd/setpoint:Scalars:scalars",
+        "/afsm/yaw/theta_f_norm:Scalars:scalars",
+        "/nodes/heartbeat_age_s/dvl:Scalars:scalars",
+        "/bus/load_percent:Scalars:scalars",
+        "/link/telemetry_gap_s:Scalars:scalars",
+        "/events/log:TextLog:text",
+        "/tank/vehicle:Transform3D:translation",
+    )
     got = _read(Path(res.rrd), *cols)
     lim = [v[0] for v in got["/thrust/limit/max:Scalars:scalars"] if v]
     assert lim == pytest.approx([run.thrust_max_N, run.thrust_max_N])
@@ -74,15 +86,23 @@ def test_rrd_holds_every_view_and_verifies(reviewed) -> None:
     texts = [x for v in got["/events/log:TextLog:text"] if v for x in v]
     assert any("dvl heartbeat late" in x for x in texts) and any("run finished" in x for x in texts)
     if RERUN is not None:
-        r = subprocess.run([RERUN, "rrd", "verify", res.rrd], capture_output=True, text=True, timeout=120,
-                           env=dict(os.environ, RERUN_ANALYTICS="0"))
+        r = subprocess.run(
+            [RERUN, "rrd", "verify", res.rrd],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env=dict(os.environ, RERUN_ANALYTICS="0"),
+        )
         assert r.returncode == 0, r.stderr
 
 
 def test_missing_control_channel_is_a_clear_error(tmp_path: Path) -> None:
     run = run_log(tmp_path, 3.0, omit=("control",))
-    with pytest.raises(LogError, match=r"no snorkel\.Control channel .*snorkel/<vehicle-id>/control.*channels "
-                                       r"present: .*snorkel/fixture-7/truth"):
+    with pytest.raises(
+        LogError,
+        match=r"no snorkel\.Control channel .*snorkel/<vehicle-id>/control.*channels "
+        r"present: .*snorkel/fixture-7/truth",
+    ):
         review(run.path, tmp_path / "x.rrd", spawn=False)
     assert not (tmp_path / "x.rrd").exists()
 
@@ -143,8 +163,9 @@ def test_display_detection() -> None:
     assert not has_display({"DISPLAY": ""})
 
 
-def test_cli_writes_default_rrd_next_to_the_log(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                                capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_writes_default_rrd_next_to_the_log(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     run = run_log(tmp_path, 2.0)
     monkeypatch.setenv("DISPLAY", ":99")  # a display, but --no-spawn wins
     assert main(["review", run.path, "--no-spawn"]) == 0

@@ -1,5 +1,6 @@
 """The Rerun viewer `review` spawns has usage analytics off unless the user opts in
 (station/viewer_privacy.py); checked with Rerun's own `rerun analytics config`."""
+
 from __future__ import annotations
 
 import json
@@ -15,17 +16,18 @@ from station.viewer_privacy import analytics_disabled_env, viewer_environment
 @pytest.fixture
 def cache(tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
-    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "user-config"))   # the user's own config
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "user-config"))  # the user's own config
     monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "user-data"))
     return tmp_path
 
 
 def _rerun_config(env_overrides):
     env = {**os.environ, **env_overrides}
-    r = subprocess.run([viewer_privacy.rerun_executable(), "analytics", "config"], env=env,
-                       capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [viewer_privacy.rerun_executable(), "analytics", "config"], env=env, capture_output=True, text=True, timeout=60
+    )
     assert r.returncode == 0, r.stderr
-    return json.loads(r.stdout[r.stdout.index("{"):])
+    return json.loads(r.stdout[r.stdout.index("{") :])
 
 
 def test_the_viewer_env_has_analytics_disabled_by_rerun_s_own_reading(cache):

@@ -1,6 +1,7 @@
 """The operator station (Textual Pilot) against a real bench: `snorkel-hil world`, `vehicle` and `tether`
 processes on the udp bus in a private network namespace (tests/scripts/station_bench_session.py does the
 session and reports JSON).  What the vehicle published decides every check."""
+
 from __future__ import annotations
 
 import json
@@ -13,15 +14,28 @@ from pathlib import Path
 import pytest
 
 HERE = Path(__file__).resolve().parent
-SETUP = "ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec env SNORKEL_NETNS=1 \"$@\""
+SETUP = 'ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec env SNORKEL_NETNS=1 "$@"'
 
 pytestmark = pytest.mark.timeout(240)
 
 
 def run_session() -> dict:
-    r = subprocess.run(["unshare", "--net", "--", "sh", "-c", SETUP, "x", sys.executable,
-                        str(HERE / "scripts" / "station_bench_session.py")],
-                       capture_output=True, text=True, timeout=200)
+    r = subprocess.run(
+        [
+            "unshare",
+            "--net",
+            "--",
+            "sh",
+            "-c",
+            SETUP,
+            "x",
+            sys.executable,
+            str(HERE / "scripts" / "station_bench_session.py"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=200,
+    )
     line = [ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")]
     assert line, r.stdout[-2000:] + r.stderr[-3000:]
     return json.loads(line[0][7:])
@@ -31,8 +45,9 @@ def run_session() -> dict:
 def test_station_against_world_vehicle_tether_processes() -> None:
     out = run_session()
     print(json.dumps({k: out.get(k) for k in ("steps", "banner_after_s", "link_back_after_s", "rtt_ms_final")}))
-    assert out["ok"], (out.get("error", "") + "\n" + out.get("traceback", "") + "\n"
-                       + "\n".join(out.get("events_tail", [])))
+    assert out["ok"], (
+        out.get("error", "") + "\n" + out.get("traceback", "") + "\n" + "\n".join(out.get("events_tail", []))
+    )
     assert out["transport"] == "realtime-udp"
     assert out["mode_at_start"] == "disarmed"
     assert out["yaw_subtitle"] == "AFSM"
@@ -51,12 +66,13 @@ def test_station_against_world_vehicle_tether_processes() -> None:
     assert "REJECTED" in out["arm_in_failsafe"] and out["mode_after_rejected_arm"] == "failsafe"
     assert out["mode_after_rearm_no"] == "failsafe"
     assert out["mode_final"] == ["armed", "operator re-arm"]
-    assert out["rtt_ms_final"] == out["rtt_ms_final"]   # an RTT was measured (not NaN)
+    assert out["rtt_ms_final"] == out["rtt_ms_final"]  # an RTT was measured (not NaN)
     assert out["run_error"] is None
     assert all(p["exit_code"] is not None for p in out["processes"])
 
 
 # ---- `snorkel-hil bench` with the TUI on a pseudo-terminal: quitting stops every process it started -----
+
 
 def _children() -> dict[int, list[int]]:
     kids: dict[int, list[int]] = {}
@@ -109,8 +125,9 @@ class Terminal:
         fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", self.ROWS, self.COLS, 0, 0))
         env = dict(os.environ, TERM="xterm-256color", COLUMNS=str(self.COLS), LINES=str(self.ROWS))
         env.pop("SNORKEL_NETNS", None)
-        self.proc = subprocess.Popen(argv, stdin=slave, stdout=slave, stderr=slave, env=env, cwd=cwd,
-                                     start_new_session=True)
+        self.proc = subprocess.Popen(
+            argv, stdin=slave, stdout=slave, stderr=slave, env=env, cwd=cwd, start_new_session=True
+        )
         os.close(slave)
         self.screen = pyte.Screen(self.COLS, self.ROWS)
         self.stream = pyte.ByteStream(self.screen)
@@ -127,7 +144,7 @@ class Terminal:
             if r:
                 try:
                     chunk = os.read(self.master, 65536)
-                except OSError:   # EIO: the terminal's last writer is gone
+                except OSError:  # EIO: the terminal's last writer is gone
                     return
                 if not chunk:
                     return
@@ -186,10 +203,24 @@ def test_bench_tui_operator_walkthrough_on_a_terminal(tmp_path) -> None:
 
     vid = unique_vehicle_id("tui-walk")
     log = tmp_path / "bench.mcap"
-    term = Terminal(snorkel_command() + ["bench", "--bus", "udp", "--scenario", "sine-yaw-demo", "--vehicle-id", vid,
-                                         "--log", str(log)], tmp_path)
-    ids = {n: CanCodec().node_id(n) for n in ("gyro", "hmr3000", "pressure", "dvl", "thruster_port",
-                                              "thruster_stbd", "thruster_vfwd", "thruster_vaft")}
+    term = Terminal(
+        snorkel_command()
+        + ["bench", "--bus", "udp", "--scenario", "sine-yaw-demo", "--vehicle-id", vid, "--log", str(log)],
+        tmp_path,
+    )
+    ids = {
+        n: CanCodec().node_id(n)
+        for n in (
+            "gyro",
+            "hmr3000",
+            "pressure",
+            "dvl",
+            "thruster_port",
+            "thruster_stbd",
+            "thruster_vfwd",
+            "thruster_vaft",
+        )
+    }
     seen: dict[int, str] = {}
     marks: dict[str, float] = {}
 
@@ -197,11 +228,14 @@ def test_bench_tui_operator_walkthrough_on_a_terminal(tmp_path) -> None:
         seen.update({p: c for p, c in _descendants(term.proc.pid).items() if "snorkel-hil" in c or "drivers.cli" in c})
 
     try:
-        term.wait(lambda t: "DISARMED" in t and node_state(t, "gyro", ids["gyro"]) == "ok", 60,
-                  "the vehicle's DISARMED and its nodes")
+        term.wait(
+            lambda t: "DISARMED" in t and node_state(t, "gyro", ids["gyro"]) == "ok",
+            60,
+            "the vehicle's DISARMED and its nodes",
+        )
         procs()
         text = term.text()
-        assert all(node_state(text, n, i) == "ok" for n, i in ids.items()), text   # the DBC's ids on screen
+        assert all(node_state(text, n, i) == "ok" for n, i in ids.items()), text  # the DBC's ids on screen
 
         term.press(b"a")
         term.wait(lambda t: "<- arm: applied" in t and "ARMED " in t, 5, "the arm's reply and ARMED")
@@ -211,13 +245,17 @@ def test_bench_tui_operator_walkthrough_on_a_terminal(tmp_path) -> None:
         term.press(b"\r")
         term.wait(lambda t: "<- inject_fault(node=gyro, kind=silence" in t, 5, "the fault's reply")
         assert "REJECTED" not in term.text() and "NO REPLY" not in term.text(), term.text()
-        marks["down_s"] = term.wait(lambda t: node_state(t, "gyro", ids["gyro"]) in ("stale", "lost"), 3,
-                                    "gyro stale or lost")
+        marks["down_s"] = term.wait(
+            lambda t: node_state(t, "gyro", ids["gyro"]) in ("stale", "lost"), 3, "gyro stale or lost"
+        )
         marks["back_s"] = term.wait(lambda t: node_state(t, "gyro", ids["gyro"]) == "ok", 10, "gyro ok again")
 
         term.press(b"x")
-        term.wait(lambda t: "<- emergency_stop: applied" in t and "DISARMED  emergency stop" in t, 5,
-                  "the e-stop's reply and DISARMED")
+        term.wait(
+            lambda t: "<- emergency_stop: applied" in t and "DISARMED  emergency stop" in t,
+            5,
+            "the e-stop's reply and DISARMED",
+        )
         procs()
         names = sorted(c.split("snorkel-hil", 1)[-1].split()[0] for c in seen.values() if "snorkel-hil" in c)
         assert {"tether", "world", "vehicle"} <= set(names), seen
@@ -231,8 +269,10 @@ def test_bench_tui_operator_walkthrough_on_a_terminal(tmp_path) -> None:
     finally:
         term.close()
     left = {p: c for p, c in seen.items() if _alive(p, c)}
-    print(f"bench exit {term.proc.returncode}; gyro down after {marks.get('down_s', -1):.2f} s, back after "
-          f"{marks.get('back_s', -1):.2f} s; started {sorted(names)}; left over {left}")
+    print(
+        f"bench exit {term.proc.returncode}; gyro down after {marks.get('down_s', -1):.2f} s, back after "
+        f"{marks.get('back_s', -1):.2f} s; started {sorted(names)}; left over {left}"
+    )
     assert not left, f"processes left after quitting the TUI: {left}"
     assert term.proc.returncode == 0, bytes(term.raw[-2000:]).decode(errors="replace")
 
@@ -247,8 +287,11 @@ def test_bench_tui_operator_walkthrough_on_a_terminal(tmp_path) -> None:
             events.append(m.message.text)
         elif kind == "nodes":
             nodes_seen += 1
-            bad_nodes += [(n.name, n.node_id, n.heartbeat_age_s) for n in m.message.nodes
-                          if n.node_id != ids[n.name] or n.heartbeat_age_s < 0]
+            bad_nodes += [
+                (n.name, n.node_id, n.heartbeat_age_s)
+                for n in m.message.nodes
+                if n.node_id != ids[n.name] or n.heartbeat_age_s < 0
+            ]
     assert [c.WhichOneof("kind") for c in cmds] == ["arm", "inject_fault", "emergency_stop"], cmds
     assert [r.id for r in replies] == [c.id for c in cmds] and all(r.applied for r in replies), replies
     assert any("inject_fault silence on gyro: applied" in e for e in events), events

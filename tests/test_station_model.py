@@ -1,4 +1,5 @@
 """The station model shows only what the vehicle sent; link status from presence and telemetry age."""
+
 from __future__ import annotations
 
 import math
@@ -9,8 +10,16 @@ from station.model import TELEMETRY_STALE_S, VehicleModel
 
 
 def control(step: int, controller: str = "pi") -> proto.Control:
-    return proto.Control(stamp_ns=step, sim_time_s=0.1 * step, step=step, dofs=[
-        proto.DofControl(dof="yaw", controller=controller, reference_position=math.radians(10), measured_position=0.0)])
+    return proto.Control(
+        stamp_ns=step,
+        sim_time_s=0.1 * step,
+        step=step,
+        dofs=[
+            proto.DofControl(
+                dof="yaw", controller=controller, reference_position=math.radians(10), measured_position=0.0
+            )
+        ],
+    )
 
 
 def test_rejected_command_changes_nothing() -> None:
@@ -43,7 +52,7 @@ def test_link_down_on_presence_loss_or_stale_telemetry() -> None:
 
 def test_loss_from_step_gaps() -> None:
     m = VehicleModel("v", clock=lambda: 0.0)
-    for s in (0, 10, 20, 40, 50):      # one of six samples (30) missing
+    for s in (0, 10, 20, 40, 50):  # one of six samples (30) missing
         m.apply("control", control(s))
     assert abs(m.loss_fraction() - 1 / 6) < 1e-9
 

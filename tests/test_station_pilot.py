@@ -5,6 +5,7 @@ and ``VehicleLink`` as `snorkel-hil vehicle --station`, stepped in real time by 
 connects through ``hil.tether.Tether`` (loopback only).  Every check reads what the vehicle
 published, and the event panel is checked to show each reply in its visible rows.
 """
+
 from __future__ import annotations
 
 import asyncio
@@ -32,7 +33,7 @@ async def until(pilot, predicate, timeout_s: float, what: str) -> float:
         try:
             if predicate():
                 break
-        except (AttributeError, StopIteration, TypeError):   # telemetry not there yet
+        except (AttributeError, StopIteration, TypeError):  # telemetry not there yet
             pass
         if time.monotonic() - t0 > timeout_s:
             raise AssertionError(f"timed out after {timeout_s}s waiting for {what}")
@@ -45,8 +46,12 @@ def dof(app: StationApp, name: str):
 
 
 async def pick(pilot, option_id: str) -> None:
-    await until(pilot, lambda: isinstance(pilot.app.screen, PickScreen) and pilot.app.screen.query("#pick"), 2,
-                f"picker for {option_id}")
+    await until(
+        pilot,
+        lambda: isinstance(pilot.app.screen, PickScreen) and pilot.app.screen.query("#pick"),
+        2,
+        f"picker for {option_id}",
+    )
     screen = pilot.app.screen
     ids = [c for c, _ in screen.choices]
     screen.query_one("#pick").highlighted = ids.index(option_id)
@@ -62,8 +67,9 @@ async def reply_on_screen(pilot, app: StationApp, prefix: str, timeout_s: float 
     log = app.query_one(EventLog)
     await until(pilot, lambda: any(t.startswith(prefix) for t in events(app)), timeout_s, f"reply {prefix}")
     text = [t for t in events(app) if t.startswith(prefix)][-1]
-    await until(pilot, lambda: log.newest_visible() and any(text in s.text for s in log.lines[-3:]), 2,
-                f"{prefix} visible")
+    await until(
+        pilot, lambda: log.newest_visible() and any(text in s.text for s in log.lines[-3:]), 2, f"{prefix} visible"
+    )
     return text
 
 
@@ -88,8 +94,9 @@ class SilRig:
             self.tether.__exit__(*exc)
 
     def app(self, tmp_path, **kw) -> StationApp:
-        return StationApp(self.vid, link=LinkConfig("station", self.vid, connect=(self.tether.endpoint,)),
-                          log_dir=tmp_path, **kw)
+        return StationApp(
+            self.vid, link=LinkConfig("station", self.vid, connect=(self.tether.endpoint,)), log_dir=tmp_path, **kw
+        )
 
 
 async def operator_session(rig: SilRig, tmp_path) -> dict:
@@ -97,8 +104,18 @@ async def operator_session(rig: SilRig, tmp_path) -> dict:
     seen: dict = {}
     async with app.run_test(size=(160, 48)) as pilot:
         m = app.model
-        await until(pilot, lambda: m.link_up() and m.mode is not None and m.control is not None
-                    and m.nodes is not None and m.description is not None, 15, "link up and the vehicle described")
+        await until(
+            pilot,
+            lambda: (
+                m.link_up()
+                and m.mode is not None
+                and m.control is not None
+                and m.nodes is not None
+                and m.description is not None
+            ),
+            15,
+            "link up and the vehicle described",
+        )
         assert m.mode.mode == "disarmed" and not app.query_one(LinkBanner).display
         # the DOF panels are the vehicle's DOFs, in its order (its snapshot), not a station list
         await until(pilot, lambda: [p.dof for p in app.query("DofPanel")] == list(m.description.dofs), 2, "panels")
@@ -114,8 +131,9 @@ async def operator_session(rig: SilRig, tmp_path) -> dict:
         assert all(abs(d.position_error) < 1e-9 and not d.saturated for d in m.control.dofs)
         assert not any(t.saturated for t in m.thrusters.thrusters)
         # ... and the screen says so, in the vehicle's words (its snapshot)
-        assert m.description.while_disarmed and all(m.description.while_disarmed in str(p.border_subtitle)
-                                                    for p in app.query("DofPanel"))
+        assert m.description.while_disarmed and all(
+            m.description.while_disarmed in str(p.border_subtitle) for p in app.query("DofPanel")
+        )
 
         await pilot.press("a")
         await until(pilot, lambda: m.mode.mode == "armed", 3, "armed in telemetry")
@@ -135,14 +153,19 @@ async def operator_session(rig: SilRig, tmp_path) -> dict:
         await pick(pilot, "paper-5.2-square")
         seen["preset"] = await reply_on_screen(pilot, app, "<- set_reference")
         start = dof(app, "yaw").reference_position
-        await until(pilot, lambda: abs(dof(app, "yaw").reference_position - start) > math.radians(10), 8,
-                    "yaw reference of the preset in telemetry")
+        await until(
+            pilot,
+            lambda: abs(dof(app, "yaw").reference_position - start) > math.radians(10),
+            8,
+            "yaw reference of the preset in telemetry",
+        )
 
         # the fault dialog offers exactly the world's kinds; its default (silence on the first node) goes
         # through the vehicle to the world: applied, and the node table shows ok -> stale/lost -> ok
         await pilot.press("f")
         await until(pilot, lambda: isinstance(app.screen, FaultScreen), 2, "fault dialog")
         from drivers.nodes import FAULT_KINDS
+
         assert [k for k, _ in app.screen.kinds] == list(FAULT_KINDS)
         node = app.screen.nodes[0]
         await pilot.press("enter")
@@ -152,15 +175,22 @@ async def operator_session(rig: SilRig, tmp_path) -> dict:
         seen["fault_seen_s"] = await until(pilot, lambda: state() in ("stale", "lost"), 3, f"{node} stale/lost")
         seen["fault_back_s"] = await until(pilot, lambda: state() == "ok", 10, f"{node} ok again")
         assert any(f"node {node}: ok -> " in t for t in events(app))
-        assert any(f"inject_fault silence on {node}" in t for t in events(app))   # the vehicle's event
+        assert any(f"inject_fault silence on {node}" in t for t in events(app))  # the vehicle's event
 
         # e-stop: one key; the real vehicle disarms and zeroes thrust; references hold again
         await pilot.press("x")
         await until(pilot, lambda: m.mode.mode == "disarmed", 3, "disarmed after e-stop")
         assert m.mode.reason == "emergency stop"
         seen["estop"] = await reply_on_screen(pilot, app, "<- emergency_stop")
-        await until(pilot, lambda: all(t.thrust_setpoint_N == 0.0 for t in m.thrusters.thrusters)
-                    and all(d.tau_applied == 0.0 and not d.saturated for d in m.control.dofs), 3, "thrust zero")
+        await until(
+            pilot,
+            lambda: (
+                all(t.thrust_setpoint_N == 0.0 for t in m.thrusters.thrusters)
+                and all(d.tau_applied == 0.0 and not d.saturated for d in m.control.dofs)
+            ),
+            3,
+            "thrust zero",
+        )
         await pilot.pause(0.5)
         assert all(abs(d.position_error) < 1e-9 for d in m.control.dofs)
         await pilot.press("a")
@@ -233,7 +263,7 @@ class _Queue:
     def __init__(self) -> None:
         self.items: list[tuple[str, object]] = []
 
-    def __len__(self) -> int:   # the real RecorderQueue is falsy while empty: the app must not care
+    def __len__(self) -> int:  # the real RecorderQueue is falsy while empty: the app must not care
         return 0
 
     def put(self, topic, msg, log_time_ns) -> bool:
@@ -248,7 +278,7 @@ async def _commands_into_run_log(rig: SilRig, run_log) -> None:
         await pilot.press("m")
         await reply_on_screen(pilot, app, "<- marker")
         rig.tether.cut()
-        await pilot.press("m")   # no reply through a cut tether: a timeout record
+        await pilot.press("m")  # no reply through a cut tether: a timeout record
         await reply_on_screen(pilot, app, "<- marker(text=marker 2", timeout_s=5)
         rig.tether.restore()
 

@@ -7,6 +7,7 @@ the simulated time), so the screen is the same at every run and is what the vehi
 Commands go through the link's own handler (the code the Zenoh command server calls), and
 their replies into the event panel as the link client would post them.
 """
+
 from __future__ import annotations
 
 import pytest
@@ -29,8 +30,9 @@ def sil_model(state: str) -> VehicleModel:
     clock = [0.0]
     model = VehicleModel("demo", clock=lambda: clock[0], wall=lambda: WALL0_S + clock[0])
     model.endpoint = "tcp/127.0.0.1:7448"
-    with SilVehicle(unique_vehicle_id("snap"), f"tcp/127.0.0.1:{free_port()}", scenario="paper-5.2-square",
-                    seed=1) as sil:
+    with SilVehicle(
+        unique_vehicle_id("snap"), f"tcp/127.0.0.1:{free_port()}", scenario="paper-5.2-square", seed=1
+    ) as sil:
         period = sil.period_s
         sil.link.wall_ns = lambda: int((WALL0_S + sil.k * period) * 1e9)
         sil.link.tap = lambda kind, msg: model.apply(kind, msg, clock[0])
@@ -56,10 +58,12 @@ def sil_model(state: str) -> VehicleModel:
             step(285)
             # the world applies it at its next instant: the fault goes in through the world's own entry point
             from hil.faults import apply_fault_command
+
             apply_fault_command(sil.world, proto.InjectFault(node="gyro", kind="silence", duration_s=10))
             step(15)
-        model.set_recording(state != "disarmed",
-                            "logs/station-demo-20231114-221320.mcap" if state != "disarmed" else "")
+        model.set_recording(
+            state != "disarmed", "logs/station-demo-20231114-221320.mcap" if state != "disarmed" else ""
+        )
     if state == "link-lost":
         model.presence(False)
         clock[0] += 2.5
@@ -102,8 +106,9 @@ def test_thruster_node_speeds_answer_the_command_one_control_period_before() -> 
     law applied to the previous row's thrust gives it (up to the DBC's quantisation), also at the arm
     and while the depth controller alternates signs (paper-5.3: "0 rad/s beside 1.71 N")."""
     rows = []
-    with SilVehicle(unique_vehicle_id("rows"), f"tcp/127.0.0.1:{free_port()}", scenario="paper-5.3-square",
-                    seed=1) as sil:
+    with SilVehicle(
+        unique_vehicle_id("rows"), f"tcp/127.0.0.1:{free_port()}", scenario="paper-5.3-square", seed=1
+    ) as sil:
         sil.link.tap = lambda kind, msg: rows.append(list(msg.thrusters)) if kind == "thrusters" else None
         sil.step(10)
         assert sil.link._handle(proto.Command(id="rows-arm", arm=proto.Arm()))[0]
@@ -113,5 +118,5 @@ def test_thruster_node_speeds_answer_the_command_one_control_period_before() -> 
     assert len(pairs) > 100
     answered = max(abs(law(a.thrust_setpoint_N) - b.prop_speed_setpoint_rad_s) for a, b in pairs)
     same_row = max(abs(law(b.thrust_setpoint_N) - b.prop_speed_setpoint_rad_s) for a, b in pairs)
-    assert answered < 5.0, answered     # quantisation only
-    assert same_row > 50.0, same_row    # not the same instant: the table must say which is which
+    assert answered < 5.0, answered  # quantisation only
+    assert same_row > 50.0, same_row  # not the same instant: the table must say which is which

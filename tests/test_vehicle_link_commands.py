@@ -2,6 +2,7 @@
 kind applied when valid and rejected with a reason (nothing changed) when not; InjectFault passed on
 to a world (hil.faults.apply_fault_command behind drivers.link.fault_relay); the late-joiner
 snapshot; BusStats from the FramePort."""
+
 import math
 import threading
 import time
@@ -32,6 +33,7 @@ class _Port:  # what VehicleLink reads of a FramePort
         class _Bad:
             def as_dict(self):
                 return {"bad_dlc": 2, "unknown_id": 1}
+
         self.bad = _Bad()
 
 
@@ -40,8 +42,16 @@ def rig():
     bench = Bench.load("sine-yaw-demo", "yaw=pi")
     vid = unique_vehicle_id("vlc")
     ep = f"tcp/127.0.0.1:{free_port()}"
-    link = VehicleLink(vid, ep, True, 10.0, bench.ctrl.control_period_s, scenario=bench.scenario.name,
-                       config=bench_config(bench), world_timeout_s=0.5)
+    link = VehicleLink(
+        vid,
+        ep,
+        True,
+        10.0,
+        bench.ctrl.control_period_s,
+        scenario=bench.scenario.name,
+        config=bench_config(bench),
+        world_timeout_s=0.5,
+    )
     link.port, link.transport = _Port(), "udp_multicast"
     link.session_endpoint = ep
     vehicle = bench.make_vehicle(VehicleInputs(), CanCodec())
@@ -73,10 +83,22 @@ def _send(cli, **kw):
 
 def _view(v):
     """Everything a command could change."""
-    chans = {d: (ch.active, getattr(ch, "_pending_switch", None), ch.reference.spec,
-                 tuple(sorted((a, getattr(ctl, a)) for ctl in ch.controllers.values()
-                              for a in ("kp", "ki", "lam", "eta", "B") if hasattr(ctl, a))))
-             for d, ch in v.pilot.channels.items()}
+    chans = {
+        d: (
+            ch.active,
+            getattr(ch, "_pending_switch", None),
+            ch.reference.spec,
+            tuple(
+                sorted(
+                    (a, getattr(ctl, a))
+                    for ctl in ch.controllers.values()
+                    for a in ("kp", "ki", "lam", "eta", "B")
+                    if hasattr(ctl, a)
+                )
+            ),
+        )
+        for d, ch in v.pilot.channels.items()
+    }
     return (v.mode, v.mode_reason, chans)
 
 
@@ -134,14 +156,14 @@ def test_every_valid_command_kind_is_applied(rig):
     assert ok, note
     ctl = vehicle.pilot.channels["yaw"].controllers["afsm"]
     assert ctl.lam == 0.7
-    t_scenario = vehicle.scenario_time_s   # the references' clock: it stood still while disarmed
+    t_scenario = vehicle.scenario_time_s  # the references' clock: it stood still while disarmed
     ok, note = _send(cli, start_scenario=C.StartScenario(name="paper-5.2-square:yaw=sm"))
     assert ok, note
     step(1)
     ch = vehicle.pilot.channels["yaw"]
     assert ch.active == "sm" and ch.reference.spec.kind == "position" and ch.reference.spec.shape == "square"
     assert ch.reference.spec.start_s == pytest.approx(t_scenario)
-    assert 0.0 < t_scenario < 11 * bench.ctrl.control_period_s   # 11 steps disarmed, then armed
+    assert 0.0 < t_scenario < 11 * bench.ctrl.control_period_s  # 11 steps disarmed, then armed
     assert link.scenario == "paper-5.2-square"
     ok, note = _send(cli, stop_scenario=C.StopScenario())
     assert ok, note
@@ -160,7 +182,7 @@ def test_inject_fault_is_applied_only_by_the_world(rig):
     bench, link, _vehicle, station, cli, _step = rig
     f = C.InjectFault(node="gyro", kind="bias", value=0.2, duration_s=0.3)
     ok, reason = _send(cli, inject_fault=f)
-    assert ok is False and "world did not answer" in reason          # no world on the link
+    assert ok is False and "world did not answer" in reason  # no world on the link
     world = bench.make_world(CanCodec())
     world.start()
     world_session = open_session(LinkConfig("station", link.vehicle_id, connect=(link.session_endpoint,)))
@@ -181,7 +203,7 @@ def test_inject_fault_is_applied_only_by_the_world(rig):
         assert ok, reason
         assert "applied by the world" in reason
         assert world.nodes["gyro"].faults.bias == 0.2
-        assert wait_for(lambda: world.nodes["gyro"].faults.bias == 0.0, 3)   # ended after duration_s
+        assert wait_for(lambda: world.nodes["gyro"].faults.bias == 0.0, 3)  # ended after duration_s
         # world-side validation is the same: the world rejects what the vehicle would
         ok, reason = apply_fault_command(world, C.InjectFault(node="dvl", kind="prop_stuck"), wait_s=0.1)
         assert not ok and "thruster" in reason
@@ -199,7 +221,7 @@ def test_late_joiner_snapshot_has_config_and_state(rig):
     _bench, link, vehicle, station, cli, step = rig
     assert _send(cli, select_controller=C.SelectController(dof="yaw", controller="afsm"))[0]
     assert _send(cli, set_gain=C.SetGain(dof="heave", name="Kp", value=3.5))[0]
-    step(10)                                   # one BusStats per second of control
+    step(10)  # one BusStats per second of control
     replies = list(station.get(f"snorkel/{link.vehicle_id}/config", timeout=3))
     assert replies and replies[0].ok is not None
     snap = VehicleSnapshot.FromString(replies[0].ok.payload.to_bytes())
@@ -214,7 +236,7 @@ def test_late_joiner_snapshot_has_config_and_state(rig):
     assert [t.name for t in snap.thrusters.thrusters] == ["port", "stbd", "vfwd", "vaft"]
     assert len(snap.nodes.nodes) == 8
     assert snap.state.stamp_ns > 0
-    assert (snap.bus.frames_rx, snap.bus.frames_tx) == (7 * 21, 5 * 21)   # BusStats of step 20
+    assert (snap.bus.frames_rx, snap.bus.frames_tx) == (7 * 21, 5 * 21)  # BusStats of step 20
     assert snap.bus.transport == "udp_multicast" and snap.bus.bad_frames_by_kind["bad_dlc"] == 2
     assert snap.bus.bus_load_percent > 0 and math.isfinite(snap.bus.bus_load_percent)
 

@@ -9,6 +9,7 @@ has every step; marker; stop_scenario.
 lossy (UDP locator, 100 ms latency, 5 % datagram loss): what the station receives equals the
 vehicle's record, in order; the vehicle stays armed and in control; a retried command gets through.
 """
+
 import json
 import shutil
 import subprocess
@@ -23,10 +24,24 @@ pytestmark = pytest.mark.skipif(shutil.which("unshare") is None, reason="needs u
 
 
 def _session(mode: str) -> dict:
-    setup = "ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec env SNORKEL_NETNS=1 \"$@\""
-    r = subprocess.run(["unshare", "--net", "--", "sh", "-c", setup, "x", sys.executable,
-                        str(HERE / "scripts" / "link_session_full.py"), mode],
-                       capture_output=True, text=True, timeout=240)
+    setup = 'ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec env SNORKEL_NETNS=1 "$@"'
+    r = subprocess.run(
+        [
+            "unshare",
+            "--net",
+            "--",
+            "sh",
+            "-c",
+            setup,
+            "x",
+            sys.executable,
+            str(HERE / "scripts" / "link_session_full.py"),
+            mode,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
     line = [ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")]
     if not line and "Operation not permitted" in r.stderr:
         pytest.skip("cannot create a network namespace here")
@@ -61,7 +76,7 @@ def test_clean_tether_50hz_commands_cut_and_bumpless_switch():
     p, s = np.array(o["setpoint_port"]), np.array(o["setpoint_stbd"])
     zero = (p == 0.0) & (s == 0.0)
     k_cut = o["k_cut"]
-    assert not zero[int(k_cut) - 50:int(k_cut)].any()             # controlling before the cut
+    assert not zero[int(k_cut) - 50 : int(k_cut)].any()  # controlling before the cut
     k_fs = next(i for i in range(int(k_cut), len(p)) if zero[i])
     delay_s = (k_fs - k_cut) * period
     print(f"failsafe {delay_s:.3f} s after the cut")
@@ -73,17 +88,19 @@ def test_clean_tether_50hz_commands_cut_and_bumpless_switch():
     assert o["arm_after_restore"][0] is False and "rearm" in o["arm_after_restore"][1]
     assert o["rearm"][0] and o["mode_after_rearm"] == "armed"
     k_re = next(i for i in range(k_fs, len(p)) if not zero[i])
-    assert zero[k_fs:k_re].all() and (k_re - k_fs) * period > 2.0   # held through the restore
+    assert zero[k_fs:k_re].all() and (k_re - k_fs) * period > 2.0  # held through the restore
     assert o["marker"][0] and "MARKER: full-run marker" in o["events"]
     assert o["stop"][0] and o["mode_after_stop"][2] == ""
     # bumpless switch: the yaw demand's change around the switch is within normal step-to-step changes
     tau = np.array(o["yaw_tau"])
     ks = o["switch_step"]
     d = np.abs(np.diff(tau))
-    around = d[ks - 2:ks + 3].max()
-    normal = d[ks - 100:ks - 3]                       # the 2 s before the switch
-    print(f"yaw tau change around the switch {around:.4f} N m; before it: p99 {np.percentile(normal, 99):.4f}, "
-          f"max {normal.max():.4f} N m")
+    around = d[ks - 2 : ks + 3].max()
+    normal = d[ks - 100 : ks - 3]  # the 2 s before the switch
+    print(
+        f"yaw tau change around the switch {around:.4f} N m; before it: p99 {np.percentile(normal, 99):.4f}, "
+        f"max {normal.max():.4f} N m"
+    )
     assert around <= normal.max()
 
 
@@ -95,8 +112,10 @@ def test_lossy_udp_tether_view_correct_and_vehicle_in_control():
     expected = steps[-1] - steps[0] + 1
     loss = 1 - len(steps) / expected
     lat = np.array(o["lossy_latency_ms"])
-    print(f"lossy: {loss:.1%} of control samples lost, latency p50 {np.median(lat):.0f} ms "
-          f"p99 {np.percentile(lat, 99):.0f} ms, tether dropped {o['tether']['datagrams_dropped']} datagrams")
+    print(
+        f"lossy: {loss:.1%} of control samples lost, latency p50 {np.median(lat):.0f} ms "
+        f"p99 {np.percentile(lat, 99):.0f} ms, tether dropped {o['tether']['datagrams_dropped']} datagrams"
+    )
     assert o["tether"]["datagrams_dropped"] > 0
     assert loss < 0.2
     assert np.median(lat) >= 100.0

@@ -5,6 +5,7 @@ Without ``allow_lan`` a listener bound to a wildcard (``0.0.0.0``, ``::``) or to
 non-loopback address would let another machine reach the vehicle's link or the tether, and
 would send telemetry off this machine; both are refused here, before any socket is opened.
 """
+
 from __future__ import annotations
 
 import ipaddress
@@ -40,9 +41,11 @@ def check_listen_host(host: str, what: str, allow_lan: bool) -> None:
     if is_wildcard(host):
         raise ConfigError(
             f"{what}: expected a loopback address (127.0.0.1, ::1, localhost), but got the wildcard "
-            f"{host or '(empty)'!r}, which listens on every interface: pass --allow-lan if that is what you want")
+            f"{host or '(empty)'!r}, which listens on every interface: pass --allow-lan if that is what you want"
+        )
     if not is_loopback(host):
         raise ConfigError(
             f"{what}: expected a loopback address (127.0.0.1, ::1, localhost), but got {host!r}; "
             f"listening on another interface lets other machines in and sends the link off this "
-            f"machine: pass --allow-lan if that is what you want")
+            f"machine: pass --allow-lan if that is what you want"
+        )

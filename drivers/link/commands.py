@@ -8,6 +8,7 @@ and is not applied again.  Malformed, oversized or unknown payloads are rejected
 with a reason and counted; validation and application belong to the vehicle's
 ``handle(cmd) -> (applied, reason)``, which must change nothing when it rejects.
 """
+
 from __future__ import annotations
 
 import threading
@@ -41,7 +42,7 @@ class CommandStats:
     applied: int = 0
     rejected: int = 0
     duplicates: int = 0
-    dropped_garbage: int = 0   # empty, oversized, undecodable or kind-less payloads
+    dropped_garbage: int = 0  # empty, oversized, undecodable or kind-less payloads
     handler_errors: int = 0
 
 

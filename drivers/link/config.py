@@ -17,6 +17,7 @@ authentication, and on the vehicle an access-control list whose default is deny:
 only the station's user may query ``snorkel/<id>/cmd`` and ``snorkel/<id>/config``;
 a viewer may subscribe to telemetry and nothing else.
 """
+
 from __future__ import annotations
 
 import json
@@ -100,12 +101,12 @@ class LinkConfig:
         if not 2 <= self.keep_alive <= 20:
             raise ConfigError(f"link keep_alive: expected 2..20, but got {self.keep_alive}")
         if not 4096 <= self.max_message_bytes <= 64 * 1024 * 1024:
-            raise ConfigError(
-                f"link max_message_bytes: expected 4096..67108864, but got {self.max_message_bytes}"
-            )
+            raise ConfigError(f"link max_message_bytes: expected 4096..67108864, but got {self.max_message_bytes}")
         if self.security is not None:
+
             def tls(eps: tuple[str, ...]) -> bool:
                 return any(ep.startswith(("tls/", "quic/")) for ep in eps)
+
             if tls(self.listen) and (self.security.cert is None or self.security.key is None):
                 raise ConfigError("link security: a TLS listener needs cert and key")
             if tls(self.connect) and self.security.ca_cert is None:
@@ -163,8 +164,7 @@ def build_config(lc: LinkConfig) -> zenoh.Config:
             usrpwd["dictionary_file"] = str(sec.dictionary_file)
         ins("transport/auth/usrpwd", usrpwd)
         if lc.role == "vehicle" and sec.acl:
-            ins("access_control", vehicle_acl(lc.vehicle_id, sec.station_user, sec.viewer_users,
-                                                   sec.world_users))
+            ins("access_control", vehicle_acl(lc.vehicle_id, sec.station_user, sec.viewer_users, sec.world_users))
     for k, v in lc.extra.items():
         ins(k.replace(".", "/"), v)
     if not lc.allow_lan:
@@ -175,6 +175,7 @@ def build_config(lc: LinkConfig) -> zenoh.Config:
 def check_stays_local(conf: zenoh.Config, lc: LinkConfig) -> None:
     """Read back the *final* config (after ``extra``, whatever key path it used) and refuse it if
     multicast scouting or gossip is on, or any listen endpoint is a wildcard or not loopback."""
+
     def get(key: str) -> Any:
         try:
             return json.loads(conf.get_json(key))
@@ -185,7 +186,8 @@ def check_stays_local(conf: zenoh.Config, lc: LinkConfig) -> None:
         if get(key) is not False:
             raise ConfigError(
                 f"link config ({lc.role}): {key.replace('/', '.')} must stay false without --allow-lan "
-                f"(it would announce the session beyond this machine), but LinkConfig.extra made it {get(key)!r}")
+                f"(it would announce the session beyond this machine), but LinkConfig.extra made it {get(key)!r}"
+            )
     for key in ("listen/endpoints", "connect/endpoints"):
         eps = get(key)
         if isinstance(eps, dict):  # zenoh also takes {router: [...], peer: [...]} per mode
@@ -194,8 +196,9 @@ def check_stays_local(conf: zenoh.Config, lc: LinkConfig) -> None:
             check_endpoint(str(ep), listen=key.startswith("listen"), allow_lan=False)
 
 
-def vehicle_acl(vehicle_id: str, station_user: str, viewer_users: tuple[str, ...],
-                world_users: tuple[str, ...] = ("world",)) -> dict[str, Any]:
+def vehicle_acl(
+    vehicle_id: str, station_user: str, viewer_users: tuple[str, ...], world_users: tuple[str, ...] = ("world",)
+) -> dict[str, Any]:
     """The vehicle's access-control list: default deny, station full, viewer read-only telemetry,
     world (the bench's fault relay) only ``snorkel/<id>/world/fault``.
 
@@ -218,8 +221,14 @@ def vehicle_acl(vehicle_id: str, station_user: str, viewer_users: tuple[str, ...
                 "permission": "allow",
                 "flows": ["ingress"],
                 "messages": [
-                    "put", "delete", "query", "declare_subscriber", "declare_queryable",
-                    "liveliness_token", "declare_liveliness_subscriber", "liveliness_query",
+                    "put",
+                    "delete",
+                    "query",
+                    "declare_subscriber",
+                    "declare_queryable",
+                    "liveliness_token",
+                    "declare_liveliness_subscriber",
+                    "liveliness_query",
                 ],
                 "key_exprs": everything,
             },
@@ -228,8 +237,14 @@ def vehicle_acl(vehicle_id: str, station_user: str, viewer_users: tuple[str, ...
                 "permission": "allow",
                 "flows": ["egress"],
                 "messages": [
-                    "put", "delete", "reply", "declare_subscriber", "declare_queryable",
-                    "liveliness_token", "declare_liveliness_subscriber", "liveliness_query",
+                    "put",
+                    "delete",
+                    "reply",
+                    "declare_subscriber",
+                    "declare_queryable",
+                    "liveliness_token",
+                    "declare_liveliness_subscriber",
+                    "liveliness_query",
                 ],
                 "key_exprs": everything,
             },

@@ -6,6 +6,7 @@ the world's own (the bench passes its fault applier; this module knows no world)
 ``CommandReply``; no reply within the timeout -> ``(False, "world did not answer ...")``.
 Bench only: the real vehicle has no world to ask.
 """
+
 from __future__ import annotations
 
 import threading
@@ -54,18 +55,25 @@ class FaultRelayServer:
                 self.applied += 1
             else:
                 self.rejected += 1
-        query.reply(self.key, CommandReply(applied=bool(ok), reason=str(reason)).SerializeToString(),
-                    encoding=_REPLY_ENCODING)
+        query.reply(
+            self.key, CommandReply(applied=bool(ok), reason=str(reason)).SerializeToString(), encoding=_REPLY_ENCODING
+        )
 
     def close(self) -> None:
         self._q.undeclare()
 
 
-def forward_fault(session: zenoh.Session, vehicle_id: str, msg: InjectFault,
-                  timeout_s: float = 1.0) -> tuple[bool, str]:
+def forward_fault(
+    session: zenoh.Session, vehicle_id: str, msg: InjectFault, timeout_s: float = 1.0
+) -> tuple[bool, str]:
     """Vehicle side: ask the world to apply ``msg``; (applied, reason) from the world's reply."""
-    replies = session.get(keys.key(vehicle_id, "world/fault"), payload=msg.SerializeToString(),
-                          encoding=_FAULT_ENCODING, timeout=timeout_s, target=zenoh.QueryTarget.ALL_COMPLETE)
+    replies = session.get(
+        keys.key(vehicle_id, "world/fault"),
+        payload=msg.SerializeToString(),
+        encoding=_FAULT_ENCODING,
+        timeout=timeout_s,
+        target=zenoh.QueryTarget.ALL_COMPLETE,
+    )
     for reply in replies:
         sample = reply.ok
         if sample is None:

@@ -13,6 +13,7 @@ the same decisions for the same traffic.
   ``reset_rate_hz`` resets connections at random (Poisson).
 - schedules: ``(t_s, action)`` pairs, action one of :data:`SCHEDULE_ACTIONS`, run from start.
 """
+
 from __future__ import annotations
 
 import math
@@ -70,8 +71,9 @@ def check_schedule(schedule: Iterable[tuple[float, str]]) -> list[tuple[float, s
     out = sorted(schedule)
     for t_s, action in out:
         if action not in SCHEDULE_ACTIONS or not (math.isfinite(t_s) and t_s >= 0):
-            raise ConfigError(f"tether schedule: expected (t_s >= 0, {'|'.join(SCHEDULE_ACTIONS)}), "
-                              f"but got ({t_s!r}, {action!r})")
+            raise ConfigError(
+                f"tether schedule: expected (t_s >= 0, {'|'.join(SCHEDULE_ACTIONS)}), but got ({t_s!r}, {action!r})"
+            )
     return out
 
 
@@ -85,8 +87,9 @@ def parse_schedule(text: str) -> list[tuple[float, str]]:
         except ValueError:
             t_s = -1.0
         if not sep or not (math.isfinite(t_s) and t_s >= 0) or action not in SCHEDULE_ACTIONS:
-            raise ConfigError(f"--schedule: expected T_S:cut|cut reset|restore with a finite T_S >= 0, "
-                              f"but got {item!r}")
+            raise ConfigError(
+                f"--schedule: expected T_S:cut|cut reset|restore with a finite T_S >= 0, but got {item!r}"
+            )
         out.append((t_s, action))
     return out
 
@@ -135,4 +138,3 @@ class ImpairmentModel:
         """TCP: seconds to the next random connection reset (Poisson), None when resets are off."""
         rate = self.impairment.reset_rate_hz
         return None if rate <= 0 else self._rng.expovariate(rate)
-

@@ -3,6 +3,7 @@
 Nothing here leaves 127.0.0.1.  A free port is free when asked: there is a small race until the
 session that gets it binds it (Zenoh needs a number, not a bound socket).
 """
+
 from __future__ import annotations
 
 import socket

@@ -7,6 +7,7 @@ Zenoh undeclares the token: at once on a clean close or a reset link, and after
 the transport lease (``LinkConfig.lease_ms``, 500 ms) on a silent cut, so
 within 1 s in every case.
 """
+
 from __future__ import annotations
 
 import threading

@@ -13,6 +13,7 @@ ever committed.  Files (all mode 0600 in a 0700 folder):
 - ``world-usrpwd.txt``: the world user's line only: the dictionary of the bench recorder's
   truth endpoint, where only the world may connect (``recorder()``).
 """
+
 from __future__ import annotations
 
 import datetime as dt
@@ -63,8 +64,12 @@ class BenchSecrets:
                 ) from None
         if role == "vehicle":
             return LinkSecurity(
-                user=user, password=password, ca_cert=self.ca_cert, cert=self.vehicle_cert,
-                key=self.vehicle_key, dictionary_file=self.dictionary_file,
+                user=user,
+                password=password,
+                ca_cert=self.ca_cert,
+                cert=self.vehicle_cert,
+                key=self.vehicle_key,
+                dictionary_file=self.dictionary_file,
             )
         # connecting roles get their own credentials only, never the dictionary of all passwords
         return LinkSecurity(user=user, password=password, ca_cert=self.ca_cert)
@@ -81,8 +86,9 @@ class BenchSecrets:
         sec = self.for_role("station")
         if self.world_dictionary_file is None:
             return sec
-        return LinkSecurity(user=sec.user, password=sec.password, ca_cert=sec.ca_cert,
-                            dictionary_file=self.world_dictionary_file)
+        return LinkSecurity(
+            user=sec.user, password=sec.password, ca_cert=sec.ca_cert, dictionary_file=self.world_dictionary_file
+        )
 
 
 def ensure_bench_secrets(folder: Path | str | None = None, extra_names: tuple[str, ...] = ()) -> BenchSecrets:
@@ -127,8 +133,10 @@ def ensure_bench_secrets(folder: Path | str | None = None, extra_names: tuple[st
             _builder(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "vehicle")]), ca.subject, key.public_key())
             .add_extension(x509.SubjectAlternativeName(alt), critical=False)
             .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
-            .add_extension(x509.ExtendedKeyUsage([ExtendedKeyUsageOID.SERVER_AUTH, ExtendedKeyUsageOID.CLIENT_AUTH]),
-                           critical=False)
+            .add_extension(
+                x509.ExtendedKeyUsage([ExtendedKeyUsageOID.SERVER_AUTH, ExtendedKeyUsageOID.CLIENT_AUTH]),
+                critical=False,
+            )
             .sign(ca_key, hashes.SHA256())  # type: ignore[arg-type]
         )
         _write(veh_key, _key_pem(key))
@@ -140,7 +148,8 @@ def ensure_bench_secrets(folder: Path | str | None = None, extra_names: tuple[st
             passwords = json.loads(pw_path.read_text())
         except json.JSONDecodeError as err:
             raise ConfigError(
-                f"{pw_path}: expected a JSON object of user: password, but it is not JSON ({err})") from err
+                f"{pw_path}: expected a JSON object of user: password, but it is not JSON ({err})"
+            ) from err
     if any(u not in passwords for u in USERS):
         for u in USERS:
             passwords.setdefault(u, pysecrets.token_urlsafe(18))
@@ -168,7 +177,8 @@ def check_private(folder: Path) -> None:
     if mode & 0o077:
         raise ConfigError(
             f"secrets folder {folder}: expected owner-only permissions 0700, but found "
-            f"{stat.S_IMODE(mode):04o}; fix: chmod 700 {folder}")
+            f"{stat.S_IMODE(mode):04o}; fix: chmod 700 {folder}"
+        )
     for name in SECRET_FILES:
         path = folder / name
         try:
@@ -178,7 +188,8 @@ def check_private(folder: Path) -> None:
         if fmode & 0o077:
             raise ConfigError(
                 f"secret file {path}: expected owner-only permissions 0600, but found "
-                f"{stat.S_IMODE(fmode):04o}; fix: chmod 600 {path}")
+                f"{stat.S_IMODE(fmode):04o}; fix: chmod 600 {path}"
+            )
 
 
 def check_certificates(ca_path: Path, cert_path: Path, now: dt.datetime | None = None) -> None:
@@ -191,22 +202,28 @@ def check_certificates(ca_path: Path, cert_path: Path, now: dt.datetime | None =
             certs[path] = x509.load_pem_x509_certificate(path.read_bytes())
         except (OSError, ValueError) as err:
             raise ConfigError(f"certificate {path}: cannot read it as a PEM certificate ({err})") from err
-    fix = {ca_path: f"delete {ca_path.parent} (or ca.pem, ca.key, vehicle.pem, vehicle.key) to issue a new CA",
-           cert_path: f"delete {cert_path} and {cert_path.with_suffix('.key')} to re-issue it from the CA"}
+    fix = {
+        ca_path: f"delete {ca_path.parent} (or ca.pem, ca.key, vehicle.pem, vehicle.key) to issue a new CA",
+        cert_path: f"delete {cert_path} and {cert_path.with_suffix('.key')} to re-issue it from the CA",
+    }
     for path, cert in certs.items():
         if now > cert.not_valid_after_utc:
-            raise ConfigError(f"certificate {path}: expired on {cert.not_valid_after_utc:%Y-%m-%d %H:%M} UTC; "
-                              f"fix: {fix[path]}")
+            raise ConfigError(
+                f"certificate {path}: expired on {cert.not_valid_after_utc:%Y-%m-%d %H:%M} UTC; fix: {fix[path]}"
+            )
         if now < cert.not_valid_before_utc:
-            raise ConfigError(f"certificate {path}: not valid before {cert.not_valid_before_utc:%Y-%m-%d %H:%M} "
-                              f"UTC (clock or certificate wrong); fix: {fix[path]}")
+            raise ConfigError(
+                f"certificate {path}: not valid before {cert.not_valid_before_utc:%Y-%m-%d %H:%M} "
+                f"UTC (clock or certificate wrong); fix: {fix[path]}"
+            )
     ca, cert = certs[ca_path], certs[cert_path]
     try:
         cert.verify_directly_issued_by(ca)
     except (ValueError, TypeError, InvalidSignature) as err:
         raise ConfigError(
             f"certificate {cert_path}: not issued by the CA {ca_path} ({ca.subject.rfc4514_string()}): "
-            f"{err or 'bad signature'}; fix: {fix[cert_path]}") from err
+            f"{err or 'bad signature'}; fix: {fix[cert_path]}"
+        ) from err
 
 
 def _builder(subject: x509.Name, issuer: x509.Name, public_key: ec.EllipticCurvePublicKey) -> x509.CertificateBuilder:

@@ -5,6 +5,7 @@
 counts) samples that are oversized or do not decode, so garbage on any key
 never reaches the application.
 """
+
 from __future__ import annotations
 
 import threading
@@ -36,9 +37,7 @@ class TelemetryPublisher:
     def put(self, kind_name: str, msg: Message) -> None:
         kind = keys.kind(kind_name)
         if kind.message is None or not isinstance(msg, kind.message):
-            raise LinkError(
-                f"key {kind_name}: expected a {kind.schema_name or 'token'}, but got {type(msg).__name__}"
-            )
+            raise LinkError(f"key {kind_name}: expected a {kind.schema_name or 'token'}, but got {type(msg).__name__}")
         pub = self._pubs.get(kind_name)
         if pub is None:
             pub = self._session.declare_publisher(keys.key(self._vehicle_id, kind_name), encoding=encoding_for(kind))

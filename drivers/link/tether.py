@@ -15,6 +15,7 @@ the cut state:
 Control: the ``Tether`` methods, a ``schedule`` of ``(t_s, action)`` pairs run from start, or the
 line-based control socket of drivers/link/tether_control.py.
 """
+
 from __future__ import annotations
 
 import asyncio
@@ -54,8 +55,8 @@ class TetherStats:
     connections: int = 0
     refused: int = 0
     resets: int = 0
-    bytes_up: int = 0          # station -> vehicle
-    bytes_down: int = 0        # vehicle -> station
+    bytes_up: int = 0  # station -> vehicle
+    bytes_down: int = 0  # vehicle -> station
     datagrams_dropped: int = 0
     stalls: int = 0
 
@@ -163,9 +164,11 @@ class Tether:
     def restore(self) -> None:
         self._call(self._restore())
 
-    def serve(self, client: Callable[[asyncio.StreamReader, asyncio.StreamWriter], Awaitable[None]],
-              host: str, port: int) -> int:
+    def serve(
+        self, client: Callable[[asyncio.StreamReader, asyncio.StreamWriter], Awaitable[None]], host: str, port: int
+    ) -> int:
         """Start a TCP server for ``client`` on the tether's loop, closed with the tether; its port."""
+
         async def start() -> int:
             server = await asyncio.start_server(client, host, port)
             self._servers.append(server)

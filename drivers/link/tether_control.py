@@ -4,6 +4,7 @@ Commands (one per line, each answered with one JSON line): ``cut``, ``cut reset`
 ``set key=value ...`` (keys of :class:`drivers.link.impairment.Impairment`), ``stats`` and
 ``quit``.  ``snorkel-hil tether --control PORT`` serves them on 127.0.0.1:PORT.
 """
+
 from __future__ import annotations
 
 import asyncio

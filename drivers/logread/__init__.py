@@ -19,6 +19,7 @@ One module per job; this package re-exports their public functions, so callers w
 All functions raise :class:`drivers.errors.LogError` with a message that names the file and the
 problem for input they cannot use.
 """
+
 from drivers.logread.can_export import CAN_FORMATS, can_message, export_can
 from drivers.logread.integrity import check
 from drivers.logread.joining import merge

@@ -1,6 +1,7 @@
 """`export_can`: the CanFrame channels of a log through python-can's own writers (ASC, BLF,
 canutils .log), so ``python -m can.player`` can replay them.
 """
+
 from __future__ import annotations
 
 import os
@@ -50,9 +51,7 @@ def can_message(frame: Any, log_time_ns: int) -> Any:
     )
 
 
-def export_can(
-    path: str | os.PathLike[str], fmt: str, out: str | os.PathLike[str], topic: str | None = None
-) -> int:
+def export_can(path: str | os.PathLike[str], fmt: str, out: str | os.PathLike[str], topic: str | None = None) -> int:
     """Write the CAN frames of a log to ``out`` as ``asc``, ``blf`` or ``log`` (canutils);
     returns the number of frames.  Frames are taken from every channel whose schema is
     ``CanFrame`` (or from ``topic``), in log-time order."""

@@ -1,6 +1,7 @@
 """Tolerant scan of a possibly damaged MCAP file (killed recorder: no footer, a truncated last
 chunk), record by record, stopping cleanly at damage and saying where and why.
 """
+
 from __future__ import annotations
 
 import os

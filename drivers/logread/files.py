@@ -2,6 +2,7 @@
 
 The protobuf decoders come from the schemas stored in the file (mcap-protobuf-support).
 """
+
 from __future__ import annotations
 
 import os
@@ -62,8 +63,19 @@ def _corrupt_data_errors() -> tuple[type[BaseException], ...]:
 
     # KeyError / IndexError: a flipped channel or schema id that names no record; OverflowError /
     # MemoryError: a flipped length field asking for more bytes than exist
-    return (McapError, struct.error, ValueError, zstandard.ZstdError, DecodeError, RuntimeError, EOFError,
-            KeyError, IndexError, OverflowError, MemoryError)
+    return (
+        McapError,
+        struct.error,
+        ValueError,
+        zstandard.ZstdError,
+        DecodeError,
+        RuntimeError,
+        EOFError,
+        KeyError,
+        IndexError,
+        OverflowError,
+        MemoryError,
+    )
 
 
 #: Exceptions that mean "the bytes are corrupt" while reading a log; readers turn them into LogError.
@@ -91,8 +103,10 @@ class Decoders:
         try:
             return dec(data)
         except CORRUPT_DATA_ERRORS as err:
-            raise LogError(f"channel {channel.topic!r}: a message does not decode as "
-                           f"{schema.name if schema else '?'} ({type(err).__name__}: {err})") from err
+            raise LogError(
+                f"channel {channel.topic!r}: a message does not decode as "
+                f"{schema.name if schema else '?'} ({type(err).__name__}: {err})"
+            ) from err
 
 
 def create_output(dst: str | os.PathLike[str], sources: Iterable[str | os.PathLike[str]]) -> IO[bytes]:

@@ -1,5 +1,5 @@
-"""`check`: what a (possibly damaged) log still holds, as a CheckReport; never raises on damage.
-"""
+"""`check`: what a (possibly damaged) log still holds, as a CheckReport; never raises on damage."""
+
 from __future__ import annotations
 
 import os
@@ -68,7 +68,18 @@ def check(path: str | os.PathLike[str], *, decode: bool = True) -> CheckReport:
     if undecodable:
         problems.append(f"{undecodable} messages do not decode with their schema")
     return CheckReport(
-        str(path), scan.size_bytes, scan.complete, scan.readable_bytes,
-        [infos[k] for k in sorted(infos)], n, first, last,
-        scan.chunks_read, scan.chunks_damaged, undecodable, metadata, attachments, problems,
+        str(path),
+        scan.size_bytes,
+        scan.complete,
+        scan.readable_bytes,
+        [infos[k] for k in sorted(infos)],
+        n,
+        first,
+        last,
+        scan.chunks_read,
+        scan.chunks_damaged,
+        undecodable,
+        metadata,
+        attachments,
+        problems,
     )

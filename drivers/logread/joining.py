@@ -1,5 +1,5 @@
-"""`merge`: join two complete logs of one run (e.g. station side + CAN side) in log-time order.
-"""
+"""`merge`: join two complete logs of one run (e.g. station side + CAN side) in log-time order."""
+
 from __future__ import annotations
 
 import heapq
@@ -16,9 +16,7 @@ from drivers.logread.read import info
 from drivers.logread.records import LogInfo
 
 
-def merge(
-    a: str | os.PathLike[str], b: str | os.PathLike[str], dst: str | os.PathLike[str]
-) -> LogInfo:
+def merge(a: str | os.PathLike[str], b: str | os.PathLike[str], dst: str | os.PathLike[str]) -> LogInfo:
     """Join two complete logs of one run into ``dst`` in log-time order.
 
     Channels with the same topic and schema become one channel; the same topic
@@ -98,9 +96,11 @@ def merge(
                 cur_seen.add(seen_key)
                 w.add_message(cid, t, msg.data, msg.publish_time, msg.sequence)
             w.finish()
-    except CORRUPT_DATA_ERRORS as err:   # a corrupt chunk (CRC, decompression) in either log
-        raise LogError(f"merge of {a} and {b} failed: unreadable MCAP ({type(err).__name__}: {err}); "
-                       f"`snorkel-hil log recover` the damaged one first") from err
+    except CORRUPT_DATA_ERRORS as err:  # a corrupt chunk (CRC, decompression) in either log
+        raise LogError(
+            f"merge of {a} and {b} failed: unreadable MCAP ({type(err).__name__}: {err}); "
+            f"`snorkel-hil log recover` the damaged one first"
+        ) from err
     finally:
         for f in files:
             f.close()

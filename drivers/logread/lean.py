@@ -7,6 +7,7 @@ replay shows both).  Only the Message record layout of the
 MCAP spec is parsed here (opcode 0x05: channel id u16, sequence u32, log time u64, publish time
 u64, data); everything else goes through mcap's reader.
 """
+
 from __future__ import annotations
 
 import os
@@ -23,8 +24,8 @@ from drivers.logread.files import CORRUPT_DATA_ERRORS, Decoders, has_footer, ope
 from drivers.logread.records import LogMessage
 
 _MESSAGE = 0x05
-_HEAD = struct.Struct("<BQ")          # opcode, record length
-_MSG = struct.Struct("<HIQQ")         # channel id, sequence, log time, publish time
+_HEAD = struct.Struct("<BQ")  # opcode, record length
+_MSG = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
 
 
 def iter_lean(path: str | os.PathLike[str], topics: Iterable[str], *, decode: bool = True) -> Iterator[LogMessage]:
@@ -41,14 +42,16 @@ def iter_lean(path: str | os.PathLike[str], topics: Iterable[str], *, decode: bo
                 raise LogError(f"{path}: no summary section; run `snorkel-hil log check {path}`")
             chans = {cid: c for cid, c in summary.channels.items() if c.topic in wanted}
             decoders = Decoders()
-            decoder_of = {cid: (lambda data, c=c: decoders.decode(summary.schemas.get(c.schema_id), c, data))
-                          if decode else bytes for cid, c in chans.items()}
-            if summary.chunk_indexes:   # straight to the chunks holding the channels (no index records)
+            decoder_of = {
+                cid: (lambda data, c=c: decoders.decode(summary.schemas.get(c.schema_id), c, data)) if decode else bytes
+                for cid, c in chans.items()
+            }
+            if summary.chunk_indexes:  # straight to the chunks holding the channels (no index records)
                 ids = set(chans)
                 chunks = []
                 for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
                     if ids & set(ci.message_index_offsets):
-                        f.seek(ci.chunk_start_offset + 9)   # past the record's opcode and length
+                        f.seek(ci.chunk_start_offset + 9)  # past the record's opcode and length
                         chunks.append(Chunk.read(ReadDataStream(f)))
                 records: Iterable = chunks
             else:
@@ -65,12 +68,21 @@ def iter_lean(path: str | os.PathLike[str], topics: Iterable[str], *, decode: bo
                         if op == _MESSAGE:
                             cid, seq, log_t, pub_t = _MSG.unpack_from(buf, i)
                             if cid in chans:
-                                yield LogMessage(chans[cid].topic, "", log_t, pub_t, seq,
-                                                 decoder_of[cid](buf[i + 22:i + length]))
+                                yield LogMessage(
+                                    chans[cid].topic, "", log_t, pub_t, seq, decoder_of[cid](buf[i + 22 : i + length])
+                                )
                         i += length
                 elif isinstance(rec, Message) and rec.channel_id in chans:
-                    yield LogMessage(chans[rec.channel_id].topic, "", rec.log_time, rec.publish_time, rec.sequence,
-                                     decoder_of[rec.channel_id](rec.data))
-        except CORRUPT_DATA_ERRORS as err:   # a corrupt chunk (decompression, CRC) or message
-            raise LogError(f"{path}: unreadable MCAP ({type(err).__name__}: {err}); "
-                           f"try `snorkel-hil log check {path}` and `snorkel-hil log recover {path}`") from err
+                    yield LogMessage(
+                        chans[rec.channel_id].topic,
+                        "",
+                        rec.log_time,
+                        rec.publish_time,
+                        rec.sequence,
+                        decoder_of[rec.channel_id](rec.data),
+                    )
+        except CORRUPT_DATA_ERRORS as err:  # a corrupt chunk (decompression, CRC) or message
+            raise LogError(
+                f"{path}: unreadable MCAP ({type(err).__name__}: {err}); "
+                f"try `snorkel-hil log check {path}` and `snorkel-hil log recover {path}`"
+            ) from err

@@ -3,6 +3,7 @@
 A complete file is read through its summary section and indexes (mcap's SeekingReader); a damaged
 one through the tolerant scan (drivers/logread/damage.py).
 """
+
 from __future__ import annotations
 
 import os
@@ -22,7 +23,10 @@ from drivers.logread.records import ChannelInfo, LogInfo, LogMessage
 
 
 def iter_messages(
-    path: str | os.PathLike[str], topics: Iterable[str] | None = None, *, damaged_ok: bool = False,
+    path: str | os.PathLike[str],
+    topics: Iterable[str] | None = None,
+    *,
+    damaged_ok: bool = False,
     log_time_order: bool = True,
 ) -> Iterator[LogMessage]:
     """Decoded messages of a log, in log-time order (``log_time_order=False``: in file order, about
@@ -47,9 +51,11 @@ def iter_messages(
                         msg.sequence,
                         decoders.decode(schema, channel, msg.data),
                     )
-            except CORRUPT_DATA_ERRORS as err:   # a corrupt chunk (CRC, decompression) or message
-                raise LogError(f"{path}: unreadable MCAP ({type(err).__name__}: {err}); "
-                               f"try `snorkel-hil log check {path}` and `snorkel-hil log recover {path}`") from err
+            except CORRUPT_DATA_ERRORS as err:  # a corrupt chunk (CRC, decompression) or message
+                raise LogError(
+                    f"{path}: unreadable MCAP ({type(err).__name__}: {err}); "
+                    f"try `snorkel-hil log check {path}` and `snorkel-hil log recover {path}`"
+                ) from err
             return
     if not damaged_ok:
         raise LogError(f"{path}: damaged log (no footer); run `snorkel-hil log recover {path}` first")
@@ -66,7 +72,11 @@ def iter_messages(
                 continue
             schema = schemas.get(ch.schema_id)
             yield LogMessage(
-                ch.topic, schema.name if schema else "", r.log_time, r.publish_time, r.sequence,
+                ch.topic,
+                schema.name if schema else "",
+                r.log_time,
+                r.publish_time,
+                r.sequence,
                 decoders.decode(schema, ch, r.data),
             )
 
@@ -100,8 +110,15 @@ def info(path: str | os.PathLike[str]) -> LogInfo:
                     _fill_channel_spans(summary, chans)
                     n = stats.message_count
                     return LogInfo(
-                        str(path), size, True, header.library, header.profile, chans, n,
-                        stats.message_start_time if n else None, stats.message_end_time if n else None,
+                        str(path),
+                        size,
+                        True,
+                        header.library,
+                        header.profile,
+                        chans,
+                        n,
+                        stats.message_start_time if n else None,
+                        stats.message_end_time if n else None,
                         {m.name: dict(m.metadata) for m in reader.iter_metadata()},
                         [
                             {"name": a.name, "media_type": a.media_type, "size_bytes": a.data_size}
@@ -112,8 +129,17 @@ def info(path: str | os.PathLike[str]) -> LogInfo:
                 raise LogError(f"{path}: damaged summary section ({err}); run `snorkel-hil log check {path}`") from err
     rep = check(path, decode=False)
     return LogInfo(
-        str(path), rep.size_bytes, False, "", "", rep.channels, rep.message_count,
-        rep.first_log_time_ns, rep.last_good_log_time_ns, _scan_metadata(path), [{"name": a} for a in rep.attachments],
+        str(path),
+        rep.size_bytes,
+        False,
+        "",
+        "",
+        rep.channels,
+        rep.message_count,
+        rep.first_log_time_ns,
+        rep.last_good_log_time_ns,
+        _scan_metadata(path),
+        [{"name": a} for a in rep.attachments],
     )
 
 

@@ -1,4 +1,5 @@
 """What the log reader returns: messages, per-channel counts, a log summary, a check report."""
+
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field

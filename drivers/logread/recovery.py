@@ -1,5 +1,5 @@
-"""`recover`: rewrite every readable record of a damaged log into a new, valid MCAP file.
-"""
+"""`recover`: rewrite every readable record of a damaged log into a new, valid MCAP file."""
+
 from __future__ import annotations
 
 import os

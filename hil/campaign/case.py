@@ -9,6 +9,7 @@ campaign, `paper` and the robustness study submit, one call per run.
 
 A run that raises or times out returns a row with `error` set: a failed case, never a lost one.
 """
+
 from __future__ import annotations
 
 import json
@@ -81,8 +82,17 @@ def _lockstep(case: Case, timeout_s: float, log_path: str | None) -> dict:
         plant = _profile_file(case, d)
         # always the udp bus, each run in a namespace of its own: parallel runs on one shared vcan0
         # would read each other's frames
-        argv = snorkel_command() + ["run", case.scenario_ref, "--transport", "lockstep", "--bus", "udp", "--json",
-                                    "--plant", plant]
+        argv = snorkel_command() + [
+            "run",
+            case.scenario_ref,
+            "--transport",
+            "lockstep",
+            "--bus",
+            "udp",
+            "--json",
+            "--plant",
+            plant,
+        ]
         # the same controllers as inproc: a bare name on the test DOF only
         from hil.config import load_scenario
 
@@ -106,8 +116,14 @@ def run_case(case: Case, timeout_s: float = 900.0, log_path: str | None = None, 
     """Run one case; the results row: case keys, every metric of `run --json`, wall_s, worker, error.
     `code`: the campaign's code identity; a worker running other code fails the case, named."""
     t0 = time.perf_counter()
-    row: dict = {"case_id": case.case_id, "scenario": case.scenario, "controller": case.controller,
-                 "plant": case.plant, "seed": case.seed, "transport": case.transport}
+    row: dict = {
+        "case_id": case.case_id,
+        "scenario": case.scenario,
+        "controller": case.controller,
+        "plant": case.plant,
+        "seed": case.seed,
+        "transport": case.transport,
+    }
     row.update({f"dev.{k}": v for k, v in case.deviations})
     try:
         if code is not None:

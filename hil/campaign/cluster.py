@@ -9,6 +9,7 @@
   uncommitted change) are compared with this process's, and a mismatch is refused by name; each
   task checks again (check_same_code), which covers workers that join later.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -43,10 +44,15 @@ def code_identity() -> dict[str, str]:
     rev = "no git checkout"
     if (REPO / ".git").exists():
         try:
-            head = subprocess.run(["git", "-C", str(REPO), "rev-parse", "HEAD"], capture_output=True, text=True,
-                                  timeout=10, check=True).stdout.strip()
-            diff = subprocess.run(["git", "-C", str(REPO), "diff", "HEAD", "--", "hil", "drivers", "configs"],
-                                  capture_output=True, timeout=10, check=True).stdout
+            head = subprocess.run(
+                ["git", "-C", str(REPO), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10, check=True
+            ).stdout.strip()
+            diff = subprocess.run(
+                ["git", "-C", str(REPO), "diff", "HEAD", "--", "hil", "drivers", "configs"],
+                capture_output=True,
+                timeout=10,
+                check=True,
+            ).stdout
             rev = head + (f"+{hashlib.sha1(diff).hexdigest()[:12]}" if diff else "")
         except (OSError, subprocess.SubprocessError) as err:
             rev = f"git failed: {err}"
@@ -65,8 +71,10 @@ def check_same_code(expected: dict[str, str]) -> None:
     mine = dict(cached_identity())
     for key in ("version", "revision"):
         if mine[key] != expected[key]:
-            raise ClusterError(f"worker {mine['host']} pid {mine['pid']} runs snorkel-hil {key} {mine[key]!r}, "
-                               f"the campaign {expected[key]!r}: install the same code on every worker")
+            raise ClusterError(
+                f"worker {mine['host']} pid {mine['pid']} runs snorkel-hil {key} {mine[key]!r}, "
+                f"the campaign {expected[key]!r}: install the same code on every worker"
+            )
 
 
 def worker_identity() -> dict[str, str]:
@@ -89,8 +97,10 @@ def check_address(address: str) -> str:
     if parts.scheme not in ("tcp", "tls") or not parts.hostname or parts.port is None:
         raise ClusterError(f"--scheduler: expected tcp://HOST:PORT or tls://HOST:PORT, got {address!r}")
     if parts.scheme == "tcp" and not _is_loopback(parts.hostname):
-        raise ClusterError(f"--scheduler {address}: plain tcp:// carries pickles anyone on the network could send; "
-                           "allowed only on loopback. Use tls:// with the bench CA's certificates (docs/campaigns.md)")
+        raise ClusterError(
+            f"--scheduler {address}: plain tcp:// carries pickles anyone on the network could send; "
+            "allowed only on loopback. Use tls:// with the bench CA's certificates (docs/campaigns.md)"
+        )
     return parts.scheme
 
 
@@ -101,14 +111,18 @@ def tls_security(secrets_dir: str | Path | None = None):
     from drivers.link.security import ensure_bench_secrets
 
     s = ensure_bench_secrets(secrets_dir)
-    return Security(tls_ca_file=str(s.ca_cert), tls_client_cert=str(s.vehicle_cert),
-                    tls_client_key=str(s.vehicle_key), require_encryption=True)
+    return Security(
+        tls_ca_file=str(s.ca_cert),
+        tls_client_cert=str(s.vehicle_cert),
+        tls_client_key=str(s.vehicle_key),
+        require_encryption=True,
+    )
 
 
 @dataclass
 class Cluster:
     client: object
-    scheduler: str        # address, or "embedded"
+    scheduler: str  # address, or "embedded"
     workers: int
     code: dict[str, str]  # the campaign's code_identity(), which every task checks again
 
@@ -121,8 +135,10 @@ def verify_workers(client, mine: dict[str, str]) -> int:
     for addr, ident in sorted(theirs.items()):
         for key in ("version", "revision"):
             if ident[key] != mine[key]:
-                raise ClusterError(f"worker {addr} (host {ident['host']}, pid {ident['pid']}) runs snorkel-hil "
-                                   f"{key} {ident[key]!r}, this campaign {mine[key]!r}: install the same code on every worker")
+                raise ClusterError(
+                    f"worker {addr} (host {ident['host']}, pid {ident['pid']}) runs snorkel-hil "
+                    f"{key} {ident[key]!r}, this campaign {mine[key]!r}: install the same code on every worker"
+                )
     return len(theirs)
 
 
@@ -135,8 +151,12 @@ def _warm() -> None:
 
 
 @contextlib.contextmanager
-def open_cluster(scheduler: str | None = None, workers: int | None = None,
-                 secrets_dir: str | Path | None = None, wait_s: float = 60.0) -> Iterator[Cluster]:
+def open_cluster(
+    scheduler: str | None = None,
+    workers: int | None = None,
+    secrets_dir: str | Path | None = None,
+    wait_s: float = 60.0,
+) -> Iterator[Cluster]:
     """A verified Dask client; an embedded cluster is started here and ended on exit."""
     import dask
     from distributed import Client, LocalCluster
@@ -152,9 +172,17 @@ def open_cluster(scheduler: str | None = None, workers: int | None = None,
                 raise ClusterError(f"--workers: expected >= 1, got {n}")
             # dashboard off; the scheduler's remaining HTTP routes (health, metrics) on a random
             # loopback port rather than Dask's default 8787
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   scheduler_port=0, dashboard_address="127.0.0.1:0", worker_dashboard_address=None,
-                                   scheduler_kwargs={"dashboard": False}, silence_logs=40)
+            cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                scheduler_port=0,
+                dashboard_address="127.0.0.1:0",
+                worker_dashboard_address=None,
+                scheduler_kwargs={"dashboard": False},
+                silence_logs=40,
+            )
             try:
                 with Client(cluster) as client:
                     code = code_identity()

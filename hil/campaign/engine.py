@@ -2,6 +2,7 @@
 rows journalled as they finish, then verdicts, summary.json, junit.xml, report.md and the MCAP
 of every failing case. `workers=0` runs the same function in this process, one case after
 another (for debugging and as the benchmark's baseline)."""
+
 from __future__ import annotations
 
 import datetime as dt
@@ -28,9 +29,18 @@ class CampaignError(SnorkelError):
 
 
 def _error_row(case: Case, err: BaseException, wall_s: float) -> dict:
-    return {"case_id": case.case_id, "scenario": case.scenario, "controller": case.controller, "plant": case.plant,
-            "seed": case.seed, "transport": case.transport, **{f"dev.{k}": v for k, v in case.deviations},
-            "error": f"{type(err).__name__}: {err}", "wall_s": wall_s, "worker": "(lost)"}
+    return {
+        "case_id": case.case_id,
+        "scenario": case.scenario,
+        "controller": case.controller,
+        "plant": case.plant,
+        "seed": case.seed,
+        "transport": case.transport,
+        **{f"dev.{k}": v for k, v in case.deviations},
+        "error": f"{type(err).__name__}: {err}",
+        "wall_s": wall_s,
+        "worker": "(lost)",
+    }
 
 
 def _map(cluster, fn: Callable, items: list, on_done: Callable[[int, object], None], *args) -> None:
@@ -42,8 +52,10 @@ def _map(cluster, fn: Callable, items: list, on_done: Callable[[int, object], No
     from distributed import as_completed
 
     client = cluster.client
-    futs = {client.submit(fn, it, *args, pure=False, key=f"{getattr(fn, '__name__', 'task')}-{i}-{time.time_ns()}"): i
-            for i, it in enumerate(items)}
+    futs = {
+        client.submit(fn, it, *args, pure=False, key=f"{getattr(fn, '__name__', 'task')}-{i}-{time.time_ns()}"): i
+        for i, it in enumerate(items)
+    }
     for fut in as_completed(list(futs)):
         i = futs[fut]
         try:
@@ -55,8 +67,9 @@ def _map(cluster, fn: Callable, items: list, on_done: Callable[[int, object], No
         on_done(i, res)
 
 
-def map_tasks(fn: Callable, items: list, *args, scheduler: str | None = None, workers: int | None = None,
-              cluster=None) -> list:
+def map_tasks(
+    fn: Callable, items: list, *args, scheduler: str | None = None, workers: int | None = None, cluster=None
+) -> list:
     """Results of fn(item, *args) in item order, one task per item on the cluster (for `paper
     --plots`, whose tasks return series rather than rows). A task that raised re-raises here."""
     out: list = [None] * len(items)
@@ -80,8 +93,14 @@ def _with_cluster(body: Callable, scheduler, workers, cluster):
         return body(c)
 
 
-def run_cases(cases: list[Case], timeout_s: float = 900.0, scheduler: str | None = None, workers: int | None = None,
-              cluster=None, on_row: Callable[[dict], None] | None = None) -> list[dict]:
+def run_cases(
+    cases: list[Case],
+    timeout_s: float = 900.0,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    cluster=None,
+    on_row: Callable[[dict], None] | None = None,
+) -> list[dict]:
     """Rows of every case in case order (a raising or lost case gives a row with its error)."""
     rows: list[dict | None] = [None] * len(cases)
     t0 = {"t": time.perf_counter()}
@@ -92,8 +111,12 @@ def run_cases(cases: list[Case], timeout_s: float = 900.0, scheduler: str | None
         if on_row is not None:
             on_row(row)
 
-    _with_cluster(lambda c: _map(c, run_case, list(cases), done, timeout_s, None, c.code if c else None),
-                  scheduler, workers, cluster)
+    _with_cluster(
+        lambda c: _map(c, run_case, list(cases), done, timeout_s, None, c.code if c else None),
+        scheduler,
+        workers,
+        cluster,
+    )
     return [r for r in rows if r is not None]
 
 
@@ -108,7 +131,9 @@ def default_out(name: str, resume: bool) -> Path:
 
 
 def fingerprint(campaign: Campaign) -> str:
-    ids = "\n".join(c.case_id for c in campaign.cases) + json.dumps(campaign.spec.model_dump(mode="json"), sort_keys=True)
+    ids = "\n".join(c.case_id for c in campaign.cases) + json.dumps(
+        campaign.spec.model_dump(mode="json"), sort_keys=True
+    )
     return hashlib.sha256(ids.encode()).hexdigest()[:16]
 
 
@@ -119,25 +144,33 @@ def _prepare_out(campaign: Campaign, out: Path, resume: bool) -> list[dict]:
     if meta.exists():
         old = json.loads(meta.read_text())
         nothing_yet = not (out / J.JOURNAL).exists() and not (out / J.RESULTS).exists()
-        if not resume and not (nothing_yet and old.get("fingerprint") == fp):   # e.g. the scheduler was down
-            raise CampaignError(f"{out}: already holds a run of campaign {old.get('name')}: pass --resume to continue "
-                                "it, or another --out")
+        if not resume and not (nothing_yet and old.get("fingerprint") == fp):  # e.g. the scheduler was down
+            raise CampaignError(
+                f"{out}: already holds a run of campaign {old.get('name')}: pass --resume to continue "
+                "it, or another --out"
+            )
         if old.get("fingerprint") != fp:
-            raise CampaignError(f"{out}: holds campaign {old.get('name')} with other cases or keys (fingerprint "
-                                f"{old.get('fingerprint')}, this file {fp}): not resumable; use another --out")
+            raise CampaignError(
+                f"{out}: holds campaign {old.get('name')} with other cases or keys (fingerprint "
+                f"{old.get('fingerprint')}, this file {fp}): not resumable; use another --out"
+            )
         return J.read_results(out)
     if resume and out.exists() and any(out.iterdir()):
         raise CampaignError(f"--resume {out}: no campaign.json there, not a campaign folder")
     out.mkdir(parents=True, exist_ok=True)
-    meta.write_text(json.dumps({"name": campaign.name, "fingerprint": fp, "file": str(campaign.path),
-                                "cases": len(campaign.cases)}, indent=1))
+    meta.write_text(
+        json.dumps(
+            {"name": campaign.name, "fingerprint": fp, "file": str(campaign.path), "cases": len(campaign.cases)},
+            indent=1,
+        )
+    )
     return []
 
 
 @dataclass
 class Outcome:
-    summary: dict          # exactly what `campaign --json` prints
-    ok: bool               # every check, every checked finding and every run passed
+    summary: dict  # exactly what `campaign --json` prints
+    ok: bool  # every check, every checked finding and every run passed
     out: Path
     rows: list[dict]
 
@@ -146,8 +179,15 @@ def _safe(case_id: str) -> str:
     return re.sub(r"[^A-Za-z0-9._=-]+", "_", case_id)
 
 
-def run_campaign(campaign: Campaign, out: Path, scheduler: str | None = None, workers: int | None = None,
-                 resume: bool = False, cluster=None, progress: Callable[[str], None] | None = None) -> Outcome:
+def run_campaign(
+    campaign: Campaign,
+    out: Path,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    resume: bool = False,
+    cluster=None,
+    progress: Callable[[str], None] | None = None,
+) -> Outcome:
     t0 = time.perf_counter()
     out = Path(out)
     before = _prepare_out(campaign, out, resume)
@@ -156,14 +196,16 @@ def run_campaign(campaign: Campaign, out: Path, scheduler: str | None = None, wo
     resumed = sum(1 for c in campaign.cases if c.case_id in done_ids)
     order = [c.case_id for c in campaign.cases]
     state = {"n": 0}
-    jr: list[J.Journal] = []   # opened once the cluster is up: a refused scheduler leaves no journal
+    jr: list[J.Journal] = []  # opened once the cluster is up: a refused scheduler leaves no journal
 
     def on_row(row):
         jr[0].append(row)
         state["n"] += 1
         if progress is not None:
-            progress(f"[{resumed + state['n']}/{len(campaign.cases)}] {row['case_id']}: "
-                     f"{'FAILED ' + row['error'] if row.get('error') else 'done'} ({row['wall_s']:.2f} s)")
+            progress(
+                f"[{resumed + state['n']}/{len(campaign.cases)}] {row['case_id']}: "
+                f"{'FAILED ' + row['error'] if row.get('error') else 'done'} ({row['wall_s']:.2f} s)"
+            )
 
     info = {"scheduler": "this process" if workers == 0 else "embedded", "workers": 1 if workers == 0 else 0}
 
@@ -183,7 +225,7 @@ def run_campaign(campaign: Campaign, out: Path, scheduler: str | None = None, wo
 
     if todo:
         rows = _with_cluster(body, scheduler, workers, cluster)
-    else:   # everything was done before: no cluster needed (a missing failing-case log runs here)
+    else:  # everything was done before: no cluster needed (a missing failing-case log runs here)
         info.update(scheduler="(nothing left to run)", workers=0)
         rows = body(None)
     return _verdicts(campaign, rows, out, resumed, time.perf_counter() - t0, info)
@@ -220,15 +262,33 @@ def _verdicts(campaign: Campaign, rows: list[dict], out: Path, resumed: int, wal
     user_checks = [c for c in checks if c.name != "completes"]
     failed = sum(1 for c in campaign.cases if c.case_id in by and by[c.case_id].get("error"))
     done = sum(1 for c in campaign.cases if c.case_id in by)
-    summary = {"campaign": campaign.name, "cases": len(campaign.cases), "done": done, "resumed": resumed,
-               "failed": failed, "wall_s": round(wall_s, 3), "workers": info["workers"], "scheduler": info["scheduler"],
-               "findings": [{k: f[k] for k in ("experiment", "claim", "groups", "holds_fraction", "ratio_mean",
-                                               "ratio_p05", "ratio_p95")} for f in findings],
-               "checks": {"passed": sum(c.passed for c in user_checks), "failed": sum(not c.passed for c in user_checks)}}
-    ok = failed == 0 and done == len(campaign.cases) and summary["checks"]["failed"] == 0 and \
-        all(f.holds for f in gf if f.checked)
-    (out / "summary.json").write_text(json.dumps({**summary, "ok": ok, "findings_checked": [f["checked"] for f in findings]},
-                                                 indent=1))
+    summary = {
+        "campaign": campaign.name,
+        "cases": len(campaign.cases),
+        "done": done,
+        "resumed": resumed,
+        "failed": failed,
+        "wall_s": round(wall_s, 3),
+        "workers": info["workers"],
+        "scheduler": info["scheduler"],
+        "findings": [
+            {
+                k: f[k]
+                for k in ("experiment", "claim", "groups", "holds_fraction", "ratio_mean", "ratio_p05", "ratio_p95")
+            }
+            for f in findings
+        ],
+        "checks": {"passed": sum(c.passed for c in user_checks), "failed": sum(not c.passed for c in user_checks)},
+    }
+    ok = (
+        failed == 0
+        and done == len(campaign.cases)
+        and summary["checks"]["failed"] == 0
+        and all(f.holds for f in gf if f.checked)
+    )
+    (out / "summary.json").write_text(
+        json.dumps({**summary, "ok": ok, "findings_checked": [f["checked"] for f in findings]}, indent=1)
+    )
     write_junit(campaign, checks, gf, by, out / "junit.xml")
     write_report(campaign, rows, gf, findings, summary, out)
     return Outcome(summary, ok, out, rows)

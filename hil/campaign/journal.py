@@ -7,6 +7,7 @@ A Parquet file cannot be appended and is unreadable after a kill; compact() rewr
 results.parquet from parquet + journal atomically (temp file + rename), then empties the journal.
 A case id appears in the results at most once: the first row written for it wins.
 """
+
 from __future__ import annotations
 
 import json
@@ -59,7 +60,7 @@ def read_journal(out_dir: Path) -> list[dict]:
         try:
             rows.append(json.loads(line))
         except json.JSONDecodeError:
-            continue   # only a torn last line can be partial (append + fsync per line)
+            continue  # only a torn last line can be partial (append + fsync per line)
     return rows
 
 

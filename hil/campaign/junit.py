@@ -3,6 +3,7 @@ tests/data/junit.xsd): one testsuite of runs (a testcase "completes" per run, on
 per check that applies to it) and one of findings (a testcase per finding and group). A run that
 raised is an <error> with its message; a failed check or finding a <failure>; a finding reported,
 not checked, that does not hold is <skipped> with the reason, so it is visible but not red."""
+
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
@@ -21,16 +22,22 @@ def _count(suite: ET.Element, key: str, time_s: float = 0.0) -> None:
     suite.set("time", f"{float(suite.get('time', '0')) + time_s:.3f}")
 
 
-def write_junit(campaign: Campaign, checks: list[CheckResult], findings: list[GroupFinding], rows: dict[str, dict],
-                path: Path) -> Path:
+def write_junit(
+    campaign: Campaign, checks: list[CheckResult], findings: list[GroupFinding], rows: dict[str, dict], path: Path
+) -> Path:
     root = ET.Element("testsuites", name=f"campaign {campaign.name}")
     runs = _suite(root, f"{campaign.name}.runs")
     scen = {c.case_id: c.scenario for c in campaign.cases}
     for c in checks:
         row = rows.get(c.case_id, {})
         wall = float(row.get("wall_s") or 0.0) if c.name == "completes" else 0.0
-        tc = ET.SubElement(runs, "testcase", classname=f"{campaign.name}.{scen.get(c.case_id, '')}",
-                           name=f"{c.case_id} {c.name}", time=f"{wall:.3f}")
+        tc = ET.SubElement(
+            runs,
+            "testcase",
+            classname=f"{campaign.name}.{scen.get(c.case_id, '')}",
+            name=f"{c.case_id} {c.name}",
+            time=f"{wall:.3f}",
+        )
         _count(runs, "tests", wall)
         if c.passed:
             continue
@@ -48,8 +55,13 @@ def write_junit(campaign: Campaign, checks: list[CheckResult], findings: list[Gr
         fs = _suite(root, f"{campaign.name}.findings")
         for g in findings:
             plant, seed = g.group
-            tc = ET.SubElement(fs, "testcase", classname=f"{campaign.name}.findings.{g.experiment}",
-                               name=f"{g.claim} [plant={plant} seed={seed}]", time="0.000")
+            tc = ET.SubElement(
+                fs,
+                "testcase",
+                classname=f"{campaign.name}.findings.{g.experiment}",
+                name=f"{g.claim} [plant={plant} seed={seed}]",
+                time="0.000",
+            )
             _count(fs, "tests")
             if g.holds:
                 continue

@@ -8,6 +8,7 @@ in 4 rounds of 50 runs, the three ways in turn.
 campaign_overhead_fraction = t_1worker / t_baseline - 1 (target <= 0.05); campaign_speedup_2_workers
 = t_baseline / t_2workers (target >= 1.8 on 2 cores); campaign_start_s: embedded cluster start-up
 (scheduler, workers, code check, imports), not counted in the run times."""
+
 from __future__ import annotations
 
 import tempfile
@@ -21,8 +22,9 @@ SCENARIO = CAMPAIGN_DIR / "scenarios" / "square-yaw-20s.toml"
 
 
 def _campaign(seeds: range) -> Campaign:
-    spec = CampaignFile(name="perf-campaign", scenarios=(str(SCENARIO),), controllers=("pi",), seeds=tuple(seeds),
-                        plants=("tank",))
+    spec = CampaignFile(
+        name="perf-campaign", scenarios=(str(SCENARIO),), controllers=("pi",), seeds=tuple(seeds), plants=("tank",)
+    )
     return Campaign(spec, None, tuple(Case(str(SCENARIO), "pi", "tank", s, "inproc") for s in seeds))
 
 
@@ -57,7 +59,7 @@ def run(n: int = N_RUNS, rounds: int = 4) -> dict[str, float]:
     processes during the benchmark falls on all three alike."""
     from hil.campaign.cluster import open_cluster
 
-    _one(_campaign(range(1, 2)).cases[0])   # imports and caches, as the workers' warm-up does
+    _one(_campaign(range(1, 2)).cases[0])  # imports and caches, as the workers' warm-up does
     t = {"base": 0.0, "one": 0.0, "two": 0.0}
     t0 = time.perf_counter()
     with open_cluster(None, 1) as one:

@@ -4,6 +4,7 @@
                                 deviation, one row per scenario, one colour per controller
 and tables: the summary, the findings over groups, the ratios per group, the failed runs.
 `group_table` is also what docs/robustness.md's tables are made of (hil.robustness)."""
+
 from __future__ import annotations
 
 import math
@@ -14,8 +15,14 @@ import numpy as np
 from hil.campaign.spec import Campaign
 from hil.campaign.verdict import GroupFinding, _template_findings
 
-SHORT_DEV = {"added_mass_scale": "M_a", "drag_scale": "drag", "thrust_coefficient_scale": "C_t",
-             "advance_speed_loss": "adv", "tether_drag_N_per_m_s": "tether", "net_buoyancy_N": "buoy"}
+SHORT_DEV = {
+    "added_mass_scale": "M_a",
+    "drag_scale": "drag",
+    "thrust_coefficient_scale": "C_t",
+    "advance_speed_loss": "adv",
+    "tether_drag_N_per_m_s": "tether",
+    "net_buoyancy_N": "buoy",
+}
 COLOURS = {"pi": "tab:blue", "sm": "tab:orange", "afsm": "tab:green", "afsm-aw": "tab:red"}
 PLOT_METRICS = ("position_error", "velocity_error", "effort", "saturated_fraction")
 
@@ -68,7 +75,7 @@ def plot_findings(gf: list[GroupFinding], path: Path) -> Path | None:
         ax.set_title(f"{short_name(*key)}{'' if checked else ' (reported)'}", fontsize=9)
         ax.set_xlabel("decisive ratio", fontsize=8)
         ax.tick_params(labelsize=7)
-    for ax in list(axs.flat)[len(keys):]:
+    for ax in list(axs.flat)[len(keys) :]:
         ax.axis("off")
     fig.suptitle("decisive ratio of each finding over the (plant, seed) groups; holds left of the red line")
     fig.tight_layout()
@@ -93,21 +100,25 @@ def plot_metric(campaign: Campaign, rows: list[dict], metric: str, path: Path) -
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
     test_dof = {c.scenario: c.scenario_ref for c in campaign.cases}
     plt = _plt()
-    fig, axs = plt.subplots(len(scenarios), len(devs), figsize=(2.4 * len(devs), 2.0 * len(scenarios)),
-                            squeeze=False, sharex="col")
+    fig, axs = plt.subplots(
+        len(scenarios), len(devs), figsize=(2.4 * len(devs), 2.0 * len(scenarios)), squeeze=False, sharex="col"
+    )
     for i, sc in enumerate(scenarios):
         dof = load_scenario(test_dof.get(sc, sc)).test_dof
         for j, d in enumerate(devs):
             ax = axs[i][j]
             for ctl in dict.fromkeys(r["controller"] for r in rows):
-                pts = [(r[d], r.get(f"{dof}.{metric}")) for r in rows
-                       if r["scenario"] == sc and r["controller"] == ctl and not r.get("error")]
+                pts = [
+                    (r[d], r.get(f"{dof}.{metric}"))
+                    for r in rows
+                    if r["scenario"] == sc and r["controller"] == ctl and not r.get("error")
+                ]
                 pts = [(x, y) for x, y in pts if x is not None and y is not None]
                 if pts:
                     x, y = zip(*pts)
                     ax.scatter(x, y, s=6, color=COLOURS.get(ctl), label=ctl)
             if i == len(scenarios) - 1:
-                ax.set_xlabel(d[len("dev."):], fontsize=7)
+                ax.set_xlabel(d[len("dev.") :], fontsize=7)
             if j == 0:
                 ax.set_ylabel(f"{sc.replace('paper-', '')}\n{dof}.{metric}", fontsize=7)
             ax.tick_params(labelsize=6)
@@ -137,8 +148,15 @@ def group_table(campaign: Campaign, rows: list[dict], gf: list[GroupFinding]) ->
     devs = deviation_columns(rows)
     dev_of = {}
     for r in rows:
-        dev_of.setdefault((r["plant"], "scenario" if r["seed"] is None else str(r["seed"])), {d: r.get(d) for d in devs})
-    head = ["plant", "seed"] + [SHORT_DEV.get(d[len("dev."):], d[len("dev."):]) for d in devs] + [short_name(*k) for k in keys] + ["all"]
+        dev_of.setdefault(
+            (r["plant"], "scenario" if r["seed"] is None else str(r["seed"])), {d: r.get(d) for d in devs}
+        )
+    head = (
+        ["plant", "seed"]
+        + [SHORT_DEV.get(d[len("dev.") :], d[len("dev.") :]) for d in devs]
+        + [short_name(*k) for k in keys]
+        + ["all"]
+    )
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for g in groups:
         fs = {(f.experiment, f.claim): f for f in gf if f.group == g}
@@ -154,23 +172,34 @@ def group_table(campaign: Campaign, rows: list[dict], gf: list[GroupFinding]) ->
 
 
 def findings_table(findings: list[dict]) -> str:
-    lines = ["| experiment | claim | checked | groups | holds in | ratio mean | ratio 5 % | ratio 95 % |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| experiment | claim | checked | groups | holds in | ratio mean | ratio 5 % | ratio 95 % |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for f in findings:
-        lines.append(f"| {f['experiment']} | {f['claim']} | {'yes' if f['checked'] else 'reported'} | {f['groups']} | "
-                     f"{100 * f['holds_fraction']:.0f} % | {_fmt(f['ratio_mean'])} | {_fmt(f['ratio_p05'])} | "
-                     f"{_fmt(f['ratio_p95'])} |")
+        lines.append(
+            f"| {f['experiment']} | {f['claim']} | {'yes' if f['checked'] else 'reported'} | {f['groups']} | "
+            f"{100 * f['holds_fraction']:.0f} % | {_fmt(f['ratio_mean'])} | {_fmt(f['ratio_p05'])} | "
+            f"{_fmt(f['ratio_p95'])} |"
+        )
     return "\n".join(lines)
 
 
-def write_report(campaign: Campaign, rows: list[dict], gf: list[GroupFinding], findings: list[dict], summary: dict,
-                 out: Path) -> Path:
+def write_report(
+    campaign: Campaign, rows: list[dict], gf: list[GroupFinding], findings: list[dict], summary: dict, out: Path
+) -> Path:
     out = Path(out)
-    parts = [f"# Campaign {campaign.name}", "", campaign.spec.description, "",
-             f"{summary['cases']} cases, {summary['done']} done ({summary['resumed']} from an earlier run), "
-             f"{summary['failed']} failed; {summary['wall_s']:.1f} s wall on {summary['workers']} worker(s), "
-             f"scheduler {summary['scheduler']}. Checks: {summary['checks']['passed']} passed, "
-             f"{summary['checks']['failed']} failed. Rows: `results.parquet`; CI: `junit.xml`.", ""]
+    parts = [
+        f"# Campaign {campaign.name}",
+        "",
+        campaign.spec.description,
+        "",
+        f"{summary['cases']} cases, {summary['done']} done ({summary['resumed']} from an earlier run), "
+        f"{summary['failed']} failed; {summary['wall_s']:.1f} s wall on {summary['workers']} worker(s), "
+        f"scheduler {summary['scheduler']}. Checks: {summary['checks']['passed']} passed, "
+        f"{summary['checks']['failed']} failed. Rows: `results.parquet`; CI: `junit.xml`.",
+        "",
+    ]
     if findings:
         parts += ["## Findings over the (plant, seed) groups", "", findings_table(findings), ""]
         if plot_findings(gf, out / "findings.png"):

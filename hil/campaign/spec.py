@@ -6,6 +6,7 @@ Sampled truth profiles draw, per profile, each sampled key in the order of SAMPL
 range draws surge, sway, heave, yaw in that order) with random.Random(sampler seed), rounded to 4
 decimals: the same file gives the same profiles on every machine.
 """
+
 from __future__ import annotations
 
 import random
@@ -22,10 +23,22 @@ from hil.errors import ConfigError
 CAMPAIGN_DIR = C.CONFIG_DIR / "campaigns"
 PER_DOF = ("surge", "sway", "heave", "yaw")
 # truth-profile keys that may be sampled; the first two take one range or one per DOF
-SAMPLE_KEYS = ("added_mass_scale", "drag_scale", "thrust_coefficient_scale", "advance_speed_loss",
-               "tether_drag_N_per_m_s", "net_buoyancy_N")
-METRICS = ("position_error", "velocity_error", "effort", "saturated_fraction", "position_error_rms",
-           "velocity_error_rms")
+SAMPLE_KEYS = (
+    "added_mass_scale",
+    "drag_scale",
+    "thrust_coefficient_scale",
+    "advance_speed_loss",
+    "tether_drag_N_per_m_s",
+    "net_buoyancy_N",
+)
+METRICS = (
+    "position_error",
+    "velocity_error",
+    "effort",
+    "saturated_fraction",
+    "position_error_rms",
+    "velocity_error_rms",
+)
 Finite = C.Finite
 Range = tuple[Finite, Finite]
 
@@ -48,24 +61,32 @@ class Sample(C.Frozen):
     def _ranges(cls, v: dict[str, Any]) -> dict[str, Any]:
         for key, r in v.items():
             if key not in SAMPLE_KEYS:
-                raise ValueError(f"key 'sample.range.{key}': not a sampled truth key (expected one of {', '.join(SAMPLE_KEYS)})")
+                raise ValueError(
+                    f"key 'sample.range.{key}': not a sampled truth key (expected one of {', '.join(SAMPLE_KEYS)})"
+                )
             per = r if isinstance(r, dict) else {"": r}
             if isinstance(r, dict):
                 if key not in ("added_mass_scale", "drag_scale"):
-                    raise ValueError(f"key 'sample.range.{key}': only added_mass_scale and drag_scale take a range per DOF")
+                    raise ValueError(
+                        f"key 'sample.range.{key}': only added_mass_scale and drag_scale take a range per DOF"
+                    )
                 bad = set(r) - set(PER_DOF)
                 if bad:
-                    raise ValueError(f"key 'sample.range.{key}': unknown DOF {sorted(bad)} (expected {', '.join(PER_DOF)})")
+                    raise ValueError(
+                        f"key 'sample.range.{key}': unknown DOF {sorted(bad)} (expected {', '.join(PER_DOF)})"
+                    )
             for dof, (lo, hi) in per.items():
                 name = f"{key}.{dof}" if dof else key
                 if not lo <= hi:
                     raise ValueError(f"key 'sample.range.{name}': expected low <= high, found [{lo}, {hi}]")
-                for end in (lo, hi):   # both ends must be valid truth values (hil.config.TruthProfile)
+                for end in (lo, hi):  # both ends must be valid truth values (hil.config.TruthProfile)
                     try:
                         C.TruthProfile.model_validate({key: {dof: end} if dof else end})
                     except ValidationError as err:
-                        raise ValueError(f"key 'sample.range.{name}': {end} is outside the truth profile's range: "
-                                         f"{err.errors()[0]['msg']}") from None
+                        raise ValueError(
+                            f"key 'sample.range.{name}': {end} is outside the truth profile's range: "
+                            f"{err.errors()[0]['msg']}"
+                        ) from None
         return v
 
 
@@ -82,15 +103,18 @@ class Check(C.Frozen):
     def _bound(self) -> Check:
         dof, _, m = self.metric.partition(".")
         if dof not in C.DOFS or m not in METRICS:
-            raise ValueError(f"key 'check.metric': expected DOF.METRIC with DOF in {', '.join(C.DOFS)} and METRIC in "
-                             f"{', '.join(METRICS)}, found {self.metric!r}")
+            raise ValueError(
+                f"key 'check.metric': expected DOF.METRIC with DOF in {', '.join(C.DOFS)} and METRIC in "
+                f"{', '.join(METRICS)}, found {self.metric!r}"
+            )
         if self.max is None and self.min is None:
             raise ValueError(f"key 'check': {self.metric} needs max or min (or both)")
         return self
 
     def applies(self, case: Case) -> bool:
-        return (self.scenario is None or self.scenario == case.scenario) and \
-               (self.controller is None or self.controller == case.controller)
+        return (self.scenario is None or self.scenario == case.scenario) and (
+            self.controller is None or self.controller == case.controller
+        )
 
     @property
     def name(self) -> str:
@@ -122,7 +146,9 @@ class CampaignFile(C.Frozen):
                 return SeedRange.model_validate(v)
             except ValidationError as err:
                 e = err.errors()[0]
-                raise ValueError(f"key 'seeds.{'.'.join(map(str, e['loc']))}': {e['msg']} (found {e.get('input')!r})") from None
+                raise ValueError(
+                    f"key 'seeds.{'.'.join(map(str, e['loc']))}': {e['msg']} (found {e.get('input')!r})"
+                ) from None
         if not isinstance(v, (list, tuple)) or not v:
             raise ValueError(f"key 'seeds': expected a non-empty list of seeds or {{from, count}}, found {v!r}")
         for x in v:
@@ -149,7 +175,7 @@ class Case:
     transport: str
     profile: dict | None = field(default=None, compare=False, hash=False)
     deviations: tuple[tuple[str, float], ...] = ()
-    scenario_file: str | None = None    # the scenario resolved next to the campaign file, if a path
+    scenario_file: str | None = None  # the scenario resolved next to the campaign file, if a path
     plant_file: str | None = None
 
     @property
@@ -261,8 +287,19 @@ def expand(spec: CampaignFile, path: Path | None = None) -> Campaign:
                 for ctl in spec.controllers:
                     pname = sc.plant if plant == "__scenario__" else plant
                     pfile = _scenario_ref(pname, base) if profile is None else None
-                    cases.append(Case(ref, ctl, pname, seed, spec.transport, profile, devs,
-                                      file if file != ref else None, pfile if pfile != pname else None))
+                    cases.append(
+                        Case(
+                            ref,
+                            ctl,
+                            pname,
+                            seed,
+                            spec.transport,
+                            profile,
+                            devs,
+                            file if file != ref else None,
+                            pfile if pfile != pname else None,
+                        )
+                    )
     ids = [c.case_id for c in cases]
     if len(set(ids)) != len(ids):
         dup = next(i for i in ids if ids.count(i) > 1)

@@ -1,5 +1,6 @@
 """What a campaign's rows say: per-case checks, and the paper's findings (hil.paper.findings)
 evaluated in every (plant, seed) group. Pure: rows in, verdicts out."""
+
 from __future__ import annotations
 
 import math
@@ -14,9 +15,9 @@ from hil.campaign.spec import Campaign, Case
 @dataclass(frozen=True)
 class CheckResult:
     case_id: str
-    name: str          # "completes" or the check's name
+    name: str  # "completes" or the check's name
     passed: bool
-    message: str       # why it failed ("" when passed)
+    message: str  # why it failed ("" when passed)
 
 
 def case_checks(campaign: Campaign, rows_by_id: dict[str, dict]) -> list[CheckResult]:
@@ -34,15 +35,24 @@ def case_checks(campaign: Campaign, rows_by_id: dict[str, dict]) -> list[CheckRe
                 out.append(CheckResult(case.case_id, chk.name, False, f"run failed: {err}"))
                 continue
             v = row.get(chk.metric)
-            ok = v is not None and math.isfinite(v) and (chk.max is None or v <= chk.max) and \
-                (chk.min is None or v >= chk.min)
-            out.append(CheckResult(case.case_id, chk.name, ok, "" if ok else f"{chk.metric} = {v!r}, expected {chk.name}"))
+            ok = (
+                v is not None
+                and math.isfinite(v)
+                and (chk.max is None or v <= chk.max)
+                and (chk.min is None or v >= chk.min)
+            )
+            out.append(
+                CheckResult(case.case_id, chk.name, ok, "" if ok else f"{chk.metric} = {v!r}, expected {chk.name}")
+            )
     return out
 
 
 def group_key(case_or_row) -> tuple[str, str]:
-    plant, seed = (case_or_row.plant, case_or_row.seed) if isinstance(case_or_row, Case) else \
-        (case_or_row["plant"], case_or_row["seed"])
+    plant, seed = (
+        (case_or_row.plant, case_or_row.seed)
+        if isinstance(case_or_row, Case)
+        else (case_or_row["plant"], case_or_row["seed"])
+    )
     return plant, ("scenario" if seed is None else str(seed))
 
 
@@ -53,7 +63,7 @@ class GroupFinding:
     claim: str
     checked: bool
     holds: bool
-    ratio: float          # nan if the group could not be evaluated
+    ratio: float  # nan if the group could not be evaluated
     message: str
 
 
@@ -71,17 +81,33 @@ def group_findings(campaign: Campaign, rows: list[dict]) -> list[GroupFinding]:
     template = _template_findings()
     out = []
     for g, grows in groups.items():
-        missing = [f"{e}/{c}" for e in paper.EXPERIMENTS for c in paper.CONTROLLERS
-                   if not any(r["scenario"] == e and r["controller"] == c and not r.get("error") for r in grows)]
+        missing = [
+            f"{e}/{c}"
+            for e in paper.EXPERIMENTS
+            for c in paper.CONTROLLERS
+            if not any(r["scenario"] == e and r["controller"] == c and not r.get("error") for r in grows)
+        ]
         if missing:
             for f in template:
-                out.append(GroupFinding(g, f["experiment"], f["claim"], _checked(campaign, f), False, math.nan,
-                                        f"no result for {', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''}"))
+                out.append(
+                    GroupFinding(
+                        g,
+                        f["experiment"],
+                        f["claim"],
+                        _checked(campaign, f),
+                        False,
+                        math.nan,
+                        f"no result for {', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''}",
+                    )
+                )
             continue
         for f in paper.findings(paper.experiments_from_rows(grows)):
             msg = "" if f["holds"] else f"ratio {f['ratio']:.4f}: {f['values']}"
-            out.append(GroupFinding(g, f["experiment"], f["claim"], _checked(campaign, f), bool(f["holds"]),
-                                    float(f["ratio"]), msg))
+            out.append(
+                GroupFinding(
+                    g, f["experiment"], f["claim"], _checked(campaign, f), bool(f["holds"]), float(f["ratio"]), msg
+                )
+            )
     return out
 
 
@@ -91,8 +117,12 @@ def _checked(campaign: Campaign, f: dict) -> bool:
 
 def _template_findings() -> list[dict]:
     """The list of findings (experiment, claim, reported_only) without running anything."""
-    fake = {"dofs": {d: {"position_error": 1.0, "velocity_error": 1.0, "position_error_measured": 1.0}
-                     for d in ("surge", "heave", "yaw")}}
+    fake = {
+        "dofs": {
+            d: {"position_error": 1.0, "velocity_error": 1.0, "position_error_measured": 1.0}
+            for d in ("surge", "heave", "yaw")
+        }
+    }
     return paper.findings([{"id": e, "controllers": {c: fake for c in paper.CONTROLLERS}} for e in paper.EXPERIMENTS])
 
 
@@ -106,9 +136,16 @@ def summarize_findings(gf: list[GroupFinding]) -> list[dict]:
     for exp, claim in order:
         fs = [f for f in gf if (f.experiment, f.claim) == (exp, claim)]
         r = np.array([f.ratio for f in fs if math.isfinite(f.ratio)])
-        out.append({"experiment": exp, "claim": claim, "checked": fs[0].checked, "groups": len(fs),
-                    "holds_fraction": sum(f.holds for f in fs) / len(fs),
-                    "ratio_mean": float(r.mean()) if r.size else None,
-                    "ratio_p05": float(np.percentile(r, 5)) if r.size else None,
-                    "ratio_p95": float(np.percentile(r, 95)) if r.size else None})
+        out.append(
+            {
+                "experiment": exp,
+                "claim": claim,
+                "checked": fs[0].checked,
+                "groups": len(fs),
+                "holds_fraction": sum(f.holds for f in fs) / len(fs),
+                "ratio_mean": float(r.mean()) if r.size else None,
+                "ratio_p05": float(np.percentile(r, 5)) if r.size else None,
+                "ratio_p95": float(np.percentile(r, 95)) if r.size else None,
+            }
+        )
     return out

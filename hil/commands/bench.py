@@ -14,6 +14,7 @@ default-deny ACL; keys, certificate and passwords come from --secrets (default s
 generated on first run). The TUI and the recorder are the station user (through the tether), the
 world the world user; `--insecure` runs plain TCP without authentication.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -37,13 +38,24 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--log", default=None, metavar="PATH", help="MCAP path (default logs/<UTC>-<scenario>.mcap)")
     p.add_argument("--telemetry-hz", type=rate_hz_arg, default=10.0)
     p.add_argument("--vehicle-id", default=None, help="link vehicle id (default: a unique bench-... id)")
-    p.add_argument("--tether-listen", default=None, metavar="ENDPOINT",
-                   help="the tether's listen endpoint, where stations and viewers connect (default: a free port; "
-                        "tls/... unless --insecure)")
-    p.add_argument("--secrets", default=None, metavar="DIR",
-                   help="bench secrets folder (default secrets/ at the repo root, created on first run)")
-    p.add_argument("--insecure", action="store_true",
-                   help="plain TCP link, no TLS, no passwords, no ACL (default: TLS + usrpwd + ACL)")
+    p.add_argument(
+        "--tether-listen",
+        default=None,
+        metavar="ENDPOINT",
+        help="the tether's listen endpoint, where stations and viewers connect (default: a free port; "
+        "tls/... unless --insecure)",
+    )
+    p.add_argument(
+        "--secrets",
+        default=None,
+        metavar="DIR",
+        help="bench secrets folder (default secrets/ at the repo root, created on first run)",
+    )
+    p.add_argument(
+        "--insecure",
+        action="store_true",
+        help="plain TCP link, no TLS, no passwords, no ACL (default: TLS + usrpwd + ACL)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -59,8 +71,10 @@ def run(args: argparse.Namespace) -> int:
     if args.insecure and args.secrets:
         raise UsageError("--secrets and --insecure: expected one of them, but got both")
     if args.tether_listen and not args.insecure and not args.tether_listen.startswith("tls/"):
-        raise UsageError(f"--tether-listen: expected a tls/... endpoint (the link is TLS unless --insecure), "
-                         f"but got {args.tether_listen!r}")
+        raise UsageError(
+            f"--tether-listen: expected a tls/... endpoint (the link is TLS unless --insecure), "
+            f"but got {args.tether_listen!r}"
+        )
     if not args.telemetry_hz > 0:
         raise UsageError(f"--telemetry-hz: expected a rate > 0 Hz, but got {args.telemetry_hz:g}")
     bench = load_bench(args)
@@ -76,39 +90,68 @@ def run(args: argparse.Namespace) -> int:
         # the paper's subject: AFSM on the DOF under test (the others hold with PI); `paper` compares all four
         bench.controllers = {**bench.controllers, bench.scenario.test_dof: "afsm"}
     vid = args.vehicle_id or unique_vehicle_id("bench")
-    log = Path(args.log) if args.log else Path("logs") / (
-        dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ") + f"-{bench.scenario.name}.mcap")
+    log = (
+        Path(args.log)
+        if args.log
+        else Path("logs") / (dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ") + f"-{bench.scenario.name}.mcap")
+    )
     try:
         log.parent.mkdir(parents=True, exist_ok=True)
     except OSError:
         pass  # the recorder reports the folder (and the run goes on without a log)
-    rb = RecordedBusRun(bench, args.transport, kind, log, vehicle_id=vid, tether_listen=args.tether_listen,
-                        headless=args.headless, telemetry_hz=args.telemetry_hz, secrets=secrets)
+    rb = RecordedBusRun(
+        bench,
+        args.transport,
+        kind,
+        log,
+        vehicle_id=vid,
+        tether_listen=args.tether_listen,
+        headless=args.headless,
+        telemetry_hz=args.telemetry_hz,
+        secrets=secrets,
+    )
     during = None
     if not args.headless:
+
         def during(procs, runner) -> None:
             # the TUI (issue 5): `snorkel-hil station` as a process on this terminal; however it ends,
             # world and vehicle are stopped (hil/bench_run.py); every command the operator sends and its
             # reply go into the run's log too (the station writes them to a part joined at the end)
-            run_station_process(vid, rb.tether_ep, procs, runner, log_dir=log.parent,
-                                secrets_folder=None if secrets is None else secrets.folder,
-                                run_log=rb.station_log if rb.recording else None)
+            run_station_process(
+                vid,
+                rb.tether_ep,
+                procs,
+                runner,
+                log_dir=log.parent,
+                secrets_folder=None if secrets is None else secrets.folder,
+                run_log=rb.station_log if rb.recording else None,
+            )
+
     record, info = rb.run(during)
     log_ok = rb.log_ok
     if record is None:
         return 0 if log_ok else 1
     out = result_json(bench, record, info)
     tether = rb.tether
-    recorder = rb.recorder   # the station's recorder, `snorkel-hil record`, a process of its own
-    out["processes"] = info["processes"] + [{"name": "tether", "pid": tether.pid, "exit_code": tether.returncode}] + (
-        [{"name": "recorder", "pid": recorder.pid, "exit_code": recorder.returncode}] if recorder is not None else [])
+    recorder = rb.recorder  # the station's recorder, `snorkel-hil record`, a process of its own
+    out["processes"] = (
+        info["processes"]
+        + [{"name": "tether", "pid": tether.pid, "exit_code": tether.returncode}]
+        + (
+            [{"name": "recorder", "pid": recorder.pid, "exit_code": recorder.returncode}]
+            if recorder is not None
+            else []
+        )
+    )
     out["log"] = str(log) if rb.recording else None
     out["recorded"] = dict(rb.counts)
     if args.json:
         print(json.dumps(out, indent=2))
     else:
-        print(metrics_table(out) + f"\nlog: {out['log']}\n"
-              f"{bench.scenario.test_dof} on {bench.controllers[bench.scenario.test_dof]}; the paper's comparison "
-              "(PI / SM / AFSM / AFSM-AW on each Section 5 experiment): snorkel-hil paper  "
-              "(this run in Rerun: snorkel-hil review " + str(out['log']) + ")")
+        print(
+            metrics_table(out) + f"\nlog: {out['log']}\n"
+            f"{bench.scenario.test_dof} on {bench.controllers[bench.scenario.test_dof]}; the paper's comparison "
+            "(PI / SM / AFSM / AFSM-AW on each Section 5 experiment): snorkel-hil paper  "
+            "(this run in Rerun: snorkel-hil review " + str(out["log"]) + ")"
+        )
     return 0 if log_ok else 1

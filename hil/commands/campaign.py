@@ -2,6 +2,7 @@
 
 Exit 0 when every run completed and every check and every checked finding passed in every
 group; 1 when the campaign ran and something failed; bad input exits 2 (one line, drivers/cli.py)."""
+
 from __future__ import annotations
 
 import argparse
@@ -14,15 +15,28 @@ from hil.commands.common import workers_arg
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("file", metavar="FILE", help="campaign TOML: a name in configs/campaigns/ or a path")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="an existing Dask scheduler: tcp://127.0.0.1:PORT, or tls://HOST:PORT with the bench CA "
-                        "(default: an embedded local cluster on 127.0.0.1)")
-    p.add_argument("--workers", type=workers_arg, default=None, metavar="N",
-                   help="embedded cluster: worker processes (default: number of cores); 0 runs every case in this "
-                        "process; with --scheduler: wait for N workers")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="an existing Dask scheduler: tcp://127.0.0.1:PORT, or tls://HOST:PORT with the bench CA "
+        "(default: an embedded local cluster on 127.0.0.1)",
+    )
+    p.add_argument(
+        "--workers",
+        type=workers_arg,
+        default=None,
+        metavar="N",
+        help="embedded cluster: worker processes (default: number of cores); 0 runs every case in this "
+        "process; with --scheduler: wait for N workers",
+    )
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default: logs/campaigns/<name>-<UTC>)")
-    p.add_argument("--resume", action="store_true", help="continue a killed or interrupted campaign in --out "
-                   "(default: its latest folder): runs already done are not run again")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue a killed or interrupted campaign in --out "
+        "(default: its latest folder): runs already done are not run again",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
 
@@ -45,11 +59,15 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(res.summary, indent=2))
     else:
         s = res.summary
-        print(f"campaign {s['campaign']}: {s['done']}/{s['cases']} done ({s['resumed']} resumed), {s['failed']} failed, "
-              f"checks {s['checks']['passed']} passed / {s['checks']['failed']} failed, {s['wall_s']:.1f} s on "
-              f"{s['workers']} worker(s) ({s['scheduler']})")
+        print(
+            f"campaign {s['campaign']}: {s['done']}/{s['cases']} done ({s['resumed']} resumed), {s['failed']} failed, "
+            f"checks {s['checks']['passed']} passed / {s['checks']['failed']} failed, {s['wall_s']:.1f} s on "
+            f"{s['workers']} worker(s) ({s['scheduler']})"
+        )
         for f in s["findings"]:
-            print(f"  {f['experiment']}: {f['claim']}: holds in {100 * f['holds_fraction']:.0f} % of {f['groups']} "
-                  f"groups, ratio {f['ratio_mean']} [{f['ratio_p05']}, {f['ratio_p95']}]")
+            print(
+                f"  {f['experiment']}: {f['claim']}: holds in {100 * f['holds_fraction']:.0f} % of {f['groups']} "
+                f"groups, ratio {f['ratio_mean']} [{f['ratio_p05']}, {f['ratio_p95']}]"
+            )
         print(f"{'PASS' if res.ok else 'FAIL'}: {out}/report.md, junit.xml, results.parquet")
     return 0 if res.ok else 1

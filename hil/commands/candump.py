@@ -5,6 +5,7 @@ drivers/netns.py): with ``--netns NAME`` the named one shared with the bench's
 other processes (``ip netns exec NAME``), otherwise an anonymous one of its own
 (``unshare --net``), which only hears processes started inside it.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -19,17 +20,29 @@ from hil.commands.common import integer, number, port_arg
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from drivers.bus import BUS_KINDS, default_bus_kind
 
-    parser.add_argument("--bus", choices=BUS_KINDS, default=default_bus_kind(),
-                        help="transport (default $SNORKEL_BUS or auto: vcan0 if present, else udp)")
+    parser.add_argument(
+        "--bus",
+        choices=BUS_KINDS,
+        default=default_bus_kind(),
+        help="transport (default $SNORKEL_BUS or auto: vcan0 if present, else udp)",
+    )
     parser.add_argument("--channel", help="SocketCAN interface or udp multicast group (default vcan0 / can0 / DBC)")
     parser.add_argument("--port", type=port_arg, help="udp port of the run (default $SNORKEL_UDP_PORT)")
     parser.add_argument("--netns", metavar="NAME", help="run in the named network namespace NAME (ip netns)")
-    parser.add_argument("--allow-lan", action="store_true",
-                        help="open a udp bus outside a private namespace (frames may leave the machine)")
+    parser.add_argument(
+        "--allow-lan",
+        action="store_true",
+        help="open a udp bus outside a private namespace (frames may leave the machine)",
+    )
     parser.add_argument("--decode", action="store_true", help="decode frames with the DBC")
     parser.add_argument("-n", "--count", type=integer(0), default=0, metavar="COUNT", help="stop after COUNT frames")
-    parser.add_argument("--timeout", type=number(0.0, 1e6), default=0.0, metavar="S",
-                        help="stop after S seconds without a frame (default: never)")
+    parser.add_argument(
+        "--timeout",
+        type=number(0.0, 1e6),
+        default=0.0,
+        metavar="S",
+        help="stop after S seconds without a frame (default: never)",
+    )
 
 
 def _reexec_argv(args: argparse.Namespace, kind: str) -> list[str]:
@@ -51,8 +64,9 @@ def _reexec_argv(args: argparse.Namespace, kind: str) -> list[str]:
 def format_frame(msg: Any, transport: str, codec: Any = None, counter: Any = None) -> str:
     """One line per frame: transport, id, [dlc], data bytes, and on decode the message and its signals."""
     data = bytes(msg.data)
-    line = (f"{msg.timestamp:17.6f}  {transport:>4}  {msg.arbitration_id:03X}   [{len(data)}]  "
-            f"{data.hex(' ').upper():<23}")
+    line = (
+        f"{msg.timestamp:17.6f}  {transport:>4}  {msg.arbitration_id:03X}   [{len(data)}]  {data.hex(' ').upper():<23}"
+    )
     if codec is not None:
         from drivers.can_codec import FrameError
 
@@ -81,8 +95,12 @@ def run(args: argparse.Namespace) -> int:
             netns.reexec_in_named_netns(args.netns, argv)
         else:
             if not netns.in_private_netns():
-                print("candump: entering a private network namespace of its own: only processes started in it "
-                      "are heard (use --netns NAME to share one with the bench)", file=sys.stderr, flush=True)
+                print(
+                    "candump: entering a private network namespace of its own: only processes started in it "
+                    "are heard (use --netns NAME to share one with the bench)",
+                    file=sys.stderr,
+                    flush=True,
+                )
             netns.enter_private_netns_or_reexec(argv)
     codec = counter = None
     if args.decode:

@@ -1,4 +1,5 @@
 """Arguments shared by run / paper / bench (issue 2 CLI conventions)."""
+
 from __future__ import annotations
 
 import argparse
@@ -53,21 +54,29 @@ def load_bench(args: argparse.Namespace) -> Any:
 def add_run_arguments(p: argparse.ArgumentParser, scenario: bool = True) -> None:
     if scenario:
         p.add_argument("scenario", metavar="SCENARIO", help="name in configs/scenarios/ or a .toml path")
-    p.add_argument("--controller", default=None,
-                   help="'afsm' for all DOFs, or e.g. 'yaw=afsm,heave=pi' (others PI)")
-    p.add_argument("--plant", default=None, metavar="FILE",
-                   help="truth profile name or .toml (default: the scenario's)")
+    p.add_argument("--controller", default=None, help="'afsm' for all DOFs, or e.g. 'yaw=afsm,heave=pi' (others PI)")
+    p.add_argument(
+        "--plant", default=None, metavar="FILE", help="truth profile name or .toml (default: the scenario's)"
+    )
     p.add_argument("--seed", type=seed_arg, default=None, help="random seed, an integer >= 0")
     p.add_argument("--json", action="store_true", help="print JSON (SI units)")
     p.add_argument("--measured", action="store_true", help="metrics against the sensor signals, as the paper had to")
 
 
 def metrics_table(result: dict) -> str:
-    keys = ("position_error", "velocity_error", "effort", "saturated_fraction", "position_error_rms",
-            "velocity_error_rms")
-    lines = [f"{result['scenario']}  controller={result['controller']}  transport={result['transport']}  "
-             f"seed={result['seed']}  sim={result['sim_s']:.0f}s  wall={result['wall_s']:.2f}s",
-             f"{'dof':<6}" + "".join(f"{k:>20}" for k in keys)]
+    keys = (
+        "position_error",
+        "velocity_error",
+        "effort",
+        "saturated_fraction",
+        "position_error_rms",
+        "velocity_error_rms",
+    )
+    lines = [
+        f"{result['scenario']}  controller={result['controller']}  transport={result['transport']}  "
+        f"seed={result['seed']}  sim={result['sim_s']:.0f}s  wall={result['wall_s']:.2f}s",
+        f"{'dof':<6}" + "".join(f"{k:>20}" for k in keys),
+    ]
     for dof, m in result["dofs"].items():
         lines.append(f"{dof:<6}" + "".join(f"{m[k]:>20.5f}" for k in keys))
     return "\n".join(lines)

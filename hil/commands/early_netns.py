@@ -8,6 +8,7 @@ python-can, no configs), decides whether this invocation will need a udp bus, an
 right away. Anything it cannot decide cheaply it leaves to the command's own check, which is still
 there and raises the clear error when the namespace cannot be entered.
 """
+
 from __future__ import annotations
 
 import os
@@ -47,9 +48,9 @@ def needs_udp_netns(cmd: str, argv: Sequence[str]) -> bool:
     if cmd == "run" and (_opt(argv, "--transport") or "inproc") == "inproc":
         return False
     if cmd == "perf" and _opt(argv, "--suite") != "can":
-        return False                      # other suites (link: veth namespaces) keep their own setup
+        return False  # other suites (link: veth namespaces) keep their own setup
     if cmd == "candump" and _opt(argv, "--netns"):
-        return False                      # a named namespace: candump enters it itself
+        return False  # a named namespace: candump enters it itself
     env = os.environ.get("SNORKEL_BUS") or "auto"
     kind = "auto" if cmd == "perf" else (_opt(argv, "--bus") or (env if cmd == "candump" else "auto"))
     if kind == "auto":
@@ -69,8 +70,12 @@ def maybe_reexec(cmd: str, argv: Sequence[str]) -> None:
         if netns.in_private_netns() or os.environ.get(netns.ENV_MARK):
             return
         if cmd == "candump":
-            print("candump: entering a private network namespace of its own: only processes started in it "
-                  "are heard (use --netns NAME to share one with the bench)", file=sys.stderr, flush=True)
+            print(
+                "candump: entering a private network namespace of its own: only processes started in it "
+                "are heard (use --netns NAME to share one with the bench)",
+                file=sys.stderr,
+                flush=True,
+            )
         netns.enter_private_netns_or_reexec(list(argv))
     except Exception:  # noqa: BLE001 - fall back to the command's own (reporting) path
         return

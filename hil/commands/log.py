@@ -1,4 +1,5 @@
 """`snorkel-hil log info|check|recover|merge|export-can|metrics`: inspect and repair MCAP run logs."""
+
 from __future__ import annotations
 
 import argparse
@@ -94,8 +95,11 @@ def run(args: argparse.Namespace) -> int:
         out = args.output or args.log.with_suffix(".recovered.mcap")
         res = logread.recover(args.log, out)
         if args.json:
-            print(json.dumps({"src": res.src.to_json(), "dst": res.dst, "messages_written": res.messages_written},
-                             indent=2))
+            print(
+                json.dumps(
+                    {"src": res.src.to_json(), "dst": res.dst, "messages_written": res.messages_written}, indent=2
+                )
+            )
         else:
             print(
                 f"{res.dst}: {res.messages_written} messages on {len(res.src.channels)} channels recovered from "
@@ -132,7 +136,10 @@ def run(args: argparse.Namespace) -> int:
             print(json.dumps(result, indent=2))
         else:
             wall = result.get("wall_s")
-            print(metrics_table({**result, "seed": result.get("seed", "-"),
-                                 "wall_s": float("nan") if wall is None else wall}))
+            print(
+                metrics_table(
+                    {**result, "seed": result.get("seed", "-"), "wall_s": float("nan") if wall is None else wall}
+                )
+            )
         return 0
     raise LogError(f"unknown log action {cmd!r}")  # argparse prevents this

@@ -5,6 +5,7 @@ world (`snorkel-hil world --external-nodes NAME --bench-port P`) tells it over t
 127.0.0.1:P when to sample which plant truth and when faults start and end
 (hil/transport/external_nodes.py, docs/can.md "Nodes in processes of their own").
 """
+
 from __future__ import annotations
 
 import argparse
@@ -22,8 +23,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--channel", default=None, help="vcan0 / can0, or the udp multicast group")
     p.add_argument("--port", type=port_arg, default=None, help="udp port unique to the run")
     p.add_argument("--allow-lan", action="store_true", help="allow a udp bus outside a private namespace")
-    p.add_argument("--bench-port", type=port_arg, required=True, metavar="PORT",
-                   help="the world's --bench-port (127.0.0.1 UDP, bench-only)")
+    p.add_argument(
+        "--bench-port",
+        type=port_arg,
+        required=True,
+        metavar="PORT",
+        help="the world's --bench-port (127.0.0.1 UDP, bench-only)",
+    )
     p.add_argument("--stats", default=None, metavar="JSON", help="write counters here at exit")
 
 

@@ -13,6 +13,7 @@ suite as with one. A real-time factor's baseline, measured in the same run, is t
 --compare OLD.json (the --json output of an earlier run, e.g. of the parent commit on the same
 machine): after the run, every numeric figure beside the stored one and their ratio now/stored.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -77,11 +78,19 @@ def resolve(name: str, target: str | None = None) -> Callable[[], dict[str, Any]
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--suite", choices=(*SUITES, "all"), default="all",
-                   help="one suite, or all (default); a failed, missing or over-budget suite exits 1")
+    p.add_argument(
+        "--suite",
+        choices=(*SUITES, "all"),
+        default="all",
+        help="one suite, or all (default); a failed, missing or over-budget suite exits 1",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--compare", default=None, metavar="OLD.json",
-                   help="print every figure beside the one stored in OLD.json (perf --json output) and the ratio")
+    p.add_argument(
+        "--compare",
+        default=None,
+        metavar="OLD.json",
+        help="print every figure beside the one stored in OLD.json (perf --json output) and the ratio",
+    )
 
 
 # --------------------------------------------------------------------------- one suite, in a child
@@ -108,20 +117,29 @@ def run_suite(name: str, budget_s: float | None = None) -> tuple[dict[str, Any],
     with tempfile.TemporaryDirectory(prefix="snorkel-perf-") as d:
         result = Path(d) / "result.json"
         t0 = time.perf_counter()
-        p = subprocess.Popen([sys.executable, "-m", "hil.commands.perf", "--child", name, SUITES[name][0], str(result)],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        p = subprocess.Popen(
+            [sys.executable, "-m", "hil.commands.perf", "--child", name, SUITES[name][0], str(result)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+        )
         try:
             _, err = p.communicate(timeout=budget)
         except subprocess.TimeoutExpired:
             _stop_group(p)
             wall = time.perf_counter() - t0
-            return {}, {"status": "over_budget", "wall_s": wall, "budget_s": budget,
-                        "error": f"stopped after {wall:.1f} s: over its {budget:.0f} s budget (no figures kept)"}
-        except BaseException:                       # Ctrl-C / SIGTERM of perf: its suite stops too
+            return {}, {
+                "status": "over_budget",
+                "wall_s": wall,
+                "budget_s": budget,
+                "error": f"stopped after {wall:.1f} s: over its {budget:.0f} s budget (no figures kept)",
+            }
+        except BaseException:  # Ctrl-C / SIGTERM of perf: its suite stops too
             _stop_group(p)
             raise
         wall = time.perf_counter() - t0
-        _stop_group(p)                              # whatever the suite left running in its group
+        _stop_group(p)  # whatever the suite left running in its group
         outcome: dict[str, Any] = {"wall_s": wall, "budget_s": budget}
         if not result.exists():
             last = err.strip().splitlines()[-1] if err.strip() else ""
@@ -221,7 +239,7 @@ def _fmt(v: float | None) -> str:
 # --------------------------------------------------------------------------- command
 def run(args: argparse.Namespace) -> int:
     names = list(SUITES) if args.suite == "all" else [args.suite]
-    stored = load_stored(args.compare) if args.compare else None     # a bad file fails before the run
+    stored = load_stored(args.compare) if args.compare else None  # a bad file fails before the run
     out = run_suites(names)
     if args.suite != "all" and out["suites"][args.suite]["status"] == "missing":
         raise SuiteUnavailable(out["suites"][args.suite]["error"])
@@ -230,8 +248,15 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(out, indent=2))
     elif stored is not None:
         if args.json:
-            print(json.dumps({"now": out, "compare": [dict(figure=k, now=a, stored=b, ratio=r)
-                                                      for k, a, b, r in compare(out, stored)]}, indent=2))
+            print(
+                json.dumps(
+                    {
+                        "now": out,
+                        "compare": [dict(figure=k, now=a, stored=b, ratio=r) for k, a, b, r in compare(out, stored)],
+                    },
+                    indent=2,
+                )
+            )
         else:
             print(f"{'figure':<40} {'now':>12} {'stored':>12} {'now/stored':>11}")
             for k, a, b, r in compare(out, stored):

@@ -1,4 +1,5 @@
 """`snorkel-hil run SCENARIO`: one scenario, metrics as a table or JSON."""
+
 from __future__ import annotations
 
 import argparse
@@ -12,10 +13,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_run_arguments(p)
     p.add_argument("--transport", choices=("inproc", "lockstep", "realtime"), default="inproc")
     p.add_argument("--bus", choices=("auto", "vcan", "udp"), default="auto")
-    p.add_argument("--external-nodes", default="", metavar="NODE,...",
-                   help="bus transports: run these sensor boards as `snorkel-hil node NAME` processes")
-    p.add_argument("--log", default=None, metavar="PATH",
-                   help="record the run to this MCAP file (hil/run_log.py; exit 1 if it could not be written)")
+    p.add_argument(
+        "--external-nodes",
+        default="",
+        metavar="NODE,...",
+        help="bus transports: run these sensor boards as `snorkel-hil node NAME` processes",
+    )
+    p.add_argument(
+        "--log",
+        default=None,
+        metavar="PATH",
+        help="record the run to this MCAP file (hil/run_log.py; exit 1 if it could not be written)",
+    )
 
 
 def _run_bus(args: argparse.Namespace) -> int:
@@ -23,14 +32,24 @@ def _run_bus(args: argparse.Namespace) -> int:
     arguments) and load the bench here while they start up."""
     from hil.transport.bus_run import run_over_bus
 
-    child = [args.scenario] + [a for k, v in (("--controller", args.controller), ("--plant", args.plant),
-                                              ("--seed", args.seed)) if v is not None for a in (k, str(v))]
+    child = [args.scenario] + [
+        a
+        for k, v in (("--controller", args.controller), ("--plant", args.plant), ("--seed", args.seed))
+        if v is not None
+        for a in (k, str(v))
+    ]
 
     def load():
         return load_bench(args)
 
-    record, info = run_over_bus(load, args.transport, args.bus, argv=sys.argv[1:], child_args=child,
-                                external_nodes=[n for n in args.external_nodes.split(",") if n])
+    record, info = run_over_bus(
+        load,
+        args.transport,
+        args.bus,
+        argv=sys.argv[1:],
+        child_args=child,
+        external_nodes=[n for n in args.external_nodes.split(",") if n],
+    )
     from hil.runner import result_json
 
     result = result_json(info.pop("bench"), record, info, measured=args.measured)
@@ -70,4 +89,4 @@ def run(args: argparse.Namespace) -> int:
         log_ok = rb.log_ok
     result = result_json(bench, record, info, measured=args.measured)
     print(json.dumps(result, indent=2) if args.json else metrics_table(result))
-    return 0 if log_ok else 1   # the run completed; the log (error on stderr) did not
+    return 0 if log_ok else 1  # the run completed; the log (error on stderr) did not

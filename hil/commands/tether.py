@@ -8,6 +8,7 @@ The station connects to --listen, the tether connects on to the vehicle's
 --forward.  With --control PORT a line-based socket on 127.0.0.1:PORT takes
 `cut`, `cut reset`, `restore`, `set key=value ...`, `stats` and `quit`.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -33,29 +34,44 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--latency-ms", type=number(0.0, 60_000.0), default=0.0)
     parser.add_argument("--jitter-ms", type=number(0.0, 60_000.0), default=0.0)
     parser.add_argument("--bandwidth-kbit-s", type=number(1.0, 10_000_000.0), default=None)
-    parser.add_argument("--loss", type=number(0.0, 1.0), default=0.0,
-                        help="UDP: datagram loss probability; TCP: probability that a chunk stalls for --stall-ms")
+    parser.add_argument(
+        "--loss",
+        type=number(0.0, 1.0),
+        default=0.0,
+        help="UDP: datagram loss probability; TCP: probability that a chunk stalls for --stall-ms",
+    )
     parser.add_argument("--stall-ms", type=number(0.0, 60_000.0), default=200.0)
-    parser.add_argument("--reset-rate-hz", type=number(0.0, 100.0), default=0.0,
-                        help="TCP: random connection resets per second")
-    parser.add_argument("--control", type=integer(0, 65535), default=None, metavar="PORT",
-                        help="control socket on 127.0.0.1:PORT")
-    parser.add_argument("--schedule", type=_schedule_arg, default=[],
-                        help="comma list of T_S:ACTION (cut | cut reset | restore)")
-    parser.add_argument("--allow-lan", action="store_true",
-                        help="let --listen be a wildcard or non-loopback address (other machines can then "
-                             "reach the vehicle's link through this tether; README 'Network exposure')")
+    parser.add_argument(
+        "--reset-rate-hz", type=number(0.0, 100.0), default=0.0, help="TCP: random connection resets per second"
+    )
+    parser.add_argument(
+        "--control", type=integer(0, 65535), default=None, metavar="PORT", help="control socket on 127.0.0.1:PORT"
+    )
+    parser.add_argument(
+        "--schedule", type=_schedule_arg, default=[], help="comma list of T_S:ACTION (cut | cut reset | restore)"
+    )
+    parser.add_argument(
+        "--allow-lan",
+        action="store_true",
+        help="let --listen be a wildcard or non-loopback address (other machines can then "
+        "reach the vehicle's link through this tether; README 'Network exposure')",
+    )
     parser.add_argument("--seed", type=seed_arg, default=None, help="seed of the impairment model (>= 0)")
 
 
 def run(args: argparse.Namespace) -> int:
     with command_line_names():  # an impairment out of range or a malformed locator: usage
         imp = Impairment(
-            latency_ms=args.latency_ms, jitter_ms=args.jitter_ms, bandwidth_kbit_s=args.bandwidth_kbit_s,
-            loss=args.loss, stall_ms=args.stall_ms, reset_rate_hz=args.reset_rate_hz,
+            latency_ms=args.latency_ms,
+            jitter_ms=args.jitter_ms,
+            bandwidth_kbit_s=args.bandwidth_kbit_s,
+            loss=args.loss,
+            stall_ms=args.stall_ms,
+            reset_rate_hz=args.reset_rate_hz,
         )
-        tether = Tether(args.listen, args.forward, imp, seed=args.seed, schedule=args.schedule,
-                        allow_lan=args.allow_lan)
+        tether = Tether(
+            args.listen, args.forward, imp, seed=args.seed, schedule=args.schedule, allow_lan=args.allow_lan
+        )
     quit_ = threading.Event()
     with tether:
         line = f"tether: {tether.endpoint} -> {tether.forward}"

@@ -1,4 +1,5 @@
 """`snorkel-hil world SCENARIO`: plant + all emulated HCS12 nodes on the CAN bus."""
+
 from hil.commands.procs import (
     add_arguments,  # noqa: F401
     run_side,

@@ -20,6 +20,7 @@ M. Sharma, W. Dong, "Command filtered backstepping", IEEE TAC 54(6), 2009):
    (saturated) tau, so saturation does not drive theta_f and theta_g.
 Same constants as `afsm` (Tables 5-9); no knowledge of the scenario.
 """
+
 from __future__ import annotations
 
 import math
@@ -41,7 +42,7 @@ class AfsmAwController(AfsmController):
     def on_activate(self) -> None:
         self.delta_x = self.delta_v = 0.0
 
-    step = DofController.step    # through update() below (AfsmController.step is afsm's own law)
+    step = DofController.step  # through update() below (AfsmController.step is afsm's own law)
 
     def update(self, x: DofSample) -> DofOutput:
         # errors against the hedged reference (x_d + delta_x, v_d + delta_v, a_d + delta_a)
@@ -59,7 +60,12 @@ class AfsmAwController(AfsmController):
         nu_h = g_hat * (tau_sat - tau)
         self.delta_v += x.dt_s * (nu_h + pull)
         self.delta_x += x.dt_s * self.delta_v
-        return DofOutput(tau=tau_sat, s=s, f_hat=f_hat, g_hat=g_hat,
-                         theta_f_norm=math.sqrt(float(self.theta_f @ self.theta_f)),
-                         theta_g_norm=math.sqrt(float(self.theta_g @ self.theta_g)),
-                         extra={"hedge_position": self.delta_x, "hedge_velocity": self.delta_v})
+        return DofOutput(
+            tau=tau_sat,
+            s=s,
+            f_hat=f_hat,
+            g_hat=g_hat,
+            theta_f_norm=math.sqrt(float(self.theta_f @ self.theta_f)),
+            theta_g_norm=math.sqrt(float(self.theta_g @ self.theta_g)),
+            extra={"hedge_position": self.delta_x, "hedge_velocity": self.delta_v},
+        )

@@ -1,4 +1,5 @@
 """What every controller may know: its constants (Tables 5-9), the nominal model, the lever arm."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass

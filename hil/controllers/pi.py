@@ -3,6 +3,7 @@
 With velocity references, e is the integral of the velocity error (Section 5.1), so the
 "integral" lives in the DOF's position estimate, not in this stateless law.
 """
+
 from __future__ import annotations
 
 from hil.config import Dof
@@ -23,5 +24,5 @@ class PiController(DofController):
         return self.step(x.e, x.de, x.a_d, x.xi, x.tau_max_si, x.dt_s)
 
     def step(self, e, de, a_d, xi, tau_max_si, dt_s) -> DofOutput:
-        tau = -(self.kp * de + self.ki * e)       # eq. 4 with e = x - x_d
+        tau = -(self.kp * de + self.ki * e)  # eq. 4 with e = x - x_d
         return DofOutput(tau, 0.0, 0.0, self.g_nominal)

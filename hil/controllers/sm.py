@@ -1,8 +1,9 @@
 """Model-based sliding-mode controller, eq. 7, with the nominal model of Table 3:
 
-    s = de + lambda e
-    tau = g_hat^-1 ( -f_hat + a_d - lambda de - eta_D sat(B s) )      # eq. 7 (-f_hat: paper-notes)
+s = de + lambda e
+tau = g_hat^-1 ( -f_hat + a_d - lambda de - eta_D sat(B s) )      # eq. 7 (-f_hat: paper-notes)
 """
+
 from __future__ import annotations
 
 from hil.config import Dof
@@ -25,5 +26,5 @@ class SlidingModeController(DofController):
     def step(self, e, de, a_d, xi, tau_max_si, dt_s) -> DofOutput:
         s = de + self.lam * e
         f_hat, g_hat = self.model.f(xi), self.model.g
-        tau = (-f_hat + a_d - self.lam * de - self.eta * sat(self.B * s)) / g_hat   # eq. 7
+        tau = (-f_hat + a_d - self.lam * de - self.eta * sat(self.B * s)) / g_hat  # eq. 7
         return DofOutput(tau, s, f_hat, g_hat)

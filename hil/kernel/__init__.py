@@ -7,6 +7,7 @@ as ordinary Python: that is the oracle (tests/test_kernel_oracle.py), and the cl
 hil/plant.py and hil/controllers/afsm.py (law + adapt) are the reference the kernels are checked
 against on random inputs.
 """
+
 from __future__ import annotations
 
 import os
@@ -38,8 +39,7 @@ def warm_up(*kernels: str) -> float:
     if "plant" in kernels:
         from hil.kernel.plant_rk4 import PARAMS, integrate
 
-        integrate((1.0,) * len(PARAMS), (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0), (0.0,) * 4, (0.0,) * 4, 0.01, 1,
-                  0.0)
+        integrate((1.0,) * len(PARAMS), (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0), (0.0,) * 4, (0.0,) * 4, 0.01, 1, 0.0)
     if "afsm" in kernels:
         from hil.fuzzy import FuzzyBasis, GaussianSet
         from hil.kernel.afsm_law import afsm_step, pack_constants, pack_state

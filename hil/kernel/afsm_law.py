@@ -10,6 +10,7 @@ tests/test_kernel_afsm.py). numpy's pairwise sum of the rule firings is reproduc
 A rule base is packed into one float64 array by `pack_basis`:
     [n_sets, then per set: input index, lo, hi, -1/(2 sigma^2), n_centres, centres...]
 """
+
 from __future__ import annotations
 
 import math
@@ -165,7 +166,7 @@ def _advance_g(theta, n2, s, zg, tau, r2, m_g, eps, dt, t):
     for i in range(n):
         r = rate[i]
         ti = theta[i]
-        v = ti + dt * (0.0 if (r < 0.0 and ti <= eps) else r)     # eq. 12c: at eps, only upward
+        v = ti + dt * (0.0 if (r < 0.0 and ti <= eps) else r)  # eq. 12c: at eps, only upward
         t[i] = eps if v < eps else v
     n2 = _dot(t, t)
     if n2 <= m_g * m_g:
@@ -174,7 +175,7 @@ def _advance_g(theta, n2, s, zg, tau, r2, m_g, eps, dt, t):
 
 
 GAINS = ("lam", "eta", "B", "r1", "r2", "m_f", "m_g", "eps")
-HEAD = len(GAINS) + 3          # gains, n_f, n_g, length of the packed f basis
+HEAD = len(GAINS) + 3  # gains, n_f, n_g, length of the packed f basis
 
 
 def pack_constants(gains: tuple[float, ...], basis_f, basis_g) -> np.ndarray:
@@ -196,22 +197,30 @@ def afsm_step(e, de, a_d, x0, x1, x2, x3, consts, state, dt):
 
     consts from pack_constants, state from pack_state (not modified: the new state is a new array).
     """
-    lam, eta, b, r1, r2, m_f, m_g, eps = consts[0], consts[1], consts[2], consts[3], consts[4], consts[5], \
-        consts[6], consts[7]
+    lam, eta, b, r1, r2, m_f, m_g, eps = (
+        consts[0],
+        consts[1],
+        consts[2],
+        consts[3],
+        consts[4],
+        consts[5],
+        consts[6],
+        consts[7],
+    )
     nf, ng, lf = int(consts[8]), int(consts[9]), int(consts[10])
-    basis_f = consts[HEAD:HEAD + lf]
-    basis_g = consts[HEAD + lf:]
-    theta_f = state[2:2 + nf]
-    theta_g = state[2 + nf:2 + nf + ng]
+    basis_f = consts[HEAD : HEAD + lf]
+    basis_g = consts[HEAD + lf :]
+    theta_f = state[2 : 2 + nf]
+    theta_g = state[2 + nf : 2 + nf + ng]
     s = de + lam * e
     zf = zeta(basis_f, x0, x1, x2, x3)
     zg = zeta(basis_g, x0, x1, x2, x3)
-    f_hat = _dot(theta_f, zf)            # eq. 11
-    g_hat = _dot(theta_g, zg)            # eq. 11, >= eps > 0 by the projection
+    f_hat = _dot(theta_f, zf)  # eq. 11
+    g_hat = _dot(theta_g, zg)  # eq. 11, >= eps > 0 by the projection
     bs = b * s
     sat = 1.0 if bs > 1.0 else (-1.0 if bs < -1.0 else bs)
-    tau = (-f_hat + a_d - lam * de - eta * sat) / g_hat            # eq. 7
+    tau = (-f_hat + a_d - lam * de - eta * sat) / g_hat  # eq. 7
     out = np.empty_like(state)
-    out[0] = _advance_f(theta_f, state[0], s, zf, r1, m_f, dt, out[2:2 + nf])              # 12a
-    out[1] = _advance_g(theta_g, state[1], s, zg, tau, r2, m_g, eps, dt, out[2 + nf:2 + nf + ng])   # 12b-c
+    out[0] = _advance_f(theta_f, state[0], s, zf, r1, m_f, dt, out[2 : 2 + nf])  # 12a
+    out[1] = _advance_g(theta_g, state[1], s, zg, tau, r2, m_g, eps, dt, out[2 + nf : 2 + nf + ng])  # 12b-c
     return tau, s, f_hat, g_hat, math.sqrt(out[0]), math.sqrt(out[1]), out

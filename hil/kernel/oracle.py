@@ -7,6 +7,7 @@ Python (the same source under NUMBA_DISABLE_JIT=1, in a child process), metric b
 Prints the worst relative difference and exits 1 if any metric differs by more than 1e-12
 relative (absolute floor 1e-15, for metrics that are zero).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -45,8 +46,13 @@ def plain_metrics(controllers: tuple[str, ...] | None) -> dict[str, dict]:
     """paper_metrics in a child process with numba's JIT disabled (the kernels as plain Python)."""
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     arg = json.dumps(list(controllers) if controllers else None)
-    p = subprocess.run([sys.executable, "-m", "hil.kernel.oracle", "--child", arg], capture_output=True,
-                       text=True, env=env, timeout=600)
+    p = subprocess.run(
+        [sys.executable, "-m", "hil.kernel.oracle", "--child", arg],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+    )
     if p.returncode != 0:
         raise RuntimeError(f"plain-Python run failed ({p.returncode}): {p.stderr.strip()[-800:]}")
     return json.loads(p.stdout)

@@ -11,15 +11,38 @@ Returns (s, om, surface, floor, wall, surge_distance_m) after n sub-steps of dt 
 contact flags are OR-ed over the sub-steps and surge_distance_m accumulates dt * u per sub-step
 from the value passed in (World.advance's bookkeeping, in the same order).
 """
+
 from __future__ import annotations
 
 import math
 
 from hil.kernel import njit
 
-PARAMS = ("m_u", "m_v", "m_w", "i_r", "x_u", "x_v", "x_w", "x_r", "tether_N_per_m_s", "down_force_N",
-          "current_n", "current_e", "current_d", "c_t", "k_advance", "lever_arm_m", "speed_tau_s",
-          "coriolis_surge_kg", "coriolis_yaw_kg", "skew", "centre_radius_max_m", "depth_min_m", "depth_max_m")
+PARAMS = (
+    "m_u",
+    "m_v",
+    "m_w",
+    "i_r",
+    "x_u",
+    "x_v",
+    "x_w",
+    "x_r",
+    "tether_N_per_m_s",
+    "down_force_N",
+    "current_n",
+    "current_e",
+    "current_d",
+    "c_t",
+    "k_advance",
+    "lever_arm_m",
+    "speed_tau_s",
+    "coriolis_surge_kg",
+    "coriolis_yaw_kg",
+    "skew",
+    "centre_radius_max_m",
+    "depth_min_m",
+    "depth_max_m",
+)
 
 
 def pack(p) -> tuple[float, ...]:
@@ -41,7 +64,7 @@ def derivatives(p, u, v, w, r, psi, o0, o1, o2, o3):
     m_u, m_v, m_w, i_r = p[0], p[1], p[2], p[3]
     c = math.cos(psi)
     sn = math.sin(psi)
-    ur = u - (c * p[10] + sn * p[11])         # relative velocity nu_r = nu - nu_c
+    ur = u - (c * p[10] + sn * p[11])  # relative velocity nu_r = nu - nu_c
     vr = v - (-sn * p[10] + c * p[11])
     wr = w - p[12]
     c_t, k_adv, d = p[13], p[14], p[15]
@@ -52,11 +75,11 @@ def derivatives(p, u, v, w, r, psi, o0, o1, o2, o3):
     tau_u = tp + ts
     tau_w = tf + ta
     tau_r = d * (tp - ts)
-    if p[19] != 0.0:                          # plant.coriolis, skew-symmetric (Fossen 6.43)
+    if p[19] != 0.0:  # plant.coriolis, skew-symmetric (Fossen 6.43)
         cu = -m_v * vr * r
         cv = m_u * ur * r
         cr = (m_v - m_u) * ur * vr
-    else:                                     # Table 3 as printed
+    else:  # Table 3 as printed
         cu = -p[17] * vr * r
         cv = m_u * ur * r
         cr = p[18] * ur * vr
@@ -85,12 +108,11 @@ def integrate(p, s, om, cmd, dt, n, surge_distance_m):
         m0, m1, m2, m3 = c0 + (o0 - c0) * a, c1 + (o1 - c1) * a, c2 + (o2 - c2) * a, c3 + (o3 - c3) * a
         e0, e1, e2, e3 = c0 + (o0 - c0) * a2, c1 + (o1 - c1) * a2, c2 + (o2 - c2) * a2, c3 + (o3 - c3) * a2
         k1 = derivatives(p, u, v, w, r, psi, o0, o1, o2, o3)
-        k2 = derivatives(p, u + h * k1[0], v + h * k1[1], w + h * k1[2], r + h * k1[3], psi + h * k1[7],
-                         m0, m1, m2, m3)
-        k3 = derivatives(p, u + h * k2[0], v + h * k2[1], w + h * k2[2], r + h * k2[3], psi + h * k2[7],
-                         m0, m1, m2, m3)
-        k4 = derivatives(p, u + dt * k3[0], v + dt * k3[1], w + dt * k3[2], r + dt * k3[3], psi + dt * k3[7],
-                         e0, e1, e2, e3)
+        k2 = derivatives(p, u + h * k1[0], v + h * k1[1], w + h * k1[2], r + h * k1[3], psi + h * k1[7], m0, m1, m2, m3)
+        k3 = derivatives(p, u + h * k2[0], v + h * k2[1], w + h * k2[2], r + h * k2[3], psi + h * k2[7], m0, m1, m2, m3)
+        k4 = derivatives(
+            p, u + dt * k3[0], v + dt * k3[1], w + dt * k3[2], r + dt * k3[3], psi + dt * k3[7], e0, e1, e2, e3
+        )
         u = u + d6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
         v = v + d6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
         w = w + d6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])

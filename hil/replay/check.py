@@ -1,4 +1,5 @@
 """`snorkel-hil replay --check DIR`: replay every log in a folder of golden logs, one line each."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -16,8 +17,9 @@ def check_folder(folder: str | Path, scenario: str | None = None, out=print) -> 
     d = Path(folder)
     if not d.is_dir():
         raise LogError(f"{d}: not a folder (replay --check wants a folder of logs)")
-    logs = sorted(p for p in d.iterdir() if p.is_file() and p.suffix.lower() in SUFFIXES
-                  and not p.name.endswith(".can.mcap"))
+    logs = sorted(
+        p for p in d.iterdir() if p.is_file() and p.suffix.lower() in SUFFIXES and not p.name.endswith(".can.mcap")
+    )
     if not logs:
         raise LogError(f"{d}: no logs ({', '.join(SUFFIXES)}) in this folder")
     failed = 0

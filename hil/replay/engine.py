@@ -13,6 +13,7 @@ sends before the first SYNC are timed by the wall clock (one each 50 ms until th
 each recorded one is compared with the heartbeat the replayed vehicle sends at boot, their number
 is not.  Real-time logs carry wall-clock inputs the CAN record does not hold (docs/replay.md).
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -41,14 +42,23 @@ class LogBus:
     transport = "replay"
 
     def __init__(self, frames: list[RecordedFrame], sync_id: int, heartbeat_id: int) -> None:
-        self._rx = [can.Message(arbitration_id=f.arbitration_id, data=f.data, is_extended_id=f.is_extended_id,
-                                timestamp=f.stamp_ns / 1e9, check=False) for f in frames if not f.tx]
+        self._rx = [
+            can.Message(
+                arbitration_id=f.arbitration_id,
+                data=f.data,
+                is_extended_id=f.is_extended_id,
+                timestamp=f.stamp_ns / 1e9,
+                check=False,
+            )
+            for f in frames
+            if not f.tx
+        ]
         self._i = 0
         self._sync_id = sync_id
         self._hb_id = heartbeat_id
-        self.synced = False          # the first SYNC has been handed out (the vehicle left boot)
-        self.heartbeats = 0          # vehicle heartbeats sent after boot (one ends each step)
-        self.sent: list[tuple[int, int, bytes, bool]] = []   # (step, id, data, after boot)
+        self.synced = False  # the first SYNC has been handed out (the vehicle left boot)
+        self.heartbeats = 0  # vehicle heartbeats sent after boot (one ends each step)
+        self.sent: list[tuple[int, int, bytes, bool]] = []  # (step, id, data, after boot)
         self.reopened = 0
 
     @property
@@ -90,7 +100,7 @@ class _Watch:
         self.vehicle: Any = None
         self.keep = keep
         self.scenario = scenario
-        self.telemetry: list[dict[str, Any]] = []   # per step: kind -> message
+        self.telemetry: list[dict[str, Any]] = []  # per step: kind -> message
 
     def attach(self, vehicle: Any) -> None:
         self.vehicle = vehicle
@@ -112,8 +122,15 @@ class Divergence:
     replayed: Any
 
     def to_json(self) -> dict[str, Any]:
-        return {"step": self.step, "t_s": self.t_s, "can_id": self.can_id, "message": self.message,
-                "signal": self.signal, "recorded": self.recorded, "replayed": self.replayed}
+        return {
+            "step": self.step,
+            "t_s": self.t_s,
+            "can_id": self.can_id,
+            "message": self.message,
+            "signal": self.signal,
+            "recorded": self.recorded,
+            "replayed": self.replayed,
+        }
 
 
 @dataclass
@@ -129,17 +146,17 @@ class ReplayResult:
     first_divergence: Divergence | None
     wall_s: float
     sim_s: float
-    exact_claimed: bool          # the log holds every input the vehicle used (lockstep)
+    exact_claimed: bool  # the log holds every input the vehicle used (lockstep)
     what_if: list[str]
     notes: list[str] = field(default_factory=list)
     bad_frames: dict[str, int] = field(default_factory=dict)
-    record: Any = None           # the replayed RunRecord (control half)
-    telemetry: list[dict[str, Any]] = field(default_factory=list)   # replayed control/thrusters per step
+    record: Any = None  # the replayed RunRecord (control half)
+    telemetry: list[dict[str, Any]] = field(default_factory=list)  # replayed control/thrusters per step
     recorded_setpoints: list[tuple[float, ...]] = field(default_factory=list)
     vehicle: Any = None
     log_kind: str = "mcap"
-    expected_steps: int = 0      # the steps the recorded run made (run_end), else was asked for
-    gaps: int = 0                # holes in the numbered CAN record
+    expected_steps: int = 0  # the steps the recorded run made (run_end), else was asked for
+    gaps: int = 0  # holes in the numbered CAN record
 
     @property
     def realtime_factor(self) -> float:
@@ -148,8 +165,11 @@ class ReplayResult:
     @property
     def complete_match(self) -> bool:
         """Every recorded step replayed and every frame the vehicle sent equal."""
-        return (self.mismatches == 0 and self.steps == self.recorded_steps == self.expected_steps
-                and self.frames_compared == self.frames_recorded_tx)
+        return (
+            self.mismatches == 0
+            and self.steps == self.recorded_steps == self.expected_steps
+            and self.frames_compared == self.frames_recorded_tx
+        )
 
     @property
     def verdict(self) -> str:
@@ -167,15 +187,26 @@ class ReplayResult:
         return self.exact_claimed and not self.what_if and self.complete_match
 
     def to_json(self) -> dict[str, Any]:
-        return {"log": self.log, "steps": self.steps, "frames_compared": self.frames_compared,
-                "mismatches": self.mismatches,
-                "first_divergence": None if self.first_divergence is None else self.first_divergence.to_json(),
-                "wall_s": self.wall_s, "realtime_factor": self.realtime_factor,
-                "transport": self.transport, "recorded_steps": self.recorded_steps,
-                "expected_steps": self.expected_steps,
-                "frames_recorded_tx": self.frames_recorded_tx, "frames_replayed_tx": self.frames_replayed_tx,
-                "exact": self.exact, "verdict": self.verdict, "open_loop": bool(self.what_if), "what_if": self.what_if,
-                "bad_frames": self.bad_frames, "notes": self.notes}
+        return {
+            "log": self.log,
+            "steps": self.steps,
+            "frames_compared": self.frames_compared,
+            "mismatches": self.mismatches,
+            "first_divergence": None if self.first_divergence is None else self.first_divergence.to_json(),
+            "wall_s": self.wall_s,
+            "realtime_factor": self.realtime_factor,
+            "transport": self.transport,
+            "recorded_steps": self.recorded_steps,
+            "expected_steps": self.expected_steps,
+            "frames_recorded_tx": self.frames_recorded_tx,
+            "frames_replayed_tx": self.frames_replayed_tx,
+            "exact": self.exact,
+            "verdict": self.verdict,
+            "open_loop": bool(self.what_if),
+            "what_if": self.what_if,
+            "bad_frames": self.bad_frames,
+            "notes": self.notes,
+        }
 
 
 def _tag_recorded(frames: list[RecordedFrame], sync_id: int, hb_id: int) -> list[tuple[int, int, bytes, bool]]:
@@ -212,8 +243,13 @@ def _describe(codec: CanCodec, fid: int, rec: bytes | None, rep: bytes | None) -
     return name, None, rec.hex(), rep.hex()
 
 
-def compare(recorded: list[tuple[int, int, bytes, bool]], replayed: list[tuple[int, int, bytes, bool]],
-            codec: CanCodec, period_s: float, record_cut: bool = False) -> tuple[int, int, Divergence | None]:
+def compare(
+    recorded: list[tuple[int, int, bytes, bool]],
+    replayed: list[tuple[int, int, bytes, bool]],
+    codec: CanCodec,
+    period_s: float,
+    record_cut: bool = False,
+) -> tuple[int, int, Divergence | None]:
     """(frames compared, mismatches, first divergence) of the vehicle-to-world frames.
     ``record_cut``: the record ends before the run did (a recovered log): what the replay sent after
     its last recorded frame has nothing to be compared with, and is no mismatch."""
@@ -231,7 +267,7 @@ def compare(recorded: list[tuple[int, int, bytes, bool]], replayed: list[tuple[i
     run_rec = [r for r in recorded if r[3]]
     run_rep = [r for r in replayed if r[3]]
     boot_frames = {(fid, data) for _, fid, data, _ in boot_rep}
-    for _, fid, data, _ in boot_rec:   # boot: timed by the wall clock, each compared with the replayed boot frame
+    for _, fid, data, _ in boot_rec:  # boot: timed by the wall clock, each compared with the replayed boot frame
         compared += 1
         if (fid, data) not in boot_frames:
             mismatches += 1
@@ -263,8 +299,9 @@ def _recorded_setpoints(tagged: list[tuple[int, int, bytes, bool]], codec: CanCo
     return [tuple(steps[k]) for k in sorted(steps)]
 
 
-def replay(log: RecordedLog, settings: ReplaySettings, codec: CanCodec | None = None,
-           keep_outputs: bool = False) -> ReplayResult:
+def replay(
+    log: RecordedLog, settings: ReplaySettings, codec: CanCodec | None = None, keep_outputs: bool = False
+) -> ReplayResult:
     """Run the vehicle software on the log's inputs and compare what it sends (see the module doc)."""
     codec = codec or CanCodec()
     bench = settings.bench
@@ -278,34 +315,47 @@ def replay(log: RecordedLog, settings: ReplaySettings, codec: CanCodec | None = 
         raise_log = f"{log.path}: {what} has no SYNC frame, so no control step can be triggered from it"
         raise LogError(raise_log + "; replay reads bus logs: record with `run --transport lockstep --log`")
     if transport.startswith("realtime"):
-        notes.append("real-time log: the vehicle's wall-clock inputs (timer steps, node ages, stall drops, "
-                     "link commands) are not in the CAN record, so this replay steps on SYNC and the lockstep "
-                     "clock: equal frames are consistent with the log, not proof (docs/replay.md)")
+        notes.append(
+            "real-time log: the vehicle's wall-clock inputs (timer steps, node ages, stall drops, "
+            "link commands) are not in the CAN record, so this replay steps on SYNC and the lockstep "
+            "clock: equal frames are consistent with the log, not proof (docs/replay.md)"
+        )
     elif log.kind != "mcap":
-        notes.append(f"a .{log.kind} CAN log carries no input record and no transport: a replay that matches "
-                     "every frame is consistent with it, exact replay is claimed only for lockstep run logs")
+        notes.append(
+            f"a .{log.kind} CAN log carries no input record and no transport: a replay that matches "
+            "every frame is consistent with it, exact replay is claimed only for lockstep run logs"
+        )
     elif not exact_claimed:
         notes.append(f"transport {transport}: exact replay is claimed only for lockstep logs")
     if log.kind == "mcap" and log.ordered_by != "sequence":
         notes.append("frames ordered by log time (this log's recorder did not number its frames)")
     if log.gaps:
         where = ", ".join(f"{n} after frame {s}" for s, n in log.gaps[:5]) + (" ..." if len(log.gaps) > 5 else "")
-        notes.append(f"the CAN record has {len(log.gaps)} gaps ({sum(n for _, n in log.gaps)} frames missing: "
-                     f"{where}; recorder queue drops): not exact")
+        notes.append(
+            f"the CAN record has {len(log.gaps)} gaps ({sum(n for _, n in log.gaps)} frames missing: "
+            f"{where}; recorder queue drops): not exact"
+        )
         exact_claimed = False
     if any(m != "armed" for m in log.modes):
         first = next(i for i, m in enumerate(log.modes) if m != "armed")
-        notes.append(f"the recorded vehicle left 'armed' (mode {log.modes[first]!r} at telemetry message {first}): "
-                     "operator commands and failsafe are not in the CAN record; this replay stays armed")
+        notes.append(
+            f"the recorded vehicle left 'armed' (mode {log.modes[first]!r} at telemetry message {first}): "
+            "operator commands and failsafe are not in the CAN record; this replay stays armed"
+        )
         exact_claimed = False
     if settings.what_if:
-        notes.append("what-if replay, open loop: the inputs are what the recorded vehicle saw, not what this "
-                     "software would have caused; divergence is the result, not a fault")
+        notes.append(
+            "what-if replay, open loop: the inputs are what the recorded vehicle saw, not what this "
+            "software would have caused; divergence is the result, not a fault"
+        )
     bus = LogBus(log.frames, sync_id, hb_id)
     port = FramePort(bus, codec)
     recorded_tx = _tag_recorded(log.frames, sync_id, hb_id)
-    n_steps = settings.n_steps if settings.n_steps is not None else sum(
-        1 for _, fid, _, after in recorded_tx if after and fid == hb_id)
+    n_steps = (
+        settings.n_steps
+        if settings.n_steps is not None
+        else sum(1 for _, fid, _, after in recorded_tx if after and fid == hb_id)
+    )
     watch = _Watch(keep_outputs, bench.scenario.name)
     t0 = time.perf_counter()
     record, stats = run_vehicle(bench, port, "lockstep", n_steps, stop=lambda: bus.exhausted, link=watch)
@@ -318,26 +368,54 @@ def replay(log: RecordedLog, settings: ReplaySettings, codec: CanCodec | None = 
     if cut:
         beyond = sum(1 for r in bus.sent if r[3]) - sum(1 for r in recorded_tx if r[3])
         if beyond > 0:
-            notes.append(f"the record ends inside step {recorded_steps}: the {beyond} frames the replay sent after "
-                         "its last recorded frame were not compared")
+            notes.append(
+                f"the record ends inside step {recorded_steps}: the {beyond} frames the replay sent after "
+                "its last recorded frame were not compared"
+            )
     if log.kind == "mcap" and "run_end" not in log.metadata:
         notes.append("the log has no run_end record (the run did not end cleanly, or this is a recovered log)")
     if stats["steps"] < n_steps:
-        notes.append(f"the log ends after step {stats['steps'] - 1} of {n_steps} "
-                     f"({bus.delivered} world-to-vehicle frames)")
+        notes.append(
+            f"the log ends after step {stats['steps'] - 1} of {n_steps} ({bus.delivered} world-to-vehicle frames)"
+        )
     bad = {k: v for k, v in port.bad.as_dict().items() if v}
-    return ReplayResult(log.path, transport, stats["steps"], recorded_steps, compared, len(recorded_tx),
-                        len(bus.sent), mismatches, first, wall, stats["steps"] * period, exact_claimed,
-                        list(settings.what_if), notes, bad, record, watch.telemetry,
-                        _recorded_setpoints(recorded_tx, codec), watch.vehicle, log.kind, expected, len(log.gaps))
+    return ReplayResult(
+        log.path,
+        transport,
+        stats["steps"],
+        recorded_steps,
+        compared,
+        len(recorded_tx),
+        len(bus.sent),
+        mismatches,
+        first,
+        wall,
+        stats["steps"] * period,
+        exact_claimed,
+        list(settings.what_if),
+        notes,
+        bad,
+        record,
+        watch.telemetry,
+        _recorded_setpoints(recorded_tx, codec),
+        watch.vehicle,
+        log.kind,
+        expected,
+        len(log.gaps),
+    )
 
 
-def replay_one(path: str | Path, scenario: str | None = None, controller: str | None = None,
-               sets: list[str] = (), out: str | None = None) -> ReplayResult:
+def replay_one(
+    path: str | Path,
+    scenario: str | None = None,
+    controller: str | None = None,
+    sets: list[str] = (),
+    out: str | None = None,
+) -> ReplayResult:
     """`snorkel-hil replay PATH ...`: read, build the software, replay, compare (and write --out).
     The command line is checked before any file is read; ``wall_s`` includes reading the log."""
-    parsed = parse_set(list(sets))      # the command line first: a usage error before any log is read
-    if parsed:                          # (keys and ranges again on the log's own controllers.toml later)
+    parsed = parse_set(list(sets))  # the command line first: a usage error before any log is read
+    if parsed:  # (keys and ranges again on the log's own controllers.toml later)
         current = CONFIG_DIR / "controllers.toml"
         apply_set(tomllib.loads(current.read_text()), parsed, str(current))
     if controller:
@@ -352,7 +430,7 @@ def replay_one(path: str | Path, scenario: str | None = None, controller: str | 
     log = read_log(path, codec.frame_ids_sent_by("vehicle"))
     settings = settings_for(log, scenario, controller, list(sets))
     res = replay(log, settings, codec, keep_outputs=out is not None)
-    res.wall_s = time.perf_counter() - t0    # the whole replay: reading the log included
+    res.wall_s = time.perf_counter() - t0  # the whole replay: reading the log included
     if out is not None:
         from hil.replay.output import write_replay_mcap
 

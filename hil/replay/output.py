@@ -9,6 +9,7 @@ are).  `review` draws the replayed thrust setpoints on the recorded thrust plots
 from the vehicle's frames) go on ``snorkel/<id>/thrusters``.  Metadata ``replay`` says what was
 replayed, with what software, and that a what-if run is open loop.
 """
+
 from __future__ import annotations
 
 import json
@@ -26,21 +27,31 @@ def write_replay_mcap(path: str | os.PathLike[str], log: Any, res: Any, settings
     vid = log.run.get("vehicle_id", "replay")
     period = settings.bench.ctrl.control_period_s
     meta = {k: v for k, v in log.metadata.items()}
-    meta["replay"] = {"source": str(log.path), "steps": str(res.steps), "mismatches": str(res.mismatches),
-                      "open_loop": "true" if res.what_if else "false", "what_if": json.dumps(res.what_if),
-                      "controllers": json.dumps(settings.bench.controllers),
-                      "first_divergence": json.dumps(None if res.first_divergence is None
-                                                     else res.first_divergence.to_json())}
+    meta["replay"] = {
+        "source": str(log.path),
+        "steps": str(res.steps),
+        "mismatches": str(res.mismatches),
+        "open_loop": "true" if res.what_if else "false",
+        "what_if": json.dumps(res.what_if),
+        "controllers": json.dumps(settings.bench.controllers),
+        "first_divergence": json.dumps(None if res.first_divergence is None else res.first_divergence.to_json()),
+    }
     if "run" not in meta:
-        meta["run"] = {"scenario": settings.bench.scenario.name, "control_period_s": repr(period),
-                       "thrust_max_N": repr(float(settings.bench.thrusters.thrust_max_N)), "vehicle_id": vid,
-                       "controllers": json.dumps(settings.bench.controllers), "transport": log.transport}
-    rec = Recorder(path, metadata=meta)   # LogError (unwritable path) names the file
+        meta["run"] = {
+            "scenario": settings.bench.scenario.name,
+            "control_period_s": repr(period),
+            "thrust_max_N": repr(float(settings.bench.thrusters.thrust_max_N)),
+            "vehicle_id": vid,
+            "controllers": json.dumps(settings.bench.controllers),
+            "transport": log.transport,
+        }
+    rec = Recorder(path, metadata=meta)  # LogError (unwritable path) names the file
     step_ns: list[int] = []
     try:
         if log.kind == "mcap":
-            can_topics = {c.topic for c in logread.info(log.path).channels
-                          if c.schema_name.rsplit(".", 1)[-1] == "CanFrame"}
+            can_topics = {
+                c.topic for c in logread.info(log.path).channels if c.schema_name.rsplit(".", 1)[-1] == "CanFrame"
+            }
             for m in logread.iter_messages(log.path):
                 if m.topic in can_topics:
                     continue

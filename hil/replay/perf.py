@@ -17,6 +17,7 @@ this process, each figure the best of ``repeats`` (the machine is shared):
   the same scenario run in-process with the plant (hil.runner.run_inproc).
 Target: replay_realtime_factor >= 300.
 """
+
 from __future__ import annotations
 
 import subprocess
@@ -41,8 +42,13 @@ def _best(fn: Any, repeats: int) -> float:
 def record_log(path: Path) -> None:
     from hil.transport.bus_run import snorkel_command
 
-    p = subprocess.run(snorkel_command() + ["run", SCENARIO, "--controller", CONTROLLER, "--transport", "lockstep",
-                                            "--log", str(path)], capture_output=True, text=True, timeout=300)
+    p = subprocess.run(
+        snorkel_command()
+        + ["run", SCENARIO, "--controller", CONTROLLER, "--transport", "lockstep", "--log", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     if p.returncode != 0:
         raise RuntimeError(f"perf replay: recording the lockstep log failed ({p.returncode}): {p.stderr[-600:]}")
 
@@ -99,12 +105,19 @@ def run(repeats: int = 3) -> dict[str, Any]:
         sim = r.sim_s
         if r.mismatches or not r.exact:
             raise RuntimeError(f"perf replay: the lockstep log did not replay exactly ({r.mismatches} mismatches)")
-        return {"replay_realtime_factor": sim / t_whole, "replay_wall_s": t_whole,
-                "replay_loop_realtime_factor": sim / t_loop,
-                "replay_read_ceiling_factor": sim / t_raw, "replay_read_ceiling_s": t_raw,
-                "replay_read_decoded_factor": sim / t_dec, "replay_read_decoded_s": t_dec,
-                "replay_read_mcap_lib_factor": sim / t_lib, "replay_read_mcap_lib_s": t_lib,
-                "replay_inproc_closed_loop_factor": sim / t_inproc,
-                "replay_realtime_factor_baseline": sim / t_inproc,   # the in-process closed loop, this run
-                "replay_frames_compared": r.frames_compared, "replay_steps": r.steps,
-                "replay_target_factor": 300.0}
+        return {
+            "replay_realtime_factor": sim / t_whole,
+            "replay_wall_s": t_whole,
+            "replay_loop_realtime_factor": sim / t_loop,
+            "replay_read_ceiling_factor": sim / t_raw,
+            "replay_read_ceiling_s": t_raw,
+            "replay_read_decoded_factor": sim / t_dec,
+            "replay_read_decoded_s": t_dec,
+            "replay_read_mcap_lib_factor": sim / t_lib,
+            "replay_read_mcap_lib_s": t_lib,
+            "replay_inproc_closed_loop_factor": sim / t_inproc,
+            "replay_realtime_factor_baseline": sim / t_inproc,  # the in-process closed loop, this run
+            "replay_frames_compared": r.frames_compared,
+            "replay_steps": r.steps,
+            "replay_target_factor": 300.0,
+        }

@@ -2,6 +2,7 @@
 files attached to it), or a what-if variant (`--controller`, `--set KEY=VALUE` on
 configs/controllers.toml, validated like the file).  Builds a :class:`hil.runner.Bench`; the
 plant in it is never used (a replay has no world)."""
+
 from __future__ import annotations
 
 import tomllib
@@ -14,16 +15,20 @@ from hil.errors import ConfigError, LogError, UsageError
 from hil.replay.source import RecordedLog, recorded_controllers
 from hil.runner import Bench, parse_controllers
 
-ATTACHED = {"vehicle": "configs/vehicle.toml", "thrusters": "configs/thrusters.toml",
-            "sensors": "configs/sensors.toml", "controllers": "configs/controllers.toml"}
+ATTACHED = {
+    "vehicle": "configs/vehicle.toml",
+    "thrusters": "configs/thrusters.toml",
+    "sensors": "configs/sensors.toml",
+    "controllers": "configs/controllers.toml",
+}
 
 
 @dataclass
 class ReplaySettings:
     bench: Bench
-    what_if: list[str] = field(default_factory=list)    # what differs from the recorded software
+    what_if: list[str] = field(default_factory=list)  # what differs from the recorded software
     notes: list[str] = field(default_factory=list)
-    n_steps: int | None = None                          # steps the recorded run was asked for
+    n_steps: int | None = None  # steps the recorded run was asked for
 
 
 def parse_set(items: list[str]) -> list[tuple[list[str], Any, str]]:
@@ -36,8 +41,9 @@ def parse_set(items: list[str]) -> list[tuple[list[str], Any, str]]:
         try:
             value = tomllib.loads(f"v = {raw.strip()}")["v"]
         except tomllib.TOMLDecodeError:
-            raise UsageError(f"--set {item!r}: value {raw.strip()!r} is not a TOML value (a number, "
-                             "a string in quotes, a [list])") from None
+            raise UsageError(
+                f"--set {item!r}: value {raw.strip()!r} is not a TOML value (a number, a string in quotes, a [list])"
+            ) from None
         out.append(([k.strip() for k in key.split(".")], value, item))
     return out
 
@@ -50,8 +56,10 @@ def apply_set(data: dict[str, Any], sets: list[tuple[list[str], Any, str]], labe
             if not isinstance(node, dict) or k not in node:
                 here = ".".join(path[:i]) or "(top level)"
                 known = ", ".join(sorted(node)) if isinstance(node, dict) else "none: not a table"
-                raise UsageError(f"--set {item!r}: configs/controllers.toml has no key '{'.'.join(path[:i + 1])}' "
-                                 f"(keys under {here}: {known})")
+                raise UsageError(
+                    f"--set {item!r}: configs/controllers.toml has no key '{'.'.join(path[: i + 1])}' "
+                    f"(keys under {here}: {known})"
+                )
             if i == len(path) - 1:
                 node[k] = value
             node = node[k]
@@ -82,8 +90,9 @@ def _load(log: RecordedLog, what: str, model: type) -> Any:
         raise LogError(str(err)) from err
 
 
-def settings_for(log: RecordedLog, scenario: str | None = None, controller: str | None = None,
-                 sets: list[str] = ()) -> ReplaySettings:
+def settings_for(
+    log: RecordedLog, scenario: str | None = None, controller: str | None = None, sets: list[str] = ()
+) -> ReplaySettings:
     """The Bench of the recorded vehicle, with the what-if changes applied."""
     notes: list[str] = []
     parsed_sets = parse_set(list(sets))
@@ -101,12 +110,16 @@ def settings_for(log: RecordedLog, scenario: str | None = None, controller: str 
         except ValueError as err:
             raise LogError(f"{log.path}: metadata scenario.json does not validate as a scenario ({err})") from err
     else:
-        raise UsageError(f"{log.path}: the log names no scenario (a {log.kind} CAN log carries no metadata); "
-                         "give --scenario NAME")
+        raise UsageError(
+            f"{log.path}: the log names no scenario (a {log.kind} CAN log carries no metadata); give --scenario NAME"
+        )
     try:
-        truth = (C.TruthProfile.model_validate_json(meta["truth_profile"]["json"]) if "truth_profile" in meta
-                 else C.load_plant(sc.plant))
-    except (ValueError, ConfigError) as err:   # never stepped: the vehicle does not know the plant
+        truth = (
+            C.TruthProfile.model_validate_json(meta["truth_profile"]["json"])
+            if "truth_profile" in meta
+            else C.load_plant(sc.plant)
+        )
+    except (ValueError, ConfigError) as err:  # never stepped: the vehicle does not know the plant
         raise LogError(f"{log.path}: metadata truth_profile does not validate ({err})") from err
     vehicle = _load(log, "vehicle", C.VehicleConfig)
     thrusters = _load(log, "thrusters", C.ThrustersConfig)
@@ -126,7 +139,7 @@ def settings_for(log: RecordedLog, scenario: str | None = None, controller: str 
     except ConfigError as err:
         raise UsageError(str(err)) from err
     what_if = [f"--set {s}" for _, _, s in parsed_sets]
-    if controller and recorded is not None and ctl != recorded:   # a CAN log: --controller names its software
+    if controller and recorded is not None and ctl != recorded:  # a CAN log: --controller names its software
         what_if.append(f"--controller {controller}")
     seed = int(log.run.get("seed", sc.seed))
     bench = Bench(sc, truth, vehicle, thrusters, sensors, ctrl, ctl, seed)

@@ -11,6 +11,7 @@ Two kinds of log:
 
 Every problem with the input is a :class:`~hil.errors.LogError` naming the file and what is wrong.
 """
+
 from __future__ import annotations
 
 import json
@@ -28,7 +29,7 @@ CAN_LOG_SUFFIXES = (".asc", ".blf", ".log")
 class RecordedFrame:
     arbitration_id: int
     data: bytes
-    tx: bool                 # sent by the vehicle (vehicle-to-world); else received
+    tx: bool  # sent by the vehicle (vehicle-to-world); else received
     is_extended_id: bool = False
     stamp_ns: int = 0
 
@@ -36,13 +37,13 @@ class RecordedFrame:
 @dataclass
 class RecordedLog:
     path: str
-    kind: str                                        # "mcap" | "asc" | "blf" | "log"
+    kind: str  # "mcap" | "asc" | "blf" | "log"
     frames: list[RecordedFrame]
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     attachments: dict[str, bytes] = field(default_factory=dict)
-    ordered_by: str = "file"                         # "sequence" | "log time" | "file"
-    modes: list[str] = field(default_factory=list)   # the recorded mode channel, one per message
-    gaps: list[tuple[int, int]] = field(default_factory=list)   # (sequence before the gap, frames missing)
+    ordered_by: str = "file"  # "sequence" | "log time" | "file"
+    modes: list[str] = field(default_factory=list)  # the recorded mode channel, one per message
+    gaps: list[tuple[int, int]] = field(default_factory=list)  # (sequence before the gap, frames missing)
 
     @property
     def run(self) -> dict[str, str]:
@@ -67,41 +68,54 @@ def read_log(path: str | os.PathLike[str], vehicle_ids: frozenset[int] = frozens
 
 
 def _read_mcap(p: Path) -> RecordedLog:
-    inf = logread.info(p)    # LogError: not MCAP, empty, damaged summary
+    inf = logread.info(p)  # LogError: not MCAP, empty, damaged summary
     if not inf.complete:
-        raise LogError(f"{p}: truncated or damaged log (no footer/summary); `snorkel-hil log recover {p}` writes "
-                       "what is readable into a new file, which replay then reads up to where it ends")
+        raise LogError(
+            f"{p}: truncated or damaged log (no footer/summary); `snorkel-hil log recover {p}` writes "
+            "what is readable into a new file, which replay then reads up to where it ends"
+        )
     can_topics = [c.topic for c in inf.channels if c.schema_name.rsplit(".", 1)[-1] == "CanFrame"]
     if not can_topics:
         chans = ", ".join(f"{c.topic} [{c.schema_name}]" for c in inf.channels) or "none"
-        raise LogError(f"{p}: no CanFrame channel, so nothing to replay (channels: {chans}); "
-                       "is this a snorkel-hil run log?")
+        raise LogError(
+            f"{p}: no CanFrame channel, so nothing to replay (channels: {chans}); is this a snorkel-hil run log?"
+        )
     if len(can_topics) > 1:
-        raise LogError(f"{p}: {len(can_topics)} CanFrame channels ({', '.join(can_topics)}); expected one "
-                       "(the vehicle's)")
+        raise LogError(
+            f"{p}: {len(can_topics)} CanFrame channels ({', '.join(can_topics)}); expected one (the vehicle's)"
+        )
     mode_topics = [c.topic for c in inf.channels if c.schema_name.rsplit(".", 1)[-1] == "Mode"]
     frames: list[tuple[int, int, RecordedFrame]] = []
     modes: list[str] = []
     n = 0
     try:
-        for m in logread.iter_lean(p, can_topics + mode_topics):   # file order; sorted below
+        for m in logread.iter_lean(p, can_topics + mode_topics):  # file order; sorted below
             f = m.message
             if m.topic in mode_topics:
                 modes.append(f.mode)
                 continue
             if f.direction not in ("rx", "tx"):
                 raise LogError(f"{p}: CAN frame {n} has direction {f.direction!r}; expected 'rx' or 'tx'")
-            frame = RecordedFrame(int(f.arbitration_id), bytes(f.data), f.direction == "tx", bool(f.is_extended_id),
-                                  int(f.stamp_ns))
+            frame = RecordedFrame(
+                int(f.arbitration_id), bytes(f.data), f.direction == "tx", bool(f.is_extended_id), int(f.stamp_ns)
+            )
             frames.append((m.sequence or m.log_time_ns, n, frame))
             n += 1
     except (AttributeError, TypeError) as err:
         raise LogError(f"{p}: channel {can_topics[0]!r} does not hold snorkel CanFrame messages ({err})") from err
-    numbered = bool(frames) and frames[0][0] < 1 << 40   # a sequence, not a log time in ns
-    frames.sort(key=lambda x: (x[0], x[1]))   # stable: file order among equal log times
-    ordered_by = "sequence" if numbered else "log time"   # the vehicle's recorder numbers its frames
-    return RecordedLog(str(p), "mcap", [f for _, _, f in frames], inf.metadata, logread.attachments(p),
-                       ordered_by, modes, sequence_gaps([s for s, _, _ in frames]) if ordered_by == "sequence" else [])
+    numbered = bool(frames) and frames[0][0] < 1 << 40  # a sequence, not a log time in ns
+    frames.sort(key=lambda x: (x[0], x[1]))  # stable: file order among equal log times
+    ordered_by = "sequence" if numbered else "log time"  # the vehicle's recorder numbers its frames
+    return RecordedLog(
+        str(p),
+        "mcap",
+        [f for _, _, f in frames],
+        inf.metadata,
+        logread.attachments(p),
+        ordered_by,
+        modes,
+        sequence_gaps([s for s, _, _ in frames]) if ordered_by == "sequence" else [],
+    )
 
 
 def sequence_gaps(seqs: list[int]) -> list[tuple[int, int]]:
@@ -128,9 +142,15 @@ def _read_can_log(p: Path, vehicle_ids: frozenset[int]) -> RecordedLog:
                 continue
             if not isinstance(msg.arbitration_id, int) or msg.dlc < 0:
                 raise LogError(f"{p}: frame {i} is malformed")
-            frames.append(RecordedFrame(int(msg.arbitration_id), bytes(msg.data), msg.arbitration_id in vehicle_ids
-                                        and not msg.is_extended_id, bool(msg.is_extended_id),
-                                        round((msg.timestamp or 0.0) * 1e9)))
+            frames.append(
+                RecordedFrame(
+                    int(msg.arbitration_id),
+                    bytes(msg.data),
+                    msg.arbitration_id in vehicle_ids and not msg.is_extended_id,
+                    bool(msg.is_extended_id),
+                    round((msg.timestamp or 0.0) * 1e9),
+                )
+            )
     except LogError:
         raise
     except Exception as err:  # noqa: BLE001 - python-can's readers raise many kinds on a damaged file

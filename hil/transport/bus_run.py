@@ -1,5 +1,6 @@
 """`run --transport lockstep|realtime`: start `snorkel-hil world` and `snorkel-hil vehicle` as OS
 processes on one bus, wait for them, join their records and compute the same metrics."""
+
 from __future__ import annotations
 
 import json
@@ -32,10 +33,18 @@ def bench_args(bench) -> list[str]:
     return args
 
 
-def run_over_bus(bench, transport: str, bus: str = "auto", argv: list[str] | None = None,
-                 timeout_s: float = 5.0, extra_world: list[str] | None = None, keep: list | None = None,
-                 extra_vehicle: list[str] | None = None, child_args: list[str] | None = None,
-                 external_nodes: list[str] | tuple[str, ...] = ()):
+def run_over_bus(
+    bench,
+    transport: str,
+    bus: str = "auto",
+    argv: list[str] | None = None,
+    timeout_s: float = 5.0,
+    extra_world: list[str] | None = None,
+    keep: list | None = None,
+    extra_vehicle: list[str] | None = None,
+    child_args: list[str] | None = None,
+    external_nodes: list[str] | tuple[str, ...] = (),
+):
     """Returns (RunRecord, info) like run_inproc. For a udp bus the calling process must be in a
     private network namespace; the CLI re-executes itself into one first.
 
@@ -48,8 +57,10 @@ def run_over_bus(bench, transport: str, bus: str = "auto", argv: list[str] | Non
     if kind == "udp" and not netns.in_private_netns():
         if argv is not None:
             netns.enter_private_netns_or_reexec(argv)
-        raise SnorkelError("udp bus outside a private network namespace: run as root via the CLI "
-                           "(it re-executes into `unshare --net`), or use vcan")
+        raise SnorkelError(
+            "udp bus outside a private network namespace: run as root via the CLI "
+            "(it re-executes into `unshare --net`), or use vcan"
+        )
     t0 = time.perf_counter()
     t0_unix_s = time.time()
     port = free_udp_port() if kind == "udp" else None
@@ -66,14 +77,28 @@ def run_over_bus(bench, transport: str, bus: str = "auto", argv: list[str] | Non
     try:
         for n in external_nodes:
             procs[f"node-{n}"] = subprocess.Popen(
-                cmd + ["node", n] + base + ["--bus", kind] + (["--port", str(port)] if port else []) +
-                ["--bench-port", bench_port, "--stats", str(tmp / f"node-{n}.json")],
-                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                cmd
+                + ["node", n]
+                + base
+                + ["--bus", kind]
+                + (["--port", str(port)] if port else [])
+                + ["--bench-port", bench_port, "--stats", str(tmp / f"node-{n}.json")],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
         for side in ("vehicle", "world"):
             extra = (extra_world or []) if side == "world" else (extra_vehicle or [])
-            procs[side] = subprocess.Popen(cmd + [side] + common + extra + ["--record", str(tmp / f"{side}.npz"),
-                                                                            "--stats", str(tmp / f"{side}.json")],
-                                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            procs[side] = subprocess.Popen(
+                cmd
+                + [side]
+                + common
+                + extra
+                + ["--record", str(tmp / f"{side}.npz"), "--stats", str(tmp / f"{side}.json")],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
         if keep is not None:
             keep.extend(procs.values())
         if callable(bench):
@@ -89,8 +114,10 @@ def run_over_bus(bench, transport: str, bus: str = "auto", argv: list[str] | Non
             errs[side] = err.strip()
         bad = {s: (p.returncode, errs[s]) for s, p in procs.items() if p.returncode != 0}
         if bad:
-            raise SnorkelError("bus run failed: " + "; ".join(f"{s} exited {rc}: {e.splitlines()[-1] if e else ''}"
-                                                             for s, (rc, e) in bad.items()))
+            raise SnorkelError(
+                "bus run failed: "
+                + "; ".join(f"{s} exited {rc}: {e.splitlines()[-1] if e else ''}" for s, (rc, e) in bad.items())
+            )
         record = bench.make_record()
         record.load_half(tmp / "world.npz", "truth")
         record.load_half(tmp / "vehicle.npz", "control")
@@ -107,12 +134,17 @@ def run_over_bus(bench, transport: str, bus: str = "auto", argv: list[str] | Non
     wall = time.perf_counter() - t0
     w = stats.get("world", {})
     phases = {}
-    if "first_sync_unix_s" in w:    # start-up (both processes up to the first SYNC), stepping, the rest
+    if "first_sync_unix_s" in w:  # start-up (both processes up to the first SYNC), stepping, the rest
         phases = {"start_s": w["first_sync_unix_s"] - t0_unix_s, "steps_s": w["end_unix_s"] - w["first_sync_unix_s"]}
         phases["end_s"] = wall - phases["start_s"] - phases["steps_s"]
-    info = {"transport": f"{transport}-{kind}", "wall_s": wall, "phases_s": phases,
-            "bus_frames": sum(st["sent"] for st in stats.values()), "stats": stats,
-            "processes": [{"name": s, "pid": p.pid, "exit_code": p.returncode} for s, p in procs.items()]}
+    info = {
+        "transport": f"{transport}-{kind}",
+        "wall_s": wall,
+        "phases_s": phases,
+        "bus_frames": sum(st["sent"] for st in stats.values()),
+        "stats": stats,
+        "processes": [{"name": s, "pid": p.pid, "exit_code": p.returncode} for s, p in procs.items()],
+    }
     if child_args is not None:
         info["bench"] = bench
     return record, info

@@ -28,6 +28,7 @@ board's frames stop (stale, lost, safe action) exactly like a silenced board.
 Only sensor boards can be external: a thruster board closes its speed loop inside the plant's 10 ms
 integration (watchdog, speed command per sub-step), which would need a round trip per sub-step.
 """
+
 from __future__ import annotations
 
 import json
@@ -45,8 +46,10 @@ class NodeReplica:
     def __init__(self, bench, codec, name: str):
         self.world = bench.make_world(codec)
         if name not in self.world.sensor_nodes:
-            raise SnorkelError(f"node: expected one of {', '.join(self.world.sensor_nodes)}, got {name!r} "
-                               "(thruster boards run inside the world: their speed loop is part of the plant step)")
+            raise SnorkelError(
+                f"node: expected one of {', '.join(self.world.sensor_nodes)}, got {name!r} "
+                "(thruster boards run inside the world: their speed loop is part of the plant step)"
+            )
         self.name = name
         self.node = self.world.sensor_nodes[name]
 
@@ -99,9 +102,11 @@ class ExternalNodes:
             left = deadline - time.monotonic()
             if left <= 0:
                 missing = [n for n in self.names if n not in self.addr]
-                raise LockstepTimeout(f"no HELLO from external node(s) {', '.join(missing)} within "
-                                      f"{hello_timeout_s:.1f} s: is `snorkel-hil node NAME --bench-port "
-                                      f"{self.sock.getsockname()[1]}` running?")
+                raise LockstepTimeout(
+                    f"no HELLO from external node(s) {', '.join(missing)} within "
+                    f"{hello_timeout_s:.1f} s: is `snorkel-hil node NAME --bench-port "
+                    f"{self.sock.getsockname()[1]}` running?"
+                )
             msg, addr = self._recv(min(left, 0.1))
             if msg and msg.get("hello") in self.names:
                 self.addr[msg["hello"]] = addr
@@ -120,13 +125,17 @@ class ExternalNodes:
             left = deadline - time.monotonic()
             if left <= 0:
                 if self.clock == "lockstep":
-                    raise LockstepTimeout(f"lockstep: step {k}: no DONE from external node(s) "
-                                          f"{', '.join(sorted(pending))} within {self.timeout_s:.1f} s "
-                                          "(node process stopped or killed)")
+                    raise LockstepTimeout(
+                        f"lockstep: step {k}: no DONE from external node(s) "
+                        f"{', '.join(sorted(pending))} within {self.timeout_s:.1f} s "
+                        "(node process stopped or killed)"
+                    )
                 for n in pending:
                     if not self.missed[n]:
-                        self.events.append(f"external node {n}: no DONE for step {k} within "
-                                           f"{self.rt_wait_s * 1e3:.0f} ms (counted 0; reported once)")
+                        self.events.append(
+                            f"external node {n}: no DONE for step {k} within "
+                            f"{self.rt_wait_s * 1e3:.0f} ms (counted 0; reported once)"
+                        )
                     self.missed[n] += 1
                 break
             msg, addr = self._recv(left)
@@ -148,8 +157,12 @@ class ExternalNodes:
         self.sock.close()
 
     def stats(self) -> dict:
-        return {"nodes": list(self.names), "frames": dict(self.frames), "missed_steps": dict(self.missed),
-                "events": list(self.events)}
+        return {
+            "nodes": list(self.names),
+            "frames": dict(self.frames),
+            "missed_steps": dict(self.missed),
+            "events": list(self.events),
+        }
 
 
 def run_node(bench, port, name: str, bench_port: int, stop=lambda: False, silent_s: float = 30.0) -> dict:
@@ -168,12 +181,13 @@ def run_node(bench, port, name: str, bench_port: int, stop=lambda: False, silent
             if not welcomed and now - last_hello > 0.2:
                 try:
                     sock.send(hello)
-                except OSError:           # the world's socket is not bound yet (ECONNREFUSED)
+                except OSError:  # the world's socket is not bound yet (ECONNREFUSED)
                     pass
                 last_hello = now
             if now - last_msg > silent_s:
-                raise SnorkelError(f"node {name}: nothing from the world for {silent_s:.0f} s on bench port "
-                                   f"{bench_port}")
+                raise SnorkelError(
+                    f"node {name}: nothing from the world for {silent_s:.0f} s on bench port {bench_port}"
+                )
             sock.settimeout(0.1 if not welcomed else 0.5)
             try:
                 data = sock.recv(1 << 20)

@@ -1,4 +1,5 @@
 """Frame I/O shared by the world and vehicle processes: strict decode, bad-frame counting."""
+
 from __future__ import annotations
 
 import math
@@ -25,7 +26,7 @@ class FramePort:
         self.received = 0
         self.events: list[str] = []
         self._ids = {m: codec.frame_id(m) for m in codec.message_names()}
-        if hasattr(handle, "on_not_can"):   # udp: a datagram that is not a CAN frame is a bad frame too
+        if hasattr(handle, "on_not_can"):  # udp: a datagram that is not a CAN frame is a bad frame too
             handle.on_not_can = lambda: self.bad.count("not_can")
 
     def send(self, name: str, signals: dict[str, float]) -> None:

@@ -10,6 +10,7 @@ with zero setpoints (what the thruster watchdogs did) and reported.
 The receive path is watched: silence for `silent_s` or a python-can receive error is counted,
 reported and the bus handle reopened.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -48,8 +49,9 @@ def already_run(sync_k: int, k: int) -> bool:
     return 0 < ((k - sync_k) & 0xFFFF) < 0x8000
 
 
-def run_vehicle(bench, port: FramePort, clock: str, n_steps: int, silent_s: float = 1.0, stop=lambda: False,
-                on_step=None, link=None):
+def run_vehicle(
+    bench, port: FramePort, clock: str, n_steps: int, silent_s: float = 1.0, stop=lambda: False, on_step=None, link=None
+):
     """Returns (RunRecord with the control half, stats)."""
     codec = port.codec
     period = bench.ctrl.control_period_s
@@ -72,11 +74,11 @@ def run_vehicle(bench, port: FramePort, clock: str, n_steps: int, silent_s: floa
     if any(c.startswith("afsm") for c in bench.controllers.values()):
         from hil.kernel import warm_up
 
-        warm_s = warm_up("afsm")       # before the boot-up heartbeat: loads while the world starts, not in step 0
+        warm_s = warm_up("afsm")  # before the boot-up heartbeat: loads while the world starts, not in step 0
     clk = (lambda: k * period) if clock == "lockstep" else (lambda: time.monotonic() - t0)
     while k < n_steps and not stop():
         now = time.monotonic()
-        if not started and now - last_hb > 0.05:          # boot-up heartbeat until the first SYNC
+        if not started and now - last_hb > 0.05:  # boot-up heartbeat until the first SYNC
             port.send("HEARTBEAT_VEHICLE", {"state": 5.0})
             last_hb = now
         wait = 0.05 if not started else (period if clock == "lockstep" else 0.005)
@@ -94,8 +96,10 @@ def run_vehicle(bench, port: FramePort, clock: str, n_steps: int, silent_s: floa
             # this process did not run (SIGSTOP, starved): what queued meanwhile is stale; drop it
             # (bad frames among it are still counted) and act on the next SYNC
             dropped = _drain(port)
-            events.append(f"vehicle loop stalled for {stalled:.1f} s at step {k} (process stopped or starved): "
-                          f"dropped {dropped} stale frames, resynchronising to the next SYNC")
+            events.append(
+                f"vehicle loop stalled for {stalled:.1f} s at step {k} (process stopped or starved): "
+                f"dropped {dropped} stale frames, resynchronising to the next SYNC"
+            )
             need, count = None, 0
             last_rx = last_step_wall = time.monotonic()
             continue
@@ -124,8 +128,9 @@ def run_vehicle(bench, port: FramePort, clock: str, n_steps: int, silent_s: floa
                     # the world is ahead (stall, lost frames): the steps in between had no control
                     for j in range(k, min(sync_k, n_steps)):
                         record.add_control(dataclasses.replace(last_cs, t_s=j * period, setpoints_N=(0.0,) * 4))
-                    events.append(f"resynchronised from step {k} to SYNC step {sync_k}: "
-                                  f"{sync_k - k} steps without control")
+                    events.append(
+                        f"resynchronised from step {k} to SYNC step {sync_k}: {sync_k - k} steps without control"
+                    )
                     k = min(sync_k, n_steps)
                     if k >= n_steps:
                         break
@@ -160,6 +165,12 @@ def run_vehicle(bench, port: FramePort, clock: str, n_steps: int, silent_s: floa
         k += 1
         need, count = None, 0
         last_step_wall = time.monotonic()
-    return record, {"sent": port.sent, "received": port.received, "bad_frames": port.bad.as_dict(),
-                    "latency_ms": latencies_ms, "events": events, "steps": k,
-                    "kernel_warm_up_s": warm_s}
+    return record, {
+        "sent": port.sent,
+        "received": port.received,
+        "bad_frames": port.bad.as_dict(),
+        "latency_ms": latencies_ms,
+        "events": events,
+        "steps": k,
+        "kernel_warm_up_s": warm_s,
+    }

@@ -18,6 +18,7 @@ It talks to the process that started it over stdin/stdout, one JSON object a lin
 Exit 0 when everything was recorded, 1 when the log could not be opened or a write failed (one
 ``error:`` line on stderr; the run it records goes on without it).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -34,10 +35,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect", required=True, metavar="ENDPOINT", help="the vehicle's link (the tether's endpoint)")
     p.add_argument("--listen", default=None, metavar="ENDPOINT", help="bench-side endpoint the world's truth comes to")
     p.add_argument("--out", required=True, type=Path, metavar="LOG", help="MCAP file to write")
-    p.add_argument("--secrets", default=None, metavar="DIR",
-                   help="bench secrets folder: TLS + the station's password (the truth endpoint: world user only)")
-    p.add_argument("--wait-vehicle-s", type=number(0.0, 3600.0), default=20.0,
-                   help="how long to wait for the vehicle before subscribing the truth anyway (s)")
+    p.add_argument(
+        "--secrets",
+        default=None,
+        metavar="DIR",
+        help="bench secrets folder: TLS + the station's password (the truth endpoint: world user only)",
+    )
+    p.add_argument(
+        "--wait-vehicle-s",
+        type=number(0.0, 3600.0),
+        default=20.0,
+        help="how long to wait for the vehicle before subscribing the truth anyway (s)",
+    )
 
 
 def _say(text: str) -> None:
@@ -76,8 +85,15 @@ def run(args: argparse.Namespace) -> int:
         from drivers.link.security import ensure_bench_secrets
 
         security = ensure_bench_secrets(args.secrets).recorder()
-    session = open_session(LinkConfig("station", args.vehicle, listen=(args.listen,) if args.listen else (),
-                                      connect=(args.connect,), security=security))
+    session = open_session(
+        LinkConfig(
+            "station",
+            args.vehicle,
+            listen=(args.listen,) if args.listen else (),
+            connect=(args.connect,),
+            security=security,
+        )
+    )
     failed: list[str] = []
 
     def on_error(err: LogError) -> None:
@@ -87,8 +103,14 @@ def run(args: argparse.Namespace) -> int:
     recorder = None
     try:
         try:
-            recorder = LinkRecorder(session, args.vehicle, str(args.out), first.get("metadata") or None,
-                                    kinds=[k for k in RECORDED if k != "truth"], on_error=on_error)
+            recorder = LinkRecorder(
+                session,
+                args.vehicle,
+                str(args.out),
+                first.get("metadata") or None,
+                kinds=[k for k in RECORDED if k != "truth"],
+                on_error=on_error,
+            )
         except LogError as err:
             _say(f"error: {err}; the run goes on without a log")
             _emit(json.dumps({"counts": {}, "error": str(err)}))

@@ -1,5 +1,6 @@
 """`snorkel-hil review LOG.mcap [--rrd OUT.rrd] [--no-spawn] [--rerun-analytics]`: a run log in Rerun
 (station.review)."""
+
 from __future__ import annotations
 
 import argparse
@@ -9,13 +10,22 @@ from pathlib import Path
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", type=Path, help="MCAP run log")
-    p.add_argument("--rrd", type=Path, default=None,
-                   help="write the recording to this .rrd (default without a viewer: LOG.rrd next to the log)")
-    p.add_argument("--no-spawn", action="store_true",
-                   help="never start the viewer, even where there is a display ($DISPLAY / $WAYLAND_DISPLAY)")
-    p.add_argument("--rerun-analytics", action="store_true",
-                   help="opt in: let the viewer send Rerun its usage analytics (default: off, "
-                        "station/viewer_privacy.py)")
+    p.add_argument(
+        "--rrd",
+        type=Path,
+        default=None,
+        help="write the recording to this .rrd (default without a viewer: LOG.rrd next to the log)",
+    )
+    p.add_argument(
+        "--no-spawn",
+        action="store_true",
+        help="never start the viewer, even where there is a display ($DISPLAY / $WAYLAND_DISPLAY)",
+    )
+    p.add_argument(
+        "--rerun-analytics",
+        action="store_true",
+        help="opt in: let the viewer send Rerun its usage analytics (default: off, station/viewer_privacy.py)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -30,6 +40,8 @@ def run(args: argparse.Namespace) -> int:
     if res.rrd:
         where.append(res.rrd)
     n = sum(res.counts.values())
-    print(f"{res.log}: {n} messages -> {' and '.join(where)} in {res.seconds:.2f} s"
-          + ("" if res.spawned else f" (open with: rerun {res.rrd})"))
+    print(
+        f"{res.log}: {n} messages -> {' and '.join(where)} in {res.seconds:.2f} s"
+        + ("" if res.spawned else f" (open with: rerun {res.rrd})")
+    )
     return 0

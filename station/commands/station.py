@@ -8,6 +8,7 @@ station's usrpwd identity from that bench-secrets folder (drivers/link/security.
 headless, measures itself for S seconds after link-up (station/measure.py) and prints one JSON object
 (what `snorkel-hil perf --suite tui` reads).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -19,17 +20,35 @@ from drivers.cli_args import number
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--vehicle", default="bench", metavar="ID", help="vehicle id (the key chunk in snorkel/<id>/...)")
-    p.add_argument("--connect", default="tcp/127.0.0.1:7448", metavar="ENDPOINT",
-                   help="endpoint to connect to: the tether's listen endpoint (tls/... with --secrets)")
+    p.add_argument(
+        "--connect",
+        default="tcp/127.0.0.1:7448",
+        metavar="ENDPOINT",
+        help="endpoint to connect to: the tether's listen endpoint (tls/... with --secrets)",
+    )
     p.add_argument("--secrets", default=None, metavar="DIR", help="bench secrets folder: TLS + station password")
     p.add_argument("--log-dir", default="logs", help="folder for station recordings (key l)")
     p.add_argument("--redraw-hz", type=number(0.0, 240.0, lo_open=True), default=12.0)
-    p.add_argument("--run-log", default=None, metavar="PATH",
-                   help="also write every command and its reply to this MCAP (the bench's run log part)")
-    p.add_argument("--measure-s", type=number(0.0, 3600.0, lo_open=True), default=None, metavar="S",
-                   help="headless: measure the station for S s after link-up, print one JSON object (perf --suite tui)")
-    p.add_argument("--link-wait-s", type=number(0.0, 3600.0), default=15.0, metavar="S",
-                   help="with --measure-s: how long to wait for the vehicle's telemetry")
+    p.add_argument(
+        "--run-log",
+        default=None,
+        metavar="PATH",
+        help="also write every command and its reply to this MCAP (the bench's run log part)",
+    )
+    p.add_argument(
+        "--measure-s",
+        type=number(0.0, 3600.0, lo_open=True),
+        default=None,
+        metavar="S",
+        help="headless: measure the station for S s after link-up, print one JSON object (perf --suite tui)",
+    )
+    p.add_argument(
+        "--link-wait-s",
+        type=number(0.0, 3600.0),
+        default=15.0,
+        metavar="S",
+        help="with --measure-s: how long to wait for the vehicle's telemetry",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -56,13 +75,13 @@ def run(args: argparse.Namespace) -> int:
             print(f"error: {err}; the station goes on without recording its commands", file=sys.stderr, flush=True)
 
         try:
-            run_log = RecorderQueue(Recorder(args.run_log, metadata={"station": {"vehicle_id": args.vehicle}},
-                                             on_error=failed))
+            run_log = RecorderQueue(
+                Recorder(args.run_log, metadata={"station": {"vehicle_id": args.vehicle}}, on_error=failed)
+            )
         except LogError as err:
             print(f"error: {err}; the station goes on without recording its commands", file=sys.stderr, flush=True)
     try:
-        StationApp(args.vehicle, link=link, log_dir=args.log_dir, redraw_hz=args.redraw_hz,
-                   run_log=run_log).run()
+        StationApp(args.vehicle, link=link, log_dir=args.log_dir, redraw_hz=args.redraw_hz, run_log=run_log).run()
     finally:
         if run_log is not None:
             run_log.close()
@@ -77,8 +96,9 @@ def _measure(args: argparse.Namespace, link: Any) -> int:
     from station.measure import measure
 
     if not args.measure_s > 0 or not args.link_wait_s > 0:
-        raise UsageError(f"--measure-s / --link-wait-s: expected seconds > 0, but got {args.measure_s:g} / "
-                         f"{args.link_wait_s:g}")
+        raise UsageError(
+            f"--measure-s / --link-wait-s: expected seconds > 0, but got {args.measure_s:g} / {args.link_wait_s:g}"
+        )
     out = asyncio.run(measure(args.vehicle, link, args.measure_s, warmup_budget_s=args.link_wait_s))
     print(json.dumps(out), flush=True)
     return 0

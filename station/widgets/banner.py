@@ -1,4 +1,5 @@
 """The LINK LOST banner: shown while the link is down (presence lost or telemetry stale)."""
+
 from __future__ import annotations
 
 from textual.reactive import reactive
@@ -16,8 +17,11 @@ class LinkBanner(Static):
 
     def watch_view(self, v: LinkView) -> None:
         self.display = not v.up
-        text = ("LINK LOST: no telemetry from the vehicle (commands will not arrive)" if v.ever_up
-                else "NO LINK: waiting for the vehicle")
+        text = (
+            "LINK LOST: no telemetry from the vehicle (commands will not arrive)"
+            if v.ever_up
+            else "NO LINK: waiting for the vehicle"
+        )
         # the view changes at every redraw (time since telemetry); the text almost never does, and an
         # update (even of a hidden banner) costs a whole-screen layout
         if text != self._text:

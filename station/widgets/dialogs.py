@@ -1,4 +1,5 @@
 """Modal screens: confirmation, pick-one lists, the reference editor, fault injection and help."""
+
 from __future__ import annotations
 
 from textual.app import ComposeResult
@@ -76,16 +77,19 @@ class ReferenceScreen(ModalScreen["proto.SetReference | None"]):
         super().__init__(classes="dialog-screen")
         self.dof = dof
         self.unit = unit
-        self.shapes = list(shapes)   # the vehicle's (its snapshot), never a station copy
+        self.shapes = list(shapes)  # the vehicle's (its snapshot), never a station copy
 
     def compose(self) -> ComposeResult:
         with Vertical(classes="dialog"):
             yield Label(f"Reference for {self.dof} (position, {self.unit})", classes="dialog-title")
             with Grid(classes="form"):
                 yield Label("shape")
-                yield Select([(s, s) for s in self.shapes],
-                             value="square" if "square" in self.shapes else self.shapes[0], allow_blank=False,
-                             id="shape")
+                yield Select(
+                    [(s, s) for s in self.shapes],
+                    value="square" if "square" in self.shapes else self.shapes[0],
+                    allow_blank=False,
+                    id="shape",
+                )
                 yield Label(f"amplitude {self.unit}")
                 yield Input("0", restrict=_FLOAT, id="amplitude")
                 yield Label(f"offset {self.unit}")
@@ -113,10 +117,15 @@ class ReferenceScreen(ModalScreen["proto.SetReference | None"]):
             self.query_one("#form-error", Label).update(f"not a number: {err}")
             return
         shape = str(self.query_one("#shape", Select).value)
-        self.dismiss(proto.SetReference(dof=self.dof, shape=shape,
-                                        amplitude=from_display(self.dof, vals["amplitude"]),
-                                        offset=from_display(self.dof, vals["offset"]),
-                                        frequency_hz=vals["frequency"]))
+        self.dismiss(
+            proto.SetReference(
+                dof=self.dof,
+                shape=shape,
+                amplitude=from_display(self.dof, vals["amplitude"]),
+                offset=from_display(self.dof, vals["offset"]),
+                frequency_hz=vals["frequency"],
+            )
+        )
 
     def action_cancel(self) -> None:
         self.dismiss(None)
@@ -161,7 +170,7 @@ class FaultScreen(ModalScreen["proto.InjectFault | None"]):
             self.query_one("#fault-meaning", Label).update(self.meaning(str(event.value)))
 
     def on_mount(self) -> None:
-        self.query_one("#send", Button).focus()   # f then Enter injects the default
+        self.query_one("#send", Button).focus()  # f then Enter injects the default
 
     def on_button_pressed(self, event: Button.Pressed) -> None:
         if event.button.id == "cancel":
@@ -179,9 +188,14 @@ class FaultScreen(ModalScreen["proto.InjectFault | None"]):
         except ValueError as err:
             self.query_one("#fault-meaning", Label).update(f"not a number: {err}")
             return
-        self.dismiss(proto.InjectFault(node=str(self.query_one("#node", Select).value),
-                                       kind=str(self.query_one("#kind", Select).value),
-                                       value=value, duration_s=duration))
+        self.dismiss(
+            proto.InjectFault(
+                node=str(self.query_one("#node", Select).value),
+                kind=str(self.query_one("#kind", Select).value),
+                value=value,
+                duration_s=duration,
+            )
+        )
 
     def action_cancel(self) -> None:
         self.dismiss(None)

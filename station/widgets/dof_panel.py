@@ -1,4 +1,5 @@
 """One DOF: reference vs measured plot, error, thrust demand, controller and AFSM adaptation state."""
+
 from __future__ import annotations
 
 import math
@@ -38,13 +39,15 @@ class DofPanel(Vertical):
             return
         pos, _vel = dof_units(self.dof)
         ctl = view.controller.upper()
-        subtitle = f"{ctl} · {view.note}" if view.note else ctl   # disarmed: what the vehicle does with the refs
-        if self.border_subtitle != subtitle:   # setting it always repaints the whole panel, plot included
+        subtitle = f"{ctl} · {view.note}" if view.note else ctl  # disarmed: what the vehicle does with the refs
+        if self.border_subtitle != subtitle:  # setting it always repaints the whole panel, plot included
             self.border_subtitle = subtitle
         self.set_class(view.saturated, "-saturated")
         spec = "+.1f" if pos == "deg" else "+.3f"
-        line1 = (f"[b]{ctl:<7}[/b] ref {fmt(view.reference, spec)}  meas {fmt(view.measured, spec)}  "
-                 f"err [b]{fmt(view.error, spec)}[/b] {pos}")
+        line1 = (
+            f"[b]{ctl:<7}[/b] ref {fmt(view.reference, spec)}  meas {fmt(view.measured, spec)}  "
+            f"err [b]{fmt(view.error, spec)}[/b] {pos}"
+        )
         line2 = f"tau dem {fmt(view.tau_demand, '+.2f')}  app {fmt(view.tau_applied, '+.2f')}"
         if view.saturated:
             line2 += "  [reverse] SAT [/reverse]"

@@ -3,6 +3,7 @@
 It follows the newest line (no animation: a reply written while an animated scroll is under way
 was left below the visible rows) unless the operator has scrolled back; scrolling to the
 end again resumes following."""
+
 from __future__ import annotations
 
 import time
@@ -50,8 +51,10 @@ class EventLog(RichLog):
             stamp = time.strftime("%H:%M:%S", time.gmtime(e.wall_s))
             style = SEVERITY_STYLE.get(e.severity, "")
             text = e.text.replace("[", r"\[")
-            self.write(f"[{style}]{stamp} {e.source:>8} {text}[/]" if style else f"{stamp} {e.source:>8} {text}",
-                       scroll_end=False)
+            self.write(
+                f"[{style}]{stamp} {e.source:>8} {text}[/]" if style else f"{stamp} {e.source:>8} {text}",
+                scroll_end=False,
+            )
         if follow:
             self.scroll_end(animate=False, immediate=False, x_axis=False)
         self._pending = []

@@ -9,6 +9,7 @@ placeholder of the same length, caches its segments, and on each update writes t
 placeholder segments.  Same segments and styles as Rich's own table, by construction (the snapshot
 tests see no difference); a changed shape (a name, a state, a longer number) renders Rich again.
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
@@ -17,7 +18,7 @@ from rich.console import Console, ConsoleOptions, RenderResult
 from rich.segment import Segment
 from rich.table import Table
 
-_PUA = 0xE000   # private-use code points (one cell wide), never in the station's own text
+_PUA = 0xE000  # private-use code points (one cell wide), never in the station's own text
 
 
 class FastTable:
@@ -27,12 +28,13 @@ class FastTable:
     markup and are part of the shape.
     """
 
-    def __init__(self, make_table: Callable[[], Table], rows: Sequence[Sequence[str]], varying: Iterable[int],
-                 cache: dict) -> None:
+    def __init__(
+        self, make_table: Callable[[], Table], rows: Sequence[Sequence[str]], varying: Iterable[int], cache: dict
+    ) -> None:
         self.make_table = make_table
         self.rows = rows
         self.varying = frozenset(varying)
-        self._cache = cache   # shared by the widget across updates: (width, shape) -> template segments
+        self._cache = cache  # shared by the widget across updates: (width, shape) -> template segments
 
     def _shape(self) -> tuple:
         return tuple(tuple(len(c) if i in self.varying else c for i, c in enumerate(row)) for row in self.rows)

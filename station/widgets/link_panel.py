@@ -1,4 +1,5 @@
 """The link: up/down, round-trip time, loss and time since the last telemetry."""
+
 from __future__ import annotations
 
 import math

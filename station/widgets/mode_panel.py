@@ -1,4 +1,5 @@
 """Mode (disarmed / armed / failsafe), scenario with its progress, and recording status."""
+
 from __future__ import annotations
 
 from textual.app import ComposeResult

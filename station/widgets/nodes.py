@@ -1,6 +1,7 @@
 """CAN nodes: heartbeat age and state, colour-coded ok / stale / lost / fault, and the node's CAN
 error state when it is not error-active (error-passive, bus-off, repeated bus-off), as the vehicle
 judged it from the node's EMCY frames (hil/can_error_rule.py; the station learns it from telemetry)."""
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -20,6 +21,8 @@ def state_text(state: str, can_state: str, bus_offs: int) -> str:
     if can is None:
         return state
     return f"{state} {can}" + (f" {bus_offs}" if can_state.startswith("bus_off") else "")
+
+
 #: Heartbeat ages are shown rounded to this step (s): the vehicle's ages change at every sample, and
 #: a table whose text did not change is not rebuilt (the states carry the news, never rounded).
 AGE_STEP_S = 0.05
@@ -38,8 +41,16 @@ class NodesTable(RowTable):
     VARYING = (3,)
 
     def cells(self, rows: Sequence[NodeRow]) -> tuple[tuple[str, ...], ...]:
-        return tuple((r.name, f"0x{r.node_id:02x}", state_text(r.state, r.can_state, r.bus_offs),
-                      age_text(r.heartbeat_age_s), str(r.bad_frames)) for r in rows)
+        return tuple(
+            (
+                r.name,
+                f"0x{r.node_id:02x}",
+                state_text(r.state, r.can_state, r.bus_offs),
+                age_text(r.heartbeat_age_s),
+                str(r.bad_frames),
+            )
+            for r in rows
+        )
 
     def shown(self, cells):
         out = []

@@ -10,6 +10,7 @@ Layout: a y-axis column of ``label_width`` characters (max, mid, min of the visi
 plot area, and one bottom line with the time span.  Reference in ``REF_STYLE``, measured in
 ``MEAS_STYLE``; a cell with dots of both series shows the measured colour.
 """
+
 from __future__ import annotations
 
 import math
@@ -35,8 +36,9 @@ def _fmt(v: float) -> str:
     return f"{v:.2f}"
 
 
-def render_braille(t: tuple[float, ...], series: list[tuple[tuple[float, ...], str]], width: int, height: int,
-                   label_width: int = 7) -> Text:
+def render_braille(
+    t: tuple[float, ...], series: list[tuple[tuple[float, ...], str]], width: int, height: int, label_width: int = 7
+) -> Text:
     """The plot as ``height`` lines of ``width`` cells (see the module docstring)."""
     out = Text(no_wrap=True, overflow="crop")
     pw, ph = width - label_width - 1, height - 1
@@ -56,7 +58,7 @@ def render_braille(t: tuple[float, ...], series: list[tuple[tuple[float, ...], s
     span = (t1 - t0) or 1.0
     xs_px, ys_px = pw * 2, ph * 4
     cells = [[0] * pw for _ in range(ph)]
-    owner = [[0] * pw for _ in range(ph)]      # 0 none, i+1 = last series that drew in the cell
+    owner = [[0] * pw for _ in range(ph)]  # 0 none, i+1 = last series that drew in the cell
     for si, (ys, _style) in enumerate(series):
         prev = None
         for tv, yv in zip(t, ys):
@@ -66,7 +68,7 @@ def render_braille(t: tuple[float, ...], series: list[tuple[tuple[float, ...], s
             x = min(xs_px - 1, int((tv - t0) / span * (xs_px - 1) + 0.5))
             y = min(ys_px - 1, max(0, int((hi - yv) / (hi - lo) * (ys_px - 1) + 0.5)))
             ya, yb = (y, y) if prev is None or prev[0] != x - 1 and prev[0] != x else (min(prev[1], y), max(prev[1], y))
-            for yy in range(ya, yb + 1):        # join consecutive samples (steps of a square wave)
+            for yy in range(ya, yb + 1):  # join consecutive samples (steps of a square wave)
                 r, c = yy >> 2, x >> 1
                 cells[r][c] |= _BITS[yy & 3][x & 1]
                 owner[r][c] = si + 1

@@ -4,6 +4,7 @@ Subclasses name their columns and turn rows into cell texts; this class keeps th
 repaints without a whole-screen relayout while the row count stays the same, and renders
 through FastTable with the given varying columns.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -21,8 +22,8 @@ class RowTable(Static):
 
     TITLE = ""
     COLUMNS: tuple[str, ...] = ()
-    LEFT: tuple[str, ...] = ()          # left-justified columns (the others right)
-    VARYING: tuple[int, ...] = ()       # columns whose digits change (FastTable placeholders)
+    LEFT: tuple[str, ...] = ()  # left-justified columns (the others right)
+    VARYING: tuple[int, ...] = ()  # columns whose digits change (FastTable placeholders)
 
     rows: reactive[tuple[Any, ...]] = reactive((), repaint=False)  # watch_rows repaints when the text changed
 
@@ -62,5 +63,6 @@ class RowTable(Static):
             t.add_row("[dim]no data[/]", *([""] * (len(self.COLUMNS) - 1)))
             self.update(t, layout=layout)
             return
-        self.update(FastTable(self.table, self.shown(cells), varying=self.VARYING, cache=self._templates),
-                    layout=layout)
+        self.update(
+            FastTable(self.table, self.shown(cells), varying=self.VARYING, cache=self._templates), layout=layout
+        )

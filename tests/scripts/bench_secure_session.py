@@ -6,6 +6,7 @@ While the run goes on, through the tether: a viewer (viewer credentials) reads t
 command times out; the station user's marker and operator fault (vehicle -> world relay, world user)
 are applied; a plain-TCP session meets nothing.  The log must hold the telemetry and the truth.
 """
+
 from __future__ import annotations
 
 import json
@@ -41,8 +42,10 @@ def checks(rb: RecordedBusRun, secrets) -> None:
         events: list[str] = []
         TelemetrySubscriber(station, vid, "events", lambda m: events.append(m.text))
         seen = {"viewer": 0, "plain": 0}
-        subs = [TelemetrySubscriber(viewer, vid, "state", lambda m: seen.__setitem__("viewer", seen["viewer"] + 1)),
-                TelemetrySubscriber(plain, vid, "state", lambda m: seen.__setitem__("plain", seen["plain"] + 1))]
+        subs = [
+            TelemetrySubscriber(viewer, vid, "state", lambda m: seen.__setitem__("viewer", seen["viewer"] + 1)),
+            TelemetrySubscriber(plain, vid, "state", lambda m: seen.__setitem__("plain", seen["plain"] + 1)),
+        ]
         out["station_sees_vehicle"] = PresenceWatcher(station, vid, "vehicle").wait(True, 10.0)
         deadline = time.monotonic() + 5.0
         while seen["viewer"] == 0 and time.monotonic() < deadline:
@@ -50,8 +53,9 @@ def checks(rb: RecordedBusRun, secrets) -> None:
         out["viewer_state_samples"] = seen["viewer"]
         t = time.monotonic()
         try:
-            reply = CommandClient(viewer, vid).send(proto.Command(marker=proto.Marker(text="viewer-was-here")),
-                                                    timeout_s=2.0)
+            reply = CommandClient(viewer, vid).send(
+                proto.Command(marker=proto.Marker(text="viewer-was-here")), timeout_s=2.0
+            )
             out["viewer_command"] = f"REPLY applied={reply.applied} {reply.reason}"
         except LinkError as err:
             out["viewer_command"] = f"LinkError: {err}"
@@ -59,8 +63,10 @@ def checks(rb: RecordedBusRun, secrets) -> None:
         client = CommandClient(station, vid)
         r = client.send(proto.Command(marker=proto.Marker(text="station-was-here")), timeout_s=5.0)
         out["station_marker"] = [r.applied, r.reason]
-        r = client.send(proto.Command(inject_fault=proto.InjectFault(node="gyro", kind="bias", value=0.01,
-                                                                     duration_s=0.5)), timeout_s=5.0)
+        r = client.send(
+            proto.Command(inject_fault=proto.InjectFault(node="gyro", kind="bias", value=0.01, duration_s=0.5)),
+            timeout_s=5.0,
+        )
         out["station_fault"] = [r.applied, r.reason]
         time.sleep(0.5)
         out["plain_sees_vehicle"] = PresenceWatcher(plain, vid, "vehicle").wait(True, 0.5)

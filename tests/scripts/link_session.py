@@ -1,6 +1,7 @@
 """A station session against the real vehicle over the link (world and vehicle processes on the
 udp bus): arm, select a controller, a bad controller, a preset, a retried command, the station
 leaving (failsafe) and arming in failsafe.  Prints one line ``RESULT {json}``."""
+
 import json
 import sys
 import tempfile
@@ -23,15 +24,18 @@ vid = unique_vehicle_id()
 ep = f"tcp/127.0.0.1:{free_port()}"
 # the demo scenario cut to 25 s: long enough for every step below (~12 s), short enough for CI
 _sc = Path(tempfile.mkdtemp()) / "link-demo-25s.toml"
-_sc.write_text((CONFIG_DIR / "scenarios" / "sine-yaw-demo.toml").read_text()
-               .replace("duration_s = 60.0", "duration_s = 25.0")
-               .replace('name = "sine-yaw-demo"', 'name = "link-demo-25s"'))
-b = Bench.load(str(_sc), 'yaw=pi')
+_sc.write_text(
+    (CONFIG_DIR / "scenarios" / "sine-yaw-demo.toml")
+    .read_text()
+    .replace("duration_s = 60.0", "duration_s = 25.0")
+    .replace('name = "sine-yaw-demo"', 'name = "link-demo-25s"')
+)
+b = Bench.load(str(_sc), "yaw=pi")
 res = {}
 
 
 def go():
-    res['r'] = run_over_bus(b, 'realtime', 'udp', extra_vehicle=['--vehicle-id', vid, '--link-listen', ep, '--station'])
+    res["r"] = run_over_bus(b, "realtime", "udp", extra_vehicle=["--vehicle-id", vid, "--link-listen", ep, "--station"])
 
 
 def reply(command) -> list:
@@ -47,8 +51,9 @@ tok = declare_presence(s, vid, "station")
 got = []
 sub = TelemetrySubscriber(s, vid, "mode", lambda m: got.append(m.mode))
 ctl = []
-sub2 = TelemetrySubscriber(s, vid, "control",
-                           lambda m: ctl.append({d.dof: (d.controller, d.reference_velocity) for d in m.dofs}))
+sub2 = TelemetrySubscriber(
+    s, vid, "control", lambda m: ctl.append({d.dof: (d.controller, d.reference_velocity) for d in m.dofs})
+)
 cli = CommandClient(s, vid)
 time.sleep(1.0)
 out = {"mode_before_arm": got[-1] if got else None}
@@ -70,5 +75,5 @@ out["mode_after_station_left"] = got[-1]
 out["arm_in_failsafe"] = reply(C.Command(arm=C.Arm()))
 s.close()
 th.join()
-out["transport"] = res['r'][1]['transport']
+out["transport"] = res["r"][1]["transport"]
 print("RESULT " + json.dumps(out))

@@ -8,6 +8,7 @@ station joined through an in-process tether; run inside `unshare --net` (tests/t
 
 Prints one line `RESULT <json>` with the raw measurements; the test judges them.
 """
+
 import json
 import sys
 import tempfile
@@ -47,8 +48,11 @@ veh_ep = f"{proto}/127.0.0.1:{free_port(socket.SOCK_DGRAM if proto == 'udp' else
 # the world's bench-side fault session reaches the vehicle on its own tcp endpoint (not via the tether)
 fault_ep = f"tcp/127.0.0.1:{free_port()}"
 tmp = Path(tempfile.mkdtemp(prefix="snorkel-full-"))
-text = (CONFIG_DIR / "scenarios" / "sine-yaw-demo.toml").read_text().replace("duration_s = 60.0",
-                                                                               f"duration_s = {DURATION}")
+text = (
+    (CONFIG_DIR / "scenarios" / "sine-yaw-demo.toml")
+    .read_text()
+    .replace("duration_s = 60.0", f"duration_s = {DURATION}")
+)
 scen = tmp / "full-run.toml"
 scen.write_text(text.replace('name = "sine-yaw-demo"', 'name = "full-run"'))
 bench = Bench.load(str(scen), "yaw=pi")
@@ -62,10 +66,24 @@ res: dict = {}
 def go():
     try:
         res["r"] = run_over_bus(
-            bench, "realtime", "udp",
+            bench,
+            "realtime",
+            "udp",
             extra_world=["--control-period", str(PERIOD), "--vehicle-id", vid, "--fault-connect", fault_ep],
-            extra_vehicle=["--control-period", str(PERIOD), "--vehicle-id", vid, "--link-listen",
-                           f"{veh_ep},{fault_ep}", "--station", "--telemetry-hz", "50", "--failsafe-s", "1.0"])
+            extra_vehicle=[
+                "--control-period",
+                str(PERIOD),
+                "--vehicle-id",
+                vid,
+                "--link-listen",
+                f"{veh_ep},{fault_ep}",
+                "--station",
+                "--telemetry-hz",
+                "50",
+                "--failsafe-s",
+                "1.0",
+            ],
+        )
     except BaseException as err:  # noqa: BLE001
         res["error"] = repr(err)
 
@@ -87,11 +105,17 @@ def on_ctl(m):
         ctl.append((time.time_ns(), m.step, m.stamp_ns, y.controller, y.tau_demand, y.reference_velocity))
 
 
-subs = [TelemetrySubscriber(s, vid, "control", on_ctl),
-        TelemetrySubscriber(s, vid, "mode", lambda m: modes.append((time.time_ns(), m.mode, m.reason, m.scenario))),
-        TelemetrySubscriber(s, vid, "bus", lambda m: bus.append((m.frames_rx, m.frames_tx, m.bus_load_percent,
-                                                                  m.transport, dict(m.bad_frames_by_kind)))),
-        TelemetrySubscriber(s, vid, "events", lambda m: events.append(m.text))]
+subs = [
+    TelemetrySubscriber(s, vid, "control", on_ctl),
+    TelemetrySubscriber(s, vid, "mode", lambda m: modes.append((time.time_ns(), m.mode, m.reason, m.scenario))),
+    TelemetrySubscriber(
+        s,
+        vid,
+        "bus",
+        lambda m: bus.append((m.frames_rx, m.frames_tx, m.bus_load_percent, m.transport, dict(m.bad_frames_by_kind))),
+    ),
+    TelemetrySubscriber(s, vid, "events", lambda m: events.append(m.text)),
+]
 cli = CommandClient(s, vid)
 assert wait_for(lambda: len(ctl) > 10, 15), "no control telemetry"
 
@@ -112,12 +136,20 @@ def send(timeout=3.0, retries=1, **kw):
 replies = list(s.get(f"snorkel/{vid}/config", timeout=3))
 snap = VehicleSnapshot.FromString(replies[0].ok.payload.to_bytes())
 cfg = tomllib.loads(snap.config_toml)
-out["snapshot"] = {"mode": snap.mode.mode, "scenario": cfg["scenario"]["name"],
-                   "period": cfg["controllers_config"]["control_period_s"], "yaw": cfg["live"]["yaw"]["controller"],
-                   "yaw_gains": cfg["live"]["yaw"]["gains"], "control_step": snap.control.step,
-                   "n_dofs": len(snap.control.dofs), "n_thrusters": len(snap.thrusters.thrusters),
-                   "n_nodes": len(snap.nodes.nodes), "state_stamp": snap.state.stamp_ns,
-                   "bus_transport": snap.bus.transport, "bus_rx": snap.bus.frames_rx}
+out["snapshot"] = {
+    "mode": snap.mode.mode,
+    "scenario": cfg["scenario"]["name"],
+    "period": cfg["controllers_config"]["control_period_s"],
+    "yaw": cfg["live"]["yaw"]["controller"],
+    "yaw_gains": cfg["live"]["yaw"]["gains"],
+    "control_step": snap.control.step,
+    "n_dofs": len(snap.control.dofs),
+    "n_thrusters": len(snap.thrusters.thrusters),
+    "n_nodes": len(snap.nodes.nodes),
+    "state_stamp": snap.state.stamp_ns,
+    "bus_transport": snap.bus.transport,
+    "bus_rx": snap.bus.frames_rx,
+}
 out["arm"] = send(arm=C.Arm())
 t_arm = time.time_ns()
 
@@ -158,9 +190,9 @@ else:
     tether.set_impairment(Impairment(latency_ms=100.0, loss=0.05))
     t_imp = time.time_ns()
     time.sleep(8.0)
-    out["cmd_under_loss"] = send(timeout=1.5, retries=6,
-                                 set_reference=C.SetReference(dof="yaw", shape="sine", amplitude=0.1,
-                                                              frequency_hz=0.1))
+    out["cmd_under_loss"] = send(
+        timeout=1.5, retries=6, set_reference=C.SetReference(dof="yaw", shape="sine", amplitude=0.1, frequency_hz=0.1)
+    )
     time.sleep(1.0)
     t_end = time.time_ns()
     with lock:

@@ -1,5 +1,6 @@
 """netns + veth mode: world + vehicle + tether in this (private) namespace, the station in its own,
 joined by a veth pair with the tether in the path (hil/link_netns.py). Run inside `unshare --net`."""
+
 import json
 import subprocess
 import sys
@@ -21,9 +22,12 @@ vid = unique_vehicle_id("veth")
 veh_ep = f"tcp/127.0.0.1:{free_port()}"
 tmp = Path(tempfile.mkdtemp(prefix="snorkel-veth-"))
 scen = tmp / "veth-run.toml"
-scen.write_text((CONFIG_DIR / "scenarios" / "sine-yaw-demo.toml").read_text()
-                .replace("duration_s = 60.0", "duration_s = 24.0")
-                .replace('name = "sine-yaw-demo"', 'name = "veth-run"'))
+scen.write_text(
+    (CONFIG_DIR / "scenarios" / "sine-yaw-demo.toml")
+    .read_text()
+    .replace("duration_s = 60.0", "duration_s = 24.0")
+    .replace('name = "sine-yaw-demo"', 'name = "veth-run"')
+)
 bench = Bench.load(str(scen), "yaw=pi")
 out = {}
 res = {}
@@ -33,22 +37,29 @@ def go():
     try:
         # --allow-lan: once the veth exists this namespace no longer looks private (drivers/netns.py
         # wants lo only); the bus's multicast still routes to lo, the veth leads only to the station
-        res["r"] = run_over_bus(bench, "realtime", "udp", extra_world=["--allow-lan"],
-                                extra_vehicle=["--allow-lan", "--vehicle-id", vid, "--link-listen", veh_ep,
-                                               "--station"])
+        res["r"] = run_over_bus(
+            bench,
+            "realtime",
+            "udp",
+            extra_world=["--allow-lan"],
+            extra_vehicle=["--allow-lan", "--vehicle-id", vid, "--link-listen", veh_ep, "--station"],
+        )
     except BaseException as err:  # noqa: BLE001
         res["error"] = repr(err)
 
 
 th = threading.Thread(target=go)
 th.start()
-time.sleep(1.5)            # run_over_bus checked the namespace and started the processes
+time.sleep(1.5)  # run_over_bus checked the namespace and started the processes
 with StationNetns() as ns:
     tether = Tether(f"tcp/{ns.veth_v}:0", veh_ep, allow_lan=True).start()  # the veth address: LAN by design
     tether_ep = tether.endpoint
-    st = subprocess.Popen(ns.command([sys.executable, str(HERE / "link_station_veth.py"), vid,
-                                      tether_ep, veh_ep]),
-                          stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    st = subprocess.Popen(
+        ns.command([sys.executable, str(HERE / "link_station_veth.py"), vid, tether_ep, veh_ep]),
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     for line in st.stdout:
         if line.startswith("PHASE cut"):
             time.sleep(0.2)

@@ -1,4 +1,5 @@
 """The station's half of tests/scripts/link_session_veth.py, run inside the station's namespace."""
+
 import json
 import sys
 import threading
@@ -29,8 +30,10 @@ out["vehicle_seen"] = seen.wait(True, 20)
 tok = declare_presence(s, vid, "station")
 lock = threading.Lock()
 ctl, modes = [], []
-subs = [TelemetrySubscriber(s, vid, "control", lambda m: ctl.append((time.monotonic(), m.step))),
-        TelemetrySubscriber(s, vid, "mode", lambda m: modes.append(m.mode))]
+subs = [
+    TelemetrySubscriber(s, vid, "control", lambda m: ctl.append((time.monotonic(), m.step))),
+    TelemetrySubscriber(s, vid, "mode", lambda m: modes.append(m.mode)),
+]
 cli = CommandClient(s, vid)
 wait_for(lambda: len(ctl) > 3, 10)
 r = cli.send(C.Command(arm=C.Arm()), 3)

@@ -7,6 +7,7 @@ yaw reference of the telemetry, e-stop (the real vehicle disarms: thrust setpoin
 zero), arm again, cut the tether through its control socket (LINK LOST banner < 1 s; the vehicle goes to
 failsafe after it has missed the station for 1 s), restore, arm refused in failsafe, re-arm confirmed.
 """
+
 from __future__ import annotations
 
 import asyncio
@@ -54,8 +55,12 @@ async def until(pilot, predicate, timeout_s: float, what: str) -> float:
 
 
 async def pick(pilot, option_id: str) -> None:
-    await until(pilot, lambda: isinstance(pilot.app.screen, PickScreen) and pilot.app.screen.query("#pick"), 2,
-                f"picker for {option_id}")
+    await until(
+        pilot,
+        lambda: isinstance(pilot.app.screen, PickScreen) and pilot.app.screen.query("#pick"),
+        2,
+        f"picker for {option_id}",
+    )
     screen = pilot.app.screen
     ids = [c for c, _ in screen.choices]
     screen.query_one("#pick").highlighted = ids.index(option_id)
@@ -81,8 +86,12 @@ async def session(vid: str, tether_ep: str, ctl_port: int, log_dir: Path) -> Non
     APP.append(app)
     async with app.run_test(size=(160, 48)) as pilot:
         m = app.model
-        await until(pilot, lambda: m.link_up() and m.mode is not None and m.control is not None
-                    and m.description is not None, 30, "link up and the vehicle described")
+        await until(
+            pilot,
+            lambda: m.link_up() and m.mode is not None and m.control is not None and m.description is not None,
+            30,
+            "link up and the vehicle described",
+        )
         out["mode_at_start"] = m.mode.mode
         out["banner_at_start"] = bool(app.query_one(LinkBanner).display)
 
@@ -102,14 +111,21 @@ async def session(vid: str, tether_ep: str, ctl_port: int, log_dir: Path) -> Non
         await pilot.press("p")
         await pick(pilot, "paper-5.1-square")
         target = math.radians(10.0)
-        await until(pilot, lambda: abs(abs(yaw(app).reference_velocity) - target) < math.radians(0.5), 10,
-                    "preset yaw rate in telemetry")
+        await until(
+            pilot,
+            lambda: abs(abs(yaw(app).reference_velocity) - target) < math.radians(0.5),
+            10,
+            "preset yaw rate in telemetry",
+        )
         await pilot.pause(0.5)
         out["yaw_ref_v_after"] = yaw(app).reference_velocity
-        out["yaw_ref_on_screen"] = app.query_one("#dof-yaw-info").render().plain if hasattr(
-            app.query_one("#dof-yaw-info").render(), "plain") else str(app.query_one("#dof-yaw-info").render())
+        out["yaw_ref_on_screen"] = (
+            app.query_one("#dof-yaw-info").render().plain
+            if hasattr(app.query_one("#dof-yaw-info").render(), "plain")
+            else str(app.query_one("#dof-yaw-info").render())
+        )
         out["thrust_before_estop"] = [t.thrust_setpoint_N for t in m.thrusters.thrusters]
-        if os.environ.get("SNORKEL_STATION_SVG"):   # docs/station.svg: the screen on the real vehicle, armed
+        if os.environ.get("SNORKEL_STATION_SVG"):  # docs/station.svg: the screen on the real vehicle, armed
             await pilot.pause(3.0)
             out["svg"] = app.save_screenshot(os.environ["SNORKEL_STATION_SVG"])
         out["tau_applied_before_estop"] = [d.tau_applied for d in m.control.dofs]
@@ -119,8 +135,15 @@ async def session(vid: str, tether_ep: str, ctl_port: int, log_dir: Path) -> Non
         await pilot.press("x")
         await until(pilot, lambda: m.mode.mode != "armed", 3, "mode leaves armed after e-stop")
         out["mode_after_estop"] = [m.mode.mode, m.mode.reason]
-        await until(pilot, lambda: all(t.thrust_setpoint_N == 0.0 for t in m.thrusters.thrusters)
-                    and all(d.tau_applied == 0.0 for d in m.control.dofs), 3, "thrust zero after e-stop")
+        await until(
+            pilot,
+            lambda: (
+                all(t.thrust_setpoint_N == 0.0 for t in m.thrusters.thrusters)
+                and all(d.tau_applied == 0.0 for d in m.control.dofs)
+            ),
+            3,
+            "thrust zero after e-stop",
+        )
         out["thrust_after_estop"] = [t.thrust_setpoint_N for t in m.thrusters.thrusters]
         out["tau_applied_after_estop"] = [d.tau_applied for d in m.control.dofs]
         # the screen follows at the next redraw (12 Hz timer), not at the message
@@ -139,7 +162,7 @@ async def session(vid: str, tether_ep: str, ctl_port: int, log_dir: Path) -> Non
         await until(pilot, lambda: app.query_one(LinkBanner).display, 3, "LINK LOST banner")
         out["banner_after_s"] = time.monotonic() - t_cut
         out["banner_text"] = str(app.query_one(LinkBanner).render())
-        await pilot.pause(2.5)   # the vehicle misses the station: lease 0.5 s + failsafe 1 s
+        await pilot.pause(2.5)  # the vehicle misses the station: lease 0.5 s + failsafe 1 s
         out["restore"] = tether_ctl(ctl_port, "restore")
         t_restore = time.monotonic()
         await until(pilot, lambda: not app.query_one(LinkBanner).display, 15, "link back")
@@ -148,8 +171,12 @@ async def session(vid: str, tether_ep: str, ctl_port: int, log_dir: Path) -> Non
         out["mode_after_restore"] = [m.mode.mode, m.mode.reason]
 
         await pilot.press("a")
-        await until(pilot, lambda: any(t.startswith("<- arm") and "REJECTED" in t for t in events(app)), 5,
-                    "arm rejected in failsafe")
+        await until(
+            pilot,
+            lambda: any(t.startswith("<- arm") and "REJECTED" in t for t in events(app)),
+            5,
+            "arm rejected in failsafe",
+        )
         out["arm_in_failsafe"] = [t for t in events(app) if t.startswith("<- arm") and "REJECTED" in t][-1]
         out["mode_after_rejected_arm"] = m.mode.mode
 
@@ -172,9 +199,12 @@ def main() -> None:
     vehicle_ep = f"tcp/127.0.0.1:{free_port()}"
     tether_ep = f"tcp/127.0.0.1:{free_port()}"
     ctl_port = free_port()
-    tether = subprocess.Popen(snorkel_command() + ["tether", "--listen", tether_ep, "--forward", vehicle_ep,
-                                                   "--control", str(ctl_port)],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    tether = subprocess.Popen(
+        snorkel_command() + ["tether", "--listen", tether_ep, "--forward", vehicle_ep, "--control", str(ctl_port)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     out["tether_banner"] = tether.stdout.readline().strip() if tether.stdout else ""
     bench = Bench.load(SCENARIO, None, None, None)
     procs: list = []
@@ -182,8 +212,13 @@ def main() -> None:
 
     def go() -> None:
         try:
-            res["run"] = run_over_bus(bench, "realtime", "udp", keep=procs,
-                                      extra_vehicle=["--vehicle-id", vid, "--link-listen", vehicle_ep, "--station"])
+            res["run"] = run_over_bus(
+                bench,
+                "realtime",
+                "udp",
+                keep=procs,
+                extra_vehicle=["--vehicle-id", vid, "--link-listen", vehicle_ep, "--station"],
+            )
         except BaseException as err:  # noqa: BLE001 - reported in the result
             res["error"] = f"{type(err).__name__}: {err}"
 
@@ -208,8 +243,9 @@ def main() -> None:
             tether.wait(5)
         except subprocess.TimeoutExpired:
             tether.kill()
-    out["processes"] = [{"pid": p.pid, "args": p.args[1] if len(p.args) > 1 else "", "exit_code": p.returncode}
-                        for p in procs] + [{"pid": tether.pid, "args": "tether", "exit_code": tether.returncode}]
+    out["processes"] = [
+        {"pid": p.pid, "args": p.args[1] if len(p.args) > 1 else "", "exit_code": p.returncode} for p in procs
+    ] + [{"pid": tether.pid, "args": "tether", "exit_code": tether.returncode}]
     out["run_error"] = res.get("error")
     if "run" in res:
         out["transport"] = res["run"][1]["transport"]
