@@ -145,12 +145,18 @@ def run(args: argparse.Namespace) -> int:
     )
     out["log"] = str(log) if rb.recording else None
     out["recorded"] = dict(rb.counts)
+    # the control steps that ran (an operator may quit before the scenario's end): the metrics
+    # above are over these, not over the scenario's full length
+    out["steps_run"] = len(record.arrays()[0])
+    out["sim_s"] = out["steps_run"] * bench.ctrl.control_period_s
     if args.json:
         print(json.dumps(out, indent=2))
     else:
         print(
             metrics_table(out) + f"\nlog: {out['log']}\n"
-            f"{bench.scenario.test_dof} on {bench.controllers[bench.scenario.test_dof]}; the paper's comparison "
+            f"{out['steps_run']} of {bench.n_steps} control steps ran; the run began with "
+            f"{bench.scenario.test_dof} on {bench.controllers[bench.scenario.test_dof]} (operator switches are in the "
+            "log); the paper's comparison "
             "(PI / SM / AFSM / AFSM-AW on each Section 5 experiment): snorkel-hil paper  "
             "(this run in Rerun: snorkel-hil review " + str(out["log"]) + ")"
         )
