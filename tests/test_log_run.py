@@ -118,8 +118,8 @@ def metrics_equal_run_json(log: Path, result: dict) -> None:
     assert p.returncode == 0, p.stderr
     assert "warning" not in p.stderr, p.stderr  # nothing approximated or assumed
     recomputed = json.loads(p.stdout)
-    # phases: wall clock
-    extra = {k: v for k, v in result.items() if k in ("processes", "log", "recorded", "phases_s")}
+    # phases: wall clock; steps_run: the bench's count, checked through sim_s (= steps x period)
+    extra = {k: v for k, v in result.items() if k in ("processes", "log", "recorded", "phases_s", "steps_run")}
     assert_same({k: v for k, v in result.items() if k not in extra}, recomputed)
 
 
