@@ -1,6 +1,6 @@
 """Vehicle plant: surge, sway, heave and yaw body-frame dynamics (eq. 2) and tank kinematics.
 
-Pure functions of (state, input, step) -> new state; no I/O, no clock (style.md #2).
+Pure functions of (state, input, step) -> new state; no I/O, no clock, nothing mutated in place.
 Frames: body (u surge fwd, v sway stbd, w heave down, r yaw rate) and tank (x north, y east,
 depth positive down, heading psi). SI units throughout.
 

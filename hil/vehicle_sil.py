@@ -1,7 +1,7 @@
 """Software in the loop: the world in the vehicle's process, no CAN bus, the real link.
 
-The same objects as `snorkel-hil vehicle --station` (design.md "One vehicle, three ways to feed
-it"): ``Bench.make_vehicle`` (VehicleSoftware), ``hil.vehicle_link.VehicleLink`` (its Zenoh
+The same objects as `snorkel-hil vehicle --station` (one vehicle, fed three ways: HIL over the
+bus, SIL here, replay from a log): ``Bench.make_vehicle`` (VehicleSoftware), ``hil.vehicle_link.VehicleLink`` (its Zenoh
 session, telemetry, commands, presence, failsafe, late-joiner snapshot), and the world's
 operator-fault queryable (``drivers.link.fault_relay.FaultRelayServer`` applying through
 ``hil.faults.apply_fault_command``), declared on the vehicle's own session instead of a

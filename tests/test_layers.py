@@ -1,4 +1,4 @@
-"""Layers (design.md, docs/architecture.md): drivers/ imports neither hil nor station; hil and
+"""Layers (docs/architecture.md): drivers/ imports neither hil nor station; hil and
 station never import each other.  The scan reads the AST of every module of the three packages
 and counts as a reference:
 
@@ -102,7 +102,7 @@ def f():
     importlib.import_module("station.perf_tui")
     __import__("hil.cli")
     cmd = [sys.executable, "-m", "hil.cli", "run"]
-    one = "-m station.fake_vehicle"
+    one = "-m station.some_widget"
     target = "station.perf_tui:run"
     other = "hil:main"
     not_a_module = "hil and station"
@@ -117,7 +117,7 @@ def f():
             "station.perf_tui",
             "hil.cli",
             "hil.cli",
-            "station.fake_vehicle",
+            "station.some_widget",
             "station.perf_tui",
             "hil",
         ]

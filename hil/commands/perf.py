@@ -1,7 +1,7 @@
 """`snorkel-hil perf [--suite NAME|all] [--json] [--compare OLD.json]`: benchmarks, one JSON object.
 
 Suites are registered by name -> ("module:function", time budget s) and imported lazily
-(style.md #3); each function takes no arguments and returns a dict of JSON keys, all merged into
+(a suite is a registry entry, not a code edit); each function takes no arguments and returns a dict of JSON keys, all merged into
 one object. Every suite runs in a child process of its own (`python -m hil.commands.perf --child
 NAME`), so one suite's imports, caches and threads never flatter or slow the next, and a suite
 that overruns its budget is stopped there (its whole process group) instead of returning partial

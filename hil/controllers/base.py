@@ -1,4 +1,5 @@
-"""Per-DOF kinematic controller interface and registry (style.md #3).
+"""Per-DOF kinematic controller interface and registry: an ABC and a name -> (module, class) table imported
+lazily, so PI / SM / AFSM per DOF is a config value, never a code edit.
 
 A controller maps one DOF's errors to a generalised force. Convention (Section 3):
     e = x - x_d,  de = v - v_d,  s = de + lambda e            (sliding surface)
