@@ -1,13 +1,13 @@
 """`snorkel-hil perf [--suite NAME|all] [--json] [--compare OLD.json]`: benchmarks, one JSON object.
 
-Suites are registered by name -> ("module:function", time budget s) and imported lazily
-(a suite is a registry entry, not a code edit); each function takes no arguments and returns a dict of JSON keys, all merged into
-one object. Every suite runs in a child process of its own (`python -m hil.commands.perf --child
-NAME`), so one suite's imports, caches and threads never flatter or slow the next, and a suite
-that overruns its budget is stopped there (its whole process group) instead of returning partial
-figures. Each suite's outcome is under "suites": {name: {"status": ok | failed | missing |
-over_budget, "wall_s", "budget_s", "error"}}; any outcome but ok makes the exit status 1, with no
-suite as with one. A real-time factor's baseline, measured in the same run, is the key
+Suites are registered by name -> ("module:function", time budget s) and imported lazily (a suite is
+a registry entry, not a code edit); each function takes no arguments and returns a dict of JSON
+keys, all merged into one object. Every suite runs in a child process of its own (`python -m
+hil.commands.perf --child NAME`), so one suite's imports, caches and threads never flatter or slow
+the next, and a suite that overruns its budget is stopped there (its whole process group) instead of
+returning partial figures. Each suite's outcome is under "suites": {name: {"status": ok | failed |
+missing | over_budget, "wall_s", "budget_s", "error"}}; any outcome but ok makes the exit status 1,
+with no suite as with one. A real-time factor's baseline, measured in the same run, is the key
 `<figure>_baseline`. Numbers are measurements of this machine, not checks.
 
 --compare OLD.json (the --json output of an earlier run, e.g. of the parent commit on the same
