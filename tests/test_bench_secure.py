@@ -10,9 +10,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from netns_session import run_session
 
 HERE = Path(__file__).resolve().parent
-SETUP = 'ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec env SNORKEL_NETNS=1 "$@"'
 
 pytestmark = [
     pytest.mark.timeout(240),
@@ -21,25 +21,7 @@ pytestmark = [
 
 
 def test_viewer_reads_but_cannot_command_and_plain_tcp_meets_nothing() -> None:
-    r = subprocess.run(
-        [
-            "unshare",
-            "--net",
-            "--",
-            "sh",
-            "-c",
-            SETUP,
-            "x",
-            sys.executable,
-            str(HERE / "scripts" / "bench_secure_session.py"),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=200,
-    )
-    line = [ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")]
-    assert line, r.stdout[-2000:] + r.stderr[-3000:]
-    out = json.loads(line[0][7:])
+    out = run_session(HERE / "scripts" / "bench_secure_session.py", timeout_s=200)
     assert out["ok"], out.get("error", out.get("check_error", "")) + "\n" + out.get("traceback", "")
     assert out["tether_ep"].startswith("tls/")
     assert out["station_sees_vehicle"] and out["viewer_state_samples"] > 0

@@ -3,14 +3,12 @@ station in another, joined only by a veth pair through the tether: the station c
 vehicle's endpoint directly, telemetry and commands pass through the tether, a cut -> failsafe kept
 after the restore until `rearm` (tests/scripts/link_session_veth.py)."""
 
-import json
 import os
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from netns_session import run_session
 
 HERE = Path(__file__).resolve().parent
 
@@ -20,26 +18,7 @@ HERE = Path(__file__).resolve().parent
     reason="needs root, unshare and nsenter for network namespaces and a veth pair",
 )
 def test_station_in_its_own_namespace_through_veth_and_tether():
-    setup = 'ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec env SNORKEL_NETNS=1 "$@"'
-    r = subprocess.run(
-        [
-            "unshare",
-            "--net",
-            "--",
-            "sh",
-            "-c",
-            setup,
-            "x",
-            sys.executable,
-            str(HERE / "scripts" / "link_session_veth.py"),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=180,
-    )
-    line = [ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")]
-    assert line, r.stdout[-2000:] + r.stderr[-3000:]
-    out = json.loads(line[0][7:])
+    out = run_session(HERE / "scripts" / "link_session_veth.py", timeout_s=180)
     assert out["error"] is None and out["transport"] == "realtime-udp", out
     st = out["station"]
     assert st["direct_reaches_vehicle"] is False  # only the tether leads to the vehicle

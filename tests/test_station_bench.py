@@ -8,42 +8,23 @@ import json
 import math
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from netns_session import run_session
 
 HERE = Path(__file__).resolve().parent
-SETUP = 'ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec env SNORKEL_NETNS=1 "$@"'
 
 pytestmark = pytest.mark.timeout(240)
 
 
-def run_session() -> dict:
-    r = subprocess.run(
-        [
-            "unshare",
-            "--net",
-            "--",
-            "sh",
-            "-c",
-            SETUP,
-            "x",
-            sys.executable,
-            str(HERE / "scripts" / "station_bench_session.py"),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=200,
-    )
-    line = [ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")]
-    assert line, r.stdout[-2000:] + r.stderr[-3000:]
-    return json.loads(line[0][7:])
+def run_bench_session() -> dict:
+    return run_session(HERE / "scripts" / "station_bench_session.py", timeout_s=200)
 
 
 @pytest.mark.skipif(shutil.which("unshare") is None, reason="needs unshare (util-linux) for a private namespace")
 def test_station_against_world_vehicle_tether_processes() -> None:
-    out = run_session()
+    out = run_bench_session()
     print(json.dumps({k: out.get(k) for k in ("steps", "banner_after_s", "link_back_after_s", "rtt_ms_final")}))
     assert out["ok"], (
         out.get("error", "") + "\n" + out.get("traceback", "") + "\n" + "\n".join(out.get("events_tail", []))

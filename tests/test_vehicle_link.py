@@ -2,13 +2,13 @@
 retries, failsafe when the station goes away and no plain arm out of it (real world+vehicle
 processes on the udp bus in a private namespace, realtime clock)."""
 
-import json
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from netns_session import run_session
 
 HERE = Path(__file__).resolve().parent
 
@@ -25,16 +25,7 @@ def test_vehicle_never_imports_the_plant():
 
 @pytest.mark.skipif(shutil.which("unshare") is None, reason="needs unshare (util-linux) for a private namespace")
 def test_operator_commands_and_failsafe_over_the_link():
-    setup = 'ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec env SNORKEL_NETNS=1 "$@"'
-    r = subprocess.run(
-        ["unshare", "--net", "--", "sh", "-c", setup, "x", sys.executable, str(HERE / "scripts" / "link_session.py")],
-        capture_output=True,
-        text=True,
-        timeout=180,
-    )
-    line = [ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")]
-    assert line, r.stdout[-2000:] + r.stderr[-2000:]
-    out = json.loads(line[0][7:])
+    out = run_session(HERE / "scripts" / "link_session.py", timeout_s=180)
     print("transport:", out["transport"])
     assert out["transport"] == "realtime-udp"
     assert out["mode_before_arm"] == "disarmed"  # a station takes part: start disarmed

@@ -10,43 +10,19 @@ lossy (UDP locator, 100 ms latency, 5 % datagram loss): what the station receive
 vehicle's record, in order; the vehicle stays armed and in control; a retried command gets through.
 """
 
-import json
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from netns_session import run_session
 
 HERE = Path(__file__).resolve().parent
 pytestmark = pytest.mark.skipif(shutil.which("unshare") is None, reason="needs unshare for a private namespace")
 
 
 def _session(mode: str) -> dict:
-    setup = 'ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec env SNORKEL_NETNS=1 "$@"'
-    r = subprocess.run(
-        [
-            "unshare",
-            "--net",
-            "--",
-            "sh",
-            "-c",
-            setup,
-            "x",
-            sys.executable,
-            str(HERE / "scripts" / "link_session_full.py"),
-            mode,
-        ],
-        capture_output=True,
-        text=True,
-        timeout=240,
-    )
-    line = [ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")]
-    if not line and "Operation not permitted" in r.stderr:
-        pytest.skip("cannot create a network namespace here")
-    assert line, r.stdout[-2000:] + r.stderr[-3000:]
-    out = json.loads(line[0][7:])
+    out = run_session(HERE / "scripts" / "link_session_full.py", mode, timeout_s=240)
     assert "error" not in out, out
     assert out["transport"] == "realtime-udp"
     return out
