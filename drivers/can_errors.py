@@ -179,7 +179,7 @@ class CanController:
         """
         if corrupt <= 0.0:
             self.attempts = 0
-            if not self._emcy and self.counters == ErrorCounters() and self.recover_at_s == math.inf:
+            if not self._emcy and not self.counters.tec and not self.counters.rec and self.recover_at_s == math.inf:
                 return frames
         self.bus_t_s = max(self.bus_t_s, t_s)
         self._recover_if_due()

@@ -81,6 +81,24 @@ def findings(experiments: list[dict]) -> list[dict]:
     def m(exp: str, ctl: str, dof: str, key: str) -> float:
         return by[exp][ctl]["dofs"][dof][key]
 
+    def afsm_strictly_smaller(exp: str, dof: str, key: str, truth_key: str | None = None) -> dict:
+        """afsm's `key` below both pi's and sm's; ratio afsm / min(pi, sm); with `truth_key`, the
+        same ratio of that metric beside it (reported)."""
+        p = {c: m(exp, c, dof, key) for c in ("pi", "sm", "afsm")}
+        f = {
+            "experiment": exp,
+            "claim": f"afsm {dof}.{key.removesuffix('_measured')} strictly smaller than pi and sm",
+            "measure": f"{dof}.{key}",
+            "holds": p["afsm"] < p["pi"] and p["afsm"] < p["sm"],
+            "ratio": p["afsm"] / min(p["pi"], p["sm"]),
+            "ratio_limit": 1.0,
+            "values": p,
+        }
+        if truth_key is not None:
+            pt = {c: m(exp, c, dof, truth_key) for c in ("pi", "sm", "afsm")}
+            f["truth_ratio"], f["truth_values"] = pt["afsm"] / min(pt["pi"], pt["sm"]), pt
+        return f
+
     for exp in ("paper-5.1-square", "paper-5.1-triangle"):
         best = min(m(exp, "pi", "yaw", "velocity_error"), m(exp, "sm", "yaw", "velocity_error"))
         v = m(exp, "afsm", "yaw", "velocity_error")
@@ -95,34 +113,8 @@ def findings(experiments: list[dict]) -> list[dict]:
                 "values": {"afsm": v, "best_of_pi_sm": best},
             }
         )
-        p = {c: m(exp, c, "yaw", "position_error_measured") for c in ("pi", "sm", "afsm")}
-        pt = {c: m(exp, c, "yaw", "position_error") for c in ("pi", "sm", "afsm")}
-        out.append(
-            {
-                "experiment": exp,
-                "claim": "afsm yaw.position_error strictly smaller than pi and sm",
-                "measure": "yaw.position_error_measured",
-                "holds": p["afsm"] < p["pi"] and p["afsm"] < p["sm"],
-                "ratio": p["afsm"] / min(p["pi"], p["sm"]),
-                "ratio_limit": 1.0,
-                "values": p,
-                "truth_ratio": pt["afsm"] / min(pt["pi"], pt["sm"]),
-                "truth_values": pt,
-            }
-        )
-    exp = "paper-5.3-square"
-    p = {c: m(exp, c, "heave", "position_error") for c in ("pi", "sm", "afsm")}
-    out.append(
-        {
-            "experiment": exp,
-            "claim": "afsm heave.position_error strictly smaller than pi and sm",
-            "measure": "heave.position_error",
-            "holds": p["afsm"] < p["pi"] and p["afsm"] < p["sm"],
-            "ratio": p["afsm"] / min(p["pi"], p["sm"]),
-            "ratio_limit": 1.0,
-            "values": p,
-        }
-    )
+        out.append(afsm_strictly_smaller(exp, "yaw", "position_error_measured", truth_key="position_error"))
+    out.append(afsm_strictly_smaller("paper-5.3-square", "heave", "position_error"))
     for exp in ("paper-5.2-square", "paper-5.2-triangle"):
         p = {c: m(exp, c, "yaw", "position_error") for c in CONTROLLERS}
         winner = min(("pi", "sm", "afsm"), key=lambda c: p[c])
