@@ -4,6 +4,7 @@ schedulers and workers with other code refused. Tiny campaigns of 20 s runs."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -63,6 +64,34 @@ def _end(p: subprocess.Popen) -> None:
             p.wait(10)
 
 
+@contextlib.contextmanager
+def external_cluster(tmp_path: Path, protocol: str = "tcp", tls: list[str] | None = None, env: dict | None = None):
+    """A `dask scheduler` and one `dask worker` (1 thread) started on 127.0.0.1 by the test, no
+    dashboard; yields the scheduler's address and ends both, whatever happens."""
+    port = _free_port()
+    tls = tls or []
+    quiet = dict(cwd=tmp_path, env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    no_dash = ["--no-dashboard", "--dashboard-address", "127.0.0.1:0"]
+    address = f"{protocol}://127.0.0.1:{port}"
+    sched = subprocess.Popen(
+        [str(BIN / "dask"), "scheduler", "--protocol", protocol, "--host", "127.0.0.1", "--port", str(port),
+         *no_dash, "--no-show", *tls],
+        **quiet,
+    )  # fmt: skip
+    worker = None
+    try:
+        worker = subprocess.Popen(
+            [str(BIN / "dask"), "worker", address, "--host", "127.0.0.1", "--nworkers", "1", "--nthreads", "1",
+             *no_dash, "--local-directory", str(tmp_path / "dask-worker"), *tls],
+            **quiet,
+        )  # fmt: skip
+        yield address
+    finally:
+        for p in (worker, sched):
+            if p is not None:
+                _end(p)
+
+
 def _metrics(rows):
     return {r["case_id"]: tuple(r[k] for k in METRIC_COLS) for r in rows}
 
@@ -71,59 +100,10 @@ def test_metrics_identical_to_the_bit_embedded_external_and_one_process(tmp_path
     cases = list(load_campaign(str(_campaign(tmp_path))).cases)
     one = run_cases(cases, workers=0)
     embedded = run_cases(cases, workers=2)
-    port = _free_port()
     env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "True"}
-    sched = subprocess.Popen(
-        [
-            str(BIN / "dask"),
-            "scheduler",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-            "--no-dashboard",
-            "--dashboard-address",
-            "127.0.0.1:0",
-            "--no-show",
-        ],
-        cwd=tmp_path,
-        env=env,
-        start_new_session=True,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    worker = None
-    try:
-        worker = subprocess.Popen(
-            [
-                str(BIN / "dask"),
-                "worker",
-                f"tcp://127.0.0.1:{port}",
-                "--host",
-                "127.0.0.1",
-                "--nworkers",
-                "1",
-                "--nthreads",
-                "1",
-                "--no-dashboard",
-                "--dashboard-address",
-                "127.0.0.1:0",
-                "--local-directory",
-                str(tmp_path / "dask-worker"),
-            ],
-            cwd=tmp_path,
-            env=env,
-            start_new_session=True,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-        with K.open_cluster(f"tcp://127.0.0.1:{port}", workers=1, wait_s=60) as c:
-            assert c.workers == 1
-            external = run_cases(cases, cluster=c)
-    finally:
-        for p in (worker, sched):
-            if p is not None:
-                _end(p)
+    with external_cluster(tmp_path, env=env) as address, K.open_cluster(address, workers=1, wait_s=60) as c:
+        assert c.workers == 1
+        external = run_cases(cases, cluster=c)
     assert all(r["error"] is None for r in one + embedded + external)
     assert len({r["worker"] for r in external}) == 1 and external[0]["worker"] != one[0]["worker"]
     assert _metrics(one) == _metrics(embedded) == _metrics(external)  # exact float equality
@@ -286,62 +266,14 @@ def test_tls_cluster_with_the_bench_ca_runs_cases(tmp_path):
 
     s = ensure_bench_secrets(tmp_path / "secrets")
     tls = ["--tls-ca-file", str(s.ca_cert), "--tls-cert", str(s.vehicle_cert), "--tls-key", str(s.vehicle_key)]
-    port = _free_port()
-    sched = subprocess.Popen(
-        [
-            str(BIN / "dask"),
-            "scheduler",
-            "--protocol",
-            "tls",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-            "--no-dashboard",
-            "--dashboard-address",
-            "127.0.0.1:0",
-            "--no-show",
-            *tls,
-        ],
-        cwd=tmp_path,
-        start_new_session=True,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    worker = None
-    try:
-        worker = subprocess.Popen(
-            [
-                str(BIN / "dask"),
-                "worker",
-                f"tls://127.0.0.1:{port}",
-                "--host",
-                "127.0.0.1",
-                "--nworkers",
-                "1",
-                "--nthreads",
-                "1",
-                "--no-dashboard",
-                "--dashboard-address",
-                "127.0.0.1:0",
-                "--local-directory",
-                str(tmp_path / "w"),
-                *tls,
-            ],
-            cwd=tmp_path,
-            start_new_session=True,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
+    with (
+        external_cluster(tmp_path, "tls", tls) as address,
+        K.open_cluster(address, workers=1, secrets_dir=tmp_path / "secrets") as c,
+    ):
+        addrs = list(c.client.scheduler_info()["workers"])
+        rows = run_cases(
+            list(load_campaign(str(_campaign(tmp_path, seeds="[1]", controllers='["pi"]'))).cases), cluster=c
         )
-        with K.open_cluster(f"tls://127.0.0.1:{port}", workers=1, secrets_dir=tmp_path / "secrets") as c:
-            addrs = list(c.client.scheduler_info()["workers"])
-            rows = run_cases(
-                list(load_campaign(str(_campaign(tmp_path, seeds="[1]", controllers='["pi"]'))).cases), cluster=c
-            )
-    finally:
-        for p in (worker, sched):
-            if p is not None:
-                _end(p)
     assert addrs and all(a.startswith("tls://127.0.0.1:") for a in addrs)
     assert rows[0]["error"] is None and rows[0]["yaw.velocity_error"] > 0
 
