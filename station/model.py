@@ -148,7 +148,7 @@ class LinkView:
     ever_up: bool = False
     present: bool = False
     rtt_ms: float = math.nan
-    loss_fraction: float = math.nan
+    missed_step_fraction: float = math.nan
     since_telemetry_s: float = math.nan
     endpoint: str = ""
 
@@ -342,8 +342,11 @@ class VehicleModel:
         age = self.since_telemetry_s()
         return self.present and not math.isnan(age) and age <= TELEMETRY_STALE_S
 
-    def loss_fraction(self) -> float:
-        """Control samples missed, from gaps in ``Control.step`` (the smallest step increment = one sample)."""
+    def missed_step_fraction(self) -> float:
+        """Fraction of control samples the station did not receive, from gaps in ``Control.step`` (the
+        smallest step increment = one sample).  A gap is a step the vehicle skipped (an overrun on a busy
+        machine) or a sample the link lost: the two are not told apart, so the panel calls it "gaps",
+        not tether loss."""
         s = list(self._steps)
         if len(s) < 3:
             return math.nan
@@ -360,7 +363,7 @@ class VehicleModel:
             ever_up=self.ever_up,
             present=self.present,
             rtt_ms=self.rtt_ms,
-            loss_fraction=self.loss_fraction(),
+            missed_step_fraction=self.missed_step_fraction(),
             since_telemetry_s=self.since_telemetry_s(),
             endpoint=self.endpoint,
         )

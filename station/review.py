@@ -364,7 +364,7 @@ def load_review_data(path: str | os.PathLike[str]) -> ReviewData:
         elif kind == "link":
             ser("/link/up").add(nan, lt, 1.0 if msg.up else 0.0)
             ser("/link/rtt_ms").add(nan, lt, msg.rtt_ms)
-            ser("/link/loss_fraction").add(nan, lt, msg.loss_fraction)
+            ser("/link/missed_step_fraction").add(nan, lt, msg.missed_step_fraction)
             ser("/link/since_last_telemetry_s").add(nan, lt, msg.since_last_telemetry_s)
         elif kind == "cmd":
             which = msg.WhichOneof("kind") or "?"

@@ -50,11 +50,11 @@ def test_link_down_on_presence_loss_or_stale_telemetry() -> None:
     assert not m.link_up() and m.link_view().ever_up
 
 
-def test_loss_from_step_gaps() -> None:
+def test_missed_step_fraction_from_step_gaps() -> None:
     m = VehicleModel("v", clock=lambda: 0.0)
     for s in (0, 10, 20, 40, 50):  # one of six samples (30) missing
         m.apply("control", control(s))
-    assert abs(m.loss_fraction() - 1 / 6) < 1e-9
+    assert abs(m.missed_step_fraction() - 1 / 6) < 1e-9
 
 
 def test_summarize_names_kind_and_fields() -> None:

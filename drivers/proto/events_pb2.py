@@ -24,7 +24,7 @@ _sym_db = _symbol_database.Default()
 
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1a\x64rivers/proto/events.proto\x12\x07snorkel\"]\n\x05\x45vent\x12\x10\n\x08stamp_ns\x18\x01 \x01(\x03\x12\x12\n\nsim_time_s\x18\x05 \x01(\x01\x12\x0e\n\x06source\x18\x02 \x01(\t\x12\x10\n\x08severity\x18\x03 \x01(\t\x12\x0c\n\x04text\x18\x04 \x01(\t\"p\n\tLinkState\x12\x10\n\x08stamp_ns\x18\x01 \x01(\x03\x12\n\n\x02up\x18\x02 \x01(\x08\x12\x0e\n\x06rtt_ms\x18\x03 \x01(\x01\x12\x15\n\rloss_fraction\x18\x04 \x01(\x01\x12\x1e\n\x16since_last_telemetry_s\x18\x05 \x01(\x01\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1a\x64rivers/proto/events.proto\x12\x07snorkel\"]\n\x05\x45vent\x12\x10\n\x08stamp_ns\x18\x01 \x01(\x03\x12\x12\n\nsim_time_s\x18\x05 \x01(\x01\x12\x0e\n\x06source\x18\x02 \x01(\t\x12\x10\n\x08severity\x18\x03 \x01(\t\x12\x0c\n\x04text\x18\x04 \x01(\t\"w\n\tLinkState\x12\x10\n\x08stamp_ns\x18\x01 \x01(\x03\x12\n\n\x02up\x18\x02 \x01(\x08\x12\x0e\n\x06rtt_ms\x18\x03 \x01(\x01\x12\x1c\n\x14missed_step_fraction\x18\x04 \x01(\x01\x12\x1e\n\x16since_last_telemetry_s\x18\x05 \x01(\x01\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
@@ -34,5 +34,5 @@ if not _descriptor._USE_C_DESCRIPTORS:
   _globals['_EVENT']._serialized_start=39
   _globals['_EVENT']._serialized_end=132
   _globals['_LINKSTATE']._serialized_start=134
-  _globals['_LINKSTATE']._serialized_end=246
+  _globals['_LINKSTATE']._serialized_end=253
 # @@protoc_insertion_point(module_scope)

@@ -19,15 +19,15 @@ class Event(_message.Message):
     def __init__(self, stamp_ns: _Optional[int] = ..., sim_time_s: _Optional[float] = ..., source: _Optional[str] = ..., severity: _Optional[str] = ..., text: _Optional[str] = ...) -> None: ...
 
 class LinkState(_message.Message):
-    __slots__ = ("stamp_ns", "up", "rtt_ms", "loss_fraction", "since_last_telemetry_s")
+    __slots__ = ("stamp_ns", "up", "rtt_ms", "missed_step_fraction", "since_last_telemetry_s")
     STAMP_NS_FIELD_NUMBER: _ClassVar[int]
     UP_FIELD_NUMBER: _ClassVar[int]
     RTT_MS_FIELD_NUMBER: _ClassVar[int]
-    LOSS_FRACTION_FIELD_NUMBER: _ClassVar[int]
+    MISSED_STEP_FRACTION_FIELD_NUMBER: _ClassVar[int]
     SINCE_LAST_TELEMETRY_S_FIELD_NUMBER: _ClassVar[int]
     stamp_ns: int
     up: bool
     rtt_ms: float
-    loss_fraction: float
+    missed_step_fraction: float
     since_last_telemetry_s: float
-    def __init__(self, stamp_ns: _Optional[int] = ..., up: _Optional[bool] = ..., rtt_ms: _Optional[float] = ..., loss_fraction: _Optional[float] = ..., since_last_telemetry_s: _Optional[float] = ...) -> None: ...
+    def __init__(self, stamp_ns: _Optional[int] = ..., up: _Optional[bool] = ..., rtt_ms: _Optional[float] = ..., missed_step_fraction: _Optional[float] = ..., since_last_telemetry_s: _Optional[float] = ...) -> None: ...

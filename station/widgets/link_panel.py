@@ -1,4 +1,4 @@
-"""The link: up/down, round-trip time, loss and time since the last telemetry."""
+"""The link: up/down, round-trip time, missed control steps and time since the last telemetry."""
 
 from __future__ import annotations
 
@@ -28,10 +28,10 @@ class LinkPanel(Static):
     def watch_view(self, v: LinkView) -> None:
         self.set_class(not v.up, "-down")
         state = "[b green]UP[/]" if v.up else "[b red]DOWN[/]"
-        loss = "-" if math.isnan(v.loss_fraction) else f"{100 * v.loss_fraction:.1f} %"
+        gaps = "-" if math.isnan(v.missed_step_fraction) else f"{100 * v.missed_step_fraction:.1f} %"
         text = (
             f"{state}  presence {'yes' if v.present else 'no'}\n"
-            f"rtt {_num(v.rtt_ms, '.1f')} ms  loss {loss}\n"
+            f"rtt {_num(v.rtt_ms, '.1f')} ms  gaps {gaps}\n"
             f"last telemetry {_num(v.since_telemetry_s, '.2f')} s ago\n"
             f"[dim]{v.endpoint}[/]"
         )
