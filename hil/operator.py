@@ -4,6 +4,7 @@ nothing and say why (issue 4). Pure: no Zenoh here; drivers.link.commands calls 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from hil.config import DOFS, UNITS, ReferenceSpec
 from hil.controllers import NAMES as CONTROLLERS
@@ -154,6 +155,21 @@ def apply(v: VehicleSoftware, kind: str, fields: dict) -> str:
         setattr(ctl, attr, value)
         return f"{dof}.{ctl.name}.{name} = {value:g}"
     raise Rejected(f"command '{kind}' is not handled by the vehicle")
+
+
+def apply_command(v: VehicleSoftware, cmd) -> tuple[str, Any]:
+    """Apply one operator ``snorkel.Command`` (drivers.proto) that changes the vehicle: returns
+    (note, the Scenario started or None); raises Rejected with nothing changed.  The link applies
+    what the station sends with it, replay what the vehicle recorded as applied (docs/replay.md).
+    A started scenario begins at the references' clock (``scenario_time_s``; it waits while disarmed)."""
+    kind = cmd.WhichOneof("kind")
+    if kind == "start_scenario":
+        sc, note = start_scenario(v, cmd.start_scenario.name, v.scenario_time_s)
+        return note, sc
+    if kind == "stop_scenario":
+        return stop_scenario(v), None
+    fields = {f.name: x for f, x in getattr(cmd, kind).ListFields()}
+    return apply(v, kind, fields), None
 
 
 def _controllers(text: str) -> dict[str, str]:

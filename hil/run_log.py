@@ -10,7 +10,10 @@ Channels (topics are the link keys ``snorkel/<vehicle-id>/<kind>``, drivers.link
 - ``truth`` (``snorkel.TruthState``, the world's true state at every control instant, float64,
   simulated time in ``sim_time_s``);
 - ``can`` (``snorkel.CanFrame``, every frame the vehicle sent (tx) or received (rx): raw id and
-  data, bus timestamp, and its DBC decoding), what ``snorkel-hil log export-can`` reads.
+  data, bus timestamp, and its DBC decoding), what ``snorkel-hil log export-can`` reads;
+- ``vehicle_input`` (``snorkel.VehicleInput``, bus runs: the vehicle loop's own inputs, one record
+  per control step and per stall, resync or late SYNC, numbered in one sequence with ``can``;
+  hil.transport.input_record; what replay drives the software from, docs/replay.md).
 
 Metadata records: ``run`` (what hil.log_metrics needs: scenario, controller, controllers,
 transport, adaptation_window_s, position_kind_<dof>, thrust_max_N, control_period_s, seed,
@@ -325,13 +328,18 @@ class InprocLog:
 # ---- vehicle process: its CAN frames -------------------------------------------------------------
 
 
+INPUT_CHANNEL = "vehicle_input"  # snorkel/<vehicle-id>/vehicle_input: a log channel, never on the link
+
+
 class CanTap:
     """Records every frame a bus handle sends and receives into its own MCAP (a RecorderQueue:
     serialization in the loop, file I/O in the queue's thread). Patches the handle's
-    ``send_frame`` and ``recv`` in place, so reopen and the udp hooks keep working."""
+    ``send_frame`` and ``recv`` in place, so reopen and the udp hooks keep working.
+    :meth:`input_recorder` writes the loop's input record into the same file and sequence."""
 
     def __init__(self, handle: Any, codec: Any, path: str | os.PathLike[str], vehicle_id: str, bus: str) -> None:
         self.topic = keys.key(vehicle_id, "can")
+        self.input_topic = f"{keys.root(vehicle_id)}/{INPUT_CHANNEL}"
         self.codec = codec
         self.bus = bus
         self.frames = 0
@@ -361,6 +369,22 @@ class CanTap:
         self.queue.put(
             self.topic, can_frame(self.codec, fid, data, ns, direction, self.bus, ext), time.time_ns(), ns, self.frames
         )
+
+    def input_recorder(self) -> Any:
+        """An InputRecorder (hil.transport.input_record) whose records this tap numbers in the
+        sequence of its frames (the vehicle loop's thread writes both), or None without a log."""
+        if self.queue is None:
+            return None
+        from hil.transport.input_record import InputRecorder
+
+        queue, topic = self.queue, self.input_topic
+
+        def put(msg: Any) -> None:
+            self.frames += 1
+            ns = time.time_ns()
+            queue.put(topic, msg, ns, ns, self.frames)
+
+        return InputRecorder(put)
 
     def close(self) -> None:
         if self.queue is not None:

@@ -4,6 +4,9 @@ I/O edge only: builds protobuf messages from VehicleOutput, applies commands thr
 hil.operator under the control-loop lock. Failsafe (issue 4): when the station has been absent
 for longer than `failsafe_s` while armed, the vehicle enters failsafe and stays there after the
 link returns until the operator re-arms. Without a station (headless) failsafe is off.
+What it changes on the vehicle (an applied command, the attach mode, failsafe) it keeps, once the
+vehicle loop asks (``record_applied``), for the loop's input record (``take_applied``, each step,
+under the lock: so each change is recorded with the step it took effect at; docs/replay.md).
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from drivers.link.config import LinkConfig, open_session
 from drivers.link.fault_relay import forward_fault
 from drivers.link.presence import PresenceWatcher, declare_presence
 from drivers.link.telemetry import TelemetryPublisher
-from drivers.proto import VehicleSnapshot
+from drivers.proto import AppliedInput, VehicleSnapshot
 from drivers.proto import events_pb2 as E
 from drivers.proto import telemetry_pb2 as T
 from hil import operator
@@ -85,6 +88,25 @@ class VehicleLink:
         self._station_noticed_at = 0.0
         self._station_seen = False
         self.events: list[str] = []
+        self._applied: list[AppliedInput] | None = None  # changes since the last step (record_applied)
+
+    # -- what changed the vehicle, for the input record ------------------------------------------
+    def record_applied(self) -> None:
+        """Keep every change made to the vehicle from now on, until the loop takes it."""
+        with self.lock:
+            self._applied = []
+
+    def take_applied(self) -> list[AppliedInput]:
+        """The changes since the last call, in the order applied (call under ``lock``)."""
+        a = self._applied
+        if not a:
+            return []
+        self._applied = []
+        return a
+
+    def _applied_mode(self, mode: str, reason: str, failsafe_action: str = "") -> None:
+        if self._applied is not None:
+            self._applied.append(AppliedInput(mode=mode, reason=reason, failsafe_action=failsafe_action))
 
     # -- commands ----------------------------------------------------------------------------
     def _handle(self, cmd) -> tuple[bool, str]:
@@ -102,22 +124,19 @@ class VehicleLink:
         with self.lock:
             if self.vehicle is None:
                 return False, "vehicle not running yet (waiting for the first CAN step)"
-            fields = {f.name: v for f, v in getattr(cmd, kind).ListFields()}
+            now = self.vehicle.scenario_time_s  # where a started scenario begins (operator.apply_command)
             try:
-                if kind == "start_scenario":
-                    # on the references' clock, which stands still while disarmed (hil/vehicle.py)
-                    now = self.vehicle.scenario_time_s
-                    sc, note = operator.start_scenario(self.vehicle, cmd.start_scenario.name, now)
-                    self.scenario, self._scenario_start_s, self._scenario_s = sc.name, now, sc.duration_s
-                elif kind == "stop_scenario":
-                    note = operator.stop_scenario(self.vehicle)
-                    self.scenario = ""
-                else:
-                    note = operator.apply(self.vehicle, kind, fields)
+                note, sc = operator.apply_command(self.vehicle, cmd)
             except operator.Rejected as err:
                 return self._rejected(cmd, kind, str(err))
             except (ValueError, TypeError) as err:
                 return self._rejected(cmd, kind, f"invalid {kind}: {err}")
+            if kind == "start_scenario" and sc is not None:
+                self.scenario, self._scenario_start_s, self._scenario_s = sc.name, now, sc.duration_s
+            elif kind == "stop_scenario":
+                self.scenario = ""
+            if self._applied is not None:
+                self._applied.append(AppliedInput(command=cmd))
         self._event(f"command {cmd.id} {kind}: {note}")
         if kind in ("arm", "disarm", "emergency_stop", "rearm", "start_scenario", "stop_scenario"):
             self._publish_mode()
@@ -282,10 +301,10 @@ class VehicleLink:
         with self.lock:
             self.vehicle = vehicle
             vehicle.failsafe_action = self.failsafe_action
-            vehicle.set_mode(
-                "disarmed" if self.station_mode else "armed",
-                "waiting for the operator" if self.station_mode else "headless run",
-            )
+            mode = "disarmed" if self.station_mode else "armed"
+            reason = "waiting for the operator" if self.station_mode else "headless run"
+            vehicle.set_mode(mode, reason)
+            self._applied_mode(mode, reason, self.failsafe_action)
 
     def on_step(self, k: int, out, n_steps: int, sim_time_s: float) -> None:
         v = self.vehicle
@@ -305,6 +324,7 @@ class VehicleLink:
             elif v.mode == "armed" and now - self._station_lost_at > self.failsafe_s:
                 with self.lock:
                     v.set_mode("failsafe", f"station link lost for more than {self.failsafe_s:g} s")
+                    self._applied_mode("failsafe", v.mode_reason)
                 wall = self.wall_ns() / 1e9
                 self._event(
                     f"FAILSAFE: {v.mode_reason}; action {v.failsafe_action} (wall {wall:.3f}: silent since "

@@ -35,8 +35,10 @@ from drivers.proto.telemetry_pb2 import (
     VehicleState,
 )
 from drivers.proto.truth_pb2 import TruthState
+from drivers.proto.vehicle_input_pb2 import AppliedInput, VehicleInput
 
 __all__ = [
+    "AppliedInput",
     "Arm",
     "BusStats",
     "CanFrame",
@@ -62,6 +64,7 @@ __all__ = [
     "Thruster",
     "Thrusters",
     "TruthState",
+    "VehicleInput",
     "VehicleSnapshot",
     "VehicleState",
 ]

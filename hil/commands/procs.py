@@ -270,6 +270,7 @@ def run_side(args, side: str) -> int:
                     stop=stop,
                     link=link,
                     on_step=on_step if args.health_json else None,
+                    input_record=tap.input_recorder() if tap is not None else None,
                 )
             finally:
                 if link is not None:

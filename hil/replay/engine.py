@@ -7,11 +7,14 @@ data, thruster status, heartbeats, SYNC) in the recorded order, ``send_frame`` k
 vehicle sends.  So the step trigger (SYNC + the frames it announces), strict decoding and bad-frame
 counting, the node-health clock and the controllers are the bench's own; only the bus is missing.
 
-Lockstep logs replay exactly: every input the vehicle used (the frames, their order, the SYNC that
-triggers each step, the clock k * period) is in the CAN record.  The boot heartbeats the vehicle
-sends before the first SYNC are timed by the wall clock (one each 50 ms until the world starts):
-each recorded one is compared with the heartbeat the replayed vehicle sends at boot, their number
-is not.  Real-time logs carry wall-clock inputs the CAN record does not hold (docs/replay.md).
+A run log with the vehicle's input record (its ``vehicle_input`` channel, any transport) replays
+from that record (hil.replay.recorded_inputs): the steps, clocks, stalls and commands the recorded
+loop had, so real-time logs replay exactly too.  Without one (older logs, CAN logs) the bench's
+loop runs on the SYNC trigger, which is exact for lockstep logs: every input the vehicle used (the
+frames, their order, the SYNC that triggers each step, the clock k * period) is in the CAN record.
+The boot heartbeats the vehicle sends before the first SYNC are timed by the wall clock (one each
+50 ms until the world starts): each recorded one is compared with the heartbeat the replayed
+vehicle sends at boot, their number is not.
 """
 
 from __future__ import annotations
@@ -28,6 +31,8 @@ import can
 from drivers.can_codec import CanCodec, FrameError
 from hil.config import CONFIG_DIR, ConfigError
 from hil.errors import LogError, UsageError
+from hil.replay.recorded_inputs import STEPS as STEP_KINDS
+from hil.replay.recorded_inputs import run_from_inputs
 from hil.replay.settings import ReplaySettings, apply_set, parse_set, settings_for
 from hil.replay.source import RecordedFrame, RecordedLog, read_log
 from hil.runner import parse_controllers
@@ -105,6 +110,9 @@ class _Watch:
     def attach(self, vehicle: Any) -> None:
         self.vehicle = vehicle
 
+    def take_applied(self) -> list[Any]:
+        return []  # a replay applies nothing from a link (recorded changes: hil.replay.recorded_inputs)
+
     def on_step(self, k: int, out: Any, n_steps: int, sim_time_s: float) -> None:
         if self.keep:
             msgs = vehicle_messages(self.vehicle, out, k, n_steps, sim_time_s, 0, self.scenario)
@@ -146,7 +154,7 @@ class ReplayResult:
     first_divergence: Divergence | None
     wall_s: float
     sim_s: float
-    exact_claimed: bool  # the log holds every input the vehicle used (lockstep)
+    exact_claimed: bool  # the log holds every input the vehicle used (an input record, or lockstep)
     what_if: list[str]
     notes: list[str] = field(default_factory=list)
     bad_frames: dict[str, int] = field(default_factory=dict)
@@ -156,7 +164,9 @@ class ReplayResult:
     vehicle: Any = None
     log_kind: str = "mcap"
     expected_steps: int = 0  # the steps the recorded run made (run_end), else was asked for
-    gaps: int = 0  # holes in the numbered CAN record
+    gaps: int = 0  # holes in the numbered record (CAN frames and input records)
+    driven_by: str = "sync"  # "input record" (the vehicle's own) | "sync" (the SYNC trigger)
+    gaps_at: list[dict[str, int]] = field(default_factory=list)  # gap_places
 
     @property
     def realtime_factor(self) -> float:
@@ -173,8 +183,9 @@ class ReplayResult:
 
     @property
     def verdict(self) -> str:
-        """exact (a lockstep log: every input recorded, all equal) | matched (all equal on a log that does
-        not hold every input: a CAN log, a real-time log; consistent, not proven) | what-if | not exact"""
+        """exact (a log holding every input: an input record, or lockstep; all equal) | matched (all equal on
+        a log that does not hold every input: a CAN log, an older real-time log; consistent, not proven) |
+        what-if | not exact"""
         if self.what_if:
             return "what-if"
         if self.exact:
@@ -206,6 +217,8 @@ class ReplayResult:
             "what_if": self.what_if,
             "bad_frames": self.bad_frames,
             "notes": self.notes,
+            "driven_by": self.driven_by,
+            "gaps": self.gaps_at,
         }
 
 
@@ -299,6 +312,23 @@ def _recorded_setpoints(tagged: list[tuple[int, int, bytes, bool]], codec: CanCo
     return [tuple(steps[k]) for k in sorted(steps)]
 
 
+def gap_places(log: RecordedLog) -> list[dict[str, int]]:
+    """Each hole of the numbered record: after which sequence, how many records, and (with an input
+    record) the control step it fell in (the step after the last step record before it)."""
+    from bisect import bisect_left
+
+    marks = [(seq, x.step) for seq, x in log.inputs if x.kind in STEP_KINDS]
+    seqs = [m[0] for m in marks]
+    out = []
+    for after, missing in log.gaps:
+        g = {"after_sequence": after, "missing": missing}
+        if marks:
+            i = bisect_left(seqs, after + 1)
+            g["step"] = marks[i - 1][1] + 1 if i > 0 else 0
+        out.append(g)
+    return out
+
+
 def replay(
     log: RecordedLog, settings: ReplaySettings, codec: CanCodec | None = None, keep_outputs: bool = False
 ) -> ReplayResult:
@@ -309,12 +339,15 @@ def replay(
     sync_id, hb_id = codec.frame_id("SYNC"), codec.frame_id("HEARTBEAT_VEHICLE")
     notes = list(settings.notes)
     transport = log.transport
-    exact_claimed = transport.startswith("lockstep")
+    has_record = bool(log.inputs)
+    exact_claimed = has_record or transport.startswith("lockstep")
     if not any(f.arbitration_id == sync_id and not f.tx for f in log.frames):
         what = "an in-process run (`run --log` without --transport)" if transport == "inproc" else "this log"
         raise_log = f"{log.path}: {what} has no SYNC frame, so no control step can be triggered from it"
         raise LogError(raise_log + "; replay reads bus logs: record with `run --transport lockstep --log`")
-    if transport.startswith("realtime"):
+    if has_record:
+        pass  # what the record held is said below, after the replay
+    elif transport.startswith("realtime"):
         notes.append(
             "real-time log: the vehicle's wall-clock inputs (timer steps, node ages, stall drops, "
             "link commands) are not in the CAN record, so this replay steps on SYNC and the lockstep "
@@ -330,13 +363,18 @@ def replay(
     if log.kind == "mcap" and log.ordered_by != "sequence":
         notes.append("frames ordered by log time (this log's recorder did not number its frames)")
     if log.gaps:
-        where = ", ".join(f"{n} after frame {s}" for s, n in log.gaps[:5]) + (" ..." if len(log.gaps) > 5 else "")
+        gaps_at = gap_places(log)
+        where = ", ".join(
+            f"{g['missing']} after sequence {g['after_sequence']}" + (f" (in step {g['step']})" if "step" in g else "")
+            for g in gaps_at[:5]
+        ) + (" ..." if len(gaps_at) > 5 else "")
+        what = "CAN frames and input records" if has_record else "CAN frames"
         notes.append(
-            f"the CAN record has {len(log.gaps)} gaps ({sum(n for _, n in log.gaps)} frames missing: "
-            f"{where}; recorder queue drops): not exact"
+            f"the numbered record ({what}) has {len(log.gaps)} gaps ({sum(n for _, n in log.gaps)} records "
+            f"missing: {where}; recorder queue drops): not exact"
         )
         exact_claimed = False
-    if any(m != "armed" for m in log.modes):
+    if not has_record and any(m != "armed" for m in log.modes):
         first = next(i for i, m in enumerate(log.modes) if m != "armed")
         notes.append(
             f"the recorded vehicle left 'armed' (mode {log.modes[first]!r} at telemetry message {first}): "
@@ -358,8 +396,20 @@ def replay(
     )
     watch = _Watch(keep_outputs, bench.scenario.name)
     t0 = time.perf_counter()
-    record, stats = run_vehicle(bench, port, "lockstep", n_steps, stop=lambda: bus.exhausted, link=watch)
+    if has_record:
+        record, stats = run_from_inputs(bench, port, log.frames, log.inputs, n_steps, watch)
+    else:
+        record, stats = run_vehicle(bench, port, "lockstep", n_steps, stop=lambda: bus.exhausted, link=watch)
     wall = time.perf_counter() - t0
+    if has_record:
+        notes.append(
+            f"replayed from the vehicle's input record ({len(log.inputs)} records: {stats['sync_steps']} steps on "
+            f"SYNC, {stats['timer_steps']} on the vehicle's timer, {stats['stalls']} stalls, {stats['resyncs']} "
+            f"resyncs, {stats['late_syncs']} late SYNCs, {stats['applied']} commands and mode changes)"
+        )
+        if "input_record_error" in stats:
+            notes.append(f"the input record does not fit the CAN record: {stats['input_record_error']}: not exact")
+            exact_claimed = False
     recorded_steps = sum(1 for _, fid, _, after in recorded_tx if after and fid == hb_id)
     run_end = log.metadata.get("run_end", {})
     expected = int(run_end["steps"]) if "steps" in run_end else n_steps
@@ -402,6 +452,8 @@ def replay(
         log.kind,
         expected,
         len(log.gaps),
+        "input record" if has_record else "sync",
+        gap_places(log),
     )
 
 

@@ -3,8 +3,9 @@ the settings the recorded vehicle ran with (read through drivers.logread; no pla
 
 Two kinds of log:
 - a run log (MCAP, `run --log`, `bench`): its ``can`` channel (every frame the vehicle process
-  received, rx, and sent, tx), the ``run`` / ``scenario`` / ``truth_profile`` metadata and the
-  config files attached to it;
+  received, rx, and sent, tx), its ``vehicle_input`` channel (the vehicle loop's own inputs,
+  numbered in one sequence with the frames: hil.transport.input_record), the ``run`` / ``scenario``
+  / ``truth_profile`` metadata and the config files attached to it;
 - a CAN log python-can reads (``.asc``, ``.blf``, candump/canutils ``.log``): frames only, so the
   caller names the scenario (``--scenario``).  Direction comes from the DBC: a frame whose id the
   vehicle node sends is vehicle-to-world, every other one world-to-vehicle.
@@ -18,6 +19,7 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from drivers import logread
 from hil.errors import LogError
@@ -32,6 +34,7 @@ class RecordedFrame:
     tx: bool  # sent by the vehicle (vehicle-to-world); else received
     is_extended_id: bool = False
     stamp_ns: int = 0
+    sequence: int = 0  # the vehicle recorder's number (0: not numbered)
 
 
 @dataclass
@@ -43,7 +46,8 @@ class RecordedLog:
     attachments: dict[str, bytes] = field(default_factory=dict)
     ordered_by: str = "file"  # "sequence" | "log time" | "file"
     modes: list[str] = field(default_factory=list)  # the recorded mode channel, one per message
-    gaps: list[tuple[int, int]] = field(default_factory=list)  # (sequence before the gap, frames missing)
+    gaps: list[tuple[int, int]] = field(default_factory=list)  # (sequence before the gap, records missing)
+    inputs: list[tuple[int, Any]] = field(default_factory=list)  # (sequence, snorkel.VehicleInput), in order
 
     @property
     def run(self) -> dict[str, str]:
@@ -85,19 +89,29 @@ def _read_mcap(p: Path) -> RecordedLog:
             f"{p}: {len(can_topics)} CanFrame channels ({', '.join(can_topics)}); expected one (the vehicle's)"
         )
     mode_topics = [c.topic for c in inf.channels if c.schema_name.rsplit(".", 1)[-1] == "Mode"]
+    input_topics = [c.topic for c in inf.channels if c.schema_name == "snorkel.VehicleInput"]
     frames: list[tuple[int, int, RecordedFrame]] = []
     modes: list[str] = []
+    inputs: list[tuple[int, Any]] = []
     n = 0
     try:
-        for m in logread.iter_lean(p, can_topics + mode_topics):  # file order; sorted below
+        for m in logread.iter_lean(p, can_topics + mode_topics + input_topics):  # file order; sorted below
             f = m.message
             if m.topic in mode_topics:
                 modes.append(f.mode)
                 continue
+            if m.topic in input_topics:
+                inputs.append((m.sequence, f))
+                continue
             if f.direction not in ("rx", "tx"):
                 raise LogError(f"{p}: CAN frame {n} has direction {f.direction!r}; expected 'rx' or 'tx'")
             frame = RecordedFrame(
-                int(f.arbitration_id), bytes(f.data), f.direction == "tx", bool(f.is_extended_id), int(f.stamp_ns)
+                int(f.arbitration_id),
+                bytes(f.data),
+                f.direction == "tx",
+                bool(f.is_extended_id),
+                int(f.stamp_ns),
+                int(m.sequence),
             )
             frames.append((m.sequence or m.log_time_ns, n, frame))
             n += 1
@@ -106,6 +120,10 @@ def _read_mcap(p: Path) -> RecordedLog:
     numbered = bool(frames) and frames[0][0] < 1 << 40  # a sequence, not a log time in ns
     frames.sort(key=lambda x: (x[0], x[1]))  # stable: file order among equal log times
     ordered_by = "sequence" if numbered else "log time"  # the vehicle's recorder numbers its frames
+    inputs.sort(key=lambda x: x[0])
+    gaps: list[tuple[int, int]] = []
+    if ordered_by == "sequence":  # frames and input records share the vehicle recorder's numbers
+        gaps = sequence_gaps(sorted([s for s, _, _ in frames] + [s for s, _ in inputs]))
     return RecordedLog(
         str(p),
         "mcap",
@@ -114,7 +132,8 @@ def _read_mcap(p: Path) -> RecordedLog:
         logread.attachments(p),
         ordered_by,
         modes,
-        sequence_gaps([s for s, _, _ in frames]) if ordered_by == "sequence" else [],
+        gaps,
+        inputs if ordered_by == "sequence" else [],
     )
 
 

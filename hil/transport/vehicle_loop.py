@@ -7,6 +7,8 @@ inputs it runs on the latest data (stale/lost bookkeeping then decides the safe 
 that did not run for > max(0.5 s, 5 periods) (SIGSTOP, starved) reports it, drops the stale
 frames queued meanwhile and resynchronises to the next SYNC; steps it never computed are recorded
 with zero setpoints (what the thruster watchdogs did) and reported.
+Every one of these decisions, and the clock values the software read, go to ``input_record``
+(hil.transport.input_record.InputRecorder) when given: replay drives the software from them.
 The receive path is watched: silence for `silent_s` or a python-can receive error is counted,
 reported and the bus handle reopened.
 """
@@ -50,9 +52,18 @@ def already_run(sync_k: int, k: int) -> bool:
 
 
 def run_vehicle(
-    bench, port: FramePort, clock: str, n_steps: int, silent_s: float = 1.0, stop=lambda: False, on_step=None, link=None
+    bench,
+    port: FramePort,
+    clock: str,
+    n_steps: int,
+    silent_s: float = 1.0,
+    stop=lambda: False,
+    on_step=None,
+    link=None,
+    input_record=None,
 ):
-    """Returns (RunRecord with the control half, stats)."""
+    """Returns (RunRecord with the control half, stats).  ``link`` (hil.vehicle_link.VehicleLink)
+    applies commands between steps under ``link.lock``; ``input_record``: an InputRecorder."""
     codec = port.codec
     period = bench.ctrl.control_period_s
     inputs = VehicleInputs()
@@ -76,6 +87,9 @@ def run_vehicle(
 
         warm_s = warm_up("afsm")  # before the boot-up heartbeat: loads while the world starts, not in step 0
     clk = (lambda: k * period) if clock == "lockstep" else (lambda: time.monotonic() - t0)
+    rec = input_record
+    if rec is not None and link is not None:
+        link.record_applied()  # from now on the link keeps what it applies for the step records
     while k < n_steps and not stop():
         now = time.monotonic()
         if not started and now - last_hb > 0.05:  # boot-up heartbeat until the first SYNC
@@ -95,7 +109,11 @@ def run_vehicle(
         elif started and stalled > max(0.5, 5 * period):
             # this process did not run (SIGSTOP, starved): what queued meanwhile is stale; drop it
             # (bad frames among it are still counted) and act on the next SYNC
+            if rec is not None:
+                rec.stall(k)
             dropped = _drain(port)
+            if rec is not None:
+                rec.drain_end(k, dropped)
             events.append(
                 f"vehicle loop stalled for {stalled:.1f} s at step {k} (process stopped or starved): "
                 f"dropped {dropped} stale frames, resynchronising to the next SYNC"
@@ -124,6 +142,8 @@ def run_vehicle(
                     # vehicle one step ahead of the world at every late SYNC, for good, until the
                     # delayed-data check marked every sensor `fault` (issue 9, a loaded machine).
                     need, count = None, 0
+                    if rec is not None:
+                        rec.late_sync(k)
                 if clock == "realtime" and sync_k > k and last_cs is not None:
                     # the world is ahead (stall, lost frames): the steps in between had no control
                     for j in range(k, min(sync_k, n_steps)):
@@ -131,13 +151,18 @@ def run_vehicle(
                     events.append(
                         f"resynchronised from step {k} to SYNC step {sync_k}: {sync_k - k} steps without control"
                     )
+                    if rec is not None:
+                        rec.resync(k, min(sync_k, n_steps))
                     k = min(sync_k, n_steps)
                     if k >= n_steps:
                         break
             elif name.startswith("THR_SETPOINT"):
                 continue
             else:
-                inputs.ingest(name, sig, clk())
+                t_in = clk()
+                inputs.ingest(name, sig, t_in)
+                if rec is not None:
+                    rec.clocks.append(t_in)
                 count += 1
             if need is None or count < need:
                 if not (clock == "realtime" and started and now - last_step_wall > 1.5 * period):
@@ -147,11 +172,17 @@ def run_vehicle(
             vehicle = bench.make_vehicle(inputs, codec)
             if link is not None:
                 link.attach(vehicle)
+        applied = ()
         if link is not None:
             with link.lock:
-                out = vehicle.step(k * period, health_now_s=clk())
+                applied = link.take_applied()
+                health_now_s = clk()
+                out = vehicle.step(k * period, health_now_s=health_now_s)
         else:
-            out = vehicle.step(k * period, health_now_s=clk())
+            health_now_s = clk()
+            out = vehicle.step(k * period, health_now_s=health_now_s)
+        if rec is not None:
+            rec.step(k, need is None or count < need, health_now_s, applied)
         for i, m in enumerate(SETPOINTS):
             port.send(m, {"thrust_setpoint_N": out.setpoints_N[i], "step": k & 0xFFFF})
         port.send("HEARTBEAT_VEHICLE", {"state": 5.0})
