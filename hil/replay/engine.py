@@ -31,8 +31,8 @@ import can
 from drivers.can_codec import CanCodec, FrameError
 from hil.config import CONFIG_DIR, ConfigError
 from hil.errors import LogError, UsageError
+from hil.replay.recorded_inputs import RESYNC, run_from_inputs
 from hil.replay.recorded_inputs import STEPS as STEP_KINDS
-from hil.replay.recorded_inputs import run_from_inputs
 from hil.replay.settings import ReplaySettings, apply_set, parse_set, settings_for
 from hil.replay.source import RecordedFrame, RecordedLog, read_log
 from hil.runner import parse_controllers
@@ -167,6 +167,7 @@ class ReplayResult:
     gaps: int = 0  # holes in the numbered record (CAN frames and input records)
     driven_by: str = "sync"  # "input record" (the vehicle's own) | "sync" (the SYNC trigger)
     gaps_at: list[dict[str, int]] = field(default_factory=list)  # gap_places
+    input_record: dict[str, int] = field(default_factory=dict)  # what the input record held (counts)
 
     @property
     def realtime_factor(self) -> float:
@@ -219,6 +220,7 @@ class ReplayResult:
             "notes": self.notes,
             "driven_by": self.driven_by,
             "gaps": self.gaps_at,
+            "input_record": self.input_record,
         }
 
 
@@ -411,6 +413,8 @@ def replay(
             notes.append(f"the input record does not fit the CAN record: {stats['input_record_error']}: not exact")
             exact_claimed = False
     recorded_steps = sum(1 for _, fid, _, after in recorded_tx if after and fid == hb_id)
+    if has_record:  # the steps a resync passed over (no control, no frames) are steps of the run too
+        recorded_steps += sum(x.to_step - x.step for _, x in log.inputs if x.kind == RESYNC)
     run_end = log.metadata.get("run_end", {})
     expected = int(run_end["steps"]) if "steps" in run_end else n_steps
     cut = recorded_steps < expected and bus.exhausted
@@ -454,6 +458,9 @@ def replay(
         len(log.gaps),
         "input record" if has_record else "sync",
         gap_places(log),
+        {"records": len(log.inputs), **{k: v for k, v in stats.items() if isinstance(v, int) and k != "steps"}}
+        if has_record
+        else {},
     )
 
 

@@ -26,6 +26,7 @@ from hil.vehicle_inputs import VehicleInputs
 
 K = VehicleInput.Kind
 STEPS = (K.STEP_SYNC, K.STEP_TIMER)
+RESYNC = K.RESYNC
 
 
 class InputRecordError(Exception):

@@ -1,0 +1,151 @@
+"""A recorded real-time bench run for replay (issue 12): world, vehicle, tether and recorder
+processes (hil.bench_run.RecordedBusRun, as `bench` builds it, with a station) on the udp bus, run
+inside `unshare --net` (tests/test_replay_realtime.py); prints one `RESULT {json}` line.
+
+The run: a dead port thruster (4-6 s) and a silent gyro (9-10.5 s: stale, then lost) from the
+scenario; a station joins through the tether, arms, switches the yaw controller, then the tether is
+cut (control socket) for 2.5 s, long enough for failsafe (1 s), restored, and the operator re-arms;
+then the world process is stopped (SIGSTOP) for 0.4 s (the vehicle steps on its timer, late SYNCs
+follow) and the vehicle process for 0.8 s (a stall: stale frames dropped, a resync).  Then
+`snorkel-hil replay` of the log (in this process).  The log stays for the test (``log`` in RESULT).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+from drivers.link.commands import CommandClient  # noqa: E402
+from drivers.link.config import LinkConfig, open_session  # noqa: E402
+from drivers.link.loopback import free_port  # noqa: E402
+from drivers.link.presence import PresenceWatcher, declare_presence  # noqa: E402
+from drivers.link.telemetry import TelemetrySubscriber  # noqa: E402
+from drivers.link.tether_control import control  # noqa: E402
+from drivers.proto import command_pb2 as C  # noqa: E402
+from hil.bench_run import RecordedBusRun  # noqa: E402
+from hil.config import CONFIG_DIR  # noqa: E402
+from hil.replay.engine import replay_one  # noqa: E402
+from hil.runner import Bench  # noqa: E402
+
+out: dict = {}
+FAULTS = """
+[[faults]]
+at_s = 4.0
+node = "thruster_port"
+kind = "prop_dead"
+duration_s = 2.0
+
+[[faults]]
+at_s = 9.0
+node = "gyro"
+kind = "silence"
+duration_s = 1.5
+"""
+
+
+def scenario_file(folder: Path) -> Path:
+    text = (CONFIG_DIR / "scenarios" / "fault-thruster.toml").read_text()
+    text = text[: text.index("[[faults]]")] + FAULTS
+    p = folder / "replay-rt.toml"
+    p.write_text(text.replace('name = "fault-thruster"', 'name = "replay-rt"'))
+    return p
+
+
+def pause(procs: list, side: str, seconds: float) -> None:
+    """SIGSTOP the bench's `side` process (world | vehicle) for ``seconds``."""
+    p = next(p for p in procs if side in p.args)
+    os.kill(p.pid, signal.SIGSTOP)
+    time.sleep(seconds)
+    os.kill(p.pid, signal.SIGCONT)
+
+
+def operator_session(rb: RecordedBusRun, tether_control: int) -> None:
+    vid = rb.vid
+    s = open_session(LinkConfig("station", vid, connect=(rb.tether_ep,)))
+    try:
+        modes: list[str] = []
+        sub = TelemetrySubscriber(s, vid, "mode", lambda m: modes.append(m.mode))
+        assert PresenceWatcher(s, vid, "vehicle").wait(True, 20), "vehicle never appeared"
+        tok = declare_presence(s, vid, "station")
+        cli = CommandClient(s, vid)
+
+        def send(**kw) -> list:
+            try:
+                r = cli.send(C.Command(**kw), 3.0)
+                return [r.applied, r.reason]
+            except Exception as err:  # noqa: BLE001 - reported in RESULT
+                return [False, f"no reply: {err}"]
+
+        deadline = time.monotonic() + 10
+        while not modes and time.monotonic() < deadline:
+            time.sleep(0.05)
+        out["arm"] = send(arm=C.Arm())
+        time.sleep(1.0)
+        out["switch"] = send(select_controller=C.SelectController(dof="yaw", controller="afsm"))
+        time.sleep(1.0)
+        out["cut"] = control("127.0.0.1", tether_control, "cut")
+        time.sleep(2.5)
+        out["restore"] = control("127.0.0.1", tether_control, "restore")
+        deadline = time.monotonic() + 6
+        seen = len(modes)
+        while len(modes) <= seen + 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        out["mode_after_restore"] = modes[-1] if modes else None
+        out["rearm"] = send(rearm=C.Rearm())
+        time.sleep(1.0)
+        pause(rb.procs, "world", 0.4)
+        time.sleep(1.0)
+        pause(rb.procs, "vehicle", 0.8)
+        del sub, tok
+    finally:
+        s.close()
+
+
+def main() -> None:
+    folder = Path(tempfile.mkdtemp(prefix="snorkel-replay-rt-"))
+    bench = Bench.load(str(scenario_file(folder)), "yaw=pi")
+    log = folder / "rt.mcap"
+    port = free_port()
+    rb = RecordedBusRun(bench, "realtime", "udp", log, headless=False, extra_tether=["--control", str(port)])
+    out["log"] = str(log)
+
+    def during(procs, runner) -> None:
+        try:
+            operator_session(rb, port)
+        except Exception as err:  # noqa: BLE001 - reported in RESULT
+            out["session_error"] = f"{type(err).__name__}: {err}"
+            out["traceback"] = traceback.format_exc()
+        runner.join()
+
+    record, _info = rb.run(during)
+    out["log_ok"] = rb.log_ok
+    out["steps"] = len(record.control_cols.get("t", [])) if record is not None else 0
+    t = time.perf_counter()
+    res = replay_one(log)
+    out["replay_s"] = time.perf_counter() - t
+    out["replay"] = res.to_json()
+    out["recorded_modes"] = sorted(set(res_modes(log)))
+
+
+def res_modes(log: Path) -> list[str]:
+    from hil.replay.source import read_log
+
+    return read_log(log).modes
+
+
+if __name__ == "__main__":
+    try:
+        main()
+    except Exception as err:  # noqa: BLE001
+        out["error"] = f"{type(err).__name__}: {err}"
+        out["traceback"] = traceback.format_exc()
+    print("RESULT " + json.dumps(out), flush=True)

@@ -1,0 +1,116 @@
+"""Issue 12, real-time logs: the vehicle records its own inputs (the ``vehicle_input`` channel) and
+a real-time run replays from them with 0 mismatches, faults, tether cut, failsafe, re-arm, timer
+steps and a stall included (tests/scripts/replay_realtime_session.py records the run).  Without
+that record the same log does not replay; a hole in it is reported, with where, and not exact.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+from netns_session import run_session
+
+HERE = Path(__file__).resolve().parent
+pytestmark = [
+    pytest.mark.realtime,
+    pytest.mark.skipif(shutil.which("unshare") is None, reason="needs unshare for a private network namespace"),
+]
+
+
+@pytest.fixture(scope="module")
+def session():
+    out = run_session(HERE / "scripts" / "replay_realtime_session.py", timeout_s=180)
+    assert "error" not in out and "session_error" not in out, out
+    yield out
+    shutil.rmtree(Path(out["log"]).parent, ignore_errors=True)
+
+
+def copy_log(src: Path, dst: Path, keep) -> int:
+    """``src`` rewritten to ``dst`` with only the messages ``keep(topic, sequence, index)`` accepts
+    (index: the message's place on its channel); returns how many were left out."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    left_out = 0
+    with open(src, "rb") as f, open(dst, "wb") as g:
+        r = make_reader(f)
+        w = Writer(g)
+        w.start()
+        summary = r.get_summary()
+        sids = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in summary.schemas.items()}
+        cids = {
+            cid: w.register_channel(c.topic, c.message_encoding, sids[c.schema_id], dict(c.metadata))
+            for cid, c in summary.channels.items()
+        }
+        index: dict[int, int] = {}
+        for _, ch, m in r.iter_messages(log_time_order=False):
+            i = index[ch.id] = index.get(ch.id, -1) + 1
+            if not keep(ch.topic, m.sequence, i):
+                left_out += 1
+                continue
+            w.add_message(cids[ch.id], m.log_time, m.data, m.publish_time, m.sequence)
+        for md in r.iter_metadata():
+            w.add_metadata(md.name, dict(md.metadata))
+        for a in r.iter_attachments():
+            w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
+        w.finish()
+    return left_out
+
+
+def replay_json(path: Path) -> tuple[int, dict]:
+    from test_replay import replay_cli
+
+    rc, out, err = replay_cli(str(path), "--json")
+    return rc, json.loads(out)
+
+
+def test_realtime_run_with_faults_cut_failsafe_and_rearm_replays_exact(session) -> None:
+    o = session
+    assert o["arm"][0] and o["switch"][0] and o["rearm"][0], o
+    assert o["cut"]["cut"] is True and o["mode_after_restore"] == "failsafe"  # the cut lasted past failsafe_s
+    assert {"disarmed", "armed", "failsafe"} <= set(o["recorded_modes"])
+    r = o["replay"]
+    assert r["transport"] == "realtime-udp" and r["driven_by"] == "input record"
+    assert r["mismatches"] == 0 and r["first_divergence"] is None
+    assert r["frames_compared"] == r["frames_recorded_tx"] > 700
+    assert r["verdict"] == "exact" and r["exact"] is True and r["gaps"] == []
+    assert r["steps"] == r["expected_steps"] == o["steps"]
+    # the wall-clock inputs were there: timer steps and a stall (SIGSTOP), its resync, and the
+    # link's changes (attach, arm, switch, failsafe, re-arm at least)
+    held = r["input_record"]
+    assert held["timer_steps"] >= 1 and held["stalls"] >= 1 and held["resyncs"] >= 1, held
+    assert held["sync_steps"] + held["timer_steps"] < r["steps"]  # the resync passed over steps without control
+    assert held["applied"] >= 5, held
+
+
+def test_realtime_log_without_its_input_record_does_not_replay_exactly(session, tmp_path: Path) -> None:
+    """The record is what makes it exact: the same log without it mismatches (the recorded vehicle
+    waited disarmed, went to failsafe; a replay on the SYNC trigger stays armed)."""
+    stripped = tmp_path / "no-input-record.mcap"
+    assert copy_log(Path(session["log"]), stripped, lambda topic, seq, i: not topic.endswith("/vehicle_input")) > 100
+    rc, r = replay_json(stripped)
+    assert rc == 1 and r["driven_by"] == "sync" and r["mismatches"] > 0 and r["verdict"] == "not exact"
+
+
+def test_hole_in_the_input_record_is_reported_with_where_and_not_exact(session, tmp_path: Path) -> None:
+    holed = tmp_path / "hole.mcap"
+    src = Path(session["log"])
+    removed: list[int] = []
+
+    def keep(topic: str, seq: int, i: int) -> bool:
+        if topic.endswith("/vehicle_input") and i == 60:  # the 61st record: a step's
+            removed.append(seq)
+            return False
+        return True
+
+    assert copy_log(src, holed, keep) == 1
+    rc, r = replay_json(holed)
+    assert rc == 1 and r["verdict"] == "not exact" and r["exact"] is False
+    assert len(r["gaps"]) == 1
+    g = r["gaps"][0]
+    assert g["after_sequence"] == removed[0] - 1 and g["missing"] == 1
+    assert 50 <= g["step"] <= 70  # the step whose record is missing (a few records are not steps)
+    assert any(f"after sequence {removed[0] - 1} (in step {g['step']})" in n for n in r["notes"]), r["notes"]
