@@ -51,11 +51,12 @@ def log_suite() -> dict[str, float]:
     """Issue 6 (<= 60 s, ~12 s here): the recorder's throughput against mcap's raw writer on the
     same messages (hil.perf_log.bench_recorder, 5 s budget) and the time `review` takes for a
     10-minute log (hil.perf_review: a recorded 10 min in-process run -> .rrd, the review a process)."""
-    from hil.perf_log import bench_recorder
+    from hil.perf_log import bench_recorder, bench_vehicle_recording
     from hil.perf_review import review_seconds_for_10min
 
     out: dict[str, float] = dict(bench_recorder(n=50_000, seconds=5.0))
     out.update(review_seconds_for_10min())
+    out.update(bench_vehicle_recording())  # issue 12: the input record's cost in the vehicle loop
     return out
 
 

@@ -39,12 +39,12 @@ def _best(fn: Any, repeats: int) -> float:
     return best
 
 
-def record_log(path: Path) -> None:
+def record_log(path: Path, scenario: str = SCENARIO, controller: str = CONTROLLER) -> None:
     from hil.transport.bus_run import snorkel_command
 
     p = subprocess.run(
         snorkel_command()
-        + ["run", SCENARIO, "--controller", CONTROLLER, "--transport", "lockstep", "--log", str(path)],
+        + ["run", scenario, "--controller", controller, "--transport", "lockstep", "--log", str(path)],
         capture_output=True,
         text=True,
         timeout=300,
