@@ -135,7 +135,7 @@ def bench_recorder(n: int = 50_000, seconds: float = 5.0, folder: str | None = N
     }
 
 
-def bench_vehicle_recording(repeats: int = 7, scenario: str = "paper-5.1-square", controller: str = "pi") -> dict:
+def bench_vehicle_recording(repeats: int = 5, scenario: str = "sine-yaw-demo", controller: str = "pi") -> dict:
     """What recording costs the vehicle's control loop per step, on the frames of one recorded run.
 
     A lockstep log of ``scenario`` is recorded first (a subprocess).  Then, in this process:
