@@ -52,20 +52,18 @@ def run_from_inputs(
     did.  Returns (RunRecord with the control half, stats) like run_vehicle."""
     inputs = VehicleInputs()
     record = bench.make_record()
-    items = sorted(
-        [(f.sequence, 0, i) for i, f in enumerate(frames) if not f.tx] + [(s, 1, j) for j, (s, _) in enumerate(records)]
-    )
+    rx_sequences = [f.sequence for f in frames if not f.tx]  # in order, as ``port`` hands them out
     stats: dict[str, Any] = dict.fromkeys(("steps", "sync_steps", "timer_steps", "stalls", "resyncs", "late_syncs"), 0)
     stats["applied"] = 0  # commands and mode changes applied
     port.send("HEARTBEAT_VEHICLE", {"state": 5.0})  # the boot heartbeat (compared, not counted)
     try:
-        _drive(items, records, port, bench, inputs, record, n_steps, watch, stats)
+        _drive(rx_sequences, records, port, bench, inputs, record, n_steps, watch, stats)
     except InputRecordError as err:
         stats["input_record_error"] = str(err)
     return record, stats
 
 
-def _drive(items, records, port, bench, inputs, record, n_steps, watch, stats) -> int:
+def _drive(rx_sequences, records, port, bench, inputs, record, n_steps, watch, stats) -> int:
     """The loop of :func:`run_from_inputs`; returns the steps run (raises InputRecordError)."""
     codec = port.codec
     period = bench.ctrl.control_period_s
@@ -74,8 +72,10 @@ def _drive(items, records, port, bench, inputs, record, n_steps, watch, stats) -
     draining = False
     last_cs = None
     steps = 0
-    for seq, is_record, i in items:
-        if not is_record:
+    n_rx, next_rx = len(rx_sequences), 0
+    for seq, x in records:
+        while next_rx < n_rx and rx_sequences[next_rx] < seq:  # the rx frames before this record, in order
+            next_rx += 1
             r = port.recv(0)
             if r is None or draining:
                 continue
@@ -83,8 +83,6 @@ def _drive(items, records, port, bench, inputs, record, n_steps, watch, stats) -
             if name == "SYNC" or name.startswith("THR_SETPOINT"):
                 continue
             pending.append((name, r[1]))
-            continue
-        x = records[i][1]
         clocks = x.ingest_clock_s
         extra = len(pending) - len(clocks)
         if extra != 0 and not (x.kind == K.STALL and extra == 1):
