@@ -18,7 +18,8 @@ Channels (topics are the link keys ``snorkel/<vehicle-id>/<kind>``, drivers.link
 Metadata records: ``run`` (what hil.log_metrics needs: scenario, controller, controllers,
 transport, adaptation_window_s, position_kind_<dof>, thrust_max_N, control_period_s, seed,
 plant, vehicle_id, n_steps), ``run_end`` (written when the run ends: wall_s, bus_frames, steps),
-``truth_profile``, ``versions``, ``git``, ``configs`` (sha256 per file); every config file used
+``truth_profile``, ``versions``, ``git``, ``configs`` (sha256 per file); ``run_end`` of a bus run
+also has ``vehicle_bad_frames`` (JSON: kind -> frames the vehicle counted as bad); every config file used
 is attached (``application/toml``; the DBC as text/plain).
 
 Who writes what:
@@ -235,6 +236,9 @@ def run_end(info: dict, steps: int) -> dict[str, str]:
     out = {"wall_s": repr(float(info["wall_s"])), "steps": str(steps)}
     if "bus_frames" in info:
         out["bus_frames"] = str(int(info["bus_frames"]))
+    bad = info.get("stats", {}).get("vehicle", {}).get("bad_frames")
+    if bad is not None:  # what the vehicle counted as bad, per kind (replay compares its own count)
+        out["vehicle_bad_frames"] = json.dumps({k: int(n) for k, n in bad.items() if n}, sort_keys=True)
     return out
 
 

@@ -28,9 +28,10 @@ def session():
     shutil.rmtree(Path(out["log"]).parent, ignore_errors=True)
 
 
-def copy_log(src: Path, dst: Path, keep) -> int:
+def copy_log(src: Path, dst: Path, keep, metadata=lambda name, d: d) -> int:
     """``src`` rewritten to ``dst`` with only the messages ``keep(topic, sequence, index)`` accepts
-    (index: the message's place on its channel); returns how many were left out."""
+    (index: the message's place on its channel) and each metadata record through ``metadata``;
+    returns how many messages were left out."""
     from mcap.reader import make_reader
     from mcap.writer import Writer
 
@@ -53,7 +54,7 @@ def copy_log(src: Path, dst: Path, keep) -> int:
                 continue
             w.add_message(cids[ch.id], m.log_time, m.data, m.publish_time, m.sequence)
         for md in r.iter_metadata():
-            w.add_metadata(md.name, dict(md.metadata))
+            w.add_metadata(md.name, metadata(md.name, dict(md.metadata)))
         for a in r.iter_attachments():
             w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
         w.finish()
@@ -78,6 +79,9 @@ def test_realtime_run_with_faults_cut_failsafe_and_rearm_replays_exact(session) 
     assert r["frames_compared"] == r["frames_recorded_tx"] > 700
     assert r["verdict"] == "exact" and r["exact"] is True and r["gaps"] == []
     assert r["steps"] == r["expected_steps"] == o["steps"]
+    # frames counted as bad, counted by the replay as the vehicle counted them (run_end says how many;
+    # a different count would make it not exact)
+    assert r["bad_frames"] == {"unknown_id": o["bad_frames_sent"] // 2, "bad_dlc": o["bad_frames_sent"] // 2}
     # the wall-clock inputs were there: timer steps and a stall (SIGSTOP), its resync, and the
     # link's changes (attach, arm, switch, failsafe, re-arm at least)
     held = r["input_record"]
@@ -114,3 +118,21 @@ def test_hole_in_the_input_record_is_reported_with_where_and_not_exact(session, 
     assert g["after_sequence"] == removed[0] - 1 and g["missing"] == 1
     assert 50 <= g["step"] <= 70  # the step whose record is missing (a few records are not steps)
     assert any(f"after sequence {removed[0] - 1} (in step {g['step']})" in n for n in r["notes"]), r["notes"]
+
+
+def test_bad_frames_counted_otherwise_than_by_the_vehicle_is_not_exact(session, tmp_path: Path) -> None:
+    """The replay's bad-frame count is checked against the vehicle's own (run_end): a log whose
+    vehicle says it counted one more is not exact, and the note gives both counts."""
+    told = tmp_path / "bad-count.mcap"
+
+    def more(name: str, d: dict) -> dict:
+        if name == "run_end":
+            bad = json.loads(d["vehicle_bad_frames"])
+            d["vehicle_bad_frames"] = json.dumps({**bad, "unknown_id": bad["unknown_id"] + 1})
+        return d
+
+    copy_log(Path(session["log"]), told, lambda *a: True, more)
+    rc, r = replay_json(told)
+    assert rc == 1 and r["verdict"] == "not exact" and r["mismatches"] == 0, r
+    n = session["bad_frames_sent"] // 2
+    assert any(f"'unknown_id': {n + 1}" in x and f"'unknown_id': {n}" in x for x in r["notes"]), r["notes"]

@@ -20,6 +20,7 @@ vehicle sends at boot, their number is not.
 from __future__ import annotations
 
 import contextlib
+import json
 import time
 import tomllib
 from dataclasses import dataclass, field
@@ -168,6 +169,7 @@ class ReplayResult:
     driven_by: str = "sync"  # "input record" (the vehicle's own) | "sync" (the SYNC trigger)
     gaps_at: list[dict[str, int]] = field(default_factory=list)  # gap_places
     input_record: dict[str, int] = field(default_factory=dict)  # what the input record held (counts)
+    unfit: list[str] = field(default_factory=list)  # the record does not fit what the vehicle saw: why
 
     @property
     def realtime_factor(self) -> float:
@@ -191,7 +193,7 @@ class ReplayResult:
             return "what-if"
         if self.exact:
             return "exact"
-        return "matched" if self.complete_match and not self.gaps else "not exact"
+        return "matched" if self.complete_match and not self.gaps and not self.unfit else "not exact"
 
     @property
     def exact(self) -> bool:
@@ -433,6 +435,20 @@ def replay(
             f"the log ends after step {stats['steps'] - 1} of {n_steps} ({bus.delivered} world-to-vehicle frames)"
         )
     bad = {k: v for k, v in port.bad.as_dict().items() if v}
+    unfit = []
+    if "input_record_error" in stats:
+        unfit.append(stats["input_record_error"])
+    if has_record and "vehicle_bad_frames" in run_end:
+        # frames counted as bad are replayed as the vehicle saw them: through the same FramePort.
+        # Datagrams that were no CAN frame at all ("not_can") never reach the record.
+        counted = {k: int(v) for k, v in json.loads(run_end["vehicle_bad_frames"]).items() if k != "not_can"}
+        replayed = {k: v for k, v in bad.items() if k != "not_can"}
+        if counted != replayed and not cut:
+            unfit.append(
+                f"bad frames: the recorded vehicle counted {counted or 'none'}, this replay {replayed or 'none'}"
+            )
+            notes.append(unfit[-1] + ": not exact")
+            exact_claimed = False
     return ReplayResult(
         log.path,
         transport,
@@ -461,6 +477,7 @@ def replay(
         {"records": len(log.inputs), **{k: v for k, v in stats.items() if isinstance(v, int) and k != "steps"}}
         if has_record
         else {},
+        unfit,
     )
 
 

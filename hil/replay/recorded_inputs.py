@@ -120,6 +120,8 @@ def _drive(rx_sequences, records, port, bench, inputs, record, n_steps, watch, s
                     record.add_control(dataclasses.replace(last_cs, t_s=j * period, setpoints_N=(0.0,) * 4))
             steps = stats["steps"] = max(steps, x.to_step)
             stats["resyncs"] += 1
+            if steps >= n_steps:
+                break
         elif x.kind == K.STALL:
             draining = True
             stats["stalls"] += 1

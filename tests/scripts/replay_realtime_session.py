@@ -2,12 +2,13 @@
 processes (hil.bench_run.RecordedBusRun, as `bench` builds it, with a station) on the udp bus, run
 inside `unshare --net` (tests/test_replay_realtime.py); prints one `RESULT {json}` line.
 
-The run: a dead port thruster (4-6 s) and a silent gyro (9-10.5 s: stale, then lost) from the
-scenario; a station joins through the tether, arms, switches the yaw controller, then the tether is
-cut (control socket) for 2.5 s, long enough for failsafe (1 s), restored, and the operator re-arms;
-then the world process is stopped (SIGSTOP) for 0.4 s (the vehicle steps on its timer, late SYNCs
-follow) and the vehicle process for 0.8 s (a stall: stale frames dropped, a resync).  Then
-`snorkel-hil replay` of the log (in this process).  The log stays for the test (``log`` in RESULT).
+The run: a dead port thruster (4-6 s), a silent gyro (9-10.5 s: stale, then lost) and pressure
+frames failing on the wire (12-13.5 s: CAN error frames, EMCY) from the scenario; a station joins
+through the tether, arms, switches the yaw controller, then the tether is cut (control socket) for
+2.5 s, long enough for failsafe (1 s), restored, and the operator re-arms; then the world process
+is stopped (SIGSTOP) for 0.4 s (the vehicle steps on its timer, late SYNCs follow) and the vehicle
+process for 0.8 s (a stall: stale frames dropped, a resync).  Then `snorkel-hil replay` of the log
+(in this process).  Mid-run, 20 bad frames are sent onto the bus.  The log stays for the test (``log`` in RESULT).
 """
 
 from __future__ import annotations
@@ -49,6 +50,13 @@ at_s = 9.0
 node = "gyro"
 kind = "silence"
 duration_s = 1.5
+
+[[faults]]
+at_s = 12.0
+node = "pressure"
+kind = "corrupt"
+value = 0.5
+duration_s = 1.5
 """
 
 
@@ -66,6 +74,31 @@ def pause(procs: list, side: str, seconds: float) -> None:
     os.kill(p.pid, signal.SIGSTOP)
     time.sleep(seconds)
     os.kill(p.pid, signal.SIGCONT)
+
+
+BAD_FRAMES = 20  # sent onto the bus mid-run: 10 of an id the DBC does not know, 10 of a wrong length
+
+
+def send_bad_frames(procs: list) -> None:
+    """Frames the vehicle must count as bad (unknown id, wrong DLC), onto the run's udp bus."""
+    import can
+
+    from drivers.bus import open_bus
+    from drivers.can_codec import CanCodec
+
+    args = next(p for p in procs if "vehicle" in p.args).args
+    bus = open_bus("udp", port=int(args[args.index("--port") + 1]))
+    codec = CanCodec()
+    known = {codec.frame_id(m) for m in codec.message_names()}
+    unknown = next(i for i in range(0x7FF, 0, -1) if i not in known)
+    gyro = codec.frame_id("GYRO_RATES")
+    try:
+        for i in range(BAD_FRAMES // 2):
+            bus.send(can.Message(arbitration_id=unknown, data=bytes([i]), is_extended_id=False))
+            bus.send(can.Message(arbitration_id=gyro, data=bytes(codec.length("GYRO_RATES") - 1), is_extended_id=False))
+            time.sleep(0.01)
+    finally:
+        bus.shutdown()
 
 
 def operator_session(rb: RecordedBusRun, tether_control: int) -> None:
@@ -101,6 +134,8 @@ def operator_session(rb: RecordedBusRun, tether_control: int) -> None:
             time.sleep(0.05)
         out["mode_after_restore"] = modes[-1] if modes else None
         out["rearm"] = send(rearm=C.Rearm())
+        send_bad_frames(rb.procs)
+        out["bad_frames_sent"] = BAD_FRAMES
         time.sleep(1.0)
         pause(rb.procs, "world", 0.4)
         time.sleep(1.0)
