@@ -37,8 +37,9 @@ def check_folder(folder: str | Path, scenario: str | None = None, out=print) -> 
         if r.first_divergence is not None:
             fd = r.first_divergence
             line += f"; first at step {fd.step} {fd.message}{' ' + fd.signal if fd.signal else ''}"
-        elif not ok and r.notes:
-            line += f"; {r.notes[-1]}"
+        reason = next((n for n in r.notes if n.endswith("not exact")), None)  # a gap first, then a record unfit
+        if not ok and (reason or (r.first_divergence is None and r.notes)):
+            line += f"; {reason or r.notes[-1]}"
         out(line)
     out(f"{len(logs) - failed}/{len(logs)} logs replay with 0 mismatches")
     return 1 if failed else 0
