@@ -364,3 +364,53 @@ def write_synthetic_log(
         metadata,
         counts,
     )
+
+
+def copy_log(src: Path, dst: Path, keep, metadata=lambda name, d: d, renumber: bool = False) -> int:
+    """``src`` rewritten to ``dst`` (through mcap's own reader and writer) with only the messages
+    ``keep(topic, sequence, index)`` accepts (index: the message's place on its channel) and each
+    metadata record through ``metadata``; ``renumber``: the vehicle's numbered record (``can`` and
+    ``vehicle_input``) closes up over what was left out, as if it had never been recorded.
+    Returns how many messages were left out."""
+    from bisect import bisect_left
+
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    numbered = ("/can", "/vehicle_input")
+    with open(src, "rb") as f:
+        r = make_reader(f)
+        index: dict[int, int] = {}
+        dropped: list[int] = []
+        for _, ch, m in r.iter_messages(log_time_order=False):
+            i = index[ch.id] = index.get(ch.id, -1) + 1
+            if not keep(ch.topic, m.sequence, i) and ch.topic.endswith(numbered):
+                dropped.append(m.sequence)
+    dropped.sort()
+    left_out = 0
+    with open(src, "rb") as f, open(dst, "wb") as g:
+        r = make_reader(f)
+        w = Writer(g)
+        w.start()
+        summary = r.get_summary()
+        sids = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in summary.schemas.items()}
+        cids = {
+            cid: w.register_channel(c.topic, c.message_encoding, sids[c.schema_id], dict(c.metadata))
+            for cid, c in summary.channels.items()
+        }
+        index = {}
+        for _, ch, m in r.iter_messages(log_time_order=False):
+            i = index[ch.id] = index.get(ch.id, -1) + 1
+            if not keep(ch.topic, m.sequence, i):
+                left_out += 1
+                continue
+            seq = m.sequence
+            if renumber and ch.topic.endswith(numbered):
+                seq -= bisect_left(dropped, seq)
+            w.add_message(cids[ch.id], m.log_time, m.data, m.publish_time, seq)
+        for md in r.iter_metadata():
+            w.add_metadata(md.name, metadata(md.name, dict(md.metadata)))
+        for a in r.iter_attachments():
+            w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
+        w.finish()
+    return left_out

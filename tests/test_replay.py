@@ -283,3 +283,22 @@ def test_lean_reader_yields_what_the_mcap_reader_yields(tmp_path) -> None:
         for m in logread.iter_lean(path, topics)
     ]
     assert len(a) == 3000 and a == b
+
+
+@pytest.mark.hil
+@needs_bus
+def test_lockstep_log_replays_exact_from_its_input_record_and_on_the_sync_trigger_alike(logs, tmp_path) -> None:
+    """Both ways of driving the software agree on a lockstep log: from the vehicle's own input
+    record, and, that record removed as if never written, through the vehicle's loop on SYNC."""
+    from fixtures_log import copy_log
+
+    rc, out, _ = replay_cli(str(logs["afsm"]), "--json")
+    a = json.loads(out)
+    sync = tmp_path / "no-input-record.mcap"
+    assert copy_log(logs["afsm"], sync, lambda t, s, i: not t.endswith("/vehicle_input"), renumber=True) == 1600
+    rc2, out2, _ = replay_cli(str(sync), "--json")
+    b = json.loads(out2)
+    assert a["driven_by"] == "input record" and a["input_record"]["sync_steps"] == 1600
+    assert b["driven_by"] == "sync" and b["gaps"] == []
+    assert rc == rc2 == 0 and a["verdict"] == b["verdict"] == "exact"
+    assert a["frames_compared"] == b["frames_compared"] == a["frames_recorded_tx"] and a["mismatches"] == 0

@@ -11,6 +11,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+from fixtures_log import copy_log
 from netns_session import run_session
 
 HERE = Path(__file__).resolve().parent
@@ -26,39 +27,6 @@ def session():
     assert "error" not in out and "session_error" not in out, out
     yield out
     shutil.rmtree(Path(out["log"]).parent, ignore_errors=True)
-
-
-def copy_log(src: Path, dst: Path, keep, metadata=lambda name, d: d) -> int:
-    """``src`` rewritten to ``dst`` with only the messages ``keep(topic, sequence, index)`` accepts
-    (index: the message's place on its channel) and each metadata record through ``metadata``;
-    returns how many messages were left out."""
-    from mcap.reader import make_reader
-    from mcap.writer import Writer
-
-    left_out = 0
-    with open(src, "rb") as f, open(dst, "wb") as g:
-        r = make_reader(f)
-        w = Writer(g)
-        w.start()
-        summary = r.get_summary()
-        sids = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in summary.schemas.items()}
-        cids = {
-            cid: w.register_channel(c.topic, c.message_encoding, sids[c.schema_id], dict(c.metadata))
-            for cid, c in summary.channels.items()
-        }
-        index: dict[int, int] = {}
-        for _, ch, m in r.iter_messages(log_time_order=False):
-            i = index[ch.id] = index.get(ch.id, -1) + 1
-            if not keep(ch.topic, m.sequence, i):
-                left_out += 1
-                continue
-            w.add_message(cids[ch.id], m.log_time, m.data, m.publish_time, m.sequence)
-        for md in r.iter_metadata():
-            w.add_metadata(md.name, metadata(md.name, dict(md.metadata)))
-        for a in r.iter_attachments():
-            w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
-        w.finish()
-    return left_out
 
 
 def replay_json(path: Path) -> tuple[int, dict]:
@@ -94,9 +62,11 @@ def test_realtime_log_without_its_input_record_does_not_replay_exactly(session, 
     """The record is what makes it exact: the same log without it mismatches (the recorded vehicle
     waited disarmed, went to failsafe; a replay on the SYNC trigger stays armed)."""
     stripped = tmp_path / "no-input-record.mcap"
-    assert copy_log(Path(session["log"]), stripped, lambda topic, seq, i: not topic.endswith("/vehicle_input")) > 100
+    kept = lambda topic, seq, i: not topic.endswith("/vehicle_input")  # noqa: E731
+    assert copy_log(Path(session["log"]), stripped, kept, renumber=True) > 100  # as if never recorded
     rc, r = replay_json(stripped)
-    assert rc == 1 and r["driven_by"] == "sync" and r["mismatches"] > 0 and r["verdict"] == "not exact"
+    assert rc == 1 and r["driven_by"] == "sync" and r["gaps"] == []
+    assert r["mismatches"] > 0 and r["verdict"] == "not exact"
 
 
 def test_hole_in_the_input_record_is_reported_with_where_and_not_exact(session, tmp_path: Path) -> None:
