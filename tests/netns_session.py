@@ -10,6 +10,8 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import traceback
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -30,3 +32,19 @@ def run_session(script: Path, *args: str, timeout_s: float) -> dict:
         pytest.skip("cannot create a network namespace here (unshare --net needs root)")
     assert line, r.stdout[-2000:] + r.stderr[-3000:]
     return json.loads(line[0][7:])
+
+
+def during_run(fn: Callable[[], None], out: dict, key: str) -> Callable[[list, object], None]:
+    """A ``during(procs, runner)`` for hil.bench_run.RecordedBusRun.run (in a session script): runs
+    ``fn()`` while the run goes on, reports its failure in ``out[key]`` (and its traceback), then
+    waits for the run to end."""
+
+    def during(procs: list, runner) -> None:
+        try:
+            fn()
+        except Exception as err:  # noqa: BLE001 - reported in RESULT
+            out[key] = f"{type(err).__name__}: {err}"
+            out["traceback"] = traceback.format_exc()
+        runner.join()
+
+    return during

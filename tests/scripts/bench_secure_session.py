@@ -18,6 +18,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))  # netns_session
+
+from netns_session import during_run  # noqa: E402
 
 from drivers import proto  # noqa: E402
 from drivers.link.commands import CommandClient  # noqa: E402
@@ -85,15 +88,7 @@ def main() -> None:
     rb = RecordedBusRun(bench, "realtime", "udp", log, secrets=secrets, telemetry_hz=10.0)
     out["tether_ep"] = rb.tether_ep
 
-    def during(procs, runner) -> None:
-        try:
-            checks(rb, secrets)
-        except Exception as err:  # noqa: BLE001 - reported in RESULT
-            out["check_error"] = f"{type(err).__name__}: {err}"
-            out["traceback"] = traceback.format_exc()
-        runner.join()
-
-    record, info = rb.run(during)
+    record, info = rb.run(during_run(lambda: checks(rb, secrets), out, "check_error"))
     out["recorded"] = dict(rb.counts)
     out["steps"] = len(record.control_cols.get("t", [])) if record is not None else 0
     out["processes"] = [{"name": p.get("name"), "exit_code": p.get("exit_code")} for p in info["processes"]]

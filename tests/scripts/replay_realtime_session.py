@@ -24,6 +24,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))  # netns_session
+
+from netns_session import during_run  # noqa: E402
 
 from drivers.link.commands import CommandClient  # noqa: E402
 from drivers.link.config import LinkConfig, open_session  # noqa: E402
@@ -153,15 +156,7 @@ def main() -> None:
     rb = RecordedBusRun(bench, "realtime", "udp", log, headless=False, extra_tether=["--control", str(port)])
     out["log"] = str(log)
 
-    def during(procs, runner) -> None:
-        try:
-            operator_session(rb, port)
-        except Exception as err:  # noqa: BLE001 - reported in RESULT
-            out["session_error"] = f"{type(err).__name__}: {err}"
-            out["traceback"] = traceback.format_exc()
-        runner.join()
-
-    record, _info = rb.run(during)
+    record, _info = rb.run(during_run(lambda: operator_session(rb, port), out, "session_error"))
     out["log_ok"] = rb.log_ok
     out["steps"] = len(record.control_cols.get("t", [])) if record is not None else 0
     t = time.perf_counter()
