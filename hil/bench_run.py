@@ -79,6 +79,35 @@ def stop_processes(
         runner.join(grace_s)
 
 
+def bench_process(procs: list[Any], name: str) -> subprocess.Popen | None:
+    """The bench's `snorkel-hil NAME ...` process (``world``, ``vehicle``, ``node``) in ``procs``, the
+    list the runner fills (the newest one when it was restarted)."""
+    from hil.transport.bus_run import snorkel_command
+
+    at = len(snorkel_command())
+    found = [p for p in procs if isinstance(p.args, list) and len(p.args) > at and p.args[at] == name]
+    return found[-1] if found else None
+
+
+def restart_process(procs: list[Any], name: str, stderr: Path | None = None) -> subprocess.Popen:
+    """Start the bench's ``name`` process again with its own command line, as an operator restarts a
+    crashed program; the new one goes into ``procs`` (so stop_processes ends it too) and its stderr to
+    ``stderr`` (default: discarded; nobody reads a pipe of it).  The old one must have ended."""
+    old = bench_process(procs, name)
+    if old is None:
+        raise LookupError(f"no {name} process in this bench run")
+    if old.poll() is None:
+        raise RuntimeError(f"the {name} process (pid {old.pid}) is still running; it is restarted after it ended")
+    err = open(stderr, "w") if stderr is not None else subprocess.DEVNULL  # noqa: SIM115 - the child owns it
+    try:
+        new = subprocess.Popen(old.args, stdout=subprocess.DEVNULL, stderr=err)
+    finally:
+        if stderr is not None:
+            err.close()  # type: ignore[union-attr]
+    procs.append(new)
+    return new
+
+
 def station_log_path(log: str | os.PathLike[str]) -> Path:
     """Where the TUI's station process writes the operator's commands and replies of a run."""
     p = Path(log)

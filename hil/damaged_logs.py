@@ -1,6 +1,7 @@
 """Damaged-log campaign: every log reader on a real log cut and flipped many ways (issue 14).
 
-    python -m hil.damaged_logs LOG.mcap [--random N] [--flips N] [--seed S] [--timeout-s T] [--json]
+    snorkel-hil crash logs LOG.mcap [--random N] [--flips N] [--seed S] [--timeout-s T] [--json]
+    python -m hil.damaged_logs LOG.mcap ...   (the same campaign, same options)
 
 From one intact log it makes damaged copies:
 
@@ -240,18 +241,23 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     os.environ.setdefault("SNORKEL_NETNS", "1")  # readers open no bus: never re-exec
     rep = campaign(a.log, a.random, a.flips, a.seed, a.timeout_s)
-    if a.json:
-        print(json.dumps(rep.to_json(), indent=2))
-    else:
-        print(
-            f"{rep.log}: {rep.size_bytes} bytes, {rep.records} records; variants {rep.variants}; "
-            f"{rep.runs} reader runs, slowest {rep.slowest_s:.2f} s"
-        )
-        for r, c in rep.per_reader.items():
-            print(f"  {r:<11} {c}")
-        for f in rep.failures[:20]:
-            print(f"  FAIL {f['reader']} on {f['variant']}: {f['verdict']}")
+    print_report(rep, a.json)
     return 0 if rep.ok else 1
+
+
+def print_report(rep: Report, as_json: bool) -> None:
+    """The campaign's report on stdout (also `snorkel-hil crash logs`, hil/commands/crash.py)."""
+    if as_json:
+        print(json.dumps(rep.to_json(), indent=2))
+        return
+    print(
+        f"{rep.log}: {rep.size_bytes} bytes, {rep.records} records; variants {rep.variants}; "
+        f"{rep.runs} reader runs, slowest {rep.slowest_s:.2f} s"
+    )
+    for r, c in rep.per_reader.items():
+        print(f"  {r:<11} {c}")
+    for f in rep.failures[:20]:
+        print(f"  FAIL {f['reader']} on {f['variant']}: {f['verdict']}")
 
 
 if __name__ == "__main__":  # pragma: no cover
