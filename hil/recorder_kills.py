@@ -58,6 +58,7 @@ class Kill:
     target: str
     after_s: float  # the kill's moment after the world started stepping
     file: str = ""  # the damaged file (removed unless kept)
+    vehicle_id: str = ""  # the run's link vehicle id (its processes carry it on their command lines)
     recovered: bool = False  # `log recover` exit 0 and the recovered file passes `log check`
     messages: int = 0  # in the recovered file
     loss_s: float | None = None  # how long before the kill the oldest message the recovered file lacks came
@@ -244,7 +245,8 @@ def kill_one(bench: Any, bus: str, secrets: Any, kill: Kill, work: Path) -> str 
     from hil.run_log import can_log_path
 
     log = work / f"kill-{kill.index:03d}.mcap"
-    rb = RecordedBusRun(bench, "realtime", bus, log, vehicle_id=unique_vehicle_id("kill"), secrets=secrets)
+    kill.vehicle_id = unique_vehicle_id("kill")
+    rb = RecordedBusRun(bench, "realtime", bus, log, vehicle_id=kill.vehicle_id, secrets=secrets)
     made: dict[str, Any] = {}
     witness: list[Witness] = []
 
