@@ -89,18 +89,25 @@ def bench_process(procs: list[Any], name: str) -> subprocess.Popen | None:
     return found[-1] if found else None
 
 
-def restart_process(procs: list[Any], name: str, stderr: Path | None = None) -> subprocess.Popen:
+def restart_process(procs: list[Any], name: str, outputs: Path, stderr: Path | None = None) -> subprocess.Popen:
     """Start the bench's ``name`` process again with its own command line, as an operator restarts a
-    crashed program; the new one goes into ``procs`` (so stop_processes ends it too) and its stderr to
-    ``stderr`` (default: discarded; nobody reads a pipe of it).  The old one must have ended."""
+    crashed program; the new one goes into ``procs`` (so stop_processes ends it too).  Its record and
+    stats (``--record``, ``--stats``) go to ``outputs`` (the runner's temporary folder ends with the
+    run it started, which a crash has ended), its stderr to ``stderr`` (default: discarded; nobody
+    reads a pipe of it).  The old process must have ended."""
     old = bench_process(procs, name)
     if old is None:
         raise LookupError(f"no {name} process in this bench run")
     if old.poll() is None:
         raise RuntimeError(f"the {name} process (pid {old.pid}) is still running; it is restarted after it ended")
+    n = sum(1 for p in procs if bench_process([p], name) is p)  # restarts so far + 1
+    args = list(old.args)
+    for opt, suffix in (("--record", "npz"), ("--stats", "json")):
+        if opt in args:
+            args[args.index(opt) + 1] = str(Path(outputs) / f"{name}-restart{n}.{suffix}")
     err = open(stderr, "w") if stderr is not None else subprocess.DEVNULL  # noqa: SIM115 - the child owns it
     try:
-        new = subprocess.Popen(old.args, stdout=subprocess.DEVNULL, stderr=err)
+        new = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=err)
     finally:
         if stderr is not None:
             err.close()  # type: ignore[union-attr]

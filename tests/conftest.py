@@ -26,6 +26,7 @@ REALTIME_FILES = {
     "test_can_startup.py",
     "test_can_watchdog.py",
     "test_crash_recorder.py",
+    "test_crash_vehicle.py",
     "test_link_perf.py",
     "test_link_presence.py",
     "test_link_pubsub.py",
