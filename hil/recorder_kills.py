@@ -21,8 +21,10 @@ on the recovered file, which must pass.  From the recovered file:
   through the tether, opened when the world starts) notes when each telemetry message arrived;
   every one that arrived more than ``MAX_LOSS_S`` before the kill must be in the recovered file
   (same topic and publish time), and the loss is the age at the kill of the oldest one it lacks
-  (0 when it lacks none).  The CAN log: kill time - the newest frame's log time (the tap numbers
-  its frames as it takes them, so a gapless 1..n is everything it took up to that time);
+  (0 when it lacks none).  The CAN log: a listener on the bus (:class:`BusWitness`, open before
+  world and vehicle open theirs) notes when each frame came; the tap numbers its frames as it takes
+  them, so a recovered 1..n is the bus's first n frames, and the loss is the age at the kill of the
+  bus's (n+1)-th (0 when the file holds every frame that came before the kill);
 - **newest**: kill time - the newest message's log time in the recovered file (both this
   machine's wall clock; log time = when the writer received the message), reported for both;
 - **no hole**: the vehicle's control steps (``Control.step``, one per control period) contiguous
@@ -63,7 +65,7 @@ class Kill:
     messages: int = 0  # in the recovered file
     loss_s: float | None = None  # how long before the kill the oldest message the recovered file lacks came
     newest_s: float | None = None  # kill time - the newest message's log time in the recovered file
-    witnessed: int = 0  # recorder: telemetry messages the witness session got before the kill
+    witnessed: int = 0  # telemetry messages the witness session / CAN frames the bus witness got before the kill
     missing: int = 0  # of those, not in the recovered file
     first: int | None = None  # first control step / CAN sequence number in the recovered file
     last: int | None = None
@@ -175,12 +177,64 @@ class Witness:
         self.session.close()
 
 
+class BusWitness:
+    """A listener on the run's CAN bus from before world and vehicle open it (it waits in a thread for
+    the world's process and takes its ``--port``): the arrival (ns) of every frame on the bus, which is
+    what the vehicle's CAN tap takes (its own frames as it sends them, everyone else's as it reads them)."""
+
+    def __init__(self, procs: list, kind: str) -> None:
+        self.arrivals: list[int] = []
+        self._procs, self._kind = procs, kind
+        self._stop = threading.Event()
+        self.error = ""
+        self._thread = threading.Thread(target=self._run, name="bus-witness", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        from drivers.bus import BusHandle
+        from hil.bench_run import bench_process
+
+        world = None
+        while world is None and not self._stop.wait(0.005):
+            world = bench_process(self._procs, "world")
+        if world is None:
+            return
+        args = list(world.args)
+        port = int(args[args.index("--port") + 1]) if "--port" in args else None
+        try:
+            handle = BusHandle(self._kind, None, port)
+        except Exception as err:  # noqa: BLE001 - reported: the vehicle kill is then judged without it
+            self.error = f"{type(err).__name__}: {err}"
+            return
+        try:
+            while not self._stop.is_set():
+                try:
+                    msg = handle.recv(0.05)
+                except Exception:  # noqa: BLE001 - counted and reopened by the handle; keep listening
+                    continue
+                if msg is not None and not msg.is_error_frame:
+                    self.arrivals.append(time.time_ns())
+        finally:
+            handle.shutdown()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(5)
+
+
 def analyse(
-    kill: Kill, damaged: Path, t_kill_ns: int, work: Path, witnessed: list[tuple[str, int, int]] | None = None
+    kill: Kill,
+    damaged: Path,
+    t_kill_ns: int,
+    work: Path,
+    witnessed: list[tuple[str, int, int]] | None = None,
+    bus_arrivals: list[int] | None = None,
 ) -> None:
     """Recover ``damaged``, check the result, measure the loss and look for a hole (fills ``kill``).
     ``witnessed`` (the recorder's log): (topic, stamp_ns, arrival ns) of what the witness session got;
-    each one older than the bound must be in the recovered file (by topic and publish time)."""
+    each one older than the bound must be in the recovered file (by topic and publish time).
+    ``bus_arrivals`` (the CAN log): when each frame came on the bus; the recovered file's n frames
+    (numbered 1..n) must cover every one older than the bound."""
     from drivers import logread
     from hil.damaged_logs import run_reader
 
@@ -212,10 +266,18 @@ def analyse(
         kill.missing = len(missing)
         # the loss: how long before the kill the oldest message the file lacks arrived (0: it lacks none)
         kill.loss_s = max(((t_kill_ns - at) / 1e9 for _, at in missing), default=0.0)
+    elif bus_arrivals is not None:
+        before = sorted(at for at in bus_arrivals if at <= t_kill_ns)
+        kill.witnessed = len(before)
+        n = len(numbers)
+        kill.missing = max(0, len(before) - n)
+        # the first frame the file lacks is the bus's (n+1)-th: the loss is its age at the kill
+        kill.loss_s = (t_kill_ns - before[n]) / 1e9 if n < len(before) else 0.0
     else:
         kill.loss_s = kill.newest_s
     if not numbers:
-        if witnessed is not None and kill.loss_s <= MAX_LOSS_S:
+        judged = witnessed is not None or bus_arrivals is not None
+        if judged and kill.loss_s is not None and kill.loss_s <= MAX_LOSS_S:
             kill.verdict = "held"  # killed before its first chunk was written, and that was under the bound
         else:
             what = "control step" if kill.target == "recorder" else "CAN frame"
@@ -249,6 +311,7 @@ def kill_one(bench: Any, bus: str, secrets: Any, kill: Kill, work: Path) -> str 
     rb = RecordedBusRun(bench, "realtime", bus, log, vehicle_id=kill.vehicle_id, secrets=secrets)
     made: dict[str, Any] = {}
     witness: list[Witness] = []
+    on_bus = BusWitness(rb.procs, bus) if kill.target == "vehicle" else None
 
     def during(procs: list, runner: threading.Thread) -> None:
         try:
@@ -277,6 +340,8 @@ def kill_one(bench: Any, bus: str, secrets: Any, kill: Kill, work: Path) -> str 
     finally:
         if rb.tether is not None and rb.tether.poll() is None:
             rb.tether.kill()
+        if on_bus is not None:
+            on_bus.close()
     if "t_kill_ns" not in made:
         return made.get("skip", "the run ended before the kill")
     time.sleep(0.2)  # a stopped child is reaped by its parent's wait; give the last ones that moment
@@ -284,7 +349,17 @@ def kill_one(bench: Any, bus: str, secrets: Any, kill: Kill, work: Path) -> str 
     kill.orphans = [f"{pid} {cmd}" for pid, cmd in sorted(left.items())]
     damaged = log if kill.target == "recorder" else can_log_path(log)
     kill.file = str(damaged)
-    analyse(kill, damaged, made["t_kill_ns"], work, witness[0].seen if witness else None)
+    if on_bus is not None and on_bus.error:
+        kill.verdict = f"the bus witness could not listen: {on_bus.error}"
+        return None
+    analyse(
+        kill,
+        damaged,
+        made["t_kill_ns"],
+        work,
+        witness[0].seen if witness else None,
+        None if on_bus is None else list(on_bus.arrivals),
+    )
     if kill.orphans and kill.held:
         kill.verdict = f"processes left after the run: {kill.orphans}"
     for pid in left:  # a campaign that found orphans still ends them (they are its own children)

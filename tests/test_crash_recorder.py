@@ -54,7 +54,8 @@ def test_four_sigkills_of_log_writers_each_recover_to_a_checked_log_losing_under
     for k in rep["runs"]:
         assert k["recovered"] and k["hole"] == "" and k["orphans"] == [], k
         assert 0.0 <= k["loss_s"] <= MAX_LOSS_S, k
-        if k["target"] == "vehicle":  # the CAN tap numbers its frames from 1: the recovered file starts there
+        assert k["witnessed"] > 0, k  # the witness (a station session / a bus listener) saw the run
+        if k["target"] == "vehicle" and k["messages"]:  # the tap numbers its frames from 1: the file starts there
             assert k["first"] == 1 and k["last"] == k["messages"], k
     assert rep["worst_loss_s"] <= MAX_LOSS_S
     time.sleep(0.5)
@@ -116,3 +117,20 @@ def test_the_judge_fails_a_can_log_that_does_not_start_at_frame_1(tmp_path: Path
     k = Kill(0, "vehicle", 1.0)
     analyse(k, tmp_path / "c.mcap", t0 + 100_000_000, tmp_path)
     assert k.hole == "0->3" and not k.held, k
+
+
+def test_the_judge_fails_a_can_log_lacking_a_frame_the_bus_carried_over_a_second_before_the_kill(
+    tmp_path: Path,
+) -> None:
+    t0 = time.time_ns()
+    topic = keys.key("v", "can")
+    with Recorder(tmp_path / "c.mcap") as rec:
+        for seq in range(1, 6):
+            rec.write(topic, can_pb2.CanFrame(stamp_ns=t0 + seq), t0 + seq, t0 + seq, sequence=seq)
+    arrivals = [t0 + i * 100_000_000 for i in range(8)]  # 8 frames on the bus, the file holds 5
+    k = Kill(0, "vehicle", 1.0)
+    analyse(k, tmp_path / "c.mcap", t0 + 1_700_000_000, tmp_path, bus_arrivals=arrivals)
+    assert k.missing == 3 and k.loss_s == pytest.approx(1.2, abs=1e-6) and not k.held, k
+    k = Kill(1, "vehicle", 1.0)
+    analyse(k, tmp_path / "c.mcap", t0 + 1_000_000_000, tmp_path, bus_arrivals=arrivals)
+    assert k.loss_s == pytest.approx(0.5, abs=1e-6) and k.held, k
