@@ -119,6 +119,7 @@ class CanController:
     bus_t_s: float = -math.inf  # the node's position on its bus time line
     recover_at_s: float = math.inf  # bus-off: when the recovery sequence completes
     attempts: int = 0  # transmission attempts since the corrupt fault began
+    received: int = 0  # frames received since the corrupt_rx fault began
     bus_offs: int = 0
     transitions: list[Transition] = field(default_factory=list)
     _emcy: list[int] = field(default_factory=list)  # codes waiting to be sent
@@ -202,6 +203,21 @@ class CanController:
         for fr in frames:
             if self._send_one(fr, corrupt):
                 out.append(fr)
+        return out
+
+    def receive(self, t_s: float, n: int, fraction: float) -> list[bool]:
+        """``n`` frames the node receives at instant ``t_s``, a fraction ``fraction`` of them failing its
+        receive checks (the node's ``corrupt_rx`` fault), spread as the transmit errors are: frame m
+        fails when floor((m+1)p) > floor(mp).  REC + 1 per error, - 1 per good frame (REC > 127 back to
+        119); error-passive above 127 (EMCY 0x8120 at the node's next transmission), never bus-off.
+        Returns, per frame, whether the node took it (a frame with a receive error is discarded here)."""
+        out = []
+        for _ in range(n):
+            m = self.received
+            self.received += 1
+            bad = math.floor((m + 1) * fraction + 1e-12) > math.floor(m * fraction + 1e-12)
+            self._set(self.counters.rx_error() if bad else self.counters.rx_success(), t_s)
+            out.append(not bad)
         return out
 
 

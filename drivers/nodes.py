@@ -26,7 +26,18 @@ FAULT_DEAD = 1
 FAULT_STUCK = 2
 FAULT_TIMEOUT = 4
 
-FAULT_KINDS = ("silence", "stuck", "noise", "bias", "delay", "prop_dead", "prop_stuck", "corrupt", "clear")
+FAULT_KINDS = (
+    "silence",
+    "stuck",
+    "noise",
+    "bias",
+    "delay",
+    "prop_dead",
+    "prop_stuck",
+    "corrupt",
+    "corrupt_rx",
+    "clear",
+)
 #: One line per fault kind (the operator's fault dialog shows them); ``value`` as the kind reads it.
 FAULT_MEANINGS = {
     "silence": "the node sends nothing, heartbeat included (-> stale, then lost)",
@@ -38,6 +49,8 @@ FAULT_MEANINGS = {
     "prop_stuck": "thruster nodes: the propeller keeps its speed (fault bit STUCK)",
     "corrupt": "a fraction value (0 < value <= 1; 0 = all) of the node's frames fail on the wire: "
     "transmit errors -> error-passive, bus-off (drivers/can_errors.py)",
+    "corrupt_rx": "a fraction value (0 < value <= 1; 0 = all) of the frames the node receives fail its "
+    "receive checks: receive errors -> error-passive; a thruster drops its bad setpoints (drivers/can_errors.py)",
     "clear": "every fault of the node ends",
 }
 
@@ -54,6 +67,7 @@ class NodeFaults:
     prop_dead: bool = False
     prop_stuck: bool = False
     corrupt: float = 0.0  # fraction of transmission attempts that fail (drivers/can_errors.py)
+    corrupt_rx: float = 0.0  # fraction of received frames that fail the node's receive checks (ditto)
 
     def any(self) -> bool:
         return any(
@@ -66,6 +80,7 @@ class NodeFaults:
                 self.prop_dead,
                 self.prop_stuck,
                 self.corrupt,
+                self.corrupt_rx,
             )
         )
 
@@ -91,6 +106,10 @@ class NodeFaults:
             if not (math.isfinite(value) and 0.0 <= value <= 1.0):
                 raise ValueError(f"fault kind 'corrupt' needs value in 0..1 (0: every frame), got {value}")
             self.corrupt = float(value) or 1.0
+        elif kind == "corrupt_rx":
+            if not (math.isfinite(value) and 0.0 <= value <= 1.0):
+                raise ValueError(f"fault kind 'corrupt_rx' needs value in 0..1 (0: every frame), got {value}")
+            self.corrupt_rx = float(value) or 1.0
         else:
             raise ValueError(f"unknown fault kind '{kind}' (expected one of {', '.join(FAULT_KINDS)})")
 

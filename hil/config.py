@@ -363,9 +363,9 @@ class FaultSpec(Frozen):
             raise ValueError("fault kind 'clear' takes no duration_s")
         if self.kind in ("noise", "delay") and self.value <= 0:
             raise ValueError(f"fault kind '{self.kind}' needs value > 0, got {self.value}")
-        if self.kind == "corrupt" and not 0.0 <= self.value <= 1.0:
+        if self.kind in ("corrupt", "corrupt_rx") and not 0.0 <= self.value <= 1.0:
             raise ValueError(
-                f"fault kind 'corrupt' needs value in 0..1 (the fraction of frames that fail; "
+                f"fault kind '{self.kind}' needs value in 0..1 (the fraction of frames that fail; "
                 f"0: every frame), got {self.value}"
             )
         return self

@@ -122,6 +122,8 @@ class World:
         for node in self.nodes.values():  # CAN fault confinement per board (drivers/can_errors.py)
             node.can = controller_for(node.name, codec)
         self.faults = FaultSchedule(scenario.faults)
+        #: the frames each board sends itself (a receive fault counts the others' frames: docs/can.md)
+        self._own_frames = {n: frozenset(codec.messages_sent_by(n)) for n in self.nodes}
         self.external: frozenset[str] = frozenset()  # sensor nodes run by `snorkel-hil node NAME`
         self.external_events: dict[str, list] = {}
 
@@ -154,6 +156,9 @@ class World:
         if node not in self.nodes:
             raise ValueError(f"unknown node '{node}' (expected one of {', '.join(self.nodes)})")
         self.nodes[node].faults.apply(kind, value)
+        can = self.nodes[node].can
+        if kind == "corrupt_rx" and can is not None:
+            can.received = 0  # the receive errors' spread starts with the fault
         if node in self.external:
             self.external_events[node].append(("f", kind, value))
 
@@ -224,12 +229,41 @@ class World:
     def start(self) -> list[Frame]:
         """Frames of step 0 (t = 0), before any setpoint."""
         self._apply_faults(0.0)
-        return self._sample_all(0.0, 0) + self._periodic(0.0)
+        return self._received(0.0, self._sample_all(0.0, 0) + self._periodic(0.0))
 
     def apply_setpoints(self, setpoints_N: dict[int, float], t_s: float) -> None:
         """Setpoints (N) by thruster index that arrived for the current step."""
+        dropped = self._receive_setpoints(setpoints_N, t_s) if self._rx_faulted() else ()
         for i, thrust in setpoints_N.items():
-            self.thruster_nodes[i].on_setpoint(thrust, t_s)
+            if i not in dropped:
+                self.thruster_nodes[i].on_setpoint(thrust, t_s)
+
+    # -- receive-side CAN errors (the corrupt_rx fault; docs/can.md "CAN error states") ---------
+    def _rx_faulted(self) -> list:
+        """Boards whose receive side counts: under the fault, or with REC still above 0 after it (good
+        frames bring it down)."""
+        return [n for n in self.nodes.values() if n.can is not None and (n.faults.corrupt_rx or n.can.counters.rec)]
+
+    def _receive_setpoints(self, setpoints_N: dict[int, float], t_s: float) -> set[int]:
+        """Every board with a receive fault receives the setpoint frames (in thruster order); a
+        thruster whose own setpoint fails its receive checks drops it.  Returns those thrusters."""
+        order = sorted(setpoints_N)
+        dropped: set[int] = set()
+        for node in self._rx_faulted():
+            took = node.can.receive(t_s, len(order), node.faults.corrupt_rx)
+            if isinstance(node, ThrusterNode):
+                i = self.thruster_nodes.index(node)
+                if i in setpoints_N and not took[order.index(i)]:
+                    dropped.add(i)
+        return dropped
+
+    def _received(self, t_s: float, frames: list[Frame]) -> list[Frame]:
+        """Boards with a receive fault receive the other boards' frames of this instant (counters only:
+        no board acts on another board's data)."""
+        for node in self._rx_faulted():
+            own = self._own_frames[node.name]
+            node.can.receive(t_s, sum(1 for name, _ in frames if name not in own), node.faults.corrupt_rx)
+        return frames
 
     def _watchdog_deadline(self) -> float:
         """Latest sub-step start time at which no armed thruster watchdog has fired yet (inf: none armed)."""
@@ -301,4 +335,4 @@ class World:
         self._apply_faults(self.t_s)
         frames += self._sample_all(self.t_s, base + self.n_sub)
         frames += self._periodic(self.t_s)
-        return frames
+        return self._received(self.t_s, frames) if self._rx_faulted() else frames
