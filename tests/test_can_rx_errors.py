@@ -104,7 +104,7 @@ def test_world_port_thruster_with_receive_errors_goes_passive_drops_setpoints_an
     assert codes[0][0] - passive[0].t_s <= bench.ctrl.control_period_s + 1e-9
 
 
-def test_the_vehicle_shows_the_port_thruster_error_passive_from_its_emcy_and_active_again_after():
+def _sil_port_states(steps: int = 50) -> tuple[list, list]:
     from drivers.link.loopback import free_port, unique_vehicle_id
     from hil.vehicle_sil import SilVehicle
 
@@ -116,8 +116,13 @@ def test_the_vehicle_shows_the_port_thruster_error_passive_from_its_emcy_and_act
         station_mode=False,
         telemetry_hz=10.0,
     ) as sil:
-        outs = [sil.step() for _ in range(50)]
+        outs = [sil.step() for _ in range(steps)]
         node_tr = list(sil.world.nodes["thruster_port"].can.transitions)
+    return outs, node_tr
+
+
+def test_the_vehicle_shows_the_port_thruster_error_passive_from_its_emcy_and_active_again_after():
+    outs, node_tr = _sil_port_states()
     states = [(o.step.t_s, o.can_states["thruster_port"], o.node_states["thruster_port"]) for o in outs]
     t_passive = next(t for t, c, _ in states if c == "error_passive")
     t_active = next(t for t, c, _ in states if t > t_passive and c == "error_active")
@@ -125,3 +130,20 @@ def test_the_vehicle_shows_the_port_thruster_error_passive_from_its_emcy_and_act
     assert 0 <= t_passive - node_tr[0].t_s <= 0.2 + 1e-9
     assert 0 <= t_active - node_tr[1].t_s <= 0.2 + 1e-9
     assert all(s != "lost" for _, _, s in states)  # its frames kept coming: it never looks silent
+
+
+def test_over_the_bus_in_lockstep_the_vehicle_sees_the_same_port_can_states_as_in_process():
+    """The EMCY frames cross the real transport (`snorkel-hil world` + `vehicle --health-json` in
+    lockstep): step for step the CAN and node states of the port board equal SIL's."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from test_bus_faults import run_case
+
+    r = run_case("fault-can-rx", timeout=150)
+    bus = [(round(h["t"], 6), h["can"]["thruster_port"], h["states"]["thruster_port"]) for h in r["health"]]
+    outs, _ = _sil_port_states(60)
+    sil = [(round(o.step.t_s, 6), o.can_states["thruster_port"], o.node_states["thruster_port"]) for o in outs]
+    assert bus[: len(sil)] == sil
+    assert {c for _, c, _ in bus} == {"error_active", "error_passive"}
