@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import asyncio
 import math
-import time
 
 import pytest
+from pilot_wait import wait_until
 
 from drivers.link.config import LinkConfig
 from drivers.link.impairment import Impairment
@@ -25,20 +25,7 @@ from station.widgets.dialogs import ConfirmScreen, FaultScreen, PickScreen
 from station.widgets.event_log import EventLog
 
 pytestmark = pytest.mark.timeout(120)
-
-
-async def until(pilot, predicate, timeout_s: float, what: str) -> float:
-    t0 = time.monotonic()
-    while True:
-        try:
-            if predicate():
-                break
-        except (AttributeError, StopIteration, TypeError):  # telemetry not there yet
-            pass
-        if time.monotonic() - t0 > timeout_s:
-            raise AssertionError(f"timed out after {timeout_s}s waiting for {what}")
-        await pilot.pause(0.02)
-    return time.monotonic() - t0
+until = wait_until
 
 
 def dof(app: StationApp, name: str):

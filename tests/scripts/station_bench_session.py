@@ -24,6 +24,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+
+from pilot_wait import wait_until  # noqa: E402
 
 from drivers.link.config import LinkConfig  # noqa: E402
 from drivers.link.loopback import free_port, unique_vehicle_id  # noqa: E402
@@ -39,19 +42,7 @@ APP: list = []
 
 
 async def until(pilot, predicate, timeout_s: float, what: str) -> float:
-    t0 = time.monotonic()
-    while True:
-        try:
-            if predicate():
-                break
-        except (AttributeError, StopIteration, TypeError):  # telemetry not there yet
-            pass
-        if time.monotonic() - t0 > timeout_s:
-            raise AssertionError(f"timed out after {timeout_s}s waiting for {what}")
-        await pilot.pause(0.02)
-    dt = time.monotonic() - t0
-    out["steps"].append([what, round(dt, 3)])
-    return dt
+    return await wait_until(pilot, predicate, timeout_s, what, out["steps"])
 
 
 async def pick(pilot, option_id: str) -> None:

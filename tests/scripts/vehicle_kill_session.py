@@ -29,6 +29,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+
+from pilot_wait import wait_until  # noqa: E402
 
 from drivers.bus import BusHandle  # noqa: E402
 from drivers.can_codec import CanCodec  # noqa: E402
@@ -78,19 +81,7 @@ class BusListener:
 
 
 async def until(pilot, predicate, timeout_s: float, what: str) -> float:
-    t0 = time.monotonic()
-    while True:
-        try:
-            if predicate():
-                break
-        except (AttributeError, StopIteration, TypeError, IndexError):  # telemetry not there yet
-            pass
-        if time.monotonic() - t0 > timeout_s:
-            raise AssertionError(f"timed out after {timeout_s}s waiting for {what}")
-        await pilot.pause(0.02)
-    dt = time.monotonic() - t0
-    out["steps"].append([what, round(dt, 3)])
-    return dt
+    return await wait_until(pilot, predicate, timeout_s, what, out["steps"])
 
 
 def turning(bus: BusListener, t: float) -> bool:
