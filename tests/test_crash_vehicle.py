@@ -40,7 +40,7 @@ def test_a_killed_vehicle_has_every_thruster_zeroed_by_the_worlds_watchdog_on_th
 
 
 def test_the_station_shows_link_lost_from_the_link_when_the_vehicle_is_killed(kills) -> None:
-    assert kills["mode_at_start"] == "disarmed"
+    assert kills["mode_at_start"] == "disarmed" and kills["tls"] is True  # the bench's secured link
     assert "LINK LOST" in kills["banner_text"]
     assert kills["present_after_kill"] is False  # the vehicle's presence token went with its process
     assert kills["link_lost_after_s"] < 1.0

@@ -92,7 +92,8 @@ def turning(bus: BusListener, t: float) -> bool:
 async def session(rb: RecordedBusRun, procs: list, bench: Bench, bus: BusListener) -> None:
     timeout_s = bench.thrusters.model.setpoint_timeout_s
     out["setpoint_timeout_s"] = timeout_s
-    app = StationApp(rb.vid, link=LinkConfig("station", rb.vid, connect=(rb.tether_ep,)), log_dir=Path("/tmp"))
+    link = LinkConfig("station", rb.vid, connect=(rb.tether_ep,), security=rb.station_security())
+    app = StationApp(rb.vid, link=link, log_dir=WORK)
     async with app.run_test(size=(160, 48)) as pilot:
         m = app.model
         banner = app.query_one(LinkBanner)
@@ -177,7 +178,10 @@ async def session(rb: RecordedBusRun, procs: list, bench: Bench, bus: BusListene
 
 def main() -> None:
     bench = Bench.load("paper-5.1-square", None, None, None)
-    rb = RecordedBusRun(bench, "realtime", "udp", None, headless=False)  # the vehicle with --station: disarmed
+    from drivers.link.security import ensure_bench_secrets
+
+    secrets = ensure_bench_secrets(WORK / "secrets")  # the bench's default link: TLS, passwords, ACL
+    rb = RecordedBusRun(bench, "realtime", "udp", None, headless=False, secrets=secrets)  # --station: disarmed
 
     def during(procs: list, runner: threading.Thread) -> None:
         bus = None
@@ -207,7 +211,8 @@ def main() -> None:
     out["left"] = list(descendants(os.getpid()).values())
     err = WORK / "vehicle-restart.err"
     out["restart_stderr"] = err.read_text()[-2000:] if err.exists() else None
-    out["restart_stats"] = sorted(p.name for p in WORK.iterdir())
+    out["restart_stats"] = sorted(p.name for p in WORK.iterdir() if p.is_file())
+    out["tls"] = rb.tether_ep.startswith("tls/")
     shutil.rmtree(WORK, ignore_errors=True)
     print("RESULT " + json.dumps(out, default=str), flush=True)
 
