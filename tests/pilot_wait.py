@@ -1,22 +1,19 @@
-"""Waiting in a Textual Pilot session for what the operator would see (station tests and scripts)."""
+"""Test support: wait, under Textual's Pilot, until a predicate on the app holds."""
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 
 
-async def until(
-    pilot, predicate: Callable[[], object], timeout_s: float, what: str, steps: list | None = None
-) -> float:
-    """Pause the pilot until ``predicate()`` is true; seconds waited.  Telemetry not yet there
-    (AttributeError, StopIteration, TypeError) counts as not yet.  ``steps`` gets ``[what, s]``."""
+async def wait_until(pilot, predicate, timeout_s: float, what: str, steps: list | None = None) -> float:
+    """Seconds until ``predicate()`` held (telemetry not there yet counts as not yet); AssertionError
+    naming ``what`` after ``timeout_s``.  ``steps`` gets ``[what, seconds]`` appended."""
     t0 = time.monotonic()
     while True:
         try:
             if predicate():
                 break
-        except (AttributeError, StopIteration, TypeError):  # telemetry not there yet
+        except (AttributeError, StopIteration, TypeError, IndexError):  # telemetry not there yet
             pass
         if time.monotonic() - t0 > timeout_s:
             raise AssertionError(f"timed out after {timeout_s}s waiting for {what}")

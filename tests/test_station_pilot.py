@@ -12,7 +12,7 @@ import asyncio
 import math
 
 import pytest
-from pilot_wait import until
+from pilot_wait import wait_until
 
 from drivers.link.config import LinkConfig
 from drivers.link.impairment import Impairment
@@ -25,6 +25,7 @@ from station.widgets.dialogs import ConfirmScreen, FaultScreen, PickScreen
 from station.widgets.event_log import EventLog
 
 pytestmark = pytest.mark.timeout(120)
+until = wait_until
 
 
 def dof(app: StationApp, name: str):

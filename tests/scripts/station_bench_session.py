@@ -24,9 +24,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tests"))  # pilot_wait
+sys.path.insert(0, str(ROOT / "tests"))
 
-from pilot_wait import until as wait_until  # noqa: E402
+from pilot_wait import wait_until  # noqa: E402
 
 from drivers.link.config import LinkConfig  # noqa: E402
 from drivers.link.loopback import free_port, unique_vehicle_id  # noqa: E402
