@@ -28,8 +28,8 @@ on the recovered file, which must pass.  From the recovered file:
 - **newest**: kill time - the newest message's log time in the recovered file (both this
   machine's wall clock; log time = when the writer received the message), reported for both;
 - **no hole**: the vehicle's control steps (``Control.step``, one per control period) contiguous
-  from the first recorded one in the recorder's log; the CAN tap's MCAP sequence numbers
-  contiguous from 1 in the CAN log.
+  from the first recorded one in the recorder's log; the CAN tap's MCAP sequence numbers (CAN frames and
+  the vehicle's input records share one numbering) contiguous from 1 in the CAN log.
 
 A kill counts only when its target was running at the kill and the world had started stepping;
 after each run no process it started may be left (checked in /proc).  Exit 0 only if every kill
@@ -52,6 +52,8 @@ from typing import Any
 TARGETS = ("recorder", "vehicle")
 #: The issue's bound: a recovered log holds every message up to this long before the kill.
 MAX_LOSS_S = 1.0
+# the CAN tap numbers its CAN frames and the vehicle's input records (docs/replay.md) in one sequence
+_TAP_NUMBERED = ("snorkel.CanFrame", "snorkel.VehicleInput")
 
 
 @dataclass
@@ -250,15 +252,16 @@ def analyse(
     if not kill.recovered:
         kill.verdict = f"log recover: {o.verdict} (exit {o.rc})"
         return
-    newest, numbers, have = 0, [], set()
+    newest, numbers, have, frames = 0, [], set(), 0
     for m in logread.iter_messages(out / "recovered.mcap"):
         kill.messages += 1
         newest = max(newest, m.log_time_ns)
         have.add((m.topic, m.publish_time_ns))
         if kill.target == "recorder" and m.topic.endswith("/control"):
             numbers.append(int(m.message.step))
-        elif kill.target == "vehicle" and m.schema_name == "snorkel.CanFrame":
+        elif kill.target == "vehicle" and m.schema_name in _TAP_NUMBERED:
             numbers.append(int(m.sequence))
+            frames += m.schema_name == "snorkel.CanFrame"
     kill.newest_s = None if not newest else (t_kill_ns - newest) / 1e9
     if witnessed is not None:
         missing = [(t, at) for t, st, at in witnessed if st and (t, st) not in have and at <= t_kill_ns]
@@ -269,7 +272,7 @@ def analyse(
     elif bus_arrivals is not None:
         before = sorted(at for at in bus_arrivals if at <= t_kill_ns)
         kill.witnessed = len(before)
-        n = len(numbers)
+        n = frames
         kill.missing = max(0, len(before) - n)
         # the first frame the file lacks is the bus's (n+1)-th: the loss is its age at the kill
         kill.loss_s = (t_kill_ns - before[n]) / 1e9 if n < len(before) else 0.0
