@@ -469,6 +469,20 @@ class CanCodec:
         except (TypeError, OverflowError, struct.error) as err:
             raise FrameError(f"cannot encode {message_name}: {err}", "out_of_range") from err
 
+    def message_functions(
+        self, message_name: str
+    ) -> tuple[int, Callable[[Mapping[str, Any]], bytes], Callable[[bytes], dict[str, float]]]:
+        """(frame id, encode, decode) of one message: its generated functions themselves, for a loop
+        that moves many frames of known messages (hil.runner) without a lookup per frame.
+
+        They check exactly what :meth:`encode` and :meth:`decode` check (they are what those call),
+        but a missing signal or a value of the wrong type comes out of this ``encode`` as a bare
+        KeyError / TypeError / OverflowError / struct.error: the caller then calls :meth:`encode`
+        with the same arguments for the FrameError that names the message and signal.
+        """
+        spec = self._spec(message_name)
+        return spec.frame_id, spec.encode, spec.decode
+
     def decode(self, frame_id: int, data: bytes) -> tuple[str, dict[str, float]]:
         """Frame -> (message name, physical values), strictly.
 

@@ -122,6 +122,11 @@ class EmulatedNode:
     def _shape(self, t_s: float, frames: list[Frame]) -> list[Frame]:
         """Apply stuck/noise/bias/delay/silence to this node's data frames at time t_s."""
         f = self.faults
+        if not (f.stuck or f.extra_noise_std or f.bias or f.delay_s or f.silence or self._delayed):
+            last = self._last  # a healthy board: every frame as sampled, remembered for a later "stuck"
+            for fr in frames:
+                last[fr[0]] = fr
+            return self._wire(t_s, frames)
         out: list[Frame] = []
         for name, sig in frames:
             if f.stuck and name in self._last:

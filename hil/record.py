@@ -3,6 +3,7 @@ side), kept apart so each process of a bus run writes its own half and the paren
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,6 +29,9 @@ CONTROL_KEYS = (
 )
 
 
+_consume = deque(maxlen=0).extend  # runs an iterator to its end, keeping nothing
+
+
 @dataclass
 class RunRecord:
     scenario: Scenario
@@ -37,11 +41,14 @@ class RunRecord:
     control_cols: dict[str, list[float]] = field(default_factory=dict)
     _origin: dict[str, float] = field(default_factory=dict)
 
-    @staticmethod
-    def _put_row(cols: dict[str, list[float]], keys: tuple[str, ...], values) -> None:
+    _columns: dict[int, tuple[dict[str, list[float]], list[list[float]]]] = field(default_factory=dict)
+
+    def _put_row(self, cols: dict[str, list[float]], keys: tuple[str, ...], values) -> None:
         """Append one value per column (columns created on first use, in the order of keys)."""
-        for k, v in zip(keys, values):
-            cols.setdefault(k, []).append(v)
+        got = self._columns.get(id(keys))
+        if got is None or got[0] is not cols:  # first row, or the columns were replaced (load_half)
+            got = self._columns[id(keys)] = (cols, [cols.setdefault(k, []) for k in keys])
+        _consume(map(list.append, got[1], values))
 
     def add_truth(self, truth) -> None:
         """World side: the true state at a control instant (a hil.world.TruthSample)."""

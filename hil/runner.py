@@ -3,6 +3,7 @@ DBC encode/decode and sample instants as over the bus, only without the bus (iss
 
 from __future__ import annotations
 
+import struct
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -139,23 +140,31 @@ def run_inproc(
     codec = codec or CanCodec()
     world = bench.make_world(codec)
     inputs = VehicleInputs()
-    enc, dec = codec.encode, codec.decode
-    fid = {m: codec.frame_id(m) for m in codec.message_names()}
-    sp_ids = [fid[m] for m in SETPOINT_MESSAGES]
+    # message name -> (frame id, encode, decode): the codec's generated functions, one lookup a frame
+    fns = {m: codec.message_functions(m) for m in codec.message_names()}
+    sp_fns = [fns[m] for m in SETPOINT_MESSAGES]
     frames_n = 0
 
     ingest = inputs.ingest
 
     def deliver(frames, t_s):
         nonlocal frames_n
-        if on_frame is None:
-            for name, sig in frames:
-                ingest(*dec(fid[name], enc(name, sig)), t_s)
-        else:
-            for name, sig in frames:
-                data = enc(name, sig)
-                on_frame(fid[name], data, t_s, "rx")
-                ingest(*dec(fid[name], data), t_s)
+        name = sig = None
+        try:
+            if on_frame is None:
+                for name, sig in frames:
+                    _, enc, dec = fns[name]
+                    ingest(name, dec(enc(sig)), t_s)
+            else:
+                for name, sig in frames:
+                    fid, enc, dec = fns[name]
+                    data = enc(sig)
+                    on_frame(fid, data, t_s, "rx")
+                    ingest(name, dec(data), t_s)
+        except (KeyError, TypeError, OverflowError, struct.error):
+            if name is not None:
+                codec.encode(name, sig)  # the FrameError naming the message and signal, if that was it
+            raise
         frames_n += len(frames)
 
     deliver(world.start(), 0.0)
@@ -171,12 +180,17 @@ def run_inproc(
         if on_output is not None:
             on_output(k, truth, vehicle, out)
         applied = {}
-        for i, (msg, thrust) in enumerate(zip(SETPOINT_MESSAGES, cs.setpoints_N)):
-            data = enc(msg, {"thrust_setpoint_N": thrust, "step": k & 0xFFFF})
+        for i, thrust in enumerate(cs.setpoints_N):
+            fid, enc, dec = sp_fns[i]
+            sig = {"thrust_setpoint_N": thrust, "step": k & 0xFFFF}
+            try:
+                data = enc(sig)
+            except (KeyError, TypeError, OverflowError, struct.error):
+                codec.encode(SETPOINT_MESSAGES[i], sig)
+                raise
             if on_frame is not None:
-                on_frame(sp_ids[i], data, t, "tx")
-            _, sig = dec(sp_ids[i], data)
-            applied[i] = sig["thrust_setpoint_N"]
+                on_frame(fid, data, t, "tx")
+            applied[i] = dec(data)["thrust_setpoint_N"]
         frames_n += 4
         world.apply_setpoints(applied, t)
         if on_step is not None:

@@ -3,6 +3,7 @@ per-node heartbeat bookkeeping. No I/O: the transport hands in decoded frames wi
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from operator import itemgetter
 
@@ -16,6 +17,7 @@ SENSOR_MESSAGES = {
 }
 THRUSTER_STATUS = {"THR_STATUS_PORT": 0, "THR_STATUS_STBD": 1, "THR_STATUS_VFWD": 2, "THR_STATUS_VAFT": 3}
 THRUSTER_NODE = {m: f"thruster_{m[len('THR_STATUS_') :].lower()}" for m in THRUSTER_STATUS}
+_HEARTBEAT_NODE: dict[str, str] = {}  # HEARTBEAT_<NODE> -> node, filled as heartbeats arrive
 
 
 @dataclass
@@ -41,6 +43,7 @@ class VehicleInputs:
     _last_values: dict[str, tuple] = field(default_factory=dict)
     _last_step: dict[str, int] = field(default_factory=dict)
     _values_of: dict[str, itemgetter] = field(default_factory=dict)  # message -> its signals but "step"
+    _handlers: dict[str, Callable[[str, dict[str, float], float], None]] = field(default_factory=dict)
 
     def _newer(self, name: str, sig: dict[str, float]) -> bool:
         """Frames of one message may arrive out of order (several sockets): keep the newest step."""
@@ -54,9 +57,30 @@ class VehicleInputs:
     def ingest(self, name: str, sig: dict[str, float], t_s: float) -> None:
         """Apply one decoded frame received at t_s."""
         self.frames_rx += 1
-        s = self.sensors
-        if "step" in sig and not name.startswith("THR_SETPOINT") and not self._newer(name, sig):
+        handle = self._handlers.get(name)
+        if handle is None:
+            handle = self._handlers[name] = self._handler_for(name)
+        handle(name, sig, t_s)
+
+    def _handler_for(self, name: str) -> Callable[[str, dict[str, float], float], None]:
+        """What a frame of message `name` updates (chosen once per message name)."""
+        if name in SENSOR_MESSAGES:
+            return self._on_sensor_data
+        if name in THRUSTER_STATUS:
+            return self._on_thruster_status
+        if name.startswith("EMCY_"):  # CAN error state reports (hil/can_error_rule.py reads them)
+            return self._on_emcy
+        if name.startswith("HEARTBEAT_"):
+            return self._on_heartbeat
+        return self._ignore  # e.g. THR_SETPOINT_* (the vehicle's own frames heard back)
+
+    def _ignore(self, name: str, sig: dict[str, float], t_s: float) -> None:
+        pass
+
+    def _on_sensor_data(self, name: str, sig: dict[str, float], t_s: float) -> None:
+        if "step" in sig and not self._newer(name, sig):
             return
+        s = self.sensors
         if name == "GYRO_RATES":
             s.yaw_rate_rad_s = sig["yaw_rate_rad_s"]
         elif name == "HMR3000_ATTITUDE":
@@ -64,26 +88,8 @@ class VehicleInputs:
         elif name == "PRESSURE_DEPTH":
             s.depth_m = sig["depth_m"]
             s.heave_velocity_m_s = sig["heave_velocity_m_s"]
-        elif name == "DVL_VELOCITY":
+        else:  # DVL_VELOCITY
             s.surge_m_s, s.sway_m_s, s.dvl_heave_m_s = sig["surge_m_s"], sig["sway_m_s"], sig["heave_m_s"]
-        elif name in THRUSTER_STATUS:
-            th = self.thrusters[THRUSTER_STATUS[name]]
-            th.prop_speed_rad_s = sig["prop_speed_rad_s"]
-            th.prop_speed_setpoint_rad_s = sig["prop_speed_setpoint_rad_s"]
-            th.current_A = sig["current_A"]
-            th.fault_bits = int(sig["fault_bits"])
-            self.last_data_s[THRUSTER_NODE[name]] = t_s
-            return
-        elif name.startswith("EMCY_"):  # CAN error state reports (hil/can_error_rule.py reads them)
-            self.emcy.append((name[len("EMCY_") :].lower(), int(sig["error_code"]), t_s))
-            return
-        elif name.startswith("HEARTBEAT_"):
-            node = name[len("HEARTBEAT_") :].lower()
-            self.last_heartbeat_s[node] = t_s
-            self.nmt_state[node] = int(sig["state"])
-            return
-        else:
-            return
         node = SENSOR_MESSAGES[name]
         get = self._values_of.get(name)
         if get is None:  # the signals of a message come in the DBC's order, every frame the same
@@ -94,3 +100,27 @@ class VehicleInputs:
         self.data_frames[node] = self.data_frames.get(node, 0) + 1
         self.data_step[node] = int(sig.get("step", 0))
         self.last_data_s[node] = t_s
+
+    def _on_thruster_status(self, name: str, sig: dict[str, float], t_s: float) -> None:
+        if "step" in sig and not self._newer(name, sig):
+            return
+        th = self.thrusters[THRUSTER_STATUS[name]]
+        th.prop_speed_rad_s = sig["prop_speed_rad_s"]
+        th.prop_speed_setpoint_rad_s = sig["prop_speed_setpoint_rad_s"]
+        th.current_A = sig["current_A"]
+        th.fault_bits = int(sig["fault_bits"])
+        self.last_data_s[THRUSTER_NODE[name]] = t_s
+
+    def _on_emcy(self, name: str, sig: dict[str, float], t_s: float) -> None:
+        if "step" in sig and not self._newer(name, sig):
+            return
+        self.emcy.append((name[len("EMCY_") :].lower(), int(sig["error_code"]), t_s))
+
+    def _on_heartbeat(self, name: str, sig: dict[str, float], t_s: float) -> None:
+        if "step" in sig and not self._newer(name, sig):
+            return
+        node = _HEARTBEAT_NODE.get(name)
+        if node is None:
+            node = _HEARTBEAT_NODE[name] = name[len("HEARTBEAT_") :].lower()
+        self.last_heartbeat_s[node] = t_s
+        self.nmt_state[node] = int(sig["state"])
