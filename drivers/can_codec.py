@@ -1,7 +1,8 @@
 """Fast, strict CAN codec built once from the Snorkel DBC (configs/can/snorkel.dbc).
 
 The DBC is the only place where frame ids, node ids, cycle times and scale
-factors live.  It is parsed with cantools once; for every message a pair of
+factors live.  It is parsed with cantools once (its description is then cached
+by the DBC's hash, drivers/dbc_description.py); for every message a pair of
 encode/decode functions is then generated around one precompiled
 ``struct.Struct`` (all signals are little-endian and byte aligned, which the
 loader checks), so a frame costs a few microseconds instead of cantools'
@@ -25,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from drivers import dbc_description
 from drivers.errors import ConfigError
 from drivers.errors import FrameError as _BaseFrameError
 
@@ -99,18 +101,21 @@ def _is_integer(x: float) -> bool:
     return float(x).is_integer()
 
 
-def _signal_spec(path: Path, message: Any, signal: Any) -> _SignalSpec:
-    where = f"{path}: message {message.name} signal {signal.name}"
-    if signal.byte_order != "little_endian" or signal.start % 8 or (signal.length, signal.is_signed) not in _FMT:
+def _signal_spec(path: Path, message: str, sd: Mapping[str, Any]) -> _SignalSpec:
+    """One signal of the DBC's description (drivers/dbc_description.py), checked for the fast path."""
+    where = f"{path}: message {message} signal {sd['name']}"
+    start, length, signed = sd["start"], sd["length"], sd["is_signed"]
+    if sd["byte_order"] != "little_endian" or start % 8 or (length, signed) not in _FMT:
         raise ConfigError(
             f"{where}: expected a little-endian, byte-aligned 8/16/32-bit integer signal, "
-            f"got start={signal.start} length={signal.length} byte_order={signal.byte_order}"
+            f"got start={start} length={length} byte_order={sd['byte_order']}"
         )
-    if signal.is_float or signal.is_multiplexer or signal.multiplexer_ids:
+    if sd["is_float"] or sd["is_multiplexer"] or sd["multiplexer_ids"]:
         raise ConfigError(f"{where}: float and multiplexed signals are not supported")
-    if signal.minimum is None or signal.maximum is None:
-        raise ConfigError(f"{where}: expected [minimum|maximum] to be set, got [{signal.minimum}|{signal.maximum}]")
-    scale, offset = signal.conversion.scale, signal.conversion.offset
+    minimum, maximum = sd["minimum"], sd["maximum"]
+    if minimum is None or maximum is None:
+        raise ConfigError(f"{where}: expected [minimum|maximum] to be set, got [{minimum}|{maximum}]")
+    scale, offset = sd["scale"], sd["offset"]
     if scale <= 0:
         raise ConfigError(f"{where}: expected a positive scale, got {scale}")
     if scale == 1 and offset == 0:
@@ -121,26 +126,24 @@ def _signal_spec(path: Path, message: Any, signal: Any) -> _SignalSpec:
     else:
         kind = "linear"
     tol = abs(scale) * 1e-6  # cantools' range tolerance on encode
-    bits_lo = -(1 << (signal.length - 1)) if signal.is_signed else 0
-    bits_hi = (1 << (signal.length - 1)) - 1 if signal.is_signed else (1 << signal.length) - 1
-    raw_lo = round((signal.minimum - tol - offset) / scale)
-    raw_hi = round((signal.maximum + tol - offset) / scale)
+    bits_lo = -(1 << (length - 1)) if signed else 0
+    bits_hi = (1 << (length - 1)) - 1 if signed else (1 << length) - 1
+    raw_lo = round((minimum - tol - offset) / scale)
+    raw_hi = round((maximum + tol - offset) / scale)
     if raw_lo < bits_lo or raw_hi > bits_hi:
         raise ConfigError(
-            f"{where}: [{signal.minimum}|{signal.maximum}] needs raw {raw_lo}..{raw_hi}, "
-            f"which does not fit in {signal.length} bits ({bits_lo}..{bits_hi})"
+            f"{where}: [{minimum}|{maximum}] needs raw {raw_lo}..{raw_hi}, "
+            f"which does not fit in {length} bits ({bits_lo}..{bits_hi})"
         )
-    choices = {}
-    if signal.conversion.choices:
-        choices = {str(v): int(k) for k, v in signal.conversion.choices.items()}
+    choices = {str(name): int(raw) for raw, name in sd["choices"] or ()}
     return _SignalSpec(
-        name=signal.name,
-        start=signal.start // 8,
-        fmt=_FMT[(signal.length, signal.is_signed)],
+        name=sd["name"],
+        start=start // 8,
+        fmt=_FMT[(length, signed)],
         scale=scale,
         offset=offset,
-        minimum=float(signal.minimum),
-        maximum=float(signal.maximum),
+        minimum=float(minimum),
+        maximum=float(maximum),
         raw_lo=raw_lo,
         raw_hi=raw_hi,
         kind=kind,
@@ -241,6 +244,33 @@ def _generate(
 # --------------------------------------------------------------------------- codec
 
 
+@dataclass(frozen=True)
+class _Built:
+    """What CanCodec._build makes of a DBC (immutable: specs and generated functions)."""
+
+    bitrate: int
+    udp_group: str
+    nodes: Mapping[str, tuple[int, float]]
+    by_name: Mapping[str, _MessageSpec]
+
+
+#: (resolved DBC path, SHA-256 of its bytes) -> its _Built: a process builds a DBC once (a campaign
+#: or a benchmark makes a codec per run)
+_BUILT: dict[tuple[str, str], _Built] = {}
+
+
+def _check_canopen_ids(path: Path, nodes: Mapping[str, tuple[int, float]], by_name: Mapping[str, _MessageSpec]) -> None:
+    """The CANopen scheme of the DBC: HEARTBEAT_<NODE> = 0x700+id, EMCY_<NODE> = 0x080+id."""
+    for node, (nid, _) in nodes.items():
+        for prefix, base in (("HEARTBEAT_", 0x700), ("EMCY_", 0x080)):
+            spec = by_name.get(prefix + node.upper())
+            if spec is not None and spec.frame_id != base + nid:
+                raise ConfigError(
+                    f"{path}: {spec.name}: expected id 0x{base + nid:03X} (0x{base:03X} + NodeId {nid}), "
+                    f"got 0x{spec.frame_id:03X}"
+                )
+
+
 class CanCodec:
     """Encode/decode Snorkel frames against the DBC; every id, rate and scale comes from it.
 
@@ -253,68 +283,66 @@ class CanCodec:
     """
 
     def __init__(self, dbc_path: str | Path | None = None) -> None:
-        import cantools
-
         self.path = Path(dbc_path) if dbc_path is not None else default_dbc_path()
-        try:
-            db = cantools.database.load_file(str(self.path), strict=True)
-        except FileNotFoundError as err:
-            raise ConfigError(f"{self.path}: CAN database not found") from err
-        except Exception as err:  # cantools raises several parse error types
-            raise ConfigError(f"{self.path}: could not parse CAN database: {err}") from err
-        if not isinstance(db, cantools.database.can.Database):
-            raise ConfigError(f"{self.path}: expected a CAN database (DBC), but got a {type(db).__name__}")
-        self.db = db
-        attrs = self.db.dbc.attributes if self.db.dbc else {}
-        self.bitrate = int(attrs["Baudrate"].value) if "Baudrate" in attrs else 500_000
-        self.udp_group = str(attrs["SnorkelUdpGroup"].value) if "SnorkelUdpGroup" in attrs else "239.74.163.2"
+        key = (str(self.path.resolve()), dbc_description.digest(self.path))
+        built = _BUILT.get(key)  # this DBC, byte for byte, already built in this process
+        if built is None:
+            built = _BUILT[key] = self._build(dbc_description.load(self.path))  # parsed, or its cache
+        self.bitrate: int = built.bitrate
+        self.udp_group: str = built.udp_group
+        self._nodes: dict[str, tuple[int, float]] = dict(built.nodes)
+        self._by_name: dict[str, _MessageSpec] = dict(built.by_name)
+        self._by_id: dict[int, _MessageSpec] = {s.frame_id: s for s in built.by_name.values()}
+        self._enc: dict[str, Callable[[Mapping[str, Any]], bytes]] = {n: s.encode for n, s in built.by_name.items()}
+        self._dec: dict[int, tuple[str, Callable[[bytes], dict[str, float]]]] = {
+            s.frame_id: (n, s.decode) for n, s in built.by_name.items()
+        }
 
-        self._nodes: dict[str, tuple[int, float]] = {}
-        for node in self.db.nodes:
-            na = node.dbc.attributes if node.dbc else {}
-            if "NodeId" not in na:
-                raise ConfigError(f'{self.path}: node {node.name}: expected a NodeId attribute (BA_ "NodeId" BU_ ...)')
-            period_ms = na["HeartbeatPeriodMs"].value if "HeartbeatPeriodMs" in na else None
+    def _build(self, desc: dbc_description.Description) -> _Built:
+        """Specs and generated functions of every message of the DBC's description, checked."""
+        nodes: dict[str, tuple[int, float]] = {}
+        for node in desc["nodes"]:
+            name = node["name"]
+            if node["NodeId"] is None:
+                raise ConfigError(f'{self.path}: node {name}: expected a NodeId attribute (BA_ "NodeId" BU_ ...)')
+            period_ms = node["HeartbeatPeriodMs"]
             if not period_ms:
-                raise ConfigError(f"{self.path}: node {node.name}: expected a HeartbeatPeriodMs attribute > 0")
-            self._nodes[node.name] = (int(na["NodeId"].value), float(period_ms) / 1000.0)
-
-        self._by_name: dict[str, _MessageSpec] = {}
-        self._by_id: dict[int, _MessageSpec] = {}
-        self._enc: dict[str, Callable[[Mapping[str, Any]], bytes]] = {}
-        self._dec: dict[int, tuple[str, Callable[[bytes], dict[str, float]]]] = {}
-        for m in self.db.messages:
-            if m.is_extended_frame or m.is_fd:
-                raise ConfigError(f"{self.path}: message {m.name}: only CAN 2.0A standard frames are supported")
-            sigs = [_signal_spec(self.path, m, s) for s in m.signals]
-            st = _struct_for(self.path, m.name, m.length, sigs)
+                raise ConfigError(f"{self.path}: node {name}: expected a HeartbeatPeriodMs attribute > 0")
+            nodes[name] = (int(node["NodeId"]), float(period_ms) / 1000.0)
+        by_name: dict[str, _MessageSpec] = {}
+        for m in desc["messages"]:
+            name, frame_id, length = m["name"], m["frame_id"], m["length"]
+            if m["is_extended_frame"] or m["is_fd"]:
+                raise ConfigError(f"{self.path}: message {name}: only CAN 2.0A standard frames are supported")
+            sigs = [_signal_spec(self.path, name, s) for s in m["signals"]]
+            st = _struct_for(self.path, name, length, sigs)
             order = sorted(sigs, key=lambda s: s.start)
             enc, dec = _generate(
-                m.name,
-                m.frame_id,
-                m.length,
+                name,
+                frame_id,
+                length,
                 sigs,
                 st,
-                self._encode_failer(m.name, order),
-                self._decode_failer(m.name, m.frame_id, m.length, order),
+                self._encode_failer(name, order),
+                self._decode_failer(name, frame_id, length, order),
             )
-            cyc = m.cycle_time
+            cyc = m["cycle_time"]
             spec = _MessageSpec(
-                m.name,
-                m.frame_id,
-                m.length,
-                tuple(m.senders),
+                name,
+                frame_id,
+                length,
+                tuple(m["senders"]),
                 cyc / 1000.0 if cyc else None,
                 tuple(order),
                 st,
                 enc,
                 dec,
             )
-            self._by_name[m.name] = spec
-            self._by_id[m.frame_id] = spec
-            self._enc[m.name] = enc
-            self._dec[m.frame_id] = (m.name, dec)
-        self._check_canopen_ids()
+            by_name[name] = spec
+        _check_canopen_ids(self.path, nodes, by_name)
+        bitrate = int(desc["Baudrate"]) if desc["Baudrate"] is not None else 500_000
+        group = str(desc["SnorkelUdpGroup"]) if desc["SnorkelUdpGroup"] is not None else "239.74.163.2"
+        return _Built(bitrate, group, nodes, by_name)
 
     # -- failure paths (kept out of the generated fast path) ---------------
 
@@ -347,17 +375,6 @@ class CanCodec:
             )
 
         return fail
-
-    def _check_canopen_ids(self) -> None:
-        """The CANopen scheme of the DBC: HEARTBEAT_<NODE> = 0x700+id, EMCY_<NODE> = 0x080+id."""
-        for node, (nid, _) in self._nodes.items():
-            for prefix, base in (("HEARTBEAT_", 0x700), ("EMCY_", 0x080)):
-                spec = self._by_name.get(prefix + node.upper())
-                if spec is not None and spec.frame_id != base + nid:
-                    raise ConfigError(
-                        f"{self.path}: {spec.name}: expected id 0x{base + nid:03X} (0x{base:03X} + NodeId {nid}), "
-                        f"got 0x{spec.frame_id:03X}"
-                    )
 
     # -- lookups -----------------------------------------------------------
 

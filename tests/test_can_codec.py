@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 
 import cantools
@@ -9,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from drivers import dbc_description
 from drivers.can_codec import BadFrameCounter, CanCodec, FrameError, bus_load_percent, default_dbc_path, frame_bits
 
 CODEC = CanCodec()
@@ -232,6 +235,46 @@ def test_generated_code_is_compiled_once_per_message():
     assert spec.struct.format == "<hhhH" and spec.struct.size == 8
     assert CODEC._by_name["PRESSURE_DEPTH"].struct.format == "<hhH"
     assert CODEC._by_name["EMCY_GYRO"].struct.format == "<HBBHxx"
+
+
+# --------------------------------------------------------------------------- the DBC's cached description
+
+
+def test_cached_description_equals_a_fresh_cantools_parse_of_the_dbc():
+    path = default_dbc_path()
+    CanCodec()  # writes the cache when there is none
+    stored = json.loads(dbc_description.cache_path(path).read_text())
+    assert stored["dbc_sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+    assert stored["description"] == dbc_description.parse(path)
+    assert dbc_description.load(path) == dbc_description.parse(path)
+
+
+def test_a_changed_dbc_is_parsed_again_not_served_from_its_cache(tmp_path):
+    dbc = tmp_path / "snorkel.dbc"
+    dbc.write_bytes(default_dbc_path().read_bytes())
+    first = CanCodec(dbc)
+    assert dbc_description.cache_path(dbc).exists()
+    assert first.signal_scale("THR_SETPOINT_PORT", "thrust_setpoint_N") == 0.01
+    text = dbc.read_text()
+    old = "SG_ thrust_setpoint_N : 0|16@1- (0.01,0)"
+    assert old in text
+    dbc.write_text(text.replace(old, "SG_ thrust_setpoint_N : 0|16@1- (0.02,0)"))
+    again = CanCodec(dbc)
+    assert again.signal_scale("THR_SETPOINT_PORT", "thrust_setpoint_N") == 0.02
+    assert again.encode("THR_SETPOINT_PORT", {"thrust_setpoint_N": 1.0, "step": 0}) != first.encode(
+        "THR_SETPOINT_PORT", {"thrust_setpoint_N": 1.0, "step": 0}
+    )
+    assert json.loads(dbc_description.cache_path(dbc).read_text())["description"] == dbc_description.parse(dbc)
+
+
+def test_a_cache_file_that_is_not_ours_is_ignored(tmp_path):
+    dbc = tmp_path / "snorkel.dbc"
+    dbc.write_bytes(default_dbc_path().read_bytes())
+    cache = dbc_description.cache_path(dbc)
+    cache.parent.mkdir()
+    cache.write_text("not json")
+    assert CanCodec(dbc).message_names() == CODEC.message_names()
+    assert json.loads(cache.read_text())["description"] == dbc_description.parse(dbc)
 
 
 # --------------------------------------------------------------------------- bus load
