@@ -24,7 +24,7 @@ import struct
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from drivers import dbc_description
 from drivers.errors import ConfigError
@@ -32,6 +32,7 @@ from drivers.errors import FrameError as _BaseFrameError
 
 __all__ = [
     "CanCodec",
+    "MessageFunctions",
     "FrameError",
     "BadFrameCounter",
     "FRAME_ERROR_KINDS",
@@ -95,6 +96,7 @@ class _MessageSpec:
     struct: struct.Struct
     encode: Callable[[Mapping[str, Any]], bytes]
     decode: Callable[[bytes], dict[str, float]]
+    transcode: Callable[[Mapping[str, Any]], dict[str, float]]  # decode(encode(s)), no bytes made
 
 
 def _is_integer(x: float) -> bool:
@@ -179,8 +181,9 @@ def _generate(
     st: struct.Struct,
     fail_encode: Callable[..., Any],
     fail_decode: Callable[..., Any],
-) -> tuple[Callable, Callable]:
-    """Generate straight-line encode/decode functions for one message (no loops, no lookups)."""
+) -> tuple[Callable, Callable, Callable]:
+    """Generate straight-line encode, decode and transcode (= decode(encode(s))) functions for one
+    message (no loops, no lookups)."""
     order = sorted(signals, key=lambda s: s.start)
     ns: dict[str, Any] = {
         "pack": st.pack,
@@ -226,22 +229,42 @@ def _generate(
         f"    if _len(d) != {length}: fail_d('bad_dlc', d)",
         f"    {', '.join(f'r{i}' for i in range(len(order)))}{',' if len(order) == 1 else ''} = unpack(d)",
     ]
-    out = []
+
+    def value(i: int, s: _SignalSpec, raw: str) -> str:  # cantools' raw -> physical conversion
+        if s.kind == "identity":
+            return f"{s.name!r}: {raw}"
+        if s.kind == "int":
+            return f"{s.name!r}: {raw} * {s.scale!r} + {s.offset!r}"
+        return f"{s.name!r}: {raw} * sc{i} + of{i}"
+
     for i, s in enumerate(order):
         dec.append(f"    if not ({s.raw_lo} <= r{i} <= {s.raw_hi}): fail_d('out_of_range', d, {i}, r{i})")
-        if s.kind == "identity":
-            out.append(f"{s.name!r}: r{i}")
-        elif s.kind == "int":
-            out.append(f"{s.name!r}: r{i} * {s.scale!r} + {s.offset!r}")
-        else:
-            out.append(f"{s.name!r}: r{i} * sc{i} + of{i}")
-    dec.append(f"    return {{{', '.join(out)}}}")
-    src = "\n".join(enc) + "\n\n" + "\n".join(dec) + "\n"
+    dec.append(f"    return {{{', '.join(value(i, s, f'r{i}') for i, s in enumerate(order))}}}")
+
+    # decode(encode(s)) without the bytes: encode's checks and raw values, decode's range check on
+    # them (any raw outside it takes the clear path: pack, then decode, to fail exactly as they do),
+    # decode's values from the raw ones (pack then unpack of an in-range raw value is the identity)
+    raws = [f"w{i}" for i in range(len(order))]
+    trans = ["def transcode(s):", *enc[1:-1]]  # encode but its return
+    trans += [f"    {w} = {p}" for w, p in zip(raws, packed)]
+    in_range = " and ".join(f"{s.raw_lo} <= w{i} <= {s.raw_hi}" for i, s in enumerate(order))
+    trans.append(f"    if not ({in_range}): return decode(pack({', '.join(raws)}))")
+    trans.append(f"    return {{{', '.join(value(i, s, f'w{i}') for i, s in enumerate(order))}}}")
+    src = "\n".join(enc) + "\n\n" + "\n".join(dec) + "\n\n" + "\n".join(trans) + "\n"
     exec(compile(src, f"<can_codec {spec_name}>", "exec"), ns)  # noqa: S102 - generated from the DBC
-    return ns["encode"], ns["decode"]
+    return ns["encode"], ns["decode"], ns["transcode"]
 
 
 # --------------------------------------------------------------------------- codec
+
+
+class MessageFunctions(NamedTuple):
+    """One message's generated functions (CanCodec.message_functions)."""
+
+    frame_id: int
+    encode: Callable[[Mapping[str, Any]], bytes]  # physical values -> payload
+    decode: Callable[[bytes], dict[str, float]]  # payload -> physical values (strict)
+    transcode: Callable[[Mapping[str, Any]], dict[str, float]]  # = decode(encode(s)): the quantisation
 
 
 @dataclass(frozen=True)
@@ -317,7 +340,7 @@ class CanCodec:
             sigs = [_signal_spec(self.path, name, s) for s in m["signals"]]
             st = _struct_for(self.path, name, length, sigs)
             order = sorted(sigs, key=lambda s: s.start)
-            enc, dec = _generate(
+            enc, dec, trans = _generate(
                 name,
                 frame_id,
                 length,
@@ -337,6 +360,7 @@ class CanCodec:
                 st,
                 enc,
                 dec,
+                trans,
             )
             by_name[name] = spec
         _check_canopen_ids(self.path, nodes, by_name)
@@ -486,19 +510,17 @@ class CanCodec:
         except (TypeError, OverflowError, struct.error) as err:
             raise FrameError(f"cannot encode {message_name}: {err}", "out_of_range") from err
 
-    def message_functions(
-        self, message_name: str
-    ) -> tuple[int, Callable[[Mapping[str, Any]], bytes], Callable[[bytes], dict[str, float]]]:
-        """(frame id, encode, decode) of one message: its generated functions themselves, for a loop
-        that moves many frames of known messages (hil.runner) without a lookup per frame.
+    def message_functions(self, message_name: str) -> MessageFunctions:
+        """The generated functions of one message themselves, for a loop that moves many frames of
+        known messages (hil.runner) without a lookup per frame.
 
         They check exactly what :meth:`encode` and :meth:`decode` check (they are what those call),
-        but a missing signal or a value of the wrong type comes out of this ``encode`` as a bare
-        KeyError / TypeError / OverflowError / struct.error: the caller then calls :meth:`encode`
+        but a missing signal or a value of the wrong type comes out of ``encode`` / ``transcode`` as a
+        bare KeyError / TypeError / OverflowError / struct.error: the caller then calls :meth:`encode`
         with the same arguments for the FrameError that names the message and signal.
         """
         spec = self._spec(message_name)
-        return spec.frame_id, spec.encode, spec.decode
+        return MessageFunctions(spec.frame_id, spec.encode, spec.decode, spec.transcode)
 
     def decode(self, frame_id: int, data: bytes) -> tuple[str, dict[str, float]]:
         """Frame -> (message name, physical values), strictly.

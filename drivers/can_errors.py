@@ -169,6 +169,15 @@ class CanController:
             self._set(self.counters.tx_success(), self.bus_t_s)
             return True
 
+    def passes_unchanged(self, corrupt: float = 0.0) -> bool:
+        """True when :meth:`transmit` would give its frames back unchanged: a healthy node (no
+        ``corrupt`` fault, counters 0, nothing to report); checked before building its arguments."""
+        if corrupt <= 0.0:
+            self.attempts = 0
+            c = self.counters
+            return not self._emcy and not c.tec and not c.rec and self.recover_at_s == math.inf
+        return False
+
     def transmit(
         self, t_s: float, frames: list[Frame], corrupt: float = 0.0, step: int = 0, fault_bits: int = 0
     ) -> list[Frame]:
@@ -177,10 +186,8 @@ class CanController:
         ``corrupt``: the fraction of attempts that fail (the node's ``corrupt`` fault; 0: none).
         A healthy node (no fault, counters 0, nothing to report) gets ``frames`` back unchanged.
         """
-        if corrupt <= 0.0:
-            self.attempts = 0
-            if not self._emcy and not self.counters.tec and not self.counters.rec and self.recover_at_s == math.inf:
-                return frames
+        if self.passes_unchanged(corrupt):
+            return frames
         self.bus_t_s = max(self.bus_t_s, t_s)
         self._recover_if_due()
         out: list[Frame] = []

@@ -114,10 +114,11 @@ class EmulatedNode:
 
     def _wire(self, t_s: float, frames: list[Frame]) -> list[Frame]:
         """What of ``frames`` reaches the bus through the node's CAN controller (EMCY frames added)."""
-        if self.can is None:
+        can = self.can
+        if can is None or can.passes_unchanged(self.faults.corrupt):
             return frames
         bits = self.fault_bits() if isinstance(self, ThrusterNode) else 0
-        return self.can.transmit(t_s, frames, self.faults.corrupt, self._step, bits)
+        return can.transmit(t_s, frames, self.faults.corrupt, self._step, bits)
 
     def _shape(self, t_s: float, frames: list[Frame]) -> list[Frame]:
         """Apply stuck/noise/bias/delay/silence to this node's data frames at time t_s."""

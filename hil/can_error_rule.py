@@ -73,6 +73,12 @@ class CanErrorMonitor:
             return BUS_OFF if not quiet else ERROR_ACTIVE
         return n.reported
 
+    def states(self, nodes: tuple[str, ...], now_s: float) -> dict[str, str]:
+        """``state`` of each of ``nodes`` (all error-active while no node has reported an EMCY)."""
+        if not self._nodes:
+            return dict.fromkeys(nodes, ERROR_ACTIVE)
+        return {n: self.state(n, now_s) for n in nodes}
+
     def bus_offs(self, node: str) -> int:
         """Bus-off recoveries ``node`` reported since the start."""
         n = self._nodes.get(node)

@@ -151,13 +151,12 @@ def run_inproc(
         nonlocal frames_n
         name = sig = None
         try:
-            if on_frame is None:
+            if on_frame is None:  # no bytes wanted: the codec's decode(encode(sig)) in one call
                 for name, sig in frames:
-                    _, enc, dec = fns[name]
-                    ingest(name, dec(enc(sig)), t_s)
+                    ingest(name, fns[name].transcode(sig), t_s)
             else:
                 for name, sig in frames:
-                    fid, enc, dec = fns[name]
+                    fid, enc, dec, _ = fns[name]
                     data = enc(sig)
                     on_frame(fid, data, t_s, "rx")
                     ingest(name, dec(data), t_s)
@@ -181,16 +180,18 @@ def run_inproc(
             on_output(k, truth, vehicle, out)
         applied = {}
         for i, thrust in enumerate(cs.setpoints_N):
-            fid, enc, dec = sp_fns[i]
+            fid, enc, dec, trans = sp_fns[i]
             sig = {"thrust_setpoint_N": thrust, "step": k & 0xFFFF}
             try:
-                data = enc(sig)
+                if on_frame is None:
+                    applied[i] = trans(sig)["thrust_setpoint_N"]
+                else:
+                    data = enc(sig)
+                    on_frame(fid, data, t, "tx")
+                    applied[i] = dec(data)["thrust_setpoint_N"]
             except (KeyError, TypeError, OverflowError, struct.error):
                 codec.encode(SETPOINT_MESSAGES[i], sig)
                 raise
-            if on_frame is not None:
-                on_frame(fid, data, t, "tx")
-            applied[i] = dec(data)["thrust_setpoint_N"]
         frames_n += 4
         world.apply_setpoints(applied, t)
         if on_step is not None:

@@ -26,6 +26,7 @@ class VehicleOutput:
 
 
 MODES = ("disarmed", "armed", "failsafe")
+ALL_NODES = (*SENSOR_NODES, *THRUSTER_NODES)
 
 
 def _latest(a: float | None, b: float | None) -> float | None:
@@ -118,7 +119,7 @@ class VehicleSoftware:
         for node, code, t in inp.emcy:
             self.can.report(node, code, t)
         inp.emcy.clear()
-        self.can_states = {n: self.can.state(n, now_s) for n in (*SENSOR_NODES, *THRUSTER_NODES)}
+        self.can_states = self.can.states(ALL_NODES, now_s)
         for n in SENSOR_NODES:  # repeated bus-off: a node fault, the sensor's safe action (as lost)
             if self.can_states[n] == BUS_OFF_FAULT and n not in self.data_faults:
                 self.data_faults[n] = self.can.reason(n)

@@ -73,8 +73,10 @@ class World:
         self.gyro = GyroModel(sensors, Noise(seeds[0]), per["gyro"])
         self.hmr = HmrModel(sensors, Noise(seeds[1]))
 
-        def qd(d: float) -> float:  # the depth the DBC can carry [m]
-            return codec.quantise("PRESSURE_DEPTH", {"depth_m": d, "heave_velocity_m_s": 0.0, "step": 0})["depth_m"]
+        quantise_depth = codec.message_functions("PRESSURE_DEPTH").transcode
+
+        def qd(d: float) -> float:  # the depth the DBC can carry [m] (FrameError beyond its range)
+            return quantise_depth({"depth_m": d, "heave_velocity_m_s": 0.0, "step": 0})["depth_m"]
 
         self.pressure = PressureModel(
             sensors,

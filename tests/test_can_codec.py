@@ -150,6 +150,36 @@ def test_encode_rejects_what_cantools_rejects(mv):
         assert CODEC.encode(name, values) == expected
 
 
+def _outcome(f, *args):
+    """What a call gives: its value with every value's type, or its exception's type and text."""
+    try:
+        out = f(*args)
+    except Exception as err:  # noqa: BLE001 - compared, not swallowed
+        return ("raised", type(err), str(err), getattr(err, "kind", None))
+    return ("value", [(k, v, type(v)) for k, v in out.items()])
+
+
+@settings(max_examples=3000, deadline=None)
+@given(st.one_of(message_and_values(), message_and_values(inside=False)))
+def test_transcode_is_decode_of_encode_exactly_values_types_and_errors(mv):
+    # the in-process path's one-call quantisation against the clear two-step path it replaces
+    name, values = mv
+    fid, enc, dec, trans = CODEC.message_functions(name)
+    assert _outcome(trans, values) == _outcome(lambda v: dec(enc(v)), values)
+
+
+def test_transcode_of_a_heartbeat_state_name_and_of_ints_is_decode_of_encode():
+    _, enc, dec, trans = CODEC.message_functions("HEARTBEAT_GYRO")
+    for state in ("operational", "pre_operational", 5, 5.0, 127, 128, -1):
+        if isinstance(state, str) and state not in CODEC.choices("HEARTBEAT_GYRO", "state").values():
+            continue
+        assert _outcome(trans, {"state": state}) == _outcome(lambda v: dec(enc(v)), {"state": state})
+    _, enc, dec, trans = CODEC.message_functions("THR_SETPOINT_PORT")
+    for step in (0, 65535, 65536, -1, 7.5):
+        sig = {"thrust_setpoint_N": 1, "step": step}
+        assert _outcome(trans, sig) == _outcome(lambda v: dec(enc(v)), sig)
+
+
 @settings(max_examples=2000, deadline=None)
 @given(st.sampled_from(MESSAGES), st.data())
 def test_decode_of_random_payload_matches_cantools_or_is_out_of_range(name, data):
