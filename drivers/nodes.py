@@ -180,12 +180,8 @@ class SensorNode(EmulatedNode):
 
     def sample(self, t_s: float, step: int) -> list[Frame]:
         self._step = step
-        frames = []
-        for msg, sig in self.read().items():
-            sig = dict(sig)
-            sig["step"] = float(step & 0xFFFF)
-            frames.append((msg, sig))
-        return self._shape(t_s, frames)
+        stamp = {"step": float(step & 0xFFFF)}
+        return self._shape(t_s, [(msg, {**sig, **stamp}) for msg, sig in self.read().items()])
 
 
 class ThrusterNode(EmulatedNode):

@@ -61,6 +61,8 @@ def safe_action(states: dict[str, str], why: dict[str, str] | None = None) -> Sa
     lost = [n for n in SENSOR_NODES if states.get(n) == "lost"]
     bad = [n for n in SENSOR_NODES if states.get(n) == "fault"]
     s = SafeState()
+    if not lost and not bad:  # every sensor usable: control on both axes
+        return s
     if any(n in lost or n in bad for n in ("gyro", "hmr3000", "dvl")):
         s.horizontal = "zero"
     if "pressure" in lost or "pressure" in bad:

@@ -143,6 +143,7 @@ def run_inproc(
     # message name -> (frame id, encode, decode): the codec's generated functions, one lookup a frame
     fns = {m: codec.message_functions(m) for m in codec.message_names()}
     sp_fns = [fns[m] for m in SETPOINT_MESSAGES]
+    transcode = {m: f.transcode for m, f in fns.items()}
     frames_n = 0
 
     ingest = inputs.ingest
@@ -153,7 +154,7 @@ def run_inproc(
         try:
             if on_frame is None:  # no bytes wanted: the codec's decode(encode(sig)) in one call
                 for name, sig in frames:
-                    ingest(name, fns[name].transcode(sig), t_s)
+                    ingest(name, transcode[name](sig), t_s)
             else:
                 for name, sig in frames:
                     fid, enc, dec, _ = fns[name]

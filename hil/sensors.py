@@ -36,6 +36,14 @@ class Noise:
         self._i += 1
         return x
 
+    def take(self, n: int) -> list[float]:
+        """The next n draws, in order: the same numbers as n calls."""
+        i = self._i
+        if i + n <= len(self._buf):
+            self._i = i + n
+            return self._buf[i : i + n]
+        return [self() for _ in range(n)]
+
 
 class GyroModel:
     """ENV-05D rate gyros: white noise, a power-up offset nulled on line from `nulling_samples`
@@ -52,10 +60,12 @@ class GyroModel:
         self.extra_bias = [0.0, 0.0, 0.0]
 
     def read(self, rates_rad_s: tuple[float, float, float]) -> tuple[float, float, float]:
+        draws = self.noise.take(6)  # per axis: its bias walk, then its white noise
+        bias, walk, sigma = self.bias, self.walk, self.sigma
         out = []
         for i, w in enumerate(rates_rad_s):
-            self.bias[i] += self.walk * self.noise()
-            out.append(w + self.bias[i] - self.null[i] + self.extra_bias[i] + self.sigma * self.noise())
+            bias[i] += walk * draws[2 * i]
+            out.append(w + bias[i] - self.null[i] + self.extra_bias[i] + sigma * draws[2 * i + 1])
         return out[0], out[1], out[2]
 
     @property
@@ -71,10 +81,11 @@ class HmrModel:
         self.sigma = cfg.hmr3000.noise_std_deg * DEG
 
     def read(self, heading_rad: float, pitch_rad: float = 0.0, roll_rad: float = 0.0) -> tuple[float, float, float]:
-        h = math.fmod(heading_rad + self.sigma * self.noise(), TWO_PI)
+        nh, np_, nr = self.noise.take(3)
+        h = math.fmod(heading_rad + self.sigma * nh, TWO_PI)
         if h < 0.0:
             h += TWO_PI
-        return h, pitch_rad + self.sigma * self.noise(), roll_rad + self.sigma * self.noise()
+        return h, pitch_rad + self.sigma * np_, roll_rad + self.sigma * nr
 
 
 class PressureModel:
@@ -116,5 +127,6 @@ class DvlModel:
         self.sigma = cfg.dvl.noise_std_m_s
 
     def read(self, u: float, v: float, w: float) -> tuple[float, float, float]:
-        s, n = self.sigma, self.noise
-        return u + s * n(), v + s * n(), w + s * n()
+        s = self.sigma
+        nu, nv, nw = self.noise.take(3)
+        return u + s * nu, v + s * nv, w + s * nw

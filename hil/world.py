@@ -121,6 +121,7 @@ class World:
         self.omega_cmd = (0.0, 0.0, 0.0, 0.0)
         self.thrust_N = (0.0, 0.0, 0.0, 0.0)
         self.nodes = {**self.sensor_nodes, **{n.name: n for n in self.thruster_nodes}}
+        self._beating = (*self.sensor_nodes.values(), *self.thruster_nodes)  # heartbeat order
         for node in self.nodes.values():  # CAN fault confinement per board (drivers/can_errors.py)
             node.can = controller_for(node.name, codec)
         self.faults = FaultSchedule(scenario.faults)
@@ -214,10 +215,12 @@ class World:
     def _periodic(self, t_s: float) -> list[Frame]:
         """Thruster status and heartbeats, at the control instant."""
         frames: list[Frame] = []
+        step, omega, cmd, thrust = self.step_index, self.state.omega, self.omega_cmd, self.thrust_N
         for i, node in enumerate(self.thruster_nodes):
-            frames += node.status(t_s, self.step_index, self.state.omega[i], self.omega_cmd[i], self.thrust_N[i])
-        for node in (*self.sensor_nodes.values(), *self.thruster_nodes):
-            if node.name in self.external:
+            frames += node.status(t_s, step, omega[i], cmd[i], thrust[i])
+        external = self.external
+        for node in self._beating:
+            if external and node.name in external:
                 self.external_events[node.name].append(("h", t_s))
             else:
                 frames += node.heartbeat(t_s)
