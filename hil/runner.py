@@ -146,15 +146,13 @@ def run_inproc(
     transcode = {m: f.transcode for m, f in fns.items()}
     frames_n = 0
 
-    ingest = inputs.ingest
+    ingest, ingest_all = inputs.ingest, inputs.ingest_all
 
     def deliver(frames, t_s):
         nonlocal frames_n
-        name = sig = None
         try:
             if on_frame is None:  # no bytes wanted: the codec's decode(encode(sig)) in one call
-                for name, sig in frames:
-                    ingest(name, transcode[name](sig), t_s)
+                ingest_all([(name, transcode[name](sig)) for name, sig in frames], t_s)
             else:
                 for name, sig in frames:
                     fid, enc, dec, _ = fns[name]
@@ -162,8 +160,8 @@ def run_inproc(
                     on_frame(fid, data, t_s, "rx")
                     ingest(name, dec(data), t_s)
         except (KeyError, TypeError, OverflowError, struct.error):
-            if name is not None:
-                codec.encode(name, sig)  # the FrameError naming the message and signal, if that was it
+            for name, sig in frames:  # encode is pure: the first frame it refuses gets its FrameError
+                codec.encode(name, sig)
             raise
         frames_n += len(frames)
 

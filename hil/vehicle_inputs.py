@@ -3,7 +3,7 @@ per-node heartbeat bookkeeping. No I/O: the transport hands in decoded frames wi
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from operator import itemgetter
 
@@ -56,11 +56,17 @@ class VehicleInputs:
 
     def ingest(self, name: str, sig: dict[str, float], t_s: float) -> None:
         """Apply one decoded frame received at t_s."""
-        self.frames_rx += 1
-        handle = self._handlers.get(name)
-        if handle is None:
-            handle = self._handlers[name] = self._handler_for(name)
-        handle(name, sig, t_s)
+        self.ingest_all(((name, sig),), t_s)
+
+    def ingest_all(self, frames: Iterable[tuple[str, dict[str, float]]], t_s: float) -> None:
+        """Apply decoded frames (message name, signals), all received at t_s, in order."""
+        handlers = self._handlers
+        for name, sig in frames:
+            self.frames_rx += 1
+            handle = handlers.get(name)
+            if handle is None:
+                handle = handlers[name] = self._handler_for(name)
+            handle(name, sig, t_s)
 
     def _handler_for(self, name: str) -> Callable[[str, dict[str, float], float], None]:
         """What a frame of message `name` updates (chosen once per message name)."""

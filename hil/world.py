@@ -99,6 +99,10 @@ class World:
         self._period_sub = {n: max(1, round(per[n] / self.dt)) for n in SENSOR_NODES}
         lcm = math.lcm(*self._period_sub.values())  # sub-steps at which some sensor samples, mod lcm
         self._due = tuple(any(j % k == 0 for k in self._period_sub.values()) for j in range(lcm))
+        self._sampling = tuple(  # sub-step mod lcm -> the sensor boards that sample then, in board order
+            tuple((n, node) for n, node in self.sensor_nodes.items() if j % self._period_sub[n] == 0)
+            for j in range(lcm)
+        )
         self._stops_at: dict[int, tuple[int, ...]] = {}
         v_bus = thrusters.model.bus_voltage_V
         npw = thrusters.limits.thrust_per_watt_N_per_W
@@ -204,12 +208,11 @@ class World:
     def _sample_all(self, t_s: float, sub_total: int) -> list[Frame]:
         frames: list[Frame] = []
         step = self.step_index
-        for name, node in self.sensor_nodes.items():
-            if sub_total % self._period_sub[name] == 0:
-                if name in self.external:
-                    self.external_events[name].append(("s", t_s, step, self.external_truth()))
-                else:
-                    frames += node.sample(t_s, step)
+        for name, node in self._sampling[sub_total % len(self._sampling)]:
+            if name in self.external:
+                self.external_events[name].append(("s", t_s, step, self.external_truth()))
+            else:
+                frames += node.sample(t_s, step)
         return frames
 
     def _periodic(self, t_s: float) -> list[Frame]:
