@@ -283,21 +283,23 @@ class World:
         s = tuple(map(float, self.state[:8]))
         surface = floor = wall = False
         wd = self._watchdog_deadline()
+        cmd = self.omega_cmd  # floats (above); a firing watchdog replaces it
         j = 1
         for stop in self._stops(base):  # sub-steps after which sensors sample, then n_sub
             while j <= stop:
                 if j > 1 and t0 + (j - 1) * dt > wd:  # a thruster watchdog fires inside the period
                     wd = self._watchdog_fire(t0 + (j - 1) * dt, om)
+                    cmd = tuple(map(float, self.omega_cmd))
                 j_end = stop
                 if t0 + (stop - 1) * dt > wd:  # ... before `stop`: the segment ends where it fires
                     j_end = j
                     while j_end < stop and not t0 + j_end * dt > wd:
                         j_end += 1
                 s, om, c_s, c_f, c_w, self.surge_distance_m = integrate(
-                    p, s, om, tuple(map(float, self.omega_cmd)), dt, j_end - j + 1, self.surge_distance_m
+                    p, s, om, cmd, dt, j_end - j + 1, self.surge_distance_m
                 )
                 surface, floor, wall = surface or c_s, floor or c_f, wall or c_w
-                self.state = P.PlantState(*s, omega=om)
+                self.state = P.PlantState(*s, om)
                 if j_end == stop < n_sub:
                     frames += self._sample_all(t0 + j_end * dt, base + j_end)
                 j = j_end + 1
