@@ -4,8 +4,10 @@
                               every call (so no cache of the last input can help), microseconds
     pi_step_us_p50 / _p99     the same call with all three DOFs under PI (a baseline)
     afsm_vs_pi_p99_ratio      afsm_step_us_p99 / pi_step_us_p99
-    inproc_realtime_factor    160 s of paper-5.1-square (yaw AFSM) / wall time of run_inproc: world,
-                              sensors, nodes, DBC encode/decode, vehicle and record included, one core
+    inproc_realtime_factor    160 s of paper-5.1-square (yaw AFSM) / wall time of run_inproc (best of 5
+                              runs after a warm-up): world, sensors, nodes, DBC encode/decode (the codec
+                              itself is built once per process and DBC), vehicle and record included,
+                              one core
     <figure>_baseline         afsm_step_us_p50/_p99 and inproc_realtime_factor with the kernels as
                               plain Python (the same source under NUMBA_DISABLE_JIT=1, in a child
                               process of this run): what the compiled kernels buy
@@ -132,7 +134,7 @@ def plain_python_figures(calls: int = 5_000, repeats: int = 1) -> dict[str, floa
 def run() -> dict[str, float]:
     """The core suite's JSON keys (see module docstring)."""
     t_start = time.perf_counter()
-    out = _figures(CALLS, 3)
+    out = _figures(CALLS, 5)  # best of 5: a run is ~0.17 s, other sessions' load shows as wall time
     pi = time_steps("pi")
     p50, p99 = (float(x) for x in np.percentile(pi, [50, 99]))
     plain = plain_python_figures()
