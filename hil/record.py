@@ -3,7 +3,6 @@ side), kept apart so each process of a bus run writes its own half and the paren
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,7 +28,23 @@ CONTROL_KEYS = (
 )
 
 
-_consume = deque(maxlen=0).extend  # runs an iterator to its end, keeping nothing
+class _Half:
+    """One half of a record (truth or control): columns in the order of ``keys``, created with the
+    first row; rows added since the columns were last read are kept as tuples and appended to them
+    in one go when they are read (a row a control step, ~30 values: appending each to its column
+    at every step cost more than the step's record itself)."""
+
+    def __init__(self, keys: tuple[str, ...], cols: dict[str, list[float]] | None = None) -> None:
+        self.keys = keys
+        self.cols: dict[str, list[float]] = {} if cols is None else cols
+        self.rows: list[tuple[float, ...]] = []
+
+    def columns(self) -> dict[str, list[float]]:
+        if self.rows:
+            rows, self.rows = self.rows, []
+            for k, values in zip(self.keys, zip(*rows)):
+                self.cols.setdefault(k, []).extend(values)
+        return self.cols
 
 
 @dataclass
@@ -37,18 +52,27 @@ class RunRecord:
     scenario: Scenario
     thrust_max_N: float
     position_kind: dict[str, str]  # dof -> "position" | "velocity" reference
-    truth_cols: dict[str, list[float]] = field(default_factory=dict)
-    control_cols: dict[str, list[float]] = field(default_factory=dict)
     _origin: dict[str, float] = field(default_factory=dict)
+    _truth: _Half = field(default_factory=lambda: _Half(TRUTH_KEYS))
+    _control: _Half = field(default_factory=lambda: _Half(CONTROL_KEYS))
 
-    _columns: dict[int, tuple[dict[str, list[float]], list[list[float]]]] = field(default_factory=dict)
+    @property
+    def truth_cols(self) -> dict[str, list[float]]:
+        """World side, one list per TRUTH_KEYS column (what add_truth added, or load_half read)."""
+        return self._truth.columns()
 
-    def _put_row(self, cols: dict[str, list[float]], keys: tuple[str, ...], values) -> None:
-        """Append one value per column (columns created on first use, in the order of keys)."""
-        got = self._columns.get(id(keys))
-        if got is None or got[0] is not cols:  # first row, or the columns were replaced (load_half)
-            got = self._columns[id(keys)] = (cols, [cols.setdefault(k, []) for k in keys])
-        _consume(map(list.append, got[1], values))
+    @truth_cols.setter
+    def truth_cols(self, cols: dict[str, list[float]]) -> None:
+        self._truth = _Half(TRUTH_KEYS, cols)
+
+    @property
+    def control_cols(self) -> dict[str, list[float]]:
+        """Vehicle side, one list per CONTROL_KEYS column."""
+        return self._control.columns()
+
+    @control_cols.setter
+    def control_cols(self, cols: dict[str, list[float]]) -> None:
+        self._control = _Half(CONTROL_KEYS, cols)
 
     def add_truth(self, truth) -> None:
         """World side: the true state at a control instant (a hil.world.TruthSample)."""
@@ -62,7 +86,7 @@ class RunRecord:
         row += (st.u, st.w, st.r)
         for i in range(4):
             row += (truth.thrust_N[i], st.omega[i])
-        self._put_row(self.truth_cols, TRUTH_KEYS, row)
+        self._truth.rows.append(tuple(row))
 
     def add_control(self, cs: ControlStep) -> None:
         """Vehicle side: what the controller decided at a control instant."""
@@ -71,7 +95,7 @@ class RunRecord:
             ref, out = cs.refs[d], cs.outputs[d]
             row += (ref.x_d, ref.v_d, cs.positions[d], cs.velocities[d], cs.tau_si[d], out.s, out.f_hat, out.g_hat)
         row += cs.setpoints_N[:4]
-        self._put_row(self.control_cols, CONTROL_KEYS, row)
+        self._control.rows.append(tuple(row))
 
     def add(self, truth, cs: ControlStep) -> None:
         self.add_truth(truth)
