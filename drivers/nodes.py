@@ -133,14 +133,20 @@ class EmulatedNode:
 
     def _wire(self, t_s: float, frames: list[Frame]) -> list[Frame]:
         """What of ``frames`` reaches the bus through the node's CAN controller (EMCY frames added)."""
-        if self.can is None:
+        can = self.can
+        if can is None or can.passes_unchanged(self.faults.corrupt):
             return frames
         bits = self.fault_bits() if isinstance(self, ThrusterNode) else 0
-        return self.can.transmit(t_s, frames, self.faults.corrupt, self._step, bits)
+        return can.transmit(t_s, frames, self.faults.corrupt, self._step, bits)
 
     def _shape(self, t_s: float, frames: list[Frame]) -> list[Frame]:
         """Apply stuck/noise/bias/delay/silence to this node's data frames at time t_s."""
         f = self.faults
+        if not (f.stuck or f.extra_noise_std or f.bias or f.delay_s or f.silence or self._delayed):
+            last = self._last  # a healthy board: every frame as sampled, remembered for a later "stuck"
+            for fr in frames:
+                last[fr[0]] = fr
+            return self._wire(t_s, frames)
         out: list[Frame] = []
         for name, sig in frames:
             if f.stuck and name in self._last:
@@ -193,12 +199,8 @@ class SensorNode(EmulatedNode):
 
     def sample(self, t_s: float, step: int) -> list[Frame]:
         self._step = step
-        frames = []
-        for msg, sig in self.read().items():
-            sig = dict(sig)
-            sig["step"] = float(step & 0xFFFF)
-            frames.append((msg, sig))
-        return self._shape(t_s, frames)
+        stamp = {"step": float(step & 0xFFFF)}
+        return self._shape(t_s, [(msg, {**sig, **stamp}) for msg, sig in self.read().items()])
 
 
 class ThrusterNode(EmulatedNode):

@@ -73,8 +73,10 @@ class World:
         self.gyro = GyroModel(sensors, Noise(seeds[0]), per["gyro"])
         self.hmr = HmrModel(sensors, Noise(seeds[1]))
 
-        def qd(d: float) -> float:  # the depth the DBC can carry [m]
-            return codec.quantise("PRESSURE_DEPTH", {"depth_m": d, "heave_velocity_m_s": 0.0, "step": 0})["depth_m"]
+        quantise_depth = codec.message_functions("PRESSURE_DEPTH").transcode
+
+        def qd(d: float) -> float:  # the depth the DBC can carry [m] (FrameError beyond its range)
+            return quantise_depth({"depth_m": d, "heave_velocity_m_s": 0.0, "step": 0})["depth_m"]
 
         self.pressure = PressureModel(
             sensors,
@@ -97,6 +99,10 @@ class World:
         self._period_sub = {n: max(1, round(per[n] / self.dt)) for n in SENSOR_NODES}
         lcm = math.lcm(*self._period_sub.values())  # sub-steps at which some sensor samples, mod lcm
         self._due = tuple(any(j % k == 0 for k in self._period_sub.values()) for j in range(lcm))
+        self._sampling = tuple(  # sub-step mod lcm -> the sensor boards that sample then, in board order
+            tuple((n, node) for n, node in self.sensor_nodes.items() if j % self._period_sub[n] == 0)
+            for j in range(lcm)
+        )
         self._stops_at: dict[int, tuple[int, ...]] = {}
         v_bus = thrusters.model.bus_voltage_V
         npw = thrusters.limits.thrust_per_watt_N_per_W
@@ -119,6 +125,7 @@ class World:
         self.omega_cmd = (0.0, 0.0, 0.0, 0.0)
         self.thrust_N = (0.0, 0.0, 0.0, 0.0)
         self.nodes = {**self.sensor_nodes, **{n.name: n for n in self.thruster_nodes}}
+        self._beating = (*self.sensor_nodes.values(), *self.thruster_nodes)  # heartbeat order
         for node in self.nodes.values():  # CAN fault confinement per board (drivers/can_errors.py)
             node.can = controller_for(node.name, codec)
         self.faults = FaultSchedule(scenario.faults)
@@ -206,21 +213,22 @@ class World:
     def _sample_all(self, t_s: float, sub_total: int) -> list[Frame]:
         frames: list[Frame] = []
         step = self.step_index
-        for name, node in self.sensor_nodes.items():
-            if sub_total % self._period_sub[name] == 0:
-                if name in self.external:
-                    self.external_events[name].append(("s", t_s, step, self.external_truth()))
-                else:
-                    frames += node.sample(t_s, step)
+        for name, node in self._sampling[sub_total % len(self._sampling)]:
+            if name in self.external:
+                self.external_events[name].append(("s", t_s, step, self.external_truth()))
+            else:
+                frames += node.sample(t_s, step)
         return frames
 
     def _periodic(self, t_s: float) -> list[Frame]:
         """Thruster status and heartbeats, at the control instant."""
         frames: list[Frame] = []
+        step, omega, cmd, thrust = self.step_index, self.state.omega, self.omega_cmd, self.thrust_N
         for i, node in enumerate(self.thruster_nodes):
-            frames += node.status(t_s, self.step_index, self.state.omega[i], self.omega_cmd[i], self.thrust_N[i])
-        for node in (*self.sensor_nodes.values(), *self.thruster_nodes):
-            if node.name in self.external:
+            frames += node.status(t_s, step, omega[i], cmd[i], thrust[i])
+        external = self.external
+        for node in self._beating:
+            if external and node.name in external:
                 self.external_events[node.name].append(("h", t_s))
             else:
                 frames += node.heartbeat(t_s)
@@ -309,21 +317,23 @@ class World:
         s = tuple(map(float, self.state[:8]))
         surface = floor = wall = False
         wd = self._watchdog_deadline()
+        cmd = self.omega_cmd  # floats (above); a firing watchdog replaces it
         j = 1
         for stop in self._stops(base):  # sub-steps after which sensors sample, then n_sub
             while j <= stop:
                 if j > 1 and t0 + (j - 1) * dt > wd:  # a thruster watchdog fires inside the period
                     wd = self._watchdog_fire(t0 + (j - 1) * dt, om)
+                    cmd = tuple(map(float, self.omega_cmd))
                 j_end = stop
                 if t0 + (stop - 1) * dt > wd:  # ... before `stop`: the segment ends where it fires
                     j_end = j
                     while j_end < stop and not t0 + j_end * dt > wd:
                         j_end += 1
                 s, om, c_s, c_f, c_w, self.surge_distance_m = integrate(
-                    p, s, om, tuple(map(float, self.omega_cmd)), dt, j_end - j + 1, self.surge_distance_m
+                    p, s, om, cmd, dt, j_end - j + 1, self.surge_distance_m
                 )
                 surface, floor, wall = surface or c_s, floor or c_f, wall or c_w
-                self.state = P.PlantState(*s, omega=om)
+                self.state = P.PlantState(*s, om)
                 if j_end == stop < n_sub:
                     frames += self._sample_all(t0 + j_end * dt, base + j_end)
                 j = j_end + 1

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 
 import cantools
@@ -9,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from drivers import dbc_description
 from drivers.can_codec import BadFrameCounter, CanCodec, FrameError, bus_load_percent, default_dbc_path, frame_bits
 
 CODEC = CanCodec()
@@ -147,6 +150,36 @@ def test_encode_rejects_what_cantools_rejects(mv):
         assert CODEC.encode(name, values) == expected
 
 
+def _outcome(f, *args):
+    """What a call gives: its value with every value's type, or its exception's type and text."""
+    try:
+        out = f(*args)
+    except Exception as err:  # noqa: BLE001 - compared, not swallowed
+        return ("raised", type(err), str(err), getattr(err, "kind", None))
+    return ("value", [(k, v, type(v)) for k, v in out.items()])
+
+
+@settings(max_examples=3000, deadline=None)
+@given(st.one_of(message_and_values(), message_and_values(inside=False)))
+def test_transcode_is_decode_of_encode_exactly_values_types_and_errors(mv):
+    # the in-process path's one-call quantisation against the clear two-step path it replaces
+    name, values = mv
+    fid, enc, dec, trans = CODEC.message_functions(name)
+    assert _outcome(trans, values) == _outcome(lambda v: dec(enc(v)), values)
+
+
+def test_transcode_of_a_heartbeat_state_name_and_of_ints_is_decode_of_encode():
+    _, enc, dec, trans = CODEC.message_functions("HEARTBEAT_GYRO")
+    for state in ("operational", "pre_operational", 5, 5.0, 127, 128, -1):
+        if isinstance(state, str) and state not in CODEC.choices("HEARTBEAT_GYRO", "state").values():
+            continue
+        assert _outcome(trans, {"state": state}) == _outcome(lambda v: dec(enc(v)), {"state": state})
+    _, enc, dec, trans = CODEC.message_functions("THR_SETPOINT_PORT")
+    for step in (0, 65535, 65536, -1, 7.5):
+        sig = {"thrust_setpoint_N": 1, "step": step}
+        assert _outcome(trans, sig) == _outcome(lambda v: dec(enc(v)), sig)
+
+
 @settings(max_examples=2000, deadline=None)
 @given(st.sampled_from(MESSAGES), st.data())
 def test_decode_of_random_payload_matches_cantools_or_is_out_of_range(name, data):
@@ -232,6 +265,46 @@ def test_generated_code_is_compiled_once_per_message():
     assert spec.struct.format == "<hhhH" and spec.struct.size == 8
     assert CODEC._by_name["PRESSURE_DEPTH"].struct.format == "<hhH"
     assert CODEC._by_name["EMCY_GYRO"].struct.format == "<HBBHxx"
+
+
+# --------------------------------------------------------------------------- the DBC's cached description
+
+
+def test_cached_description_equals_a_fresh_cantools_parse_of_the_dbc():
+    path = default_dbc_path()
+    CanCodec()  # writes the cache when there is none
+    stored = json.loads(dbc_description.cache_path(path).read_text())
+    assert stored["dbc_sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+    assert stored["description"] == dbc_description.parse(path)
+    assert dbc_description.load(path) == dbc_description.parse(path)
+
+
+def test_a_changed_dbc_is_parsed_again_not_served_from_its_cache(tmp_path):
+    dbc = tmp_path / "snorkel.dbc"
+    dbc.write_bytes(default_dbc_path().read_bytes())
+    first = CanCodec(dbc)
+    assert dbc_description.cache_path(dbc).exists()
+    assert first.signal_scale("THR_SETPOINT_PORT", "thrust_setpoint_N") == 0.01
+    text = dbc.read_text()
+    old = "SG_ thrust_setpoint_N : 0|16@1- (0.01,0)"
+    assert old in text
+    dbc.write_text(text.replace(old, "SG_ thrust_setpoint_N : 0|16@1- (0.02,0)"))
+    again = CanCodec(dbc)
+    assert again.signal_scale("THR_SETPOINT_PORT", "thrust_setpoint_N") == 0.02
+    assert again.encode("THR_SETPOINT_PORT", {"thrust_setpoint_N": 1.0, "step": 0}) != first.encode(
+        "THR_SETPOINT_PORT", {"thrust_setpoint_N": 1.0, "step": 0}
+    )
+    assert json.loads(dbc_description.cache_path(dbc).read_text())["description"] == dbc_description.parse(dbc)
+
+
+def test_a_cache_file_that_is_not_ours_is_ignored(tmp_path):
+    dbc = tmp_path / "snorkel.dbc"
+    dbc.write_bytes(default_dbc_path().read_bytes())
+    cache = dbc_description.cache_path(dbc)
+    cache.parent.mkdir()
+    cache.write_text("not json")
+    assert CanCodec(dbc).message_names() == CODEC.message_names()
+    assert json.loads(cache.read_text())["description"] == dbc_description.parse(dbc)
 
 
 # --------------------------------------------------------------------------- bus load
