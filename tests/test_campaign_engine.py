@@ -321,3 +321,63 @@ def test_every_task_checks_its_worker_runs_the_campaigns_code(tmp_path):
         rows = run_cases(cases, cluster=replace(c, code={**c.code, "revision": "f" * 40}))
     assert rows[0]["error"].startswith("ClusterError: worker ") and "revision" in rows[0]["error"]
     assert f"pid {rows[0]['worker'].rsplit(':', 1)[1]}" in rows[0]["error"]
+
+
+def test_hanging_run_times_out_as_a_failed_case_and_the_campaign_goes_on(tmp_path):
+    import xml.etree.ElementTree as ET
+
+    hang = tmp_path / "hang.toml"
+    hang.write_text(SHORT.read_text().replace('name = "square-yaw-20s"', 'name = "hang"'))
+    path = tmp_path / "h.toml"
+    path.write_text(
+        f'name = "h"\nscenarios = ["{hang}", "{SHORT}"]\ncontrollers = ["pi"]\nseeds = [1, 2]\ntimeout_s = 1.0\n'
+    )
+    campaign = load_campaign(str(path))
+    hang.unlink()
+    os.mkfifo(hang)  # the run's open() of its scenario blocks for good: a real hang, no check can fire
+    res = run_campaign(campaign, tmp_path / "out", workers=1)
+    rows = {r["case_id"]: r for r in pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()}
+    assert len(rows) == 4 and res.summary["failed"] == 2 and not res.ok
+    hung = [r for r in rows.values() if r["scenario"] == str(hang)]
+    assert all(r["error"].startswith("RunTimedOut: timed out after 3.1 s") for r in hung), hung
+    assert all("worker was restarted" in r["error"] for r in hung)
+    fine = [r for r in rows.values() if r["scenario"] == str(SHORT)]
+    assert len(fine) == 2 and all(r["error"] is None and r["yaw.velocity_error"] > 0 for r in fine)
+    junit = tmp_path / "out" / "junit.xml"
+    _validate_junit(junit)
+    errors = ET.parse(junit).getroot().findall(".//testcase/error")
+    assert len(errors) == 2 and all("timed out after 3.1 s" in e.get("message") for e in errors)
+    assert not (tmp_path / "out" / "failing").exists()  # a hung run is not run again for its log
+
+
+def test_sigterm_writes_summary_junit_and_report_of_the_runs_done_and_resume_completes(tmp_path):
+    path = _campaign(tmp_path, "stopped", seeds="{ from = 1, count = 6 }")  # 12 cases
+    out = tmp_path / "out"
+    cmd = [str(BIN / "snorkel-hil"), "campaign", str(path), "--workers", "1", "--out", str(out), "--json"]
+    p = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while _journal_lines(out) < 3 and p.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert p.poll() is None, "campaign ended before it could be stopped"
+        p.send_signal(signal.SIGTERM)  # the campaign process only, as a service manager stops it
+        stdout, stderr = p.communicate(timeout=60)
+    finally:
+        _end(p)
+    assert p.returncode == 0, stderr  # SIGTERM is a requested stop (README exit codes)
+    printed = json.loads(stdout)
+    summary = json.loads((out / "summary.json").read_text())
+    assert printed["incomplete"] is True and summary["incomplete"] is True and summary["ok"] is False
+    assert 3 <= summary["done"] < 12 and summary["failed"] == 0
+    assert pq.read_table(out / "results.parquet").num_rows == summary["done"]
+    assert "INCOMPLETE" in (out / "report.md").read_text()
+    _validate_junit(out / "junit.xml")
+    assert (out / "junit.xml").read_text().count('message="not run: the campaign was interrupted') == 12 - summary[
+        "done"
+    ]
+    r = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    done = json.loads(r.stdout)
+    assert done["done"] == 12 and done["resumed"] == summary["done"] and "incomplete" not in done
+    assert json.loads((out / "summary.json").read_text())["incomplete"] is False
+    assert pq.read_table(out / "results.parquet").num_rows == 12

@@ -12,6 +12,7 @@ A run that raises or times out returns a row with `error` set: a failed case, ne
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import socket
@@ -26,6 +27,21 @@ from hil.errors import SnorkelError
 
 class CaseTimeout(SnorkelError):
     """A case ran longer than the campaign's timeout_s."""
+
+
+@functools.lru_cache(maxsize=256)
+def _duration_s(scenario_ref: str) -> float:
+    from hil.config import load_scenario
+
+    return load_scenario(scenario_ref).duration_s
+
+
+def case_timeout_s(case: Case) -> float:
+    """The case's own timeout_s (set from the campaign file), else TIMEOUT_BASE_S + its scenario's
+    duration_s (docs/campaigns.md)."""
+    from hil.campaign.spec import TIMEOUT_BASE_S
+
+    return case.timeout_s if case.timeout_s is not None else TIMEOUT_BASE_S + _duration_s(case.scenario_ref)
 
 
 def _profile_file(case: Case, directory: str) -> str:
@@ -112,7 +128,7 @@ def _lockstep(case: Case, timeout_s: float, log_path: str | None) -> dict:
         return json.loads(p.stdout)
 
 
-def run_case(case: Case, timeout_s: float = 900.0, log_path: str | None = None, code: dict | None = None) -> dict:
+def run_case(case: Case, log_path: str | None = None, code: dict | None = None) -> dict:
     """Run one case; the results row: case keys, every metric of `run --json`, wall_s, worker, error.
     `code`: the campaign's code identity; a worker running other code fails the case, named."""
     t0 = time.perf_counter()
@@ -130,7 +146,7 @@ def run_case(case: Case, timeout_s: float = 900.0, log_path: str | None = None, 
             from hil.campaign.cluster import check_same_code
 
             check_same_code(code)
-        res = (_inproc if case.transport == "inproc" else _lockstep)(case, timeout_s, log_path)
+        res = (_inproc if case.transport == "inproc" else _lockstep)(case, case_timeout_s(case), log_path)
         row.update(flatten(res))
         row["run_seed"] = res["seed"]
         row["error"] = None
@@ -141,10 +157,10 @@ def run_case(case: Case, timeout_s: float = 900.0, log_path: str | None = None, 
     return row
 
 
-def run_case_logged(case: Case, timeout_s: float = 900.0, code: dict | None = None) -> tuple[dict, bytes | None]:
+def run_case_logged(case: Case, code: dict | None = None) -> tuple[dict, bytes | None]:
     """Run a (failing) case again with its MCAP log; the log's bytes travel back to the client, so
     a worker on another host needs no shared folder."""
     with tempfile.TemporaryDirectory(prefix="snorkel-case-log-") as d:
         path = Path(d) / "run.mcap"
-        row = run_case(case, timeout_s, str(path), code)
+        row = run_case(case, str(path), code)
         return row, (path.read_bytes() if path.exists() else None)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hil.campaign import journal as J
-from hil.campaign.case import run_case, run_case_logged
+from hil.campaign.case import case_timeout_s, run_case, run_case_logged
 from hil.campaign.spec import Campaign, Case
 from hil.campaign.verdict import case_checks, group_findings, summarize_findings
 from hil.errors import SnorkelError
@@ -43,28 +43,122 @@ def _error_row(case: Case, err: BaseException, wall_s: float) -> dict:
     }
 
 
-def _map(cluster, fn: Callable, items: list, on_done: Callable[[int, object], None], *args) -> None:
-    """fn(item, *args) for every item, one task each, on_done(index, result) as each finishes."""
+POLL_S = 1.0  # how often the client asks the scheduler which runs are executing, and for how long
+
+
+class RunTimedOut(SnorkelError):
+    """A run gave no result within its deadline (hung on its worker); the case failed."""
+
+
+def _map(
+    cluster,
+    fn: Callable,
+    items: list,
+    on_done: Callable[[int, object], None],
+    *args,
+    deadlines_s: list[float] | None = None,
+) -> None:
+    """fn(item, *args) for every item, one task each, on_done(index, result) as each finishes.
+
+    On a cluster, the tasks are submitted in one batch (client.map) and their results gathered
+    in batches as they finish. `deadlines_s[i]`: item i executing longer than that on its worker
+    is cancelled, on_done gets a RunTimedOut, and that worker is restarted (its thread is stuck:
+    Python cannot stop it; a worker without a nanny cannot be restarted, and says so). Ctrl-C /
+    SIGTERM (KeyboardInterrupt) cancels every task not yet done and re-raises."""
     if cluster is None:
         for i, it in enumerate(items):
             on_done(i, fn(it, *args))
         return
-    from distributed import as_completed
+    if not items:
+        return
+    import queue
 
     client = cluster.client
-    futs = {
-        client.submit(fn, it, *args, pure=False, key=f"{getattr(fn, '__name__', 'task')}-{i}-{time.time_ns()}"): i
-        for i, it in enumerate(items)
-    }
-    for fut in as_completed(list(futs)):
-        i = futs[fut]
-        try:
-            res = fut.result()
-        except Exception as err:  # noqa: BLE001 -- worker lost, unpicklable...: the case failed
-            res = err
-        finally:
-            fut.release()
-        on_done(i, res)
+    name = getattr(fn, "__name__", "task")
+    token = time.time_ns()
+    futs = client.map(
+        fn, items, *([a] * len(items) for a in args), key=[f"{name}-{i}-{token}" for i in range(len(items))], pure=False
+    )
+    index = {f.key: i for i, f in enumerate(futs)}
+    pending = {f.key: f for f in futs}
+    finished: queue.SimpleQueue = queue.SimpleQueue()
+    for f in futs:
+        f.add_done_callback(finished.put)
+
+    def executing_s(dask_scheduler=None):
+        """On the scheduler: {key: (worker, seconds executing)} from the workers' heartbeats,
+        aged past the last one (a worker whose event loop is stuck still ages). Nested, so that
+        cloudpickle sends it by value: the scheduler's host needs no snorkel-hil."""
+        import time as _t
+
+        now = _t.time()
+        return {
+            ts.key: (ws.address, d + max(0.0, now - ws.last_seen))
+            for ws in dask_scheduler.workers.values()
+            for ts, d in ws.executing.items()
+        }
+
+    last_poll = time.monotonic()
+    try:
+        while pending:
+            batch = []
+            try:
+                batch.append(finished.get(timeout=POLL_S if deadlines_s else None))
+                while True:
+                    batch.append(finished.get_nowait())
+            except queue.Empty:
+                pass
+            batch = [f for f in batch if f.key in pending]
+            for f in batch:
+                del pending[f.key]
+            ok = [f for f in batch if f.status == "finished"]
+            results: list = []
+            if ok:
+                try:
+                    results = client.gather(ok)
+                except Exception:  # noqa: BLE001 -- a result lost with its worker: one by one
+                    results = []
+                    for f in ok:
+                        try:
+                            results.append(f.result())
+                        except Exception as err:  # noqa: BLE001
+                            results.append(err)
+            for f, res in zip(ok, results):
+                on_done(index[f.key], res)
+            for f in batch:
+                if f.status != "finished":
+                    try:
+                        err = f.exception()
+                    except Exception as e:  # noqa: BLE001 -- cancelled, lost: the case failed
+                        err = e
+                    on_done(index[f.key], err)
+                f.release()
+            if deadlines_s and pending and time.monotonic() - last_poll >= POLL_S:
+                last_poll = time.monotonic()
+                _expire(client, client.run_on_scheduler(executing_s), pending, index, deadlines_s, on_done)
+    except BaseException:
+        client.cancel(list(pending.values()))
+        raise
+
+
+def _expire(client, executing: dict, pending: dict, index: dict, deadlines_s: list[float], on_done) -> None:
+    """Fail and cancel every pending task executing past its deadline; restart its worker."""
+    stuck: dict[str, list] = {}
+    for key, (worker, elapsed) in executing.items():
+        if key in pending and elapsed > deadlines_s[index[key]]:
+            stuck.setdefault(worker, []).append((key, elapsed))
+    for worker, keys in stuck.items():
+        futs = [pending.pop(k) for k, _ in keys]
+        client.cancel(futs)  # first, or the restart would run them again elsewhere
+        status = client.restart_workers([worker], timeout=60, raise_for_error=False).get(worker, "?")
+        note = "its worker was restarted" if status == "OK" else f"its worker could not be restarted ({status})"
+        for (key, elapsed), f in zip(keys, futs):
+            limit = deadlines_s[index[key]]  # the deadline the client waited for
+            on_done(
+                index[key],
+                RunTimedOut(f"timed out after {limit:g} s (no result after {elapsed:.1f} s on {worker}; {note})"),
+            )
+            f.release()
 
 
 def map_tasks(
@@ -93,9 +187,15 @@ def _with_cluster(body: Callable, scheduler, workers, cluster):
         return body(c)
 
 
+def _deadlines(cases: list[Case]) -> list[float]:
+    """The client's deadline per case: 10 % + 2 s past its timeout_s, so that the worker's own
+    timeout (hil.campaign.case: a failed case, worker kept) fires first; the client's is for runs
+    that hang where no check can run (a blocked read, a stuck C call)."""
+    return [1.1 * case_timeout_s(c) + 2.0 for c in cases]
+
+
 def run_cases(
     cases: list[Case],
-    timeout_s: float = 900.0,
     scheduler: str | None = None,
     workers: int | None = None,
     cluster=None,
@@ -112,7 +212,7 @@ def run_cases(
             on_row(row)
 
     _with_cluster(
-        lambda c: _map(c, run_case, list(cases), done, timeout_s, None, c.code if c else None),
+        lambda c: _map(c, run_case, list(cases), done, None, c.code if c else None, deadlines_s=_deadlines(cases)),
         scheduler,
         workers,
         cluster,
@@ -173,6 +273,7 @@ class Outcome:
     ok: bool  # every check, every checked finding and every run passed
     out: Path
     rows: list[dict]
+    interrupted: bool = False  # stopped by Ctrl-C / SIGTERM: outputs cover the runs done; --resume completes it
 
 
 def _safe(case_id: str) -> str:
@@ -209,18 +310,23 @@ def run_campaign(
 
     info = {"scheduler": "this process" if workers == 0 else "embedded", "workers": 1 if workers == 0 else 0}
 
+    interrupted: list[bool] = []
+
     def body(c):
         jr.append(J.Journal(out))
         if c is not None:
             info.update(scheduler=c.scheduler, workers=c.workers)
         try:
-            run_cases(todo, campaign.spec.timeout_s, cluster=c, on_row=on_row)
+            run_cases(todo, cluster=c, on_row=on_row)
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM (drivers.cli): outputs for the runs done so far
+            interrupted.append(True)
         finally:
             jr[0].close()
             J.compact(out, order)
         rows = J.read_results(out)
-        failing = _failing_cases(campaign, rows)
-        _write_failing_logs(campaign, failing[:MAX_FAILING_LOGS], out, c)
+        if not interrupted:
+            failing = _failing_cases(campaign, rows)
+            _write_failing_logs(campaign, failing[:MAX_FAILING_LOGS], out, c)
         return rows
 
     if todo:
@@ -228,13 +334,16 @@ def run_campaign(
     else:  # everything was done before: no cluster needed (a missing failing-case log runs here)
         info.update(scheduler="(nothing left to run)", workers=0)
         rows = body(None)
-    return _verdicts(campaign, rows, out, resumed, time.perf_counter() - t0, info)
+    return _verdicts(campaign, rows, out, resumed, time.perf_counter() - t0, info, bool(interrupted))
 
 
 def _failing_cases(campaign: Campaign, rows: list[dict]) -> list[Case]:
+    """Cases whose log is worth recording again: failed, but not hung (a hung run would hang
+    again, and its worker be restarted again, for no log)."""
     by = {r["case_id"]: r for r in rows}
     bad = {c.case_id for c in case_checks(campaign, by) if not c.passed}
-    return [c for c in campaign.cases if c.case_id in bad]
+    hung = {cid for cid, r in by.items() if str(r.get("error") or "").startswith(RunTimedOut.__name__)}
+    return [c for c in campaign.cases if c.case_id in bad - hung]
 
 
 def _write_failing_logs(campaign: Campaign, failing: list[Case], out: Path, cluster) -> None:
@@ -248,15 +357,18 @@ def _write_failing_logs(campaign: Campaign, failing: list[Case], out: Path, clus
         if isinstance(res, tuple) and res[1] is not None:
             (folder / f"{_safe(todo[i].case_id)}.mcap").write_bytes(res[1])
 
-    _map(cluster, run_case_logged, todo, done, campaign.spec.timeout_s, cluster.code if cluster else None)
+    _map(cluster, run_case_logged, todo, done, cluster.code if cluster else None, deadlines_s=_deadlines(todo))
 
 
-def _verdicts(campaign: Campaign, rows: list[dict], out: Path, resumed: int, wall_s: float, info: dict) -> Outcome:
+def _verdicts(
+    campaign: Campaign, rows: list[dict], out: Path, resumed: int, wall_s: float, info: dict, interrupted: bool = False
+) -> Outcome:
     from hil.campaign.junit import write_junit
     from hil.campaign.report import write_report
 
     by = {r["case_id"]: r for r in rows}
-    checks = case_checks(campaign, by)
+    not_run = "not run: the campaign was interrupted (--resume completes it)" if interrupted else "not run"
+    checks = case_checks(campaign, by, not_run)
     gf = group_findings(campaign, rows)
     findings = summarize_findings(gf)
     user_checks = [c for c in checks if c.name != "completes"]
@@ -280,6 +392,8 @@ def _verdicts(campaign: Campaign, rows: list[dict], out: Path, resumed: int, wal
         ],
         "checks": {"passed": sum(c.passed for c in user_checks), "failed": sum(not c.passed for c in user_checks)},
     }
+    if interrupted:
+        summary["incomplete"] = True  # only then: the keys `campaign --json` prints are the issue's
     ok = (
         failed == 0
         and done == len(campaign.cases)
@@ -287,8 +401,16 @@ def _verdicts(campaign: Campaign, rows: list[dict], out: Path, resumed: int, wal
         and all(f.holds for f in gf if f.checked)
     )
     (out / "summary.json").write_text(
-        json.dumps({**summary, "ok": ok, "findings_checked": [f["checked"] for f in findings]}, indent=1)
+        json.dumps(
+            {
+                **summary,
+                "ok": ok,
+                "incomplete": interrupted,
+                "findings_checked": [f["checked"] for f in findings],
+            },
+            indent=1,
+        )
     )
     write_junit(campaign, checks, gf, by, out / "junit.xml")
     write_report(campaign, rows, gf, findings, summary, out)
-    return Outcome(summary, ok, out, rows)
+    return Outcome(summary, ok, out, rows, interrupted)

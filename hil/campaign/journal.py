@@ -1,8 +1,9 @@
 """Results as runs finish: one JSON line per run appended to journal.jsonl and flushed to the
-kernel at once, so a SIGKILL of the campaign loses at most the line being written (a torn last
-line is dropped on reading): what a killed process wrote is in the page cache. fsync is left to
-close() (it costs ~3 ms a row here, 3 % of a 20 s run): only a crash of the OS itself could lose
-the rows since the last fsync, and --resume runs those again.
+kernel at once (write + flush, no fsync), so a SIGKILL of the campaign loses at most the line
+being written (a torn last line is dropped on reading): what a killed process wrote is in the
+page cache. fsync is for power loss or an OS crash only: at most every FSYNC_S and at close()
+(an fsync per row costs ~3 ms here, 5 % of a 20 s inproc run), so such a crash loses at most the
+last FSYNC_S of rows, and --resume runs those again.
 A Parquet file cannot be appended and is unreadable after a kill; compact() rewrites
 results.parquet from parquet + journal atomically (temp file + rename), then empties the journal.
 A case id appears in the results at most once: the first row written for it wins.
@@ -13,10 +14,12 @@ from __future__ import annotations
 import json
 import math
 import os
+import time
 from pathlib import Path
 
 JOURNAL = "journal.jsonl"
 RESULTS = "results.parquet"
+FSYNC_S = 5.0
 
 
 def _clean(row: dict) -> dict:
@@ -30,6 +33,7 @@ class Journal:
         self.dir.mkdir(parents=True, exist_ok=True)
         self._drop_torn_tail()
         self._f = open(self.path, "a", encoding="utf-8")
+        self._synced = time.monotonic()
 
     def _drop_torn_tail(self) -> None:
         """A kill mid-write leaves a last line without its newline: cut it off before appending."""
@@ -44,6 +48,9 @@ class Journal:
     def append(self, row: dict) -> None:
         self._f.write(json.dumps(_clean(row), separators=(",", ":")) + "\n")
         self._f.flush()
+        if time.monotonic() - self._synced >= FSYNC_S:
+            os.fsync(self._f.fileno())
+            self._synced = time.monotonic()
 
     def close(self) -> None:
         self._f.flush()

@@ -200,6 +200,12 @@ def write_report(
         f"{summary['checks']['failed']} failed. Rows: `results.parquet`; CI: `junit.xml`.",
         "",
     ]
+    if summary.get("incomplete"):
+        parts += [
+            f"**INCOMPLETE**: the campaign was interrupted after {summary['done']} of {summary['cases']} runs; "
+            "`snorkel-hil campaign FILE --out DIR --resume` completes it.",
+            "",
+        ]
     if findings:
         parts += ["## Findings over the (plant, seed) groups", "", findings_table(findings), ""]
         if plot_findings(gf, out / "findings.png"):

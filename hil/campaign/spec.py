@@ -22,6 +22,7 @@ from hil.errors import ConfigError
 
 CAMPAIGN_DIR = C.CONFIG_DIR / "campaigns"
 PER_DOF = ("surge", "sway", "heave", "yaw")
+TIMEOUT_BASE_S = 60.0
 # truth-profile keys that may be sampled; the first two take one range or one per DOF
 SAMPLE_KEYS = (
     "added_mass_scale",
@@ -132,7 +133,9 @@ class CampaignFile(C.Frozen):
     plants: Annotated[tuple[str, ...], Field(min_length=1)] | None = None
     sample: Sample | None = None
     transport: Literal["inproc", "lockstep"] = "inproc"
-    timeout_s: Annotated[float, Field(gt=0, le=86400)] = 900.0
+    # per run; default: TIMEOUT_BASE_S + the scenario's duration_s (a bench run is faster than
+    # real time, so one slower than that plus a minute of start-up is hung)
+    timeout_s: Annotated[float, Field(gt=0, le=86400)] | None = None
     check: tuple[Check, ...] = ()
     findings: Literal["paper"] | None = None
     findings_checked: bool = True
@@ -177,6 +180,7 @@ class Case:
     deviations: tuple[tuple[str, float], ...] = ()
     scenario_file: str | None = None  # the scenario resolved next to the campaign file, if a path
     plant_file: str | None = None
+    timeout_s: float | None = field(default=None, compare=False)  # None: TIMEOUT_BASE_S + duration_s
 
     @property
     def scenario_ref(self) -> str:
@@ -298,6 +302,7 @@ def expand(spec: CampaignFile, path: Path | None = None) -> Campaign:
                             devs,
                             file if file != ref else None,
                             pfile if pfile != pname else None,
+                            spec.timeout_s if spec.timeout_s is not None else TIMEOUT_BASE_S + sc.duration_s,
                         )
                     )
     ids = [c.case_id for c in cases]

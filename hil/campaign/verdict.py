@@ -20,13 +20,14 @@ class CheckResult:
     message: str  # why it failed ("" when passed)
 
 
-def case_checks(campaign: Campaign, rows_by_id: dict[str, dict]) -> list[CheckResult]:
-    """One "completes" result per case, then one per check that applies to it."""
+def case_checks(campaign: Campaign, rows_by_id: dict[str, dict], not_run: str = "not run") -> list[CheckResult]:
+    """One "completes" result per case, then one per check that applies to it; `not_run`: the
+    message of a case with no row."""
     out = []
     for case in campaign.cases:
         row = rows_by_id.get(case.case_id)
         if row is None:
-            out.append(CheckResult(case.case_id, "completes", False, "not run"))
+            out.append(CheckResult(case.case_id, "completes", False, not_run))
             continue
         err = row.get("error")
         out.append(CheckResult(case.case_id, "completes", not err, err or ""))

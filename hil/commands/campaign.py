@@ -69,5 +69,9 @@ def run(args: argparse.Namespace) -> int:
                 f"  {f['experiment']}: {f['claim']}: holds in {100 * f['holds_fraction']:.0f} % of {f['groups']} "
                 f"groups, ratio {f['ratio_mean']} [{f['ratio_p05']}, {f['ratio_p95']}]"
             )
-        print(f"{'PASS' if res.ok else 'FAIL'}: {out}/report.md, junit.xml, results.parquet")
+        verdict = "PASS" if res.ok else "INCOMPLETE" if res.interrupted else "FAIL"
+        print(f"{verdict}: {out}/report.md, junit.xml, results.parquet")
+    if res.interrupted:  # the outputs cover the runs done; the exit code is Ctrl-C's / SIGTERM's (drivers.cli)
+        print(f"campaign interrupted: `--resume --out {out}` completes it", file=sys.stderr)
+        raise KeyboardInterrupt
     return 0 if res.ok else 1
