@@ -259,16 +259,35 @@ def test_embedded_cluster_listens_on_loopback_only():
     assert not any(fields[3] == "127.0.0.1:8787" for fields in mine)  # no default dashboard port
 
 
-def test_tls_cluster_with_the_bench_ca_runs_cases(tmp_path):
-    """A scheduler and worker speaking tls:// with certificates of the bench CA (secrets/ as the
-    Zenoh link's); the campaign connects with the same CA and its own certificate."""
-    from drivers.link.security import ensure_bench_secrets
+def test_tls_cluster_with_its_own_certificate_from_the_bench_ca_runs_cases(tmp_path):
+    """The docs' how-to: `python -m hil.campaign.cluster --secrets DIR` prints the TLS options of
+    `dask scheduler` and `dask worker`; the cluster's certificate is its own (not the vehicle's),
+    issued by the bench CA; the campaign connects with the same CA and certificate."""
+    import shlex
 
-    s = ensure_bench_secrets(tmp_path / "secrets")
-    tls = ["--tls-ca-file", str(s.ca_cert), "--tls-cert", str(s.vehicle_cert), "--tls-key", str(s.vehicle_key)]
+    from cryptography import x509
+
+    from drivers.link.security import CLUSTER_NAME, ensure_bench_secrets
+
+    secrets = tmp_path / "secrets"
+    out = subprocess.run(
+        [sys.executable, "-m", "hil.campaign.cluster", "--secrets", str(secrets)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    ).stdout
+    tls = shlex.split(out)
+    flags = dict(zip(tls[::2], tls[1::2]))
+    s = ensure_bench_secrets(secrets)
+    assert flags["--tls-ca-file"] == str(s.ca_cert) and flags["--tls-cert"] not in (str(s.vehicle_cert),)
+    cert = x509.load_pem_x509_certificate(Path(flags["--tls-cert"]).read_bytes())
+    assert cert.subject.rfc4514_string() == f"CN={CLUSTER_NAME}"
+    cert.verify_directly_issued_by(x509.load_pem_x509_certificate(s.ca_cert.read_bytes()))
+    assert Path(flags["--tls-key"]).stat().st_mode & 0o077 == 0
     with (
         external_cluster(tmp_path, "tls", tls) as address,
-        K.open_cluster(address, workers=1, secrets_dir=tmp_path / "secrets") as c,
+        K.open_cluster(address, workers=1, secrets_dir=secrets) as c,
     ):
         addrs = list(c.client.scheduler_info()["workers"])
         rows = run_cases(

@@ -1,4 +1,5 @@
-"""Bench secrets: a CA, the vehicle's TLS certificate, and random usrpwd passwords.
+"""Bench secrets: a CA, the vehicle's TLS certificate, the campaign cluster's, and random usrpwd
+passwords.
 
 Generated on first use into a git-ignored folder (``secrets/`` at the repo
 root by default, or any path given) and reused afterwards; nothing here is
@@ -7,6 +8,9 @@ ever committed.  Files (all mode 0600 in a 0700 folder):
 - ``ca.pem`` / ``ca.key``: the bench CA (the key is kept only to re-issue).
 - ``vehicle.pem`` / ``vehicle.key``: the vehicle's listening certificate, for
   ``localhost`` and ``127.0.0.1`` (plus any extra names asked for).
+- ``cluster.pem`` / ``cluster.key``: the Dask campaign cluster's own certificate (scheduler,
+  workers and client of a ``tls://`` cluster; ``ensure_cluster_certificate``), issued on first
+  use by the same CA; never the vehicle's.
 - ``passwords.json``: ``{user: password}`` for vehicle, station, viewer and world (the bench's
   fault relay; a folder from before it gets the missing user added).
 - ``usrpwd.txt``: ``user:password`` lines, Zenoh's usrpwd dictionary file (the vehicle's).
@@ -117,30 +121,10 @@ def ensure_bench_secrets(folder: Path | str | None = None, extra_names: tuple[st
         )
         _write(ca_key_path, _key_pem(key))
         _write(ca_cert, cert.public_bytes(serialization.Encoding.PEM))
-        for stale in (veh_cert, veh_key):
+        for stale in (veh_cert, veh_key, folder / "cluster.pem", folder / "cluster.key"):
             stale.unlink(missing_ok=True)
     if not (veh_cert.exists() and veh_key.exists()):
-        ca_key = serialization.load_pem_private_key(ca_key_path.read_bytes(), password=None)
-        ca = x509.load_pem_x509_certificate(ca_cert.read_bytes())
-        key = ec.generate_private_key(ec.SECP256R1())
-        alt: list[x509.GeneralName] = [x509.DNSName("localhost"), x509.IPAddress(ipaddress.ip_address("127.0.0.1"))]
-        for n in extra_names:
-            try:
-                alt.append(x509.IPAddress(ipaddress.ip_address(n)))
-            except ValueError:
-                alt.append(x509.DNSName(n))
-        cert = (
-            _builder(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "vehicle")]), ca.subject, key.public_key())
-            .add_extension(x509.SubjectAlternativeName(alt), critical=False)
-            .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
-            .add_extension(
-                x509.ExtendedKeyUsage([ExtendedKeyUsageOID.SERVER_AUTH, ExtendedKeyUsageOID.CLIENT_AUTH]),
-                critical=False,
-            )
-            .sign(ca_key, hashes.SHA256())  # type: ignore[arg-type]
-        )
-        _write(veh_key, _key_pem(key))
-        _write(veh_cert, cert.public_bytes(serialization.Encoding.PEM))
+        _issue(ca_cert, ca_key_path, "vehicle", veh_cert, veh_key, extra_names)
     pw_path = folder / "passwords.json"
     passwords: dict[str, str] = {}
     if pw_path.exists():
@@ -161,8 +145,70 @@ def ensure_bench_secrets(folder: Path | str | None = None, extra_names: tuple[st
     return BenchSecrets(folder, ca_cert, veh_cert, veh_key, dictionary, passwords, world_dictionary)
 
 
+def _issue(
+    ca_cert: Path, ca_key_path: Path, common_name: str, cert_path: Path, key_path: Path, extra_names: tuple[str, ...]
+) -> None:
+    """A certificate for ``common_name`` issued by the folder's CA, for ``localhost``,
+    ``127.0.0.1`` and ``extra_names``, for TLS servers and clients."""
+    ca_key = serialization.load_pem_private_key(ca_key_path.read_bytes(), password=None)
+    ca = x509.load_pem_x509_certificate(ca_cert.read_bytes())
+    key = ec.generate_private_key(ec.SECP256R1())
+    alt: list[x509.GeneralName] = [x509.DNSName("localhost"), x509.IPAddress(ipaddress.ip_address("127.0.0.1"))]
+    for n in extra_names:
+        try:
+            alt.append(x509.IPAddress(ipaddress.ip_address(n)))
+        except ValueError:
+            alt.append(x509.DNSName(n))
+    cert = (
+        _builder(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, common_name)]), ca.subject, key.public_key())
+        .add_extension(x509.SubjectAlternativeName(alt), critical=False)
+        .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
+        .add_extension(
+            x509.ExtendedKeyUsage([ExtendedKeyUsageOID.SERVER_AUTH, ExtendedKeyUsageOID.CLIENT_AUTH]),
+            critical=False,
+        )
+        .sign(ca_key, hashes.SHA256())  # type: ignore[arg-type]
+    )
+    _write(key_path, _key_pem(key))
+    _write(cert_path, cert.public_bytes(serialization.Encoding.PEM))
+
+
+CLUSTER_NAME = "snorkel-hil campaign cluster"
+
+
+@dataclass(frozen=True)
+class ClusterCertificate:
+    """The TLS files of a Dask campaign cluster (``dask scheduler/worker --tls-*`` and the client)."""
+
+    ca_cert: Path
+    cert: Path
+    key: Path
+
+
+def ensure_cluster_certificate(
+    folder: Path | str | None = None, extra_names: tuple[str, ...] = ()
+) -> ClusterCertificate:
+    """The campaign cluster's own certificate (``cluster.pem`` / ``cluster.key``, CN
+    CLUSTER_NAME), issued by the bench CA of ``folder`` on first use and checked like the
+    vehicle's afterwards: a cluster node holds no key the vehicle's link accepts as the vehicle."""
+    s = ensure_bench_secrets(folder)
+    cert, key = s.folder / "cluster.pem", s.folder / "cluster.key"
+    if cert.exists() and key.exists():
+        check_certificates(s.ca_cert, cert)
+    else:
+        _issue(s.ca_cert, s.folder / "ca.key", CLUSTER_NAME, cert, key, extra_names)
+    return ClusterCertificate(s.ca_cert, cert, key)
+
+
 #: Files of a secrets folder that must be owner-only (keys, passwords, password dictionaries).
-SECRET_FILES: tuple[str, ...] = ("ca.key", "vehicle.key", "passwords.json", "usrpwd.txt", "world-usrpwd.txt")
+SECRET_FILES: tuple[str, ...] = (
+    "ca.key",
+    "vehicle.key",
+    "cluster.key",
+    "passwords.json",
+    "usrpwd.txt",
+    "world-usrpwd.txt",
+)
 
 
 def check_private(folder: Path) -> None:

@@ -19,6 +19,7 @@ import ipaddress
 import os
 import socket
 import subprocess
+import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -105,18 +106,41 @@ def check_address(address: str) -> str:
 
 
 def tls_security(secrets_dir: str | Path | None = None):
-    """distributed.Security for tls://: the bench CA, and the bench certificate as this client's."""
+    """distributed.Security for tls://: the bench CA, and the cluster's own certificate
+    (drivers.link.security.ensure_cluster_certificate, never the vehicle's) as this client's."""
     from distributed.security import Security
 
-    from drivers.link.security import ensure_bench_secrets
+    from drivers.link.security import ensure_cluster_certificate
 
-    s = ensure_bench_secrets(secrets_dir)
+    c = ensure_cluster_certificate(secrets_dir)
     return Security(
-        tls_ca_file=str(s.ca_cert),
-        tls_client_cert=str(s.vehicle_cert),
-        tls_client_key=str(s.vehicle_key),
-        require_encryption=True,
+        tls_ca_file=str(c.ca_cert), tls_client_cert=str(c.cert), tls_client_key=str(c.key), require_encryption=True
     )
+
+
+def tls_flags(secrets_dir: str | Path | None = None) -> list[str]:
+    """The `dask scheduler` / `dask worker` options of a tls:// cluster: the bench CA and the
+    cluster's certificate (issued on first use)."""
+    from drivers.link.security import ensure_cluster_certificate
+
+    c = ensure_cluster_certificate(secrets_dir)
+    return ["--tls-ca-file", str(c.ca_cert), "--tls-cert", str(c.cert), "--tls-key", str(c.key)]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m hil.campaign.cluster [--secrets DIR]`: print tls_flags() (docs/campaigns.md)."""
+    import argparse
+    import shlex
+
+    p = argparse.ArgumentParser(prog="python -m hil.campaign.cluster", description=main.__doc__)
+    p.add_argument("--secrets", default=None, metavar="DIR", help="secrets folder (default: secrets/ of the checkout)")
+    a = p.parse_args(argv)
+    try:
+        print(shlex.join(tls_flags(a.secrets)))
+    except SnorkelError as err:
+        print(f"hil.campaign.cluster: error: {err}", file=sys.stderr)
+        return 1
+    return 0
 
 
 @dataclass
@@ -207,3 +231,7 @@ def open_cluster(
             yield Cluster(client, scheduler, n, code)
         finally:
             client.close()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
