@@ -6,15 +6,20 @@ EXPERIMENTS = ("paper-5.1-square", "paper-5.1-triangle", "paper-5.2-square", "pa
 CONTROLLERS = ("pi", "sm", "afsm", "afsm-aw")
 
 
-def cases(plant: str | None = None, seeds: list[int | None] | None = None):
-    """The 20 runs (x seeds) as campaign cases: each controller on its experiment's test DOF."""
+def cases(plant: str | None = None, seeds: list[int | None] | None = None, series_seed: object = False):
+    """The 20 runs (x seeds) as campaign cases: each controller on its experiment's test DOF.
+    The runs of seed `series_seed` (a seed of `seeds`, or None for the scenarios' own; False:
+    none) also return the series of the figures (`paper --plots`), so that they plot the runs
+    the table reports."""
     from hil.campaign.spec import Case
 
     out = []
     for seed in seeds or [None]:
         for e in EXPERIMENTS:
             for c in CONTROLLERS:
-                out.append(Case(e, c, plant or "tank", seed, "inproc"))
+                out.append(
+                    Case(e, c, plant or "tank", seed, "inproc", series=series_seed is not False and seed == series_seed)
+                )
     return out
 
 

@@ -24,37 +24,30 @@ COLOURS = {"pi": "tab:blue", "sm": "tab:orange", "afsm": "tab:green", "afsm-aw":
 ADAPTIVE = ("afsm", "afsm-aw")
 
 
-def _series(job: tuple[str, str, str | None, int | None]) -> tuple[str, str, dict]:
-    """Run one experiment with one controller on its test DOF; the columns a figure needs."""
-    from hil.runner import Bench, run_inproc
-
-    exp, ctl, plant, seed = job
-    bench = Bench.load(exp, None, plant, seed)
-    dof = bench.scenario.test_dof
-    bench.controllers[dof] = ctl
-    record, _ = run_inproc(bench)
+def series_of(bench, record) -> dict:
+    """The columns an experiment's figure needs, from the record of the run the table reports
+    (hil.campaign.case returns them with the row when the case asks for `series`): time, the
+    test DOF's reference and true state at each control instant, the thrust setpoint of its
+    first thruster, f_hat and g_hat. At the control period (1 600 points for 160 s at 100 ms)
+    there is nothing worth decimating."""
     t, cols, sp = record.arrays()
+    dof = bench.scenario.test_dof
     kind = bench.scenario.reference_for(dof).kind
     key = "x" if kind == "position" else "v"
-    i0 = DOF_THRUSTERS[dof][0]
-    return (
-        exp,
-        ctl,
-        {
-            "t": t,
-            "dof": dof,
-            "kind": kind,
-            "ref": cols[f"{dof}.{key}_d"],
-            "act": cols[f"{dof}.{key}"],
-            "thrust": sp[:, i0],
-            "f_hat": cols[f"{dof}.f_hat"],
-            "g_hat": cols[f"{dof}.g_hat"],
-            "thrust_max": bench.thrusters.thrust_max_N,
-            "window": bench.scenario.adaptation_window_s,
-            "plant": bench.truth.name,
-            "seed": bench.seed,
-        },
-    )
+    return {
+        "t": t,
+        "dof": dof,
+        "kind": kind,
+        "ref": cols[f"{dof}.{key}_d"],
+        "act": cols[f"{dof}.{key}"],
+        "thrust": sp[:, DOF_THRUSTERS[dof][0]],
+        "f_hat": cols[f"{dof}.f_hat"],
+        "g_hat": cols[f"{dof}.g_hat"],
+        "thrust_max": bench.thrusters.thrust_max_N,
+        "window": bench.scenario.adaptation_window_s,
+        "plant": bench.truth.name,
+        "seed": bench.seed,
+    }
 
 
 def _labels(dof: str, kind: str) -> tuple[str, float]:
@@ -108,22 +101,16 @@ def plot_experiment(exp: str, runs: dict[str, dict], path: Path) -> Path:
     return path
 
 
-def write_paper_plots(
-    out_dir: str | os.PathLike,
-    plant: str | None = None,
-    seed: int | None = None,
-    workers: int | None = None,
-    scheduler: str | None = None,
-) -> list[Path]:
-    """Run the five experiments x four controllers (one campaign-engine task each, as `paper`)
-    and write <out_dir>/<experiment>.png each."""
-    from hil.campaign.engine import map_tasks
-
+def write_paper_plots(out_dir: str | os.PathLike, rows: list[dict]) -> list[Path]:
+    """<out_dir>/<experiment>.png for each of the five experiments, from the result rows of the
+    runs `paper` tabulates (run with `series`, hil.paper.cases): the figures plot the same runs
+    as the table, not a second set."""
     out = Path(out_dir)
-    jobs = [(e, c, plant, seed) for e in EXPERIMENTS for c in CONTROLLERS]
-    results = map_tasks(_series, jobs, scheduler=scheduler, workers=workers)
     paths = []
     for exp in EXPERIMENTS:
-        runs = {c: r for e, c, r in results if e == exp}
-        paths.append(plot_experiment(exp, runs, out / f"{exp}.png"))
+        runs = {r["controller"]: r["series"] for r in rows if r["scenario"] == exp and r.get("series") is not None}
+        missing = [c for c in CONTROLLERS if c not in runs]
+        if missing:
+            raise ValueError(f"paper --plots: no series of {exp} with {', '.join(missing)} in the runs")
+        paths.append(plot_experiment(exp, {c: runs[c] for c in CONTROLLERS}, out / f"{exp}.png"))
     return paths

@@ -79,6 +79,10 @@ def _inproc(case: Case, timeout_s: float, log_path: str | None) -> dict:
 
         if log_path is None:
             record, info = run_inproc(bench, on_step=on_step)
+            if case.series:  # the figures of `paper --plots`, from this very run
+                from hil.plots import series_of
+
+                return {**result_json(bench, record, info), "series": series_of(bench, record)}
         else:
             from hil.run_log import InprocLog
 
@@ -149,6 +153,8 @@ def run_case(case: Case, log_path: str | None = None, code: dict | None = None) 
         res = (_inproc if case.transport == "inproc" else _lockstep)(case, case_timeout_s(case), log_path)
         row.update(flatten(res))
         row["run_seed"] = res["seed"]
+        if "series" in res:
+            row["series"] = res["series"]
         row["error"] = None
     except Exception as err:  # noqa: BLE001 -- the task's edge: a failed case, never a lost one
         row["error"] = f"{type(err).__name__}: {err}"

@@ -161,23 +161,6 @@ def _expire(client, executing: dict, pending: dict, index: dict, deadlines_s: li
             f.release()
 
 
-def map_tasks(
-    fn: Callable, items: list, *args, scheduler: str | None = None, workers: int | None = None, cluster=None
-) -> list:
-    """Results of fn(item, *args) in item order, one task per item on the cluster (for `paper
-    --plots`, whose tasks return series rather than rows). A task that raised re-raises here."""
-    out: list = [None] * len(items)
-
-    def done(i, res):
-        out[i] = res
-
-    _with_cluster(lambda c: _map(c, fn, items, done, *args), scheduler, workers, cluster)
-    for r in out:
-        if isinstance(r, BaseException):
-            raise r
-    return out
-
-
 def _with_cluster(body: Callable, scheduler, workers, cluster):
     if cluster is not None or workers == 0:
         return body(cluster)

@@ -181,6 +181,7 @@ class Case:
     scenario_file: str | None = None  # the scenario resolved next to the campaign file, if a path
     plant_file: str | None = None
     timeout_s: float | None = field(default=None, compare=False)  # None: TIMEOUT_BASE_S + duration_s
+    series: bool = field(default=False, compare=False)  # inproc: the row also carries hil.plots.series_of
 
     @property
     def scenario_ref(self) -> str:

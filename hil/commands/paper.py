@@ -69,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
         from hil.config import load_plant
 
         load_plant(args.plant or "tank")
-        cases = paper.cases(args.plant, seeds)
+        cases = paper.cases(args.plant, seeds, series_seed=single_seed if args.plots else False)
     rows = paper.run_rows(cases, args.scheduler, args.workers)
     single = [r for r in rows if r["seed"] == single_seed]
     exps = paper.experiments_from_rows(single)
@@ -80,10 +80,10 @@ def run(args: argparse.Namespace) -> int:
         else None
     )
     wall = time.perf_counter() - t0
-    if args.plots:
+    if args.plots:  # the figures of the single-seed runs tabulated below, not a second set
         from hil.plots import write_paper_plots
 
-        write_paper_plots(args.plots, args.plant, args.seed, workers=args.workers, scheduler=args.scheduler)
+        write_paper_plots(args.plots, single)
     if args.json:
         out = {"experiments": exps, "findings": fnd, "wall_s": wall}
         if spread is not None:
