@@ -189,7 +189,18 @@ def open_cluster(
     # Dask's statistical profiler samples every worker thread's stack each 10 ms under the GIL;
     # a run is pure Python, so that costs it measurably: off (the embedded workers get this
     # config through their nanny; external workers: DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False)
-    with dask.config.set({"distributed.admin.tick.limit": "30s", "distributed.worker.profile.enabled": False}):
+    # Fewer periodic wake-ups of every process's event loop, each of which takes the GIL from the
+    # run computing in the worker's thread: the event-loop tick monitor (20 ms -> 500 ms), the
+    # system monitor (500 ms -> 2 s) and the memory monitor (100 ms -> 1 s; it still pauses or
+    # restarts a worker over its limit, a second later)
+    tuned = {
+        "distributed.admin.tick.limit": "30s",
+        "distributed.admin.tick.interval": "500ms",
+        "distributed.admin.system-monitor.interval": "2s",
+        "distributed.worker.memory.monitor-interval": "1s",
+        "distributed.worker.profile.enabled": False,
+    }
+    with dask.config.set(tuned):
         if scheduler is None:
             n = workers or os.cpu_count() or 1
             if n < 1:

@@ -7,7 +7,21 @@ square-yaw-20s.toml, pi, seeds 1..200) three ways in the same perf run:
 in 4 rounds of 50 runs, the three ways in turn.
 campaign_overhead_fraction = t_1worker / t_baseline - 1 (target <= 0.05); campaign_speedup_2_workers
 = t_baseline / t_2workers (target >= 1.8 on 2 cores); campaign_start_s: embedded cluster start-up
-(scheduler, workers, code check, imports), not counted in the run times."""
+(scheduler, workers, code check, imports), not counted in the run times.
+dask_empty_task_ms: Dask's own floor on the same 1-worker cluster, per task: 200 tasks that
+return their argument, submitted and gathered as the campaign does (the round trip a run pays
+whatever it computes); dask_floor_fraction = that floor / the baseline's mean run.
+
+Issue 13's `paper` figure (also here): paper_wall_s, the 20 runs of `paper` (hil.paper.cases:
+5 experiments x 4 controllers, 160 s scenarios) through the engine on a fresh embedded cluster of
+2 workers, cluster start-up included, as `paper` runs them; paper_wall_s_baseline, the same 20
+runs one after another in this process (`paper --workers 0`).
+
+run_1000 (`perf --suite campaign-1000`, opt-in: ~5 min here): issue 13's 1000-run inproc campaign,
+the paper's 20 runs x seeds 1..50 on tank with findings="paper" (`paper-seeds` at 50 seeds), the
+whole campaign (run_campaign) on an embedded cluster of 2 workers, start-up included;
+campaign_1000_wall_s_baseline_estimate: every 10th of its cases run one after another in this
+process, times 10."""
 
 from __future__ import annotations
 
@@ -73,6 +87,7 @@ def run(n: int = N_RUNS, rounds: int = 4) -> dict[str, float]:
                 t["base"] += _baseline(chunk)
                 t["one"] += _on_cluster(chunk, one, Path(d) / f"one-{r}")
                 t["two"] += _on_cluster(chunk, two, Path(d) / f"two-{r}")
+            floor_s = _floor(one)
     runs = per * rounds
     return {
         "campaign_runs": runs,
@@ -86,4 +101,65 @@ def run(n: int = N_RUNS, rounds: int = 4) -> dict[str, float]:
         "campaign_speedup_2_workers": t["base"] / t["two"],
         "campaign_start_s": start2,
         "campaign_start_s_1_worker": start1,
+        "dask_empty_task_ms": 1e3 * floor_s,
+        "dask_floor_fraction": floor_s / (t["base"] / runs),
+        **paper_figures(),
+    }
+
+
+def _floor(cluster, n: int = 200) -> float:
+    """Seconds per empty task on `cluster`, through the engine's own submit/gather loop."""
+    from hil.campaign.engine import _map
+
+    t0 = time.perf_counter()
+    _map(cluster, _identity, list(range(n)), lambda i, r: None)
+    return (time.perf_counter() - t0) / n
+
+
+def _identity(x):
+    return x
+
+
+def paper_figures() -> dict[str, float]:
+    from hil import paper
+
+    t0 = time.perf_counter()
+    paper.run_rows(paper.cases(), workers=0)
+    base = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    paper.run_rows(paper.cases(), workers=2)
+    return {"paper_wall_s": time.perf_counter() - t0, "paper_wall_s_baseline": base}
+
+
+def run_1000() -> dict[str, float]:
+    from hil.campaign.engine import run_campaign
+    from hil.campaign.spec import expand
+    from hil.paper import CONTROLLERS, EXPERIMENTS
+
+    spec = CampaignFile(
+        name="perf-campaign-1000",
+        scenarios=EXPERIMENTS,
+        controllers=CONTROLLERS,
+        seeds=tuple(range(1, 51)),
+        plants=("tank",),
+        findings="paper",
+    )
+    campaign = expand(spec)
+    assert len(campaign.cases) == 1000
+    _one(campaign.cases[0])
+    t0 = time.perf_counter()
+    for c in campaign.cases[::10]:
+        _one(c)
+    base = 10 * (time.perf_counter() - t0)
+    with tempfile.TemporaryDirectory(prefix="snorkel-perf-campaign-1000-") as d:
+        t0 = time.perf_counter()
+        res = run_campaign(campaign, Path(d) / "out", workers=2)
+        wall = time.perf_counter() - t0
+    if res.summary["failed"] or res.summary["done"] != 1000:
+        raise RuntimeError(f"perf campaign-1000: {res.summary}")
+    return {
+        "campaign_1000_runs": 1000,
+        "campaign_1000_wall_s": wall,
+        "campaign_1000_wall_s_baseline_estimate": base,
+        "campaign_1000_speedup": base / wall,
     }

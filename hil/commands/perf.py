@@ -40,7 +40,10 @@ SUITES: dict[str, tuple[str, float]] = {
     "log": ("hil.commands.perf:log_suite", 60.0),
     "campaign": ("hil.campaign.perf:run", 180.0),
     "replay": ("hil.replay.perf:run", 120.0),
+    "campaign-1000": ("hil.campaign.perf:run_1000", 900.0),
 }
+#: Suites too long for every run: only by name (`--suite campaign-1000`), not in `all`.
+OPT_IN: frozenset[str] = frozenset({"campaign-1000"})
 
 
 class SuiteUnavailable(UsageError):
@@ -82,7 +85,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--suite",
         choices=(*SUITES, "all"),
         default="all",
-        help="one suite, or all (default); a failed, missing or over-budget suite exits 1",
+        help="one suite, or all (default; all but the opt-in campaign-1000); a failed, missing or over-budget "
+        "suite exits 1",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument(
@@ -238,7 +242,7 @@ def _fmt(v: float | None) -> str:
 
 # --------------------------------------------------------------------------- command
 def run(args: argparse.Namespace) -> int:
-    names = list(SUITES) if args.suite == "all" else [args.suite]
+    names = [n for n in SUITES if n not in OPT_IN] if args.suite == "all" else [args.suite]
     stored = load_stored(args.compare) if args.compare else None  # a bad file fails before the run
     out = run_suites(names)
     if args.suite != "all" and out["suites"][args.suite]["status"] == "missing":
