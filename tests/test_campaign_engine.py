@@ -168,17 +168,21 @@ def _validate_junit(path: Path) -> None:
     xmlschema.XMLSchema(str(XSD)).validate(str(path))
 
 
+def _with_second_scenario(tmp_path, name: str, extra: str, seeds: str):
+    """A campaign of SHORT and a copy of it named `name` (which the test then breaks), pi."""
+    second = tmp_path / f"{name}.toml"
+    second.write_text(SHORT.read_text().replace('name = "square-yaw-20s"', f'name = "{name}"'))
+    path = tmp_path / f"{name}-campaign.toml"
+    path.write_text(f'name = "c"\nscenarios = ["{SHORT}", "{second}"]\ncontrollers = ["pi"]\nseeds = {seeds}\n{extra}')
+    return load_campaign(str(path)), second
+
+
 def test_raising_case_is_failed_with_its_message_in_parquet_and_junit(tmp_path):
     import xml.etree.ElementTree as ET
 
-    broken = tmp_path / "broken.toml"
-    broken.write_text(SHORT.read_text().replace('name = "square-yaw-20s"', 'name = "broken"'))
-    path = tmp_path / "c.toml"
-    path.write_text(
-        f'name = "c"\nscenarios = ["{SHORT}", "{broken}"]\ncontrollers = ["pi"]\nseeds = [1]\n'
-        '[[check]]\nmetric = "yaw.velocity_error"\nmax = 0.02\n'
+    campaign, broken = _with_second_scenario(
+        tmp_path, "broken", '[[check]]\nmetric = "yaw.velocity_error"\nmax = 0.02\n', seeds="[1]"
     )
-    campaign = load_campaign(str(path))
     broken.write_text(
         broken.read_text().replace("duration_s = 20.0", "duration_s = -3.0")
     )  # goes bad after the campaign was loaded: the run raises
@@ -345,13 +349,7 @@ def test_every_task_checks_its_worker_runs_the_campaigns_code(tmp_path):
 def test_hanging_run_times_out_as_a_failed_case_and_the_campaign_goes_on(tmp_path):
     import xml.etree.ElementTree as ET
 
-    hang = tmp_path / "hang.toml"
-    hang.write_text(SHORT.read_text().replace('name = "square-yaw-20s"', 'name = "hang"'))
-    path = tmp_path / "h.toml"
-    path.write_text(
-        f'name = "h"\nscenarios = ["{hang}", "{SHORT}"]\ncontrollers = ["pi"]\nseeds = [1, 2]\ntimeout_s = 1.0\n'
-    )
-    campaign = load_campaign(str(path))
+    campaign, hang = _with_second_scenario(tmp_path, "hang", "timeout_s = 1.0\n", seeds="[1, 2]")
     hang.unlink()
     os.mkfifo(hang)  # the run's open() of its scenario blocks for good: a real hang, no check can fire
     res = run_campaign(campaign, tmp_path / "out", workers=1)

@@ -167,11 +167,14 @@ def verify_workers(client, mine: dict[str, str]) -> int:
 
 
 def _warm() -> None:
-    """Import what every run needs once per worker (part of start-up, not of the first run)."""
+    """Import what every run needs once per worker, and load the compiled kernels from numba's
+    cache (~0.4 s): part of start-up, not of the first run."""
     import hil.runner  # noqa: F401
     from hil import config as C
+    from hil.kernel import warm_up
 
     C.load_vehicle(), C.load_controllers()
+    warm_up()
 
 
 @contextlib.contextmanager
