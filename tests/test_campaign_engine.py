@@ -367,7 +367,8 @@ def test_hanging_run_times_out_as_a_failed_case_and_the_campaign_goes_on(tmp_pat
     assert not (tmp_path / "out" / "failing").exists()  # a hung run is not run again for its log
 
 
-def test_sigterm_writes_summary_junit_and_report_of_the_runs_done_and_resume_completes(tmp_path):
+@pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 0), (signal.SIGINT, 130)], ids=["sigterm", "ctrl-c"])
+def test_sigterm_or_ctrl_c_writes_summary_junit_and_report_of_the_runs_done_and_resume_completes(tmp_path, sig, code):
     path = _campaign(tmp_path, "stopped", seeds="{ from = 1, count = 6 }")  # 12 cases
     out = tmp_path / "out"
     cmd = [str(BIN / "snorkel-hil"), "campaign", str(path), "--workers", "1", "--out", str(out), "--json"]
@@ -377,11 +378,11 @@ def test_sigterm_writes_summary_junit_and_report_of_the_runs_done_and_resume_com
         while _journal_lines(out) < 3 and p.poll() is None and time.monotonic() < deadline:
             time.sleep(0.05)
         assert p.poll() is None, "campaign ended before it could be stopped"
-        p.send_signal(signal.SIGTERM)  # the campaign process only, as a service manager stops it
+        p.send_signal(sig)  # the campaign process only, as a service manager (or a terminal's Ctrl-C) does
         stdout, stderr = p.communicate(timeout=60)
     finally:
         _end(p)
-    assert p.returncode == 0, stderr  # SIGTERM is a requested stop (README exit codes)
+    assert p.returncode == code, stderr  # SIGTERM is a requested stop, Ctrl-C 130 (README exit codes)
     printed = json.loads(stdout)
     summary = json.loads((out / "summary.json").read_text())
     assert printed["incomplete"] is True and summary["incomplete"] is True and summary["ok"] is False
