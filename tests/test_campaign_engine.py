@@ -168,17 +168,21 @@ def _validate_junit(path: Path) -> None:
     xmlschema.XMLSchema(str(XSD)).validate(str(path))
 
 
+def _with_second_scenario(tmp_path, name: str, extra: str, seeds: str):
+    """A campaign of SHORT and a copy of it named `name` (which the test then breaks), pi."""
+    second = tmp_path / f"{name}.toml"
+    second.write_text(SHORT.read_text().replace('name = "square-yaw-20s"', f'name = "{name}"'))
+    path = tmp_path / f"{name}-campaign.toml"
+    path.write_text(f'name = "c"\nscenarios = ["{SHORT}", "{second}"]\ncontrollers = ["pi"]\nseeds = {seeds}\n{extra}')
+    return load_campaign(str(path)), second
+
+
 def test_raising_case_is_failed_with_its_message_in_parquet_and_junit(tmp_path):
     import xml.etree.ElementTree as ET
 
-    broken = tmp_path / "broken.toml"
-    broken.write_text(SHORT.read_text().replace('name = "square-yaw-20s"', 'name = "broken"'))
-    path = tmp_path / "c.toml"
-    path.write_text(
-        f'name = "c"\nscenarios = ["{SHORT}", "{broken}"]\ncontrollers = ["pi"]\nseeds = [1]\n'
-        '[[check]]\nmetric = "yaw.velocity_error"\nmax = 0.02\n'
+    campaign, broken = _with_second_scenario(
+        tmp_path, "broken", '[[check]]\nmetric = "yaw.velocity_error"\nmax = 0.02\n', seeds="[1]"
     )
-    campaign = load_campaign(str(path))
     broken.write_text(
         broken.read_text().replace("duration_s = 20.0", "duration_s = -3.0")
     )  # goes bad after the campaign was loaded: the run raises
@@ -259,16 +263,35 @@ def test_embedded_cluster_listens_on_loopback_only():
     assert not any(fields[3] == "127.0.0.1:8787" for fields in mine)  # no default dashboard port
 
 
-def test_tls_cluster_with_the_bench_ca_runs_cases(tmp_path):
-    """A scheduler and worker speaking tls:// with certificates of the bench CA (secrets/ as the
-    Zenoh link's); the campaign connects with the same CA and its own certificate."""
-    from drivers.link.security import ensure_bench_secrets
+def test_tls_cluster_with_its_own_certificate_from_the_bench_ca_runs_cases(tmp_path):
+    """The docs' how-to: `python -m hil.campaign.cluster --secrets DIR` prints the TLS options of
+    `dask scheduler` and `dask worker`; the cluster's certificate is its own (not the vehicle's),
+    issued by the bench CA; the campaign connects with the same CA and certificate."""
+    import shlex
 
-    s = ensure_bench_secrets(tmp_path / "secrets")
-    tls = ["--tls-ca-file", str(s.ca_cert), "--tls-cert", str(s.vehicle_cert), "--tls-key", str(s.vehicle_key)]
+    from cryptography import x509
+
+    from drivers.link.security import CLUSTER_NAME, ensure_bench_secrets
+
+    secrets = tmp_path / "secrets"
+    out = subprocess.run(
+        [sys.executable, "-m", "hil.campaign.cluster", "--secrets", str(secrets)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    ).stdout
+    tls = shlex.split(out)
+    flags = dict(zip(tls[::2], tls[1::2]))
+    s = ensure_bench_secrets(secrets)
+    assert flags["--tls-ca-file"] == str(s.ca_cert) and flags["--tls-cert"] not in (str(s.vehicle_cert),)
+    cert = x509.load_pem_x509_certificate(Path(flags["--tls-cert"]).read_bytes())
+    assert cert.subject.rfc4514_string() == f"CN={CLUSTER_NAME}"
+    cert.verify_directly_issued_by(x509.load_pem_x509_certificate(s.ca_cert.read_bytes()))
+    assert Path(flags["--tls-key"]).stat().st_mode & 0o077 == 0
     with (
         external_cluster(tmp_path, "tls", tls) as address,
-        K.open_cluster(address, workers=1, secrets_dir=tmp_path / "secrets") as c,
+        K.open_cluster(address, workers=1, secrets_dir=secrets) as c,
     ):
         addrs = list(c.client.scheduler_info()["workers"])
         rows = run_cases(
@@ -321,3 +344,58 @@ def test_every_task_checks_its_worker_runs_the_campaigns_code(tmp_path):
         rows = run_cases(cases, cluster=replace(c, code={**c.code, "revision": "f" * 40}))
     assert rows[0]["error"].startswith("ClusterError: worker ") and "revision" in rows[0]["error"]
     assert f"pid {rows[0]['worker'].rsplit(':', 1)[1]}" in rows[0]["error"]
+
+
+def test_hanging_run_times_out_as_a_failed_case_and_the_campaign_goes_on(tmp_path):
+    import xml.etree.ElementTree as ET
+
+    campaign, hang = _with_second_scenario(tmp_path, "hang", "timeout_s = 1.0\n", seeds="[1, 2]")
+    hang.unlink()
+    os.mkfifo(hang)  # the run's open() of its scenario blocks for good: a real hang, no check can fire
+    res = run_campaign(campaign, tmp_path / "out", workers=1)
+    rows = {r["case_id"]: r for r in pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()}
+    assert len(rows) == 4 and res.summary["failed"] == 2 and not res.ok
+    hung = [r for r in rows.values() if r["scenario"] == str(hang)]
+    assert all(r["error"].startswith("RunTimedOut: timed out after 3.1 s") for r in hung), hung
+    assert all("worker was restarted" in r["error"] for r in hung)
+    fine = [r for r in rows.values() if r["scenario"] == str(SHORT)]
+    assert len(fine) == 2 and all(r["error"] is None and r["yaw.velocity_error"] > 0 for r in fine)
+    junit = tmp_path / "out" / "junit.xml"
+    _validate_junit(junit)
+    errors = ET.parse(junit).getroot().findall(".//testcase/error")
+    assert len(errors) == 2 and all("timed out after 3.1 s" in e.get("message") for e in errors)
+    assert not (tmp_path / "out" / "failing").exists()  # a hung run is not run again for its log
+
+
+@pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 0), (signal.SIGINT, 130)], ids=["sigterm", "ctrl-c"])
+def test_sigterm_or_ctrl_c_writes_summary_junit_and_report_of_the_runs_done_and_resume_completes(tmp_path, sig, code):
+    path = _campaign(tmp_path, "stopped", seeds="{ from = 1, count = 6 }")  # 12 cases
+    out = tmp_path / "out"
+    cmd = [str(BIN / "snorkel-hil"), "campaign", str(path), "--workers", "1", "--out", str(out), "--json"]
+    p = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while _journal_lines(out) < 3 and p.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert p.poll() is None, "campaign ended before it could be stopped"
+        p.send_signal(sig)  # the campaign process only, as a service manager (or a terminal's Ctrl-C) does
+        stdout, stderr = p.communicate(timeout=60)
+    finally:
+        _end(p)
+    assert p.returncode == code, stderr  # SIGTERM is a requested stop, Ctrl-C 130 (README exit codes)
+    printed = json.loads(stdout)
+    summary = json.loads((out / "summary.json").read_text())
+    assert printed["incomplete"] is True and summary["incomplete"] is True and summary["ok"] is False
+    assert 3 <= summary["done"] < 12 and summary["failed"] == 0
+    assert pq.read_table(out / "results.parquet").num_rows == summary["done"]
+    assert "INCOMPLETE" in (out / "report.md").read_text()
+    _validate_junit(out / "junit.xml")
+    assert (out / "junit.xml").read_text().count('message="not run: the campaign was interrupted') == 12 - summary[
+        "done"
+    ]
+    r = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    done = json.loads(r.stdout)
+    assert done["done"] == 12 and done["resumed"] == summary["done"] and "incomplete" not in done
+    assert json.loads((out / "summary.json").read_text())["incomplete"] is False
+    assert pq.read_table(out / "results.parquet").num_rows == 12
