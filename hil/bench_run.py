@@ -135,6 +135,7 @@ class RecordedBusRun:
         telemetry_hz: float | None = None,
         extra_vehicle: Iterable[str] = (),
         secrets: Any = None,
+        extra_tether: Iterable[str] = (),
     ) -> None:
         from drivers.link.loopback import free_port, unique_vehicle_id
 
@@ -155,6 +156,7 @@ class RecordedBusRun:
         # every control step on the link, so the log holds control and thrusters at every instant
         self.telemetry_hz = telemetry_hz or 1.0 / bench.ctrl.control_period_s
         self.extra_vehicle = list(extra_vehicle)
+        self.extra_tether = list(extra_tether)  # e.g. --control PORT (the soak cuts the tether)
         self.counts: dict[str, int] = {}
         self.tether: Any = None
         self.recorder: subprocess.Popen | None = None  # `snorkel-hil record`, while the log is being written
@@ -227,7 +229,9 @@ class RecordedBusRun:
 
         bench = self.bench
         self.tether = subprocess.Popen(
-            snorkel_command() + ["tether", "--listen", self.tether_ep, "--forward", self.vehicle_ep],
+            snorkel_command()
+            + ["tether", "--listen", self.tether_ep, "--forward", self.vehicle_ep]
+            + self.extra_tether,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
             text=True,

@@ -48,7 +48,7 @@ from station.model import VehicleDescription
 TELEMETRY_KINDS: tuple[str, ...] = ("state", "control", "thrusters", "nodes", "bus", "mode", "events")
 COMMAND_TIMEOUT_S = 2.0
 #: Where commands and replies are logged, under the vehicle's key root (module docstring).
-COMMAND_TOPIC, REPLY_TOPIC = "station/cmd", "station/reply"
+COMMAND_TOPIC, REPLY_TOPIC = keys.STATION_COMMAND_LOG, keys.STATION_REPLY_LOG
 
 
 def log_topic(vehicle_id: str, name: str) -> str:

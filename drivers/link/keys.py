@@ -172,6 +172,11 @@ def key(vehicle_id: str, name: str) -> str:
     return f"{root(vehicle_id)}/{kind(name).name}"
 
 
+#: Log topics (``snorkel/<id>/<name>``, never Zenoh keys) of a station's commands and their replies,
+#: in every log a station client writes (station/link_client.py, the soak's scripted station).
+STATION_COMMAND_LOG, STATION_REPLY_LOG = "station/cmd", "station/reply"
+
+
 def station_presence_key(vehicle_id: str, session_tag: str) -> str:
     return f"{key(vehicle_id, 'presence/station')}/{session_tag}"
 

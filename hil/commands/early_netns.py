@@ -16,7 +16,7 @@ import socket
 import sys
 from collections.abc import Sequence
 
-BUS_COMMANDS = ("run", "bench", "world", "vehicle", "node", "candump", "perf")
+BUS_COMMANDS = ("run", "bench", "world", "vehicle", "node", "candump", "perf", "soak")
 
 
 def _opt(argv: Sequence[str], name: str) -> str | None:
