@@ -24,7 +24,7 @@ test: $(STAMP)
 	$(BIN)/ruff format --check drivers hil station tests
 	$(BIN)/mypy                     # types of drivers/ and hil's pure modules (config: pyproject.toml)
 	$(BIN)/python -m pytest -q -n 2 -m 'not realtime'             # CPU-bound tests, one worker per core
-	$(BIN)/python -m pytest -q -n 3 --dist loadfile -m realtime    # wall-clock tests, a file per worker (tests/conftest.py)
+	$(BIN)/python -m pytest -q -n 4 --dist loadfile -m realtime    # wall-clock tests, a file per worker, the soak first (tests/conftest.py)
 
 perf: $(STAMP)
 	$(BIN)/snorkel-hil perf

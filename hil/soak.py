@@ -24,9 +24,15 @@ Checks (each a verdict in the report; exit 0 only if all hold):
   vehicle, which no cut touches) is in it, except those published while a cut held the recorder's
   link through the tether (counted apart: lost with the link, not by the recorder).
 - ``bad_frames``: world and vehicle counted every malformed frame meant for them, per kind.
-- ``resources``: after ``warmup_s`` each process's RSS grows at most ``RSS_SLOPE_MIB_PER_MIN``
-  (least squares) and spans at most ``RSS_SPAN_MIB``; open fds and threads span at most
-  ``FDS_SPAN`` / ``THREADS_SPAN`` (a cut's reconnect opens and closes a socket or two).
+- ``resources``: after ``warmup_s`` (a third of the run, at most 5 min: by then the vehicle's
+  history of 4096 command replies, drivers/link/commands.py, is full) each bench process's RSS
+  grows at most ``RSS_SLOPE_MIB_PER_MIN`` (least squares; its max-min span is reported);
+  open fds and threads span at most ``FDS_SPAN`` / ``THREADS_SPAN`` (a cut's reconnect opens and
+  closes a socket or two).  What grows by design: world and vehicle keep their per-step run
+  record in memory for the file they write at exit (hil/record.py, Python float lists: ~15 and
+  ~29 values a step, some 0.3 and 0.6 MiB/min at 10 Hz) and the vehicle its list of events (one
+  per command: ~0.2 MiB/min at 20 Hz); a leak of 2.5 kB per command would exceed the slope.
+  The soak process itself keeps everything it judges and is reported, not judged.
 - ``processes``: when it ends, no process of the run is left (its pids and any process naming its
   vehicle id).
 """
@@ -48,8 +54,7 @@ from hil.errors import SnorkelError
 #: Failsafe after a long cut: within failsafe_s + the Zenoh lease + this slack (s).
 FAILSAFE_SLACK_S = 1.0
 #: Resource bounds after warm-up (see the module docstring).
-RSS_SLOPE_MIB_PER_MIN = 1.0
-RSS_SPAN_MIB = 16.0
+RSS_SLOPE_MIB_PER_MIN = 3.0
 FDS_SPAN = 8
 THREADS_SPAN = 8
 #: A thrust setpoint this small is zero (the DBC's 0.01 N quantum); a speed setpoint [rad/s] (0.02).
@@ -135,7 +140,7 @@ class Soak:
         self.log = log
         self.secrets = secrets
         self.duration_s = minutes * 60.0
-        self.warmup_s = warmup_s if warmup_s is not None else min(120.0, self.duration_s / 3)
+        self.warmup_s = warmup_s if warmup_s is not None else min(300.0, self.duration_s / 3)
         self.sample_s = sample_s
         self.lease_s = 0.5  # drivers.link.config DEFAULT_LEASE_MS, the vehicle's link lease
         self.failsafe_s = 1.0  # `snorkel-hil vehicle --failsafe-s` default
@@ -303,10 +308,12 @@ class Soak:
         for name, s in self.sampler.series.items():
             g = growth(s, warm)
             res[name] = g
+            if name == "soak":
+                continue  # the harness itself keeps every outcome, event and frame it judges: reported only
             if g.get("samples", 0) < 3:
                 bad.append(f"{name}: {g.get('samples', 0)} samples after warm-up")
                 continue
-            if g["rss_mib_per_min"] > RSS_SLOPE_MIB_PER_MIN or g["rss_mib_span"] > RSS_SPAN_MIB:
+            if g["rss_mib_per_min"] > RSS_SLOPE_MIB_PER_MIN:
                 bad.append(f"{name}: RSS {g['rss_mib_per_min']} MiB/min, span {g['rss_mib_span']} MiB")
             if g["fds_span"] > FDS_SPAN or g["threads_span"] > THREADS_SPAN:
                 bad.append(f"{name}: fds span {g['fds_span']}, threads span {g['threads_span']}")
@@ -316,7 +323,6 @@ class Soak:
             "warmup_s": self.warmup_s,
             "bounds": {
                 "rss_mib_per_min": RSS_SLOPE_MIB_PER_MIN,
-                "rss_mib_span": RSS_SPAN_MIB,
                 "fds_span": FDS_SPAN,
                 "threads_span": THREADS_SPAN,
             },
@@ -353,7 +359,8 @@ class Soak:
             d = by_why.setdefault(o.why, {"sent": 0, "applied": 0, "rejected": 0, "timed_out": 0})
             d["sent"] += 1
             d["timed_out" if o.timed_out else ("applied" if o.applied else "rejected")] += 1
-        span = self.duration_s
+        cmds = self.schedule.commands
+        span = max(1e-9, cmds[-1].at_s - cmds[0].at_s) if cmds else 1.0
         return {
             "ok": not open_ and not wrong_id and not multi and not bad_applied and bool(outs),
             "sent": len(outs),
@@ -405,6 +412,7 @@ class Soak:
         }
 
     def _check_thrust(self) -> dict[str, Any]:
+        from drivers.nodes import FAULT_STUCK
         from hil.soak_bus import STEP_MODULO
 
         mode_at: dict[int, str] = {}
@@ -413,7 +421,7 @@ class Soak:
         horizontal = (0, 1)
         stopped = horizontal if self.failsafe_action != "zero_thrust" else (0, 1, 2, 3)
         judged = {"disarmed": 0, "failsafe": 0}
-        world_judged = 0
+        world_judged = stuck_excluded = 0
         problems = []
         for k, sp in sorted(self.thrust.setpoints_N.items()):
             m, prev = mode_at.get(k), mode_at.get(k - 1)
@@ -426,12 +434,16 @@ class Soak:
             w = self.thrust.speed_setpoints_rad_s.get(k + 2)
             if w is not None and mode_at.get(k + 1) == m and mode_at.get(k + 2) == m:
                 world_judged += 1
-                if any(w[i] is not None and abs(w[i]) > ZERO_RAD_S for i in idx):  # type: ignore[arg-type]
+                bits = self.thrust.fault_bits.get(k + 2, [0] * 4)
+                free = [i for i in idx if not bits[i] & FAULT_STUCK]  # a stuck propeller holds its speed
+                stuck_excluded += len(idx) - len(free)
+                if any(w[i] is not None and abs(w[i]) > ZERO_RAD_S for i in free):  # type: ignore[arg-type]
                     problems.append(f"step {k + 2} {m}: world speed setpoints {w} rad/s")
         return {
             "ok": not problems and judged["disarmed"] > 0 and judged["failsafe"] > 0 and self.thrust.error is None,
             "steps_judged": judged,
             "world_steps_judged": world_judged,
+            "world_stuck_propellers_excluded": stuck_excluded,
             "failsafe_action": self.failsafe_action,
             "thruster_frames": self.thrust.frames,
             "problems": problems[:20],

@@ -134,7 +134,8 @@ class BadFrameWriter:
 
 class ThrustWatch:
     """Reads the bus on its own thread: per control step (mod 2^16), the vehicle's four thrust
-    setpoints [N] and the world's four held propeller speed setpoints [rad/s]."""
+    setpoints [N] and the world's four held propeller speed setpoints [rad/s] with each board's
+    fault bits (a ``prop_stuck`` board holds its speed whatever it is told: FAULT_STUCK)."""
 
     def __init__(self, kind: str, port: int | None, codec: CanCodec) -> None:
         self.codec = codec
@@ -143,6 +144,7 @@ class ThrustWatch:
         self._ids.update({codec.frame_id(f"THR_STATUS_{t}"): ("status", i) for i, t in enumerate(THRUSTERS)})
         self.setpoints_N: dict[int, list[float | None]] = {}
         self.speed_setpoints_rad_s: dict[int, list[float | None]] = {}
+        self.fault_bits: dict[int, list[int]] = {}  # per step, each board's THR_STATUS fault_bits
         self.frames = 0
         self.error: BaseException | None = None
         self._stop = threading.Event()
@@ -169,6 +171,7 @@ class ThrustWatch:
                     self.setpoints_N.setdefault(step, [None] * 4)[i] = sig["thrust_setpoint_N"]
                 else:
                     self.speed_setpoints_rad_s.setdefault(step, [None] * 4)[i] = sig["prop_speed_setpoint_rad_s"]
+                    self.fault_bits.setdefault(step, [0] * 4)[i] = int(sig["fault_bits"])
         except BaseException as err:  # noqa: BLE001 - reported by the soak's verdict
             self.error = err
 

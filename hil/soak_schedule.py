@@ -13,7 +13,8 @@ marker, a gain set, or a bad input the vehicle must reject with nothing applied)
   failsafe may follow) and long (``failsafe_s + lease_s`` plus 0.8-2 s: the failsafe must come),
   each followed by a re-arm once the link is back (the runner retries it until it is applied);
 - a disarm of 2-4 s now and then (or an emergency stop), then arm: no thrust may follow;
-- a burst of malformed CAN frames every 3-7 s.
+- a burst of malformed CAN frames every 3-7 s;
+- a disarm at the end, so the scripted station leaves a disarmed vehicle (no failsafe follows).
 
 Everything is drawn from ``random.Random(seed)``: the same seed and length give the same schedule.
 """
@@ -213,6 +214,8 @@ def build(
     while t < end_s:
         bursts.append(BadFrames(round(t, 3), rng.randint(20, 80), rng.randrange(1 << 30)))
         t += rng.uniform(3.0, 7.0)
+    # the operator's last command: disarm, so the scripted station may leave without a failsafe
+    due.append(Command(round(end_s, 3), "disarm", {}, True, "disarm_at_end"))
     due.sort(key=lambda c: c.at_s)
     commands = _at_rate(due, rng, start_s, end_s, command_hz, dofs)
     return Schedule(duration_s, command_hz, tuple(commands), tuple(cuts), tuple(bursts), tuple(disarmed))

@@ -9,6 +9,9 @@
    (``--dist loadfile``), never beside a CPU-bound test of pass 1.  They wait on the wall clock
    most of the time, so three files at once share two cores without starving each other.
 A file is a real-time test by being listed here or by ``pytestmark = pytest.mark.realtime``.
+The soak (tests/test_soak.py, ~3.3 min of wall clock, mostly waiting) is the longest file: it is
+put first, so it starts at once on a worker of its own (the pass has one worker more for it)
+while the other files share the rest.
 """
 
 from __future__ import annotations
@@ -31,12 +34,17 @@ REALTIME_FILES = {
     "test_link_veth.py",
     "test_log_recorder.py",
     "test_log_run.py",
+    "test_soak.py",
     "test_station_bench.py",
     "test_station_pilot.py",
     "test_vehicle_link.py",
     "test_vehicle_link_commands.py",
     "test_vehicle_link_full.py",
 }
+
+
+#: Scheduled first (see the module docstring): --dist loadfile hands out files in this order.
+FIRST_FILE = "test_soak.py"
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -48,3 +56,4 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         if item.path.name in REALTIME_FILES:
             item.add_marker(pytest.mark.realtime)
+    items.sort(key=lambda item: item.path.name != FIRST_FILE)  # stable: the rest keep their order

@@ -32,7 +32,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--warmup-s",
         type=number(0.0, 3600.0),
         default=None,
-        help="resource figures are judged after this warm-up (s; default a third of the run, at most 120)",
+        help="resource figures are judged after this warm-up (s; default a third of the run, at most 300)",
     )
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--log", default=None, metavar="PATH", help="MCAP path (default logs/<UTC>-soak.mcap)")

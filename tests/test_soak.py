@@ -1,0 +1,107 @@
+"""`snorkel-hil soak --minutes 3`: the real-time bench under the seeded mix of hil/soak_schedule.py,
+end to end (world, vehicle, tether, recorder as processes; the scripted station at 20 Hz;
+tether cuts through its control socket; malformed frames on the bus).  Exit 0 means every check
+of hil/soak.py held; the test also asserts the figures each check rests on, so a check that
+judged nothing (no long cut, no disarmed step, no event) fails here too.
+
+A real-time test (tests/conftest.py), scheduled first in that pass: it takes ~3.3 min of wall
+clock, mostly waiting, beside the other real-time files.  The 30-minute figures are in
+docs/reliability.md ("Soak").
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from test_bus_rig import needs_bus  # noqa: E402
+from test_log_run import cli  # noqa: E402
+
+MINUTES = 3
+
+
+@pytest.fixture(scope="module")
+def soak(tmp_path_factory) -> tuple[int, dict, str]:
+    tmp = tmp_path_factory.mktemp("soak")
+    p = cli(
+        "soak",
+        "--minutes",
+        str(MINUTES),
+        "--seed",
+        "7",
+        "--json",
+        "--log",
+        str(tmp / "soak.mcap"),
+        "--secrets",
+        str(tmp / "secrets"),
+        timeout=MINUTES * 60 + 150,
+    )
+    rep = json.loads(p.stdout) if p.stdout.startswith("{") else {}
+    return p.returncode, rep, p.stderr
+
+
+@needs_bus
+def test_a_three_minute_soak_passes_every_check(soak):
+    code, rep, err = soak
+    failed = {k: v for k, v in rep.get("checks", {}).items() if not v["ok"]}
+    assert code == 0 and rep["ok"], f"exit {code}; failed checks: {json.dumps(failed)[:3000]}; {err[-2000:]}"
+    assert not rep["errors"]
+
+
+@needs_bus
+def test_every_command_was_answered_or_timed_out_at_20_hz(soak):
+    c = soak[1]["checks"]["commands"]
+    assert c["lost"] == 0 and c["wrong_reply_id"] == 0 and c["replies_not_one"] == 0
+    assert c["answered"] + c["timed_out"] == c["sent"]
+    assert 19.0 <= c["rate_hz"] <= 21.5
+    assert c["sent"] >= 0.9 * 20 * (MINUTES * 60 - 8)
+    assert c["bad_inputs_applied"] == [] and c["by_purpose"]["bad_input"]["rejected"] > 50
+    # every fault kind was applied by the world at least once
+    from drivers.nodes import FAULT_KINDS
+
+    assert all(c["by_purpose"][f"fault_{k}"]["applied"] >= 1 for k in FAULT_KINDS)
+
+
+@needs_bus
+def test_every_long_cut_brought_failsafe_in_time_and_no_short_one_did(soak):
+    f = soak[1]["checks"]["failsafe"]
+    assert f["long_cuts"] >= 2 and f["short_cuts"] >= 2 and f["problems"] == []
+    assert f["latency_s_max"] <= f["bound_s"] and f["latency_s_min"] >= 1.0  # failsafe_s = 1 s
+    assert f["rearms_applied"] == f["long_cuts"] + f["short_cuts"]
+
+
+@needs_bus
+def test_no_thrust_on_the_bus_while_disarmed_or_in_failsafe(soak):
+    t = soak[1]["checks"]["no_thrust"]
+    assert t["problem_count"] == 0
+    assert t["steps_judged"]["disarmed"] >= 20 and t["steps_judged"]["failsafe"] >= 20
+    assert t["world_steps_judged"] >= 40
+
+
+@needs_bus
+def test_the_log_passes_log_check_and_holds_every_command_reply_and_event(soak):
+    lg = soak[1]["checks"]["log"]
+    assert lg["log_check_exit"] == 0 and lg["commands_missing"] == 0 and lg["replies_missing"] == 0
+    assert lg["events_lost_outside_cuts"] == 0
+    assert lg["events_seen_direct"] == lg["events_published"] > 1000
+    assert lg["events_in_log"] >= lg["events_published"] - lg["events_in_transit_during_cuts"]
+
+
+@needs_bus
+def test_every_malformed_frame_was_counted_by_world_and_vehicle(soak):
+    b = soak[1]["checks"]["bad_frames"]
+    assert sum(b["sent"].values()) > 500
+    for side in ("world", "vehicle"):
+        assert b[side]["short"] == {} and b[side]["counted"] == b[side]["expected"]
+
+
+@needs_bus
+def test_resources_stay_within_bounds_after_warm_up_and_nothing_is_left(soak):
+    r = soak[1]["checks"]["resources"]
+    assert r["problems"] == []
+    assert set(r["processes"]) >= {"vehicle", "world", "tether", "recorder"}
+    assert soak[1]["checks"]["processes"]["left"] == []
