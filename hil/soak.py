@@ -15,10 +15,12 @@ Checks (each a verdict in the report; exit 0 only if all hold):
   or the client's timeout; none is left without; every bad input was rejected (or timed out).
 - ``failsafe``: every long cut (longer than ``failsafe_s + lease``) put the vehicle in failsafe
   within ``FAILSAFE_BOUND_S`` of the cut; no short cut (shorter than the lease) did.
-- ``no_thrust``: at every control step the vehicle was disarmed (the step and the one before, as
-  its mode messages say), every thrust setpoint on the bus is 0 and the world's thruster boards
-  hold a 0 speed setpoint two steps later; in failsafe the same for the thrusters the failsafe
-  action stops (hold_depth: the horizontal ones).  The steps judged are counted: none is a failure.
+- ``no_thrust``: at every control step the vehicle was disarmed (that step and its neighbours, as
+  its mode messages say), every thrust setpoint it sent on the bus is 0; and from the world's side,
+  once disarmed for SPIN_DOWN_STEPS, every true propeller speed (the world's truth in the log) is
+  below SPUN_DOWN_RAD_S, except a propeller its board reports stuck (a prop_stuck fault keeps its
+  speed: the fault, not the vehicle).  In failsafe the same for the thrusters the failsafe action
+  stops (hold_depth: the horizontal ones).  The steps judged are counted: none judged is a failure.
 - ``log``: `snorkel-hil log check` passes on the run's MCAP; it holds every command sent and one
   reply record per command; every event the vehicle published (seen on a session straight to the
   vehicle, which no cut touches) is in it, except those published while a cut held the recorder's
@@ -57,8 +59,11 @@ FAILSAFE_SLACK_S = 1.0
 RSS_SLOPE_MIB_PER_MIN = 3.0
 FDS_SPAN = 8
 THREADS_SPAN = 8
-#: A thrust setpoint this small is zero (the DBC's 0.01 N quantum); a speed setpoint [rad/s] (0.02).
-ZERO_N, ZERO_RAD_S = 0.006, 0.011
+#: A thrust setpoint this small is zero (the DBC's 0.01 N quantum).
+ZERO_N = 0.006
+#: World side: a stopped propeller, SPIN_DOWN_STEPS control steps after the stop, turns slower than
+#: this (1 % of prop_speed_max_rad_s: 1e-4 of the thrust; e^-5 of full speed is 2.1 rad/s).
+SPIN_DOWN_STEPS, SPUN_DOWN_RAD_S = 5, 3.14
 #: Vehicle events published within this long after a cut's start and before the scripted station
 #: sees the vehicle again after its restore (+ this margin) may be lost with the link (s).
 LINK_MARGIN_S = 1.0
@@ -412,37 +417,70 @@ class Soak:
         }
 
     def _check_thrust(self) -> dict[str, Any]:
+        """Vehicle side (its setpoint frames on the bus) at every step whose neighbours share its
+        stopped mode, and world side (the true propeller speeds, hil.world's truth in the log) once
+        the mode has held SPIN_DOWN_STEPS (the speed loop's 0.1 s time constant: 5 of them), on
+        every propeller not reported stuck (FAULT_STUCK: a prop_stuck fault keeps its speed)."""
+        from drivers import logread
+        from drivers.errors import LogError
+        from drivers.link import keys
         from drivers.nodes import FAULT_STUCK
         from hil.soak_bus import STEP_MODULO
 
         mode_at: dict[int, str] = {}
         for _rx, sim_t, mode in self.watch.modes:
-            mode_at[round(sim_t / self.period_s) % STEP_MODULO] = mode
-        horizontal = (0, 1)
-        stopped = horizontal if self.failsafe_action != "zero_thrust" else (0, 1, 2, 3)
+            mode_at.setdefault(round(sim_t / self.period_s) % STEP_MODULO, mode)
+        stopped = (0, 1) if self.failsafe_action != "zero_thrust" else (0, 1, 2, 3)
+
+        def held(k: int, before: int, after: int) -> str | None:
+            """The stopped mode held from step k - before to k + after, or None."""
+            m = mode_at.get(k)
+            if m not in ("disarmed", "failsafe"):
+                return None
+            return m if all(mode_at.get(j) == m for j in range(k - before, k + after + 1)) else None
+
         judged = {"disarmed": 0, "failsafe": 0}
-        world_judged = stuck_excluded = 0
         problems = []
         for k, sp in sorted(self.thrust.setpoints_N.items()):
-            m, prev = mode_at.get(k), mode_at.get(k - 1)
-            if m is None or m != prev or m == "armed":
+            m = held(k, 1, 1)
+            if m is None:
                 continue
             idx = (0, 1, 2, 3) if m == "disarmed" else stopped
             judged[m] += 1
             if any(sp[i] is not None and abs(sp[i]) > ZERO_N for i in idx):  # type: ignore[arg-type]
                 problems.append(f"step {k} {m}: setpoints {sp} N")
-            w = self.thrust.speed_setpoints_rad_s.get(k + 2)
-            if w is not None and mode_at.get(k + 1) == m and mode_at.get(k + 2) == m:
-                world_judged += 1
-                bits = self.thrust.fault_bits.get(k + 2, [0] * 4)
-                free = [i for i in idx if not bits[i] & FAULT_STUCK]  # a stuck propeller holds its speed
+        world = {"disarmed": 0, "failsafe": 0}
+        stuck_excluded = 0
+        omega_max = 0.0
+        try:
+            topic = f"{keys.root(self.vid)}/truth"
+            for msg in logread.iter_messages(self.log, topics=[topic], log_time_order=False):
+                k = round(msg.message.sim_time_s / self.period_s) % STEP_MODULO
+                m = held(k, SPIN_DOWN_STEPS, 0)
+                if m is None:
+                    continue
+                idx = (0, 1, 2, 3) if m == "disarmed" else stopped
+                near = [self.thrust.fault_bits.get(j, [0] * 4) for j in range(k - SPIN_DOWN_STEPS, k + 3)]
+                free = [i for i in idx if not any(b[i] & FAULT_STUCK for b in near)]
                 stuck_excluded += len(idx) - len(free)
-                if any(w[i] is not None and abs(w[i]) > ZERO_RAD_S for i in free):  # type: ignore[arg-type]
-                    problems.append(f"step {k + 2} {m}: world speed setpoints {w} rad/s")
+                world[m] += 1
+                w = [abs(msg.message.prop_speed_rad_s[i]) for i in free]
+                omega_max = max([omega_max, *w])
+                if any(x > SPUN_DOWN_RAD_S for x in w):
+                    problems.append(f"step {k} {m}: true propeller speeds {list(msg.message.prop_speed_rad_s)} rad/s")
+        except LogError as err:
+            problems.append(f"truth unreadable: {err}")
         return {
-            "ok": not problems and judged["disarmed"] > 0 and judged["failsafe"] > 0 and self.thrust.error is None,
+            "ok": not problems
+            and judged["disarmed"] > 0
+            and judged["failsafe"] > 0
+            and world["disarmed"] > 0
+            and world["failsafe"] > 0
+            and self.thrust.error is None,
             "steps_judged": judged,
-            "world_steps_judged": world_judged,
+            "world_steps_judged": world,
+            "world_true_speed_rad_s_max": round(omega_max, 4),
+            "world_bound_rad_s": SPUN_DOWN_RAD_S,
             "world_stuck_propellers_excluded": stuck_excluded,
             "failsafe_action": self.failsafe_action,
             "thruster_frames": self.thrust.frames,

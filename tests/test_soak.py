@@ -79,7 +79,8 @@ def test_no_thrust_on_the_bus_while_disarmed_or_in_failsafe(soak):
     t = soak[1]["checks"]["no_thrust"]
     assert t["problem_count"] == 0
     assert t["steps_judged"]["disarmed"] >= 20 and t["steps_judged"]["failsafe"] >= 20
-    assert t["world_steps_judged"] >= 40
+    assert t["world_steps_judged"]["disarmed"] >= 20 and t["world_steps_judged"]["failsafe"] >= 10
+    assert t["world_true_speed_rad_s_max"] <= t["world_bound_rad_s"]
 
 
 @needs_bus
