@@ -62,8 +62,10 @@ THREADS_SPAN = 8
 #: A thrust setpoint this small is zero (the DBC's 0.01 N quantum).
 ZERO_N = 0.006
 #: World side: a stopped propeller, SPIN_DOWN_STEPS control steps after the stop, turns slower than
-#: this (1 % of prop_speed_max_rad_s: 1e-4 of the thrust; e^-5 of full speed is 2.1 rad/s).
-SPIN_DOWN_STEPS, SPUN_DOWN_RAD_S = 5, 3.14
+#: this (1 % of prop_speed_max_rad_s: 1e-4 of the thrust).  The zero setpoint of step k reaches the
+#: world for step k + 1, then the speed loop (time constant 0.1 s, configs/thrusters.toml) decays:
+#: 6 steps = 1 + 5 time constants, e^-5 of full speed = 2.1 rad/s (measured with 5: 5.75 = 314 e^-4).
+SPIN_DOWN_STEPS, SPUN_DOWN_RAD_S = 6, 3.14
 #: Vehicle events published within this long after a cut's start and before the scripted station
 #: sees the vehicle again after its restore (+ this margin) may be lost with the link (s).
 LINK_MARGIN_S = 1.0
@@ -419,7 +421,7 @@ class Soak:
     def _check_thrust(self) -> dict[str, Any]:
         """Vehicle side (its setpoint frames on the bus) at every step whose neighbours share its
         stopped mode, and world side (the true propeller speeds, hil.world's truth in the log) once
-        the mode has held SPIN_DOWN_STEPS (the speed loop's 0.1 s time constant: 5 of them), on
+        the mode has held SPIN_DOWN_STEPS (one for the bus, five of the speed loop's 0.1 s), on
         every propeller not reported stuck (FAULT_STUCK: a prop_stuck fault keeps its speed)."""
         from drivers import logread
         from drivers.errors import LogError

@@ -49,7 +49,8 @@ def test_thrust_judge_passes_a_clean_run_and_counts_what_it_judged(tmp_path):
     r = judge(tmp_path, modes, sp, w)
     assert r["ok"] and r["problem_count"] == 0
     assert r["steps_judged"] == {"disarmed": 8, "failsafe": 8}
-    assert r["world_steps_judged"]["disarmed"] == 5 and r["world_steps_judged"]["failsafe"] == 5
+    assert r["world_steps_judged"]["disarmed"] == 10 - S.SPIN_DOWN_STEPS
+    assert r["world_steps_judged"]["failsafe"] == 10 - S.SPIN_DOWN_STEPS
 
 
 def test_thrust_judge_catches_a_setpoint_while_disarmed_and_a_propeller_turning_in_failsafe(tmp_path):
