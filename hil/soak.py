@@ -346,6 +346,12 @@ class Soak:
             "log": str(self.log),
             "vehicle_id": self.vid,
             "load_average": list(os.getloadavg()),
+            "load_1min_during": {
+                "min": round(min(self.sampler.load_1min, default=0.0), 2),
+                "mean": round(sum(self.sampler.load_1min) / max(1, len(self.sampler.load_1min)), 2),
+                "max": round(max(self.sampler.load_1min, default=0.0), 2),
+                "cores": os.cpu_count(),
+            },
             "schedule": self.schedule.counts(),
             "schedule_lag_max_s": round(getattr(self, "schedule_lag_max_s", 0.0), 3),
             "errors": self.errors,

@@ -81,6 +81,7 @@ class ProcSampler:
     def __init__(self, period_s: float = 2.0) -> None:
         self.period_s = period_s
         self.series: dict[str, ProcSeries] = {}
+        self.load_1min: list[float] = []  # the machine's 1-minute load average at each sample
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self._thread = threading.Thread(target=self._run, name="soak-proc-sampler", daemon=True)
@@ -98,6 +99,7 @@ class ProcSampler:
 
     def sample(self) -> None:
         now = time.monotonic()
+        self.load_1min.append(os.getloadavg()[0])
         with self._lock:
             series = list(self.series.values())
         for s in series:
