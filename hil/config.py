@@ -501,5 +501,23 @@ def load_scenario(name_or_path: str) -> Scenario:
     return load_model(resolve("scenarios", name_or_path), Scenario)
 
 
+def scenario_copy(base: str, duration_s: float, directory: Path, name: str, adaptation_window_s: float) -> Path:
+    """A copy of scenario ``base`` as ``directory/<name>.toml`` with another duration and
+    adaptation window (for processes that load the scenario by path: perf, soak)."""
+    lines = []
+    for line in resolve("scenarios", base).read_text().splitlines():
+        key = line.split("=", 1)[0].strip()
+        if key == "duration_s":
+            line = f"duration_s = {duration_s}"
+        elif key == "adaptation_window_s":
+            line = f"adaptation_window_s = {adaptation_window_s}"
+        elif key == "name":
+            line = f'name = "{name}"'
+        lines.append(line)
+    path = directory / f"{name}.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
 def scenario_names() -> list[str]:
     return sorted(p.stem for p in (CONFIG_DIR / "scenarios").glob("*.toml"))

@@ -42,21 +42,9 @@ def _pct(xs, q) -> float:
 
 
 def _short_scenario(base: str, duration_s: float, directory: Path) -> Path:
-    from hil.config import resolve
+    from hil.config import scenario_copy
 
-    lines = []
-    for line in Path(resolve("scenarios", base)).read_text().splitlines():
-        key = line.split("=", 1)[0].strip()
-        if key == "duration_s":
-            line = f"duration_s = {duration_s}"
-        elif key == "adaptation_window_s":
-            line = f"adaptation_window_s = {min(2.0, duration_s / 4)}"
-        elif key == "name":
-            line = f'name = "{base}-perf"'
-        lines.append(line)
-    path = directory / f"{base}-perf.toml"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return scenario_copy(base, duration_s, directory, f"{base}-perf", min(2.0, duration_s / 4))
 
 
 # --------------------------------------------------------------------------- in-process baseline

@@ -79,21 +79,9 @@ def _say(text: str) -> None:
 
 def soak_scenario(folder: Path, duration_s: float) -> Path:
     """A copy of BASE_SCENARIO lasting ``duration_s`` (a .toml in ``folder``)."""
-    from hil.config import resolve
+    from hil.config import scenario_copy
 
-    lines = []
-    for line in resolve("scenarios", BASE_SCENARIO).read_text().splitlines():
-        key = line.split("=", 1)[0].strip()
-        if key == "duration_s":
-            line = f"duration_s = {duration_s}"
-        elif key == "adaptation_window_s":
-            line = f"adaptation_window_s = {min(40.0, duration_s / 4):g}"
-        elif key == "name":
-            line = 'name = "soak"'
-        lines.append(line)
-    path = folder / "soak.toml"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return scenario_copy(BASE_SCENARIO, duration_s, folder, "soak", min(40.0, duration_s / 4))
 
 
 def _cmdline_port(pid: int) -> int | None:

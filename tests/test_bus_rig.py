@@ -197,21 +197,11 @@ def short_scenario(
     base: str, tmp: Path, duration_s: float, window_s: float = 2.0, name: str | None = None, extra: str = ""
 ) -> str:
     """A copy of scenario `base` with another duration (a .toml path in tmp)."""
-    from hil.config import resolve
+    from hil.config import scenario_copy
 
-    src = Path(resolve("scenarios", base)).read_text().splitlines()
-    lines = []
-    for line in src:
-        key = line.split("=", 1)[0].strip()
-        if key == "duration_s":
-            line = f"duration_s = {duration_s}"
-        elif key == "adaptation_window_s":
-            line = f"adaptation_window_s = {window_s}"
-        elif key == "name":
-            line = f'name = "{name or base + "-short"}"'
-        lines.append(line)
-    path = tmp / f"{name or base + '-short'}.toml"
-    path.write_text("\n".join(lines) + "\n" + extra)
+    path = scenario_copy(base, duration_s, tmp, name or base + "-short", window_s)
+    if extra:
+        path.write_text(path.read_text() + extra)
     return str(path)
 
 
