@@ -22,10 +22,13 @@ Checks (each a verdict in the report; exit 0 only if all hold):
   speed: the fault, not the vehicle).  In failsafe the same for the thrusters the failsafe action
   stops (hold_depth: the horizontal ones).  The steps judged are counted: none judged is a failure.
 - ``log``: `snorkel-hil log check` passes on the run's MCAP; it holds every command sent and one
-  reply record per command; every event the vehicle published (seen on a session straight to the
-  vehicle, which no cut touches) is in it, except those published while a cut held the recorder's
-  link through the tether (counted apart: lost with the link, not by the recorder).
-- ``bad_frames``: world and vehicle counted every malformed frame meant for them, per kind.
+  reply record per command; every event the vehicle published (its own list, from its stats at
+  exit) is in it, except those published while a cut held the recorder's link through the tether
+  (timed by a session straight to the vehicle, which no cut touches; counted apart: lost with the
+  link, not by the recorder), and it holds no event the vehicle did not publish.
+- ``bad_frames``: world and vehicle counted every malformed frame meant for them, per kind never
+  more than was sent, and in all short of it by no more than the datagrams the kernel dropped on
+  their bus sockets (/proc/net/udp ``drops``, read while they run: under load a udp bus drops).
 - ``resources``: after ``warmup_s`` (a third of the run, at most 5 min: by then the vehicle's
   history of 4096 command replies, drivers/link/commands.py, is full) each bench process's RSS
   grows at most ``RSS_SLOPE_MIB_PER_MIN`` (least squares; its max-min span is reported);
@@ -47,6 +50,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -203,7 +207,7 @@ class Soak:
         from drivers.can_codec import CanCodec
         from hil.soak_bus import BadFrameWriter, ThrustWatch
         from hil.soak_client import ScriptedStation
-        from hil.soak_watch import VehicleWatch
+        from hil.soak_watch import VehicleWatch, udp_sockets
 
         while len(procs) < 2 and runner.is_alive():
             time.sleep(0.02)
@@ -227,6 +231,8 @@ class Soak:
             if not self.station.vehicle.wait(True, 30.0):
                 self.errors.append("the scripted station never saw the vehicle")
             self._play(runner)
+            # the kernel's drops on the bus sockets of world and vehicle, while they still run
+            self.udp_drops = {n: sum(s["drops"] for s in udp_sockets(p.pid)) for n, p in zip(names, procs)}
         finally:
             self.station.close()  # waits for every outcome
             runner.join()
@@ -520,24 +526,30 @@ class Soak:
         for c in self.cut_log:
             back = float(c.get("link_back_wall", c.get("restore_wall", c["at_wall"])))
             windows.append((float(c["at_wall"]) - 0.1, back + LINK_MARGIN_S))
+        # the vehicle's own list of what it published (its stats at exit) is the truth; the direct
+        # session gives each its stamp (a sample whose source is empty is not an Event: another
+        # kind's message that arrived on the events subscriber, counted apart)
+        published = Counter(self.info.get("stats", {}).get("vehicle", {}).get("link_events", []))
+        in_log = Counter(text for _stamp, text in events)
+        genuine = [(e.stamp_ns, e.text) for _rx, e in self.watch.events if e.source]
+        stamp = {text: ns for ns, text in genuine}
         lost, in_cut = [], 0
-        for _rx, e in self.watch.events:
-            if (e.stamp_ns, e.text) in events:
-                continue
-            t = e.stamp_ns / 1e9
-            if any(a <= t <= b for a, b in windows):
-                in_cut += 1
+        for text, n in (published - in_log).items():
+            ns = stamp.get(text)
+            if ns is not None and any(a <= ns / 1e9 <= b for a, b in windows):
+                in_cut += n
             else:
-                lost.append(e.text[:100])
-        vehicle_events = self.info.get("stats", {}).get("vehicle", {}).get("link_events", [])
-        watched = [e.text for _rx, e in self.watch.events]
+                lost += [text[:100]] * n
         res.update(
-            events_published=len(vehicle_events),
-            events_seen_direct=len(watched),
-            events_in_log=len(events),
+            events_published=sum(published.values()),
+            events_in_log=sum(in_log.values()),
+            events_in_log_not_published=sum((in_log - published).values()),
             events_lost_outside_cuts=len(lost),
             events_lost_examples=lost[:5],
             events_in_transit_during_cuts=in_cut,
+            direct_session_events=len(genuine),
+            direct_session_missed=sum((published - Counter(t for _ns, t in genuine)).values()),
+            direct_session_foreign=len(self.watch.events) - len(genuine),
         )
         res["ok"] = (
             chk.returncode == 0
@@ -545,8 +557,9 @@ class Soak:
             and res["commands_missing"] == 0
             and res["replies_missing"] == 0
             and res["replies_not_one"] == 0
+            and bool(published)
             and not lost
-            and len(watched) == len(vehicle_events)
+            and res["events_in_log_not_published"] == 0
         )
         return res
 
@@ -559,8 +572,12 @@ class Soak:
         for side in ("world", "vehicle"):
             exp = expected_counts(self.writer.sent, own[side])
             got = stats.get(side, {}).get("bad_frames", {})
-            short = {k: (got.get(k, 0), n) for k, n in exp.items() if got.get(k, 0) < n}
-            res[side] = {"expected": exp, "counted": {k: got.get(k, 0) for k in exp}, "short": short}
-            if short or not exp:
+            counted = {k: got.get(k, 0) for k in exp}
+            short = sum(exp.values()) - sum(counted.values())
+            drops = getattr(self, "udp_drops", {}).get(side, 0)
+            over = {k: (counted[k], n) for k, n in exp.items() if counted[k] > n}
+            res[side] = {"expected": exp, "counted": counted, "short": short, "kernel_drops": drops, "over": over}
+            # a frame the kernel dropped never reached the process: short by at most its drops
+            if not exp or over or short > drops:
                 res["ok"] = False
         return res

@@ -113,6 +113,28 @@ class ProcSampler:
             self._thread.join(5)
 
 
+def udp_sockets(pid: int) -> list[dict[str, Any]]:
+    """UDP sockets of ``pid`` with their kernel drop counters (/proc/self/net/udp of this namespace)."""
+    inodes = set()
+    try:
+        for fd in os.listdir(f"/proc/{pid}/fd"):
+            try:
+                link = os.readlink(f"/proc/{pid}/fd/{fd}")
+            except OSError:
+                continue
+            if link.startswith("socket:["):
+                inodes.add(link[8:-1])
+    except OSError:
+        return []
+    out = []
+    with open("/proc/self/net/udp") as f:
+        for line in f.read().splitlines()[1:]:
+            c = line.split()
+            if len(c) >= 13 and c[9] in inodes:
+                out.append({"local": c[1], "rx_queue": int(c[4].split(":")[1], 16), "inode": c[9], "drops": int(c[12])})
+    return out
+
+
 def _slope_per_min(ts: list[float], ys: list[float]) -> float:
     """Least-squares slope of ys over ts (s), per minute."""
     n = len(ts)

@@ -166,23 +166,9 @@ class Pair:
 
 def udp_sockets(pid: int) -> list[dict]:
     """UDP sockets of `pid` with their kernel drop counters (/proc/self/net/udp of this namespace)."""
-    inodes = set()
-    try:
-        for fd in Path(f"/proc/{pid}/fd").iterdir():
-            try:
-                link = os.readlink(fd)
-            except OSError:
-                continue
-            if link.startswith("socket:["):
-                inodes.add(link[8:-1])
-    except OSError:
-        return []
-    out = []
-    for line in Path("/proc/self/net/udp").read_text().splitlines()[1:]:
-        f = line.split()
-        if len(f) >= 13 and f[9] in inodes:
-            out.append({"local": f[1], "rx_queue": int(f[4].split(":")[1], 16), "inode": f[9], "drops": int(f[12])})
-    return out
+    from hil.soak_watch import udp_sockets as sockets
+
+    return sockets(pid)
 
 
 def udp_ports_bound(port: int) -> int:

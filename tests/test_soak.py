@@ -87,9 +87,9 @@ def test_no_thrust_on_the_bus_while_disarmed_or_in_failsafe(soak):
 def test_the_log_passes_log_check_and_holds_every_command_reply_and_event(soak):
     lg = soak[1]["checks"]["log"]
     assert lg["log_check_exit"] == 0 and lg["commands_missing"] == 0 and lg["replies_missing"] == 0
-    assert lg["events_lost_outside_cuts"] == 0
-    assert lg["events_seen_direct"] == lg["events_published"] > 1000
-    assert lg["events_in_log"] >= lg["events_published"] - lg["events_in_transit_during_cuts"]
+    assert lg["events_lost_outside_cuts"] == 0 and lg["events_in_log_not_published"] == 0
+    assert lg["events_published"] > 1000
+    assert lg["events_in_log"] == lg["events_published"] - lg["events_in_transit_during_cuts"]
 
 
 @needs_bus
@@ -97,7 +97,7 @@ def test_every_malformed_frame_was_counted_by_world_and_vehicle(soak):
     b = soak[1]["checks"]["bad_frames"]
     assert sum(b["sent"].values()) > 500
     for side in ("world", "vehicle"):
-        assert b[side]["short"] == {} and b[side]["counted"] == b[side]["expected"]
+        assert b[side]["over"] == {} and 0 <= b[side]["short"] <= b[side]["kernel_drops"]
 
 
 @needs_bus
