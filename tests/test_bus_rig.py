@@ -166,23 +166,9 @@ class Pair:
 
 def udp_sockets(pid: int) -> list[dict]:
     """UDP sockets of `pid` with their kernel drop counters (/proc/self/net/udp of this namespace)."""
-    inodes = set()
-    try:
-        for fd in Path(f"/proc/{pid}/fd").iterdir():
-            try:
-                link = os.readlink(fd)
-            except OSError:
-                continue
-            if link.startswith("socket:["):
-                inodes.add(link[8:-1])
-    except OSError:
-        return []
-    out = []
-    for line in Path("/proc/self/net/udp").read_text().splitlines()[1:]:
-        f = line.split()
-        if len(f) >= 13 and f[9] in inodes:
-            out.append({"local": f[1], "rx_queue": int(f[4].split(":")[1], 16), "inode": f[9], "drops": int(f[12])})
-    return out
+    from hil.soak_watch import udp_sockets as sockets
+
+    return sockets(pid)
 
 
 def udp_ports_bound(port: int) -> int:
@@ -197,21 +183,11 @@ def short_scenario(
     base: str, tmp: Path, duration_s: float, window_s: float = 2.0, name: str | None = None, extra: str = ""
 ) -> str:
     """A copy of scenario `base` with another duration (a .toml path in tmp)."""
-    from hil.config import resolve
+    from hil.config import scenario_copy
 
-    src = Path(resolve("scenarios", base)).read_text().splitlines()
-    lines = []
-    for line in src:
-        key = line.split("=", 1)[0].strip()
-        if key == "duration_s":
-            line = f"duration_s = {duration_s}"
-        elif key == "adaptation_window_s":
-            line = f"adaptation_window_s = {window_s}"
-        elif key == "name":
-            line = f'name = "{name or base + "-short"}"'
-        lines.append(line)
-    path = tmp / f"{name or base + '-short'}.toml"
-    path.write_text("\n".join(lines) + "\n" + extra)
+    path = scenario_copy(base, duration_s, tmp, name or base + "-short", window_s)
+    if extra:
+        path.write_text(path.read_text() + extra)
     return str(path)
 
 
