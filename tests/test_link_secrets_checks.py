@@ -14,12 +14,15 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import NameOID
 
 from drivers.errors import ConfigError
-from drivers.link.security import SECRET_FILES, ensure_bench_secrets
+from drivers.link.security import SECRET_FILES, ensure_bench_secrets, ensure_cluster_certificate
 
 
 @pytest.fixture
 def folder(tmp_path):
+    """A secrets folder as it is once the bench and a TLS campaign cluster have used it: every
+    one of SECRET_FILES exists (cluster.key is issued on the cluster's first use)."""
     ensure_bench_secrets(tmp_path / "s")
+    ensure_cluster_certificate(tmp_path / "s")
     return tmp_path / "s"
 
 
