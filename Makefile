@@ -23,8 +23,15 @@ test: $(STAMP)
 	$(BIN)/ruff check drivers hil station tests   # lint (config: pyproject.toml)
 	$(BIN)/ruff format --check drivers hil station tests
 	$(BIN)/mypy                     # types of drivers/ and hil's pure modules (config: pyproject.toml)
-	$(BIN)/python -m pytest -q -n 2 -m 'not realtime'             # CPU-bound tests, one worker per core
-	$(BIN)/python -m pytest -q -n 4 --dist loadfile -m realtime    # wall-clock tests, a file per worker, the soak first (tests/conftest.py)
+	@# Pass 1: CPU-bound tests, one worker per core; beside them the 3-minute soak, which waits on
+	@# the wall clock and is meant to hold under load (tests/conftest.py). Its output follows pass 1.
+	@mkdir -p logs; t=$$(mktemp -d); \
+	$(BIN)/python -m pytest -q -p no:cacheprovider --basetemp=$$t/soak -m soak > logs/make-test-soak.txt 2>&1 & soak=$$!; \
+	echo "pass 1: CPU-bound tests (-n 2), the soak beside them (its output: logs/make-test-soak.txt)"; \
+	$(BIN)/python -m pytest -q -n 2 -m 'not realtime and not soak'; cpu=$$?; \
+	wait $$soak; s=$$?; echo "--- the soak:"; cat logs/make-test-soak.txt; rm -rf $$t; \
+	test $$cpu -eq 0 && test $$s -eq 0
+	$(BIN)/python -m pytest -q -n 3 --dist loadfile -m realtime    # pass 2: wall-clock tests, a file per worker
 
 perf: $(STAMP)
 	$(BIN)/snorkel-hil perf

@@ -9,9 +9,11 @@
    (``--dist loadfile``), never beside a CPU-bound test of pass 1.  They wait on the wall clock
    most of the time, so three files at once share two cores without starving each other.
 A file is a real-time test by being listed here or by ``pytestmark = pytest.mark.realtime``.
-The soak (tests/test_soak.py, ~3.3 min of wall clock, mostly waiting) is the longest file: it is
-put first, so it starts at once on a worker of its own (the pass has one worker more for it)
-while the other files share the rest.
+The soak (tests/test_soak.py, ~3.3 min of wall clock, ~15 % of one core) has a marker of its own,
+``soak``: it runs beside pass 1, in a pytest process of its own (Makefile), not in pass 2. Of all
+the wall-clock tests it is the one meant to hold under load (that is what a soak is for: its
+bounds are the vehicle's, e.g. failsafe within failsafe_s + lease + 1 s), and beside pass 1 it
+costs no wall clock of its own.
 """
 
 from __future__ import annotations
@@ -36,7 +38,6 @@ REALTIME_FILES = {
     "test_link_veth.py",
     "test_log_recorder.py",
     "test_log_run.py",
-    "test_soak.py",
     "test_station_bench.py",
     "test_station_pilot.py",
     "test_vehicle_link.py",
@@ -45,12 +46,12 @@ REALTIME_FILES = {
 }
 
 
-#: Scheduled first (see the module docstring): --dist loadfile hands out files in this order.
-FIRST_FILE = "test_soak.py"
+SOAK_FILE = "test_soak.py"
 
 
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "realtime: asserts on wall-clock timing; the second pass of make test")
+    config.addinivalue_line("markers", "soak: the 3-minute soak; beside the first pass of make test")
 
 
 @pytest.hookimpl(tryfirst=True)  # before `-m realtime` / `-m "not realtime"` selects on the marker
@@ -58,4 +59,5 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         if item.path.name in REALTIME_FILES:
             item.add_marker(pytest.mark.realtime)
-    items.sort(key=lambda item: item.path.name != FIRST_FILE)  # stable: the rest keep their order
+        elif item.path.name == SOAK_FILE:
+            item.add_marker(pytest.mark.soak)

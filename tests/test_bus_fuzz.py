@@ -139,8 +139,15 @@ def rig_fuzz(params: dict, tmp: Path) -> dict:
             sec = int(time.monotonic() - t0)
             per_second[sec] = per_second.get(sec, 0) + 1
         fuzz_s = time.monotonic() - t0
-        time.sleep(1.0)  # let the processes drain their sockets
-        sockets = {s: udp_sockets(p.pid) for s, p in pair.procs.items()}
+        # Let the processes drain their sockets: a frame still queued in the kernel when the drop
+        # counters are read is neither counted nor dropped yet (a loaded machine reads late).
+        drain_deadline = time.monotonic() + 10.0
+        while True:
+            time.sleep(0.2)
+            sockets = {s: udp_sockets(p.pid) for s, p in pair.procs.items()}
+            queued = sum(x["rx_queue"] for socks in sockets.values() for x in socks)
+            if queued == 0 or time.monotonic() > drain_deadline:
+                break
         alive_after_fuzz = {s: p.poll() is None for s, p in pair.procs.items()}
         rcs = pair.wait(params["duration_s"] + 30)
         own = {

@@ -4,8 +4,9 @@ tether cuts through its control socket; malformed frames on the bus).  Exit 0 me
 of hil/soak.py held; the test also asserts the figures each check rests on, so a check that
 judged nothing (no long cut, no disarmed step, no event) fails here too.
 
-A real-time test (tests/conftest.py), scheduled first in that pass: it takes ~3.3 min of wall
-clock, mostly waiting, beside the other real-time files.  The 30-minute figures are in
+Marked ``soak`` (tests/conftest.py): `make test` runs it in a pytest process of its own beside
+the CPU-bound first pass; it takes ~3.3 min of wall clock, mostly waiting, and is meant to hold
+under that load.  The 30-minute figures are in
 docs/reliability.md ("Soak").
 """
 
@@ -70,7 +71,10 @@ def test_every_command_was_answered_or_timed_out_at_20_hz(soak):
 def test_every_long_cut_brought_failsafe_in_time_and_no_short_one_did(soak):
     f = soak[1]["checks"]["failsafe"]
     assert f["long_cuts"] >= 2 and f["short_cuts"] >= 2 and f["problems"] == []
-    assert f["latency_s_max"] <= f["bound_s"] and f["latency_s_min"] >= 1.0  # failsafe_s = 1 s
+    assert f["latency_s_max"] <= f["bound_s"]
+    # failsafe_s = 1 s counts from the last station message the vehicle heard, which left up to one
+    # command period (1/20 s) before the cut: a failsafe sooner than that would be a false one.
+    assert f["latency_s_min"] >= 1.0 - 1.0 / 20
     assert f["rearms_applied"] == f["long_cuts"] + f["short_cuts"]
 
 
