@@ -372,7 +372,15 @@ def test_sigterm_or_ctrl_c_writes_summary_junit_and_report_of_the_runs_done_and_
     path = _campaign(tmp_path, "stopped", seeds="{ from = 1, count = 6 }")  # 12 cases
     out = tmp_path / "out"
     cmd = [str(BIN / "snorkel-hil"), "campaign", str(path), "--workers", "1", "--out", str(out), "--json"]
-    p = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        cmd,
+        start_new_session=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        # as a terminal starts it: SIGINT not ignored even when this pytest runs as a background job
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     try:
         deadline = time.monotonic() + 120
         while _journal_lines(out) < 3 and p.poll() is None and time.monotonic() < deadline:
