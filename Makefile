@@ -9,6 +9,9 @@ $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[test]'
+	@# compile the numba kernels into their cache once, as part of the build, rather than in every
+	@# process that starts before the cache exists (docs/performance.md, jit_compile_s)
+	$(BIN)/python -c "import hil.kernel as k; print(f'numba kernels compiled and cached in {k.warm_up():.1f} s')"
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -32,8 +32,10 @@ Checks (each a verdict in the report; exit 0 only if all hold):
 - ``resources``: after ``warmup_s`` (a third of the run, at most 5 min: by then the vehicle's
   history of 4096 command replies, drivers/link/commands.py, is full) each bench process's RSS
   grows at most ``RSS_SLOPE_MIB_PER_MIN`` (least squares; its max-min span is reported);
-  open fds and threads span at most ``FDS_SPAN`` / ``THREADS_SPAN`` (a cut's reconnect opens and
-  closes a socket or two).  What grows by design: world and vehicle keep their per-step run
+  open fds and threads grow at most ``FDS_GROWTH`` / ``THREADS_GROWTH`` (median of the last third
+  of the samples minus that of the first: a cut's reconnect or a burst of commands opens and
+  closes sockets and threads, and under load a burst can be 10 threads wide; what stays open is
+  a leak). Their max-min spans are reported.  What grows by design: world and vehicle keep their per-step run
   record in memory for the file they write at exit (hil/record.py, Python float lists: ~15 and
   ~29 values a step, some 0.3 and 0.6 MiB/min at 10 Hz) and the vehicle its list of events (one
   per command: ~0.2 MiB/min at 20 Hz); a leak of 2.5 kB per command would exceed the slope.
@@ -61,8 +63,8 @@ from hil.errors import SnorkelError
 FAILSAFE_SLACK_S = 1.0
 #: Resource bounds after warm-up (see the module docstring).
 RSS_SLOPE_MIB_PER_MIN = 3.0
-FDS_SPAN = 8
-THREADS_SPAN = 8
+FDS_GROWTH = 4
+THREADS_GROWTH = 4
 #: A thrust setpoint this small is zero (the DBC's 0.01 N quantum).
 ZERO_N = 0.006
 #: World side: a stopped propeller, SPIN_DOWN_STEPS control steps after the stop, turns slower than
@@ -316,16 +318,19 @@ class Soak:
                 continue
             if g["rss_mib_per_min"] > RSS_SLOPE_MIB_PER_MIN:
                 bad.append(f"{name}: RSS {g['rss_mib_per_min']} MiB/min, span {g['rss_mib_span']} MiB")
-            if g["fds_span"] > FDS_SPAN or g["threads_span"] > THREADS_SPAN:
-                bad.append(f"{name}: fds span {g['fds_span']}, threads span {g['threads_span']}")
+            if g["fds_growth"] > FDS_GROWTH or g["threads_growth"] > THREADS_GROWTH:
+                bad.append(
+                    f"{name}: fds grew {g['fds_growth']} (span {g['fds_span']}), "
+                    f"threads grew {g['threads_growth']} (span {g['threads_span']})"
+                )
         checks["resources"] = {
             "ok": not bad,
             "problems": bad,
             "warmup_s": self.warmup_s,
             "bounds": {
                 "rss_mib_per_min": RSS_SLOPE_MIB_PER_MIN,
-                "fds_span": FDS_SPAN,
-                "threads_span": THREADS_SPAN,
+                "fds_growth": FDS_GROWTH,
+                "threads_growth": THREADS_GROWTH,
             },
             "processes": res,
         }

@@ -9,6 +9,8 @@
 
 from __future__ import annotations
 
+import statistics
+
 import os
 import threading
 import time
@@ -161,8 +163,17 @@ def growth(series: ProcSeries, after_s: float) -> dict[str, float | int]:
         "rss_mib_per_min": round(_slope_per_min(ts, rss), 3),
         "fds_first": fds[0],
         "fds_span": max(fds) - min(fds),
+        "fds_growth": _thirds_growth(fds),
         "fds_last": fds[-1],
         "threads_first": thr[0],
         "threads_span": max(thr) - min(thr),
+        "threads_growth": _thirds_growth(thr),
         "threads_last": thr[-1],
     }
+
+
+def _thirds_growth(values: list[int]) -> float:
+    """Median of the last third of ``values`` minus the median of the first third: what stayed
+    open, not a burst that came and went (a reconnect's sockets, a command pool's threads)."""
+    k = max(1, len(values) // 3)
+    return float(statistics.median(values[-k:]) - statistics.median(values[:k]))

@@ -23,7 +23,9 @@ _cache: dict[int | None, list[dict]] = {}
 
 def _findings(seed):
     if seed not in _cache:
-        _cache[seed] = findings(run_all(seed=seed))
+        # workers=0: the engine's one-process path (bit-identical to a cluster's, test_campaign_engine);
+        # a test worker is one core already, a cluster of its own would only oversubscribe the two
+        _cache[seed] = findings(run_all(seed=seed, workers=0))
     return _cache[seed]
 
 

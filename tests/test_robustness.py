@@ -55,7 +55,7 @@ def test_candidate_campaign_draws_the_profiles_tabulated_before_the_engine():
 @pytest.mark.parametrize("profile", PROFILES, ids=[p.name for p in PROFILES])
 def test_findings_hold_on_unseen_profile(profile, tmp_path):
     path = write_profile(profile, tmp_path)
-    results = paper.findings(paper.run_all(plant=str(path)))
+    results = paper.findings(paper.run_all(plant=str(path), workers=0))  # one process: see test_closed_loop
     failed = [
         (f["experiment"], f["claim"], f["values"]) for f in results if not f.get("reported_only") and not f["holds"]
     ]

@@ -78,7 +78,17 @@ def test_growth_reports_the_slope_and_spans_after_the_warm_up():
     g = growth(s, after_s=120.0)
     assert g["samples"] == 9 and abs(g["rss_mib_per_min"] - 2.0) < 1e-9
     assert g["rss_mib_span"] == 16.0 and g["fds_span"] == 1 and g["threads_span"] == 0
+    assert g["fds_growth"] == 0.0 and g["threads_growth"] == 0.0
     assert growth(s, after_s=1e9) == {"samples": 0}
+
+
+def test_a_burst_of_threads_is_not_growth_but_threads_that_stay_are():
+    burst = [10] * 10 + [20] * 3 + [10] * 10  # a reconnect's or a command burst's threads, gone again
+    stay = [10] * 10 + [11, 12, 13, 14, 15] + [16] * 8  # one more thread now and then, never closed
+    g = growth(ProcSeries("vehicle", 1, [(float(i), 2**20, 20, n) for i, n in enumerate(burst)]), 0.0)
+    assert g["threads_span"] == 10 and g["threads_growth"] == 0.0
+    g = growth(ProcSeries("vehicle", 1, [(float(i), 2**20, 20, n) for i, n in enumerate(stay)]), 0.0)
+    assert g["threads_growth"] == 6.0 > S.THREADS_GROWTH
 
 
 def test_a_process_naming_the_vehicle_id_is_found_left_over():
