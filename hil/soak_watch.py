@@ -9,9 +9,8 @@
 
 from __future__ import annotations
 
-import statistics
-
 import os
+import statistics
 import threading
 import time
 from dataclasses import dataclass, field
