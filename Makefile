@@ -31,10 +31,10 @@ test: $(STAMP)
 	@mkdir -p logs; t=$$(mktemp -d); \
 	$(BIN)/python -m pytest -q -p no:cacheprovider --basetemp=$$t/soak -m soak > logs/make-test-soak.txt 2>&1 & soak=$$!; \
 	echo "pass 1: CPU-bound tests (-n 2), the soak beside them (its output: logs/make-test-soak.txt)"; \
-	$(BIN)/python -m pytest -q -n 2 -m 'not realtime and not soak'; cpu=$$?; \
+	$(BIN)/python -m pytest -q -n 2 --dist worksteal -m 'not realtime and not soak'; cpu=$$?; \
 	wait $$soak; s=$$?; echo "--- the soak:"; cat logs/make-test-soak.txt; rm -rf $$t; \
 	test $$cpu -eq 0 && test $$s -eq 0
-	$(BIN)/python -m pytest -q -n 3 --dist loadfile -m realtime    # pass 2: wall-clock tests, a file per worker
+	$(BIN)/python -m pytest -q -n 5 --dist loadfile -m realtime    # pass 2: wall-clock tests, a file per worker
 
 perf: $(STAMP)
 	$(BIN)/snorkel-hil perf

@@ -48,6 +48,18 @@ REALTIME_FILES = {
 
 SOAK_FILE = "test_soak.py"
 
+#: The longest files of pass 1 (each 20-100 s of a worker), handed out first so that the pass does
+#: not end on one of them while the other worker idles (with ``--dist worksteal``, Makefile).
+LONG_FIRST = (
+    "test_campaign_engine.py",
+    "test_replay.py",
+    "test_bus_parity.py",
+    "test_closed_loop.py",
+    "test_damaged_logs.py",
+    "test_robustness.py",
+    "test_can_codec.py",
+)
+
 
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "realtime: asserts on wall-clock timing; the second pass of make test")
@@ -61,3 +73,5 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(pytest.mark.realtime)
         elif item.path.name == SOAK_FILE:
             item.add_marker(pytest.mark.soak)
+    rank = {name: i for i, name in enumerate(LONG_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest keep their order
