@@ -26,17 +26,15 @@ test: $(STAMP)
 	$(BIN)/ruff check drivers hil station tests   # lint (config: pyproject.toml)
 	$(BIN)/ruff format --check drivers hil station tests
 	$(BIN)/mypy                     # types of drivers/ and hil's pure modules (config: pyproject.toml)
-	@# Three pytest sessions at once (tests/conftest.py): the wall-clock tests on 4 workers and the
-	@# 3-minute soak in front, the CPU-bound tests on 2 workers at nice 19 behind them, using the
-	@# CPU the wall-clock tests leave idle (they wait on the clock) without taking it from them.
+	@# Pass 1: CPU-bound tests, one worker per core; beside them the 3-minute soak, which waits on
+	@# the wall clock and is meant to hold under load (tests/conftest.py). Its output follows pass 1.
 	@mkdir -p logs; t=$$(mktemp -d); \
-	echo "CPU-bound tests at nice 19 behind (output: logs/make-test-cpu.txt), the soak (logs/make-test-soak.txt) and the wall-clock tests in front:"; \
-	nice -n 19 $(BIN)/python -m pytest -q -p no:cacheprovider --basetemp=$$t/cpu -n 2 --dist worksteal -m 'not realtime and not soak' > logs/make-test-cpu.txt 2>&1 & cpu=$$!; \
 	$(BIN)/python -m pytest -q -p no:cacheprovider --basetemp=$$t/soak -m soak > logs/make-test-soak.txt 2>&1 & soak=$$!; \
-	$(BIN)/python -m pytest -q -n 4 --dist loadfile -m realtime; rt=$$?; \
-	wait $$soak; s=$$?; wait $$cpu; c=$$?; \
-	echo "--- the soak:"; cat logs/make-test-soak.txt; echo "--- the CPU-bound tests:"; cat logs/make-test-cpu.txt; rm -rf $$t; \
-	test $$rt -eq 0 && test $$s -eq 0 && test $$c -eq 0
+	echo "pass 1: CPU-bound tests (-n 2), the soak beside them (its output: logs/make-test-soak.txt)"; \
+	$(BIN)/python -m pytest -q -n 2 --dist worksteal -m 'not realtime and not soak'; cpu=$$?; \
+	wait $$soak; s=$$?; echo "--- the soak:"; cat logs/make-test-soak.txt; rm -rf $$t; \
+	test $$cpu -eq 0 && test $$s -eq 0
+	$(BIN)/python -m pytest -q -n 5 --dist loadfile -m realtime    # pass 2: wall-clock tests, a file per worker
 
 perf: $(STAMP)
 	$(BIN)/snorkel-hil perf
