@@ -1,4 +1,7 @@
 PY ?= python3
+# Python writes the bytecode of what it imports (some hosts set this variable, which would make
+# every process of the bench and the tests compile its modules again)
+unexport PYTHONDONTWRITEBYTECODE
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
@@ -8,10 +11,12 @@ STAMP := $(VENV)/.installed
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/pip install --quiet --no-compile -e '.[test]'
 	@# compile the numba kernels into their cache once, as part of the build, rather than in every
 	@# process that starts before the cache exists (docs/performance.md, jit_compile_s)
 	$(BIN)/python -c "import hil.kernel as k; print(f'numba kernels compiled and cached in {k.warm_up():.1f} s')"
+	@# bytecode only of the modules the bench imports (pip --no-compile: half the install time)
+	$(BIN)/python -c "import hil.bench_run, hil.world, hil.vehicle_link, hil.campaign.engine, station.app, distributed, rerun, hypothesis"
 	touch $(STAMP)
 
 install: $(STAMP)

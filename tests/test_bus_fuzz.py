@@ -36,6 +36,8 @@ from test_bus_rig import TRANSPORT, Pair, needs_bus, rig, rig_main, say_transpor
 
 N_FRAMES = 100_000
 RATE_PER_S = 4_500
+#: the run lasts the fuzz (4 s in, N_FRAMES / RATE_PER_S = 22 s) and ~6 s more for the drain and the end
+FUZZ_RUN_S = 32.0
 KINDS = ("unknown_id", "bad_dlc", "out_of_range", "extended", "remote", "error")
 FORMAT_KINDS = ("extended", "remote", "error")  # FramePort counts these as "bad_format"
 
@@ -221,11 +223,11 @@ def test_generated_frames_are_all_rejected():
 @pytest.mark.hil
 @needs_bus
 def test_fuzz_realtime_scenario(record_property):
-    say_transport(record_property, f"{N_FRAMES} bad frames at {RATE_PER_S}/s during a 40 s realtime run")
+    say_transport(record_property, f"{N_FRAMES} bad frames at {RATE_PER_S}/s during a {FUZZ_RUN_S:.0f} s realtime run")
     r = rig(
         __file__,
         "fuzz",
-        {"n": N_FRAMES, "seed": 1, "rate": RATE_PER_S, "start_s": 4.0, "duration_s": 40.0},
+        {"n": N_FRAMES, "seed": 1, "rate": RATE_PER_S, "start_s": 4.0, "duration_s": FUZZ_RUN_S},
         timeout=150,
     )
     report = {
@@ -246,7 +248,9 @@ def test_fuzz_realtime_scenario(record_property):
     assert all(r["alive_after_fuzz"].values())
     assert not any("Traceback" in e for e in r["stderr"].values()), r["stderr"]
     assert sum(r["sent"].values()) >= 100_000 and r["max_per_s"] <= 5000
-    assert r["stats"]["vehicle"]["steps"] == 400
+    from hil.config import load_controllers
+
+    assert r["stats"]["vehicle"]["steps"] == round(FUZZ_RUN_S / load_controllers().control_period_s)  # every step ran
     for side in ("vehicle", "world"):
         assert r["sockets"][side], f"{side}: no udp socket found to read drops from"
         counted, expected = r["stats"][side]["bad_frames"], r["expected"][side]

@@ -287,11 +287,9 @@ def test_the_vehicle_never_subscribes_to_the_truth() -> None:
 
 
 def test_perf_suite_log_keys(tmp_path: Path) -> None:
-    t = time.monotonic()
-    p = cli("perf", "--suite", "log", "--json", timeout=120)
+    p = cli("perf", "--suite", "log", "--json", timeout=120)  # its own time budget: perf exits 1 past it
     assert p.returncode == 0, p.stderr
     out = json.loads(p.stdout)
-    assert time.monotonic() - t < 60
     for k in ("recorder_msgs_per_s", "mcap_raw_msgs_per_s", "review_s_per_10min", "review_process_wall_s_per_10min"):
         assert out[k] > 0, k
     assert out["review_process_wall_s_per_10min"] > out["review_s_per_10min"]  # the process includes the review
