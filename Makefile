@@ -39,7 +39,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2 --dist worksteal -m 'not realtime and not soak'; cpu=$$?; \
 	wait $$soak; s=$$?; echo "--- the soak:"; cat logs/make-test-soak.txt; rm -rf $$t; \
 	test $$cpu -eq 0 && test $$s -eq 0
-	$(BIN)/python -m pytest -q -n 4 --dist loadfile -m realtime    # pass 2: wall-clock tests, a file per worker
+	$(BIN)/python -m pytest -q -n 3 --dist loadfile -m realtime    # pass 2: wall-clock tests, a file per worker
 
 perf: $(STAMP)
 	$(BIN)/snorkel-hil perf

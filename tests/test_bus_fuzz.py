@@ -36,8 +36,8 @@ from test_bus_rig import TRANSPORT, Pair, needs_bus, rig, rig_main, say_transpor
 
 N_FRAMES = 100_000
 RATE_PER_S = 4_500
-#: the run lasts the fuzz (4 s in, N_FRAMES / RATE_PER_S = 22 s) and ~6 s more for the drain and the end
-FUZZ_RUN_S = 32.0
+#: the run outlasts the fuzz (4 s in, N_FRAMES / RATE_PER_S = 22 s, longer when the sender falls behind on load)
+FUZZ_RUN_S = 40.0
 KINDS = ("unknown_id", "bad_dlc", "out_of_range", "extended", "remote", "error")
 FORMAT_KINDS = ("extended", "remote", "error")  # FramePort counts these as "bad_format"
 
