@@ -5,7 +5,7 @@ jit_compile_s             hil.kernel.warm_up() in a fresh process with an empty 
 jit_cached_load_s         the same in a second fresh process, same cache: every later run
 paper_fresh_cache_wall_s  `snorkel-hil paper --json` wall time with an empty cache (a fresh clone's
                           first `paper`: its workers compile), target <= 30 s
-paper_wall_s              the same command right after, cache filled (the baseline of the above)
+paper_filled_cache_wall_s the same command right after, cache filled (the baseline of the above)
 """
 
 from __future__ import annotations
@@ -45,5 +45,5 @@ def run() -> dict[str, float]:
         "jit_compile_s": float(first.strip()),
         "jit_cached_load_s": float(again.strip()),
         "paper_fresh_cache_wall_s": fresh,
-        "paper_wall_s": cached,
+        "paper_filled_cache_wall_s": cached,
     }

@@ -46,6 +46,14 @@ def test_all_suites_ok_exit_0_with_their_figures_and_outcome(fake_suites, monkey
     assert 0.0 < out["good_suite_wall_s"] < 30.0
 
 
+def test_a_suite_reporting_an_earlier_suites_key_fails_and_overwrites_nothing(fake_suites, monkeypatch, capsys):
+    monkeypatch.setattr(perf, "SUITES", {"good": fake_suites["good"], "again": fake_suites["good"]})
+    assert perf.run(_args()) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["suites"]["good"]["status"] == "ok" and out["suites"]["again"]["status"] == "failed"
+    assert "fake_rate_per_s" in out["suites"]["again"]["error"] and out["fake_rate_per_s"] == 200.0
+
+
 def test_a_failing_or_missing_suite_makes_plain_perf_exit_1_and_says_which(fake_suites, monkeypatch, capsys):
     monkeypatch.setattr(perf, "SUITES", {k: fake_suites[k] for k in ("good", "broken", "absent")})
     assert perf.run(_args()) == 1

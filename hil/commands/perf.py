@@ -198,6 +198,10 @@ def run_suites(names: list[str]) -> dict[str, Any]:
     suites: dict[str, Any] = {}
     for name in names:
         figures, outcome = run_suite(name)
+        clash = sorted(k for k in figures if k in out)
+        if clash:  # one key, one figure: a suite must not overwrite an earlier suite's figure
+            outcome = {**outcome, "status": "failed", "error": f"reports {clash}, already reported by an earlier suite"}
+            figures = {}
         out.update(figures)
         if outcome["status"] == "ok":
             out[f"{name}_suite_wall_s"] = outcome["wall_s"]
