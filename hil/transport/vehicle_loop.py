@@ -82,10 +82,12 @@ def run_vehicle(
     t0 = time.monotonic()
     last_cs = None
     warm_s = 0.0
-    if any(c.startswith("afsm") for c in bench.controllers.values()):
-        from hil.kernel import warm_up
+    from hil.kernel import warm_up
 
-        warm_s = warm_up("afsm")  # before the boot-up heartbeat: loads while the world starts, not in step 0
+    # Always, not only when a DOF starts on AFSM: the operator may switch to it at any step, and a
+    # kernel loaded at that step stalls the loop (0.2-0.8 s: missed steps, a telemetry gap). Before
+    # the boot-up heartbeat, so it loads while the world starts.
+    warm_s = warm_up("afsm")
     clk = (lambda: k * period) if clock == "lockstep" else (lambda: time.monotonic() - t0)
     rec = input_record
     if rec is not None and link is not None:
