@@ -81,7 +81,6 @@ def run_vehicle(
     started = False
     t0 = time.monotonic()
     last_cs = None
-    warm_s = 0.0
     from hil.kernel import warm_up
 
     # Always, not only when a DOF starts on AFSM: the operator may switch to it at any step, and a
