@@ -23,9 +23,10 @@ Checks (each a verdict in the report; exit 0 only if all hold):
   stops (hold_depth: the horizontal ones).  The steps judged are counted: none judged is a failure.
 - ``log``: `snorkel-hil log check` passes on the run's MCAP; it holds every command sent and one
   reply record per command; every event the vehicle published (its own list, from its stats at
-  exit) is in it, except those published while a cut held the recorder's link through the tether
-  (timed by a session straight to the vehicle, which no cut touches; counted apart: lost with the
-  link, not by the recorder), and it holds no event the vehicle did not publish.
+  exit) is in it once, those published while a cut held the recorder's link through the tether
+  too (the link recovers them from the vehicle's cache once back: drivers/link/telemetry.py), and
+  it holds no event the vehicle did not publish.  Missing ones are timed by a session straight
+  to the vehicle, which no cut touches, and reported by whether a cut held them (a diagnosis only).
 - ``bad_frames``: world and vehicle counted every malformed frame meant for them, per kind never
   more than was sent, and in all short of it by no more than the datagrams the kernel dropped on
   their bus sockets (/proc/net/udp ``drops``, read while they run: under load a udp bus drops).
@@ -72,8 +73,8 @@ ZERO_N = 0.006
 #: world for step k + 1, then the speed loop (time constant 0.1 s, configs/thrusters.toml) decays:
 #: 6 steps = 1 + 5 time constants, e^-5 of full speed = 2.1 rad/s (measured with 5: 5.75 = 314 e^-4).
 SPIN_DOWN_STEPS, SPUN_DOWN_RAD_S = 6, 3.14
-#: Vehicle events published within this long after a cut's start and before the scripted station
-#: sees the vehicle again after its restore (+ this margin) may be lost with the link (s).
+#: A missing event published within this long after a cut's start and before the scripted station
+#: sees the vehicle again after its restore (+ this margin) is reported as one a cut held (s).
 LINK_MARGIN_S = 1.0
 #: Base scenario: its references and plant; the soak copies it with its own duration.
 BASE_SCENARIO = "paper-5.1-square"
@@ -511,7 +512,7 @@ class Soak:
         cmd_t, rep_t, ev_t = f"{root}/{keys.STATION_COMMAND_LOG}", f"{root}/{keys.STATION_REPLY_LOG}", f"{root}/events"
         cmds: set[str] = set()
         replies: dict[str, int] = {}
-        events: set[tuple[int, str]] = set()
+        events: Counter[tuple[int, str]] = Counter()
         try:
             for m in logread.iter_messages(self.log, topics=[cmd_t, rep_t, ev_t], log_time_order=False):
                 if m.topic == cmd_t:
@@ -519,7 +520,7 @@ class Soak:
                 elif m.topic == rep_t:
                     replies[m.message.id] = replies.get(m.message.id, 0) + 1
                 else:
-                    events.add((m.message.stamp_ns, m.message.text))
+                    events[(m.message.stamp_ns, m.message.text)] += 1
         except LogError as err:
             res["error"] = str(err)
             return res
@@ -535,23 +536,25 @@ class Soak:
         # session gives each its stamp (a sample whose source is empty is not an Event: another
         # kind's message that arrived on the events subscriber, counted apart)
         published = Counter(self.info.get("stats", {}).get("vehicle", {}).get("link_events", []))
-        in_log = Counter(text for _stamp, text in events)
+        in_log: Counter[str] = Counter()
+        for (_stamp, text), n in events.items():
+            in_log[text] += n
         genuine = [(e.stamp_ns, e.text) for _rx, e in self.watch.events if e.source]
         stamp = {text: ns for ns, text in genuine}
         lost, in_cut = [], 0
         for text, n in (published - in_log).items():
+            lost += [text[:100]] * n
             ns = stamp.get(text)
             if ns is not None and any(a <= ns / 1e9 <= b for a, b in windows):
                 in_cut += n
-            else:
-                lost += [text[:100]] * n
         res.update(
             events_published=sum(published.values()),
             events_in_log=sum(in_log.values()),
             events_in_log_not_published=sum((in_log - published).values()),
-            events_lost_outside_cuts=len(lost),
-            events_lost_examples=lost[:5],
-            events_in_transit_during_cuts=in_cut,
+            events_in_log_twice=sum(n - 1 for n in events.values() if n > 1),
+            events_missing=len(lost),
+            events_missing_examples=lost[:5],
+            events_missing_published_during_cuts=in_cut,
             direct_session_events=len(genuine),
             direct_session_missed=sum((published - Counter(t for _ns, t in genuine)).values()),
             direct_session_foreign=len(self.watch.events) - len(genuine),
@@ -565,6 +568,7 @@ class Soak:
             and bool(published)
             and not lost
             and res["events_in_log_not_published"] == 0
+            and res["events_in_log_twice"] == 0
         )
         return res
 

@@ -1,6 +1,9 @@
 """Telemetry through the tether: no loss when clean, latency as configured, UDP loss."""
 
+import dataclasses
+import tempfile
 import time
+from pathlib import Path
 
 import pytest
 from link_rig import LinkRig, wait_for
@@ -8,6 +11,7 @@ from link_rig import LinkRig, wait_for
 from drivers import proto
 from drivers.link.impairment import Impairment
 from drivers.link.presence import PresenceWatcher, declare_presence
+from drivers.link.security import ensure_bench_secrets
 from drivers.link.telemetry import TelemetryPublisher, TelemetrySubscriber
 
 pytestmark = pytest.mark.timeout(60)
@@ -88,3 +92,51 @@ def test_udp_with_loss_keeps_most_samples_and_presence():
     steps = [m.step for m in got if m.step]
     assert steps == sorted(steps)
     assert 0.80 * 200 <= len(steps) <= 200
+
+
+def _events_across_a_cut(rig, *sessions, cut_s=2.5, rate_hz=20.0):
+    """Publish numbered events: 5 before the sessions subscribe, 10, then ``cut_s`` of them with
+    the tether cut (past the 0.5 s lease: the link closes), then 10 after; return (published,
+    what each session got)."""
+    pub = TelemetryPublisher(rig.vehicle, rig.vehicle_id)
+    published = 0
+
+    def burst(n):
+        nonlocal published
+        for _ in range(n):
+            published += 1
+            pub.put("events", proto.Event(text=str(published)))
+            time.sleep(1.0 / rate_hz)
+
+    got: list[list[int]] = [[] for _ in sessions]
+    burst(5)
+    for session, into in zip(sessions, got, strict=True):
+        TelemetrySubscriber(session, rig.vehicle_id, "events", lambda m, into=into: into.append(int(m.text)))
+    assert wait_for(lambda: all(len(g) >= 5 for g in got), 5.0), f"late-joiner history: got {got}"
+    burst(10)
+    rig.tether.cut()
+    burst(int(cut_s * rate_hz))
+    rig.tether.restore()
+    burst(10)
+    wait_for(lambda: all(len(g) >= published for g in got), 5.0)
+    time.sleep(0.5)  # a duplicate would come now
+    return published, got
+
+
+def test_events_published_during_a_cut_past_the_lease_arrive_once_each_in_order_after_it():
+    with LinkRig() as rig:
+        published, (got,) = _events_across_a_cut(rig, rig.open("station"))
+    assert got == list(range(1, published + 1))
+
+
+def test_events_are_recovered_through_tls_and_the_vehicle_acl_by_station_and_viewer():
+    with tempfile.TemporaryDirectory() as d:
+        secrets = ensure_bench_secrets(Path(d) / "secrets")
+        station, viewer = (
+            dataclasses.replace(secrets.for_role(role), dictionary_file=None) for role in ("station", "viewer")
+        )
+        with LinkRig(proto="tls", vehicle_security=secrets.for_role("vehicle")) as rig:
+            published, got = _events_across_a_cut(
+                rig, rig.open("station", security=station), rig.open("viewer", security=viewer)
+            )
+    assert got == [list(range(1, published + 1))] * 2

@@ -91,9 +91,10 @@ def test_no_thrust_on_the_bus_while_disarmed_or_in_failsafe(soak):
 def test_the_log_passes_log_check_and_holds_every_command_reply_and_event(soak):
     lg = soak[1]["checks"]["log"]
     assert lg["log_check_exit"] == 0 and lg["commands_missing"] == 0 and lg["replies_missing"] == 0
-    assert lg["events_lost_outside_cuts"] == 0 and lg["events_in_log_not_published"] == 0
+    assert lg["events_missing"] == 0 and lg["events_in_log_not_published"] == 0 and lg["events_in_log_twice"] == 0
     assert lg["events_published"] > 1000
-    assert lg["events_in_log"] == lg["events_published"] - lg["events_in_transit_during_cuts"]
+    # those published while a long cut held the recorder's link too: recovered once the link is back
+    assert lg["events_in_log"] == lg["events_published"]
 
 
 @needs_bus

@@ -99,3 +99,47 @@ def test_a_process_naming_the_vehicle_id_is_found_left_over():
         p.kill()
         p.wait()
     assert S._left_over([p.pid], "soak-left-over-id") == []
+
+
+def judge_log(tmp: Path, published: list[str], logged: list[str], cut_at_wall: float = 10.0):
+    """Run Soak._check_log on a synthetic run: one command and its reply, the vehicle's published
+    events (its stats), the events the log holds, a 3 s cut; each event is stamped 1 s apart."""
+    log = tmp / "run.mcap"
+    stamp = {text: int((i + 1) * 1e9) for i, text in enumerate(dict.fromkeys(published + logged))}
+    tmp.mkdir(exist_ok=True)
+    with Recorder(log) as rec:
+        rec.write(f"snorkel/{VID}/station/cmd", proto.Command(id="c1"), 1)
+        rec.write(f"snorkel/{VID}/station/reply", proto.CommandReply(id="c1", applied=True), 2)
+        for i, text in enumerate(logged):
+            rec.write(f"snorkel/{VID}/events", proto.Event(stamp_ns=stamp[text], source="vehicle", text=text), 3 + i)
+    soak = S.Soak.__new__(S.Soak)
+    soak.vid, soak.log = VID, log
+    soak.rb = SimpleNamespace(log_ok=True)
+    soak.station = SimpleNamespace(outcomes={"c1": "applied"})
+    soak.cut_log = [{"at_wall": cut_at_wall, "restore_wall": cut_at_wall + 3.0}]
+    soak.info = {"stats": {"vehicle": {"link_events": published}}}
+    direct = [(0.0, proto.Event(stamp_ns=stamp[t], source="vehicle", text=t)) for t in published]
+    soak.watch = SimpleNamespace(events=direct)
+    return soak._check_log()
+
+
+EVENTS = [f"event {i}" for i in range(1, 16)]
+
+
+def test_log_judge_passes_a_log_with_every_event_the_vehicle_published(tmp_path):
+    res = judge_log(tmp_path, EVENTS, EVENTS)
+    assert res["ok"] and res["log_check_exit"] == 0 and res["events_in_log"] == 15
+
+
+def test_log_judge_fails_an_event_missing_even_one_published_during_a_cut(tmp_path):
+    # event 11 was published at 11 s, inside the cut (10-13 s): missing, and said to be in a cut
+    res = judge_log(tmp_path, EVENTS, [t for t in EVENTS if t != "event 11"])
+    assert not res["ok"]
+    assert res["events_missing"] == 1 and res["events_missing_published_during_cuts"] == 1
+
+
+def test_log_judge_fails_an_event_logged_twice_or_never_published(tmp_path):
+    twice = judge_log(tmp_path / "twice", EVENTS, EVENTS + ["event 3"])
+    assert not twice["ok"] and twice["events_in_log_twice"] == 1
+    foreign = judge_log(tmp_path / "foreign", EVENTS[:-1], EVENTS)
+    assert not foreign["ok"] and foreign["events_in_log_not_published"] == 1 and foreign["events_missing"] == 0

@@ -209,14 +209,13 @@ def test_bench_tui_operator_walkthrough_on_a_terminal(tmp_path) -> None:
         seen.update({p: c for p, c in _descendants(term.proc.pid).items() if "snorkel-hil" in c or "drivers.cli" in c})
 
     try:
+        # the DBC's ids on screen, each node ok, in one screen (a capture can fall mid-redraw)
         term.wait(
-            lambda t: "DISARMED" in t and node_state(t, "gyro", ids["gyro"]) == "ok",
+            lambda t: "DISARMED" in t and all(node_state(t, n, i) == "ok" for n, i in ids.items()),
             60,
-            "the vehicle's DISARMED and its nodes",
+            "the vehicle's DISARMED and its nodes, each ok under its DBC id",
         )
         procs()
-        text = term.text()
-        assert all(node_state(text, n, i) == "ok" for n, i in ids.items()), text  # the DBC's ids on screen
 
         term.press(b"a")
         term.wait(lambda t: "<- arm: applied" in t and "ARMED " in t, 5, "the arm's reply and ARMED")

@@ -40,6 +40,11 @@ DEFAULT_KEEP_ALIVE = 4
 #: Largest Zenoh message accepted (bytes).  The biggest bench message is the
 #: VehicleSnapshot (config TOML + latest telemetry), a few kB; 256 KiB leaves room.
 DEFAULT_MAX_MESSAGE_BYTES = 256 * 1024
+#: Samples of a recovered kind (keys.KeyKind.recovered) each publisher keeps for subscribers that
+#: missed them: events come at most one per command (20 Hz), so 4096 cover a cut of over 3 minutes.
+RECOVERY_CACHE_SAMPLES = 4096
+#: Period (s) of the sequence-number heartbeat by which a subscriber notices samples it missed.
+RECOVERY_HEARTBEAT_S = 0.5
 #: Reconnection retry period for connecting roles (ms): a restored tether is rejoined this fast.
 RETRY_INIT_MS = 100
 RETRY_MAX_MS = 500
@@ -209,8 +214,12 @@ def vehicle_acl(
     vehicle's handler never sees it.
     """
     root = keys.root(vehicle_id)
-    telemetry = [keys.key(vehicle_id, k.name) for k in keys.KINDS if k.viewer_readable]
-    everything = [f"{root}/**"]
+    # a recovered kind's cache, heartbeat and publisher token live under <key>/@adv/...: a verbatim
+    # chunk ("@adv") that "**" does not match, so they are named here (drivers/link/telemetry.py)
+    recovery = {k.name: f"{keys.key(vehicle_id, k.name)}/@adv/**" for k in keys.KINDS if k.recovered}
+    viewer_recovery = [recovery[k.name] for k in keys.KINDS if k.recovered and k.viewer_readable]
+    telemetry = [keys.key(vehicle_id, k.name) for k in keys.KINDS if k.viewer_readable] + viewer_recovery
+    everything = [f"{root}/**", *recovery.values()]
     fault = [keys.key(vehicle_id, "world/fault")]
     return {
         "enabled": True,
@@ -256,6 +265,14 @@ def vehicle_acl(
                 "key_exprs": everything,
             },
             {
+                # a viewer may fetch the events it missed from the vehicle's cache (read-only data)
+                "id": "viewer-in-history",
+                "permission": "allow",
+                "flows": ["ingress"],
+                "messages": ["query"],
+                "key_exprs": viewer_recovery,
+            },
+            {
                 "id": "viewer-out-telemetry",
                 "permission": "allow",
                 "flows": ["egress"],
@@ -292,7 +309,10 @@ def vehicle_acl(
         ],
         "policies": [
             {"rules": ["station-in", "station-out"], "subjects": ["station"]},
-            {"rules": ["viewer-in", "viewer-out-telemetry", "viewer-out-decl"], "subjects": ["viewers"]},
+            {
+                "rules": ["viewer-in", "viewer-in-history", "viewer-out-telemetry", "viewer-out-decl"],
+                "subjects": ["viewers"],
+            },
             {"rules": ["world-in", "world-out"], "subjects": ["world"]},
         ],
     }

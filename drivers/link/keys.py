@@ -34,6 +34,9 @@ class KeyKind:
     rate_hz: float | None  # nominal rate; None: on change / on request
     viewer_readable: bool  # may an authenticated viewer subscribe to it?
     description: str
+    #: samples a subscriber missed while the link was down (a tether cut past the lease) are fetched
+    #: again from the publisher's cache once it is back (Zenoh advanced pub/sub, drivers/link/telemetry.py)
+    recovered: bool = False
 
     @property
     def schema_name(self) -> str:
@@ -88,7 +91,16 @@ KINDS: tuple[KeyKind, ...] = (
         True,
         "disarmed / armed / failsafe, scenario and progress (also on every change)",
     ),
-    KeyKind("events", proto.Event, "pub/sub", "both", None, True, "log-worthy events, on occurrence"),
+    KeyKind(
+        "events",
+        proto.Event,
+        "pub/sub",
+        "both",
+        None,
+        True,
+        "log-worthy events, on occurrence; those missed during a link loss are recovered",
+        recovered=True,
+    ),
     KeyKind(
         "truth",
         proto.TruthState,

@@ -4,6 +4,14 @@
 ``TelemetrySubscriber`` decodes each sample with that class and drops (and
 counts) samples that are oversized or do not decode, so garbage on any key
 never reaches the application.
+
+A *recovered* kind (``keys.KeyKind.recovered``: the events) goes through Zenoh's advanced
+publisher and subscriber (``zenoh.ext``) instead: the publisher keeps its last
+``RECOVERY_CACHE_SAMPLES`` samples and announces its sequence number every
+``RECOVERY_HEARTBEAT_S``; a subscriber that missed samples (a tether cut past the lease closes
+the link, and what was published meanwhile had no route) fetches them from that cache when the
+link is back, and one that joins late fetches the cache's history. Zenoh delivers them once
+each, in publication order.
 """
 
 from __future__ import annotations
@@ -13,11 +21,12 @@ from collections.abc import Callable
 from typing import Generic, TypeVar
 
 import zenoh
+import zenoh.ext as zx
 from google.protobuf.message import DecodeError, Message
 
 from drivers.errors import LinkError
 from drivers.link import keys
-from drivers.link.config import DEFAULT_MAX_MESSAGE_BYTES
+from drivers.link.config import DEFAULT_MAX_MESSAGE_BYTES, RECOVERY_CACHE_SAMPLES, RECOVERY_HEARTBEAT_S
 
 M = TypeVar("M", bound=Message)
 
@@ -32,7 +41,7 @@ class TelemetryPublisher:
     def __init__(self, session: zenoh.Session, vehicle_id: str) -> None:
         self._session = session
         self._vehicle_id = vehicle_id
-        self._pubs: dict[str, zenoh.Publisher] = {}
+        self._pubs: dict[str, zenoh.Publisher | zx.AdvancedPublisher] = {}
 
     def put(self, kind_name: str, msg: Message) -> None:
         kind = keys.kind(kind_name)
@@ -40,7 +49,20 @@ class TelemetryPublisher:
             raise LinkError(f"key {kind_name}: expected a {kind.schema_name or 'token'}, but got {type(msg).__name__}")
         pub = self._pubs.get(kind_name)
         if pub is None:
-            pub = self._session.declare_publisher(keys.key(self._vehicle_id, kind_name), encoding=encoding_for(kind))
+            key = keys.key(self._vehicle_id, kind_name)
+            if kind.recovered:
+                pub = zx.declare_advanced_publisher(
+                    self._session,
+                    key,
+                    encoding=encoding_for(kind),
+                    cache=zx.CacheConfig(RECOVERY_CACHE_SAMPLES),
+                    sample_miss_detection=zx.MissDetectionConfig(
+                        heartbeat=None, sporadic_heartbeat=RECOVERY_HEARTBEAT_S
+                    ),
+                    publisher_detection=True,
+                )
+            else:
+                pub = self._session.declare_publisher(key, encoding=encoding_for(kind))
             self._pubs[kind_name] = pub
         pub.put(msg.SerializeToString())
 
@@ -71,7 +93,18 @@ class TelemetrySubscriber(Generic[M]):
         self._lock = threading.Lock()
         self.received = 0
         self.dropped_garbage = 0
-        self._sub = session.declare_subscriber(keys.key(vehicle_id, kind_name), self._sample)
+        key = keys.key(vehicle_id, kind_name)
+        self._sub: zenoh.Subscriber | zx.AdvancedSubscriber
+        if self.kind.recovered:
+            self._sub = zx.declare_advanced_subscriber(
+                session,
+                key,
+                self._sample,
+                history=zx.HistoryConfig(detect_late_publishers=True, max_samples=RECOVERY_CACHE_SAMPLES),
+                recovery=zx.RecoveryConfig(periodic_queries=None, heartbeat=True),
+            )
+        else:
+            self._sub = session.declare_subscriber(key, self._sample)
 
     def _sample(self, sample: zenoh.Sample) -> None:
         data = sample.payload.to_bytes()
