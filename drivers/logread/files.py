@@ -87,26 +87,37 @@ class Decoders:
 
     def __init__(self) -> None:
         self._factory = DecoderFactory()
-        self._by_channel: dict[int, Callable[[bytes], Any] | None] = {}
+        self._by_channel: dict[int, Callable[[bytes], Any]] = {}
 
     def decode(self, schema: Schema | None, channel: Channel, data: bytes) -> Any:
+        return self.decoder(schema, channel)(data)
+
+    def decoder(self, schema: Schema | None, channel: Channel) -> Callable[[bytes], Any]:
+        """The channel's decoder: bytes -> message, a LogError naming the channel if they do not
+        decode (one call per message, no lookup: replay decodes some 40 000 CAN frames)."""
         try:
-            dec = self._by_channel[channel.id]
+            return self._by_channel[channel.id]
         except KeyError:
-            dec = self._factory.decoder_for(channel.message_encoding, schema)
-            self._by_channel[channel.id] = dec
+            pass
+        dec = self._factory.decoder_for(channel.message_encoding, schema)
         if dec is None:
             raise LogError(
                 f"channel {channel.topic!r}: no protobuf schema (message encoding "
                 f"{channel.message_encoding!r}, schema {schema.name if schema else None!r})"
             )
-        try:
-            return dec(data)
-        except CORRUPT_DATA_ERRORS as err:
-            raise LogError(
-                f"channel {channel.topic!r}: a message does not decode as "
-                f"{schema.name if schema else '?'} ({type(err).__name__}: {err})"
-            ) from err
+        schema_name = schema.name if schema else "?"
+
+        def decode(data: bytes, dec: Callable[[bytes], Any] = dec) -> Any:
+            try:
+                return dec(data)
+            except CORRUPT_DATA_ERRORS as err:
+                what = f"{type(err).__name__}: {err}"
+                raise LogError(
+                    f"channel {channel.topic!r}: a message does not decode as {schema_name} ({what})"
+                ) from err
+
+        self._by_channel[channel.id] = decode
+        return decode
 
 
 def create_output(dst: str | os.PathLike[str], sources: Iterable[str | os.PathLike[str]]) -> IO[bytes]:

@@ -43,7 +43,7 @@ def iter_lean(path: str | os.PathLike[str], topics: Iterable[str], *, decode: bo
             chans = {cid: c for cid, c in summary.channels.items() if c.topic in wanted}
             decoders = Decoders()
             decoder_of = {
-                cid: (lambda data, c=c: decoders.decode(summary.schemas.get(c.schema_id), c, data)) if decode else bytes
+                cid: decoders.decoder(summary.schemas.get(c.schema_id), c) if decode else bytes
                 for cid, c in chans.items()
             }
             if summary.chunk_indexes:  # straight to the chunks holding the channels (no index records)

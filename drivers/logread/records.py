@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 
-@dataclass(frozen=True)
-class LogMessage:
+class LogMessage(NamedTuple):
+    """One message of a log (immutable; a tuple, 3x cheaper to build than a frozen dataclass: a
+    replay reads some 40 000 of them)."""
+
     topic: str
     schema_name: str
     log_time_ns: int

@@ -27,8 +27,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import can
-
 from drivers.can_codec import CanCodec, FrameError
 from hil.config import CONFIG_DIR, ConfigError
 from hil.errors import LogError, UsageError
@@ -48,17 +46,7 @@ class LogBus:
     transport = "replay"
 
     def __init__(self, frames: list[RecordedFrame], sync_id: int, heartbeat_id: int) -> None:
-        self._rx = [
-            can.Message(
-                arbitration_id=f.arbitration_id,
-                data=f.data,
-                is_extended_id=f.is_extended_id,
-                timestamp=f.stamp_ns / 1e9,
-                check=False,
-            )
-            for f in frames
-            if not f.tx
-        ]
+        self._rx = [f for f in frames if not f.tx]  # each read by FramePort as a python-can Message
         self._i = 0
         self._sync_id = sync_id
         self._hb_id = heartbeat_id
@@ -75,7 +63,7 @@ class LogBus:
     def delivered(self) -> int:
         return self._i
 
-    def recv(self, timeout: float | None = None) -> can.Message | None:
+    def recv(self, timeout: float | None = None) -> RecordedFrame | None:
         if self._i >= len(self._rx):
             return None
         m = self._rx[self._i]

@@ -19,7 +19,7 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from drivers import logread
 from hil.errors import LogError
@@ -27,14 +27,28 @@ from hil.errors import LogError
 CAN_LOG_SUFFIXES = (".asc", ".blf", ".log")
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class RecordedFrame:
+    """One recorded CAN frame.  A received one is also what the replay's bus (hil.replay.engine.
+    LogBus) hands the vehicle's FramePort, which reads the attributes of a python-can Message named
+    here: the recorder logs data frames only, so a recorded frame is never a remote, error or FD
+    frame.  (Slotted, not frozen: a frozen dataclass costs 1.5 us a frame to build, a replay
+    builds some 37 000.)"""
+
     arbitration_id: int
     data: bytes
     tx: bool  # sent by the vehicle (vehicle-to-world); else received
     is_extended_id: bool = False
     stamp_ns: int = 0
     sequence: int = 0  # the vehicle recorder's number (0: not numbered)
+    is_remote_frame: ClassVar[bool] = False
+    is_error_frame: ClassVar[bool] = False
+    is_fd: ClassVar[bool] = False
+
+    @property
+    def timestamp(self) -> float:
+        """Receive time (s), as python-can's Message.timestamp."""
+        return self.stamp_ns / 1e9
 
 
 @dataclass
@@ -94,25 +108,21 @@ def _read_mcap(p: Path) -> RecordedLog:
     modes: list[str] = []
     inputs: list[tuple[int, Any]] = []
     n = 0
+    can_topic = can_topics[0]
     try:
         for m in logread.iter_lean(p, can_topics + mode_topics + input_topics):  # file order; sorted below
             f = m.message
-            if m.topic in mode_topics:
-                modes.append(f.mode)
+            if m.topic != can_topic:
+                if m.topic in mode_topics:
+                    modes.append(f.mode)
+                else:
+                    inputs.append((m.sequence, f))
                 continue
-            if m.topic in input_topics:
-                inputs.append((m.sequence, f))
-                continue
-            if f.direction not in ("rx", "tx"):
-                raise LogError(f"{p}: CAN frame {n} has direction {f.direction!r}; expected 'rx' or 'tx'")
-            frame = RecordedFrame(
-                int(f.arbitration_id),
-                bytes(f.data),
-                f.direction == "tx",
-                bool(f.is_extended_id),
-                int(f.stamp_ns),
-                int(m.sequence),
-            )
+            direction = f.direction
+            if direction != "rx" and direction != "tx":
+                raise LogError(f"{p}: CAN frame {n} has direction {direction!r}; expected 'rx' or 'tx'")
+            # the CanFrame fields are int, bytes and bool already (protobuf's types)
+            frame = RecordedFrame(f.arbitration_id, f.data, direction == "tx", f.is_extended_id, f.stamp_ns, m.sequence)
             frames.append((m.sequence or m.log_time_ns, n, frame))
             n += 1
     except (AttributeError, TypeError) as err:
