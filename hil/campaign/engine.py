@@ -150,8 +150,7 @@ def _expire(client, executing: dict, pending: dict, index: dict, deadlines_s: li
     for worker, keys in stuck.items():
         futs = [pending.pop(k) for k, _ in keys]
         client.cancel(futs)  # first, or the restart would run them again elsewhere
-        status = client.restart_workers([worker], timeout=60, raise_for_error=False).get(worker, "?")
-        note = "its worker was restarted" if status == "OK" else f"its worker could not be restarted ({status})"
+        note = _restart_stuck_worker(client, worker)
         for (key, elapsed), f in zip(keys, futs):
             limit = deadlines_s[index[key]]  # the deadline the client waited for
             on_done(
@@ -159,6 +158,42 @@ def _expire(client, executing: dict, pending: dict, index: dict, deadlines_s: li
                 RunTimedOut(f"timed out after {limit:g} s (no result after {elapsed:.1f} s on {worker}; {note})"),
             )
             f.release()
+
+
+#: Seconds a stuck worker's nanny has to bring a new worker process up.
+RESTART_WAIT_S = 60.0
+
+
+async def _exit_worker_process() -> None:
+    """Run by client.run on a worker's event loop (its executor thread is the stuck one); a
+    coroutine, since client.run(wait=False) takes only those."""
+    import os
+
+    os._exit(70)
+
+
+def _restart_stuck_worker(client, worker: str) -> str:
+    """End a worker whose thread is stuck, so that its nanny starts a new one; wait for that one.
+
+    The worker process is ended from its own event loop (client.run), and the nanny restarts a
+    worker that died as it restarts a crashed one. Not Client.restart_workers: that asks the worker
+    to close, kills it 4 s later, and under load its scheduler-side timeout could close the nanny
+    itself (dask/distributed#7312), leaving the cluster without that worker for good."""
+    workers = client.scheduler_info()["workers"]
+    if not workers.get(worker, {}).get("nanny"):
+        return "its worker could not be restarted (no nanny: restart it by hand)"
+    before = set(workers)
+    try:
+        client.run(_exit_worker_process, workers=[worker], wait=False)
+    except Exception as err:  # noqa: BLE001 - reported in the case's error, the campaign goes on
+        return f"its worker could not be restarted ({type(err).__name__}: {err})"
+    deadline = time.monotonic() + RESTART_WAIT_S
+    while time.monotonic() < deadline:
+        now = set(client.scheduler_info()["workers"])
+        if worker not in now and len(now) >= len(before):
+            return "its worker was restarted"
+        time.sleep(0.1)
+    return f"its worker could not be restarted (no new worker within {RESTART_WAIT_S:g} s)"
 
 
 def _with_cluster(body: Callable, scheduler, workers, cluster):
