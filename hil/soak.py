@@ -235,7 +235,7 @@ class Soak:
                 self.errors.append("the scripted station never saw the vehicle")
             self._play(runner)
             # the kernel's drops on the bus sockets of world and vehicle, while they still run
-            self.udp_drops = {n: sum(s["drops"] for s in udp_sockets(p.pid)) for n, p in zip(names, procs)}
+            self.udp_socks = {n: udp_sockets(p.pid) for n, p in zip(names, procs)}
         finally:
             self.station.close()  # waits for every outcome
             runner.join()
@@ -583,9 +583,17 @@ class Soak:
             got = stats.get(side, {}).get("bad_frames", {})
             counted = {k: got.get(k, 0) for k in exp}
             short = sum(exp.values()) - sum(counted.values())
-            drops = getattr(self, "udp_drops", {}).get(side, 0)
+            socks = getattr(self, "udp_socks", {}).get(side, [])
+            drops = sum(x["drops"] for x in socks)
             over = {k: (counted[k], n) for k, n in exp.items() if counted[k] > n}
-            res[side] = {"expected": exp, "counted": counted, "short": short, "kernel_drops": drops, "over": over}
+            res[side] = {
+                "expected": exp,
+                "counted": counted,
+                "short": short,
+                "kernel_drops": drops,
+                "udp_sockets": len(socks),  # none found: its drops are unknown, so no shortfall is allowed for
+                "over": over,
+            }
             # a frame the kernel dropped never reached the process: short by at most its drops
             if not exp or over or short > drops:
                 res["ok"] = False
