@@ -6,7 +6,6 @@ import json
 import math
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -29,19 +28,16 @@ KEYS = (
 @needs_bus
 def test_perf_can_suite(record_property):
     say_transport(record_property, "perf --suite can")
-    t0 = time.monotonic()
     p = subprocess.run(
         snorkel() + ["perf", "--suite", "can", "--json"], capture_output=True, text=True, env=ENV, cwd=ROOT, timeout=120
     )
-    wall = time.monotonic() - t0
-    assert p.returncode == 0, p.stderr
+    assert p.returncode == 0, p.stderr  # perf itself exits 1 past the suite's time budget
     out = json.loads(p.stdout)
     print(json.dumps(out, indent=1))
     for k in KEYS:
         assert k in out, k
         record_property(k, out[k])
     assert out["lockstep_transport"] == f"lockstep-{TRANSPORT}"
-    assert wall < 60.0
     for k in KEYS:
         if k != "lockstep_transport":
             assert math.isfinite(out[k]) and out[k] > 0, (k, out[k])

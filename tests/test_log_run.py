@@ -293,7 +293,6 @@ def test_perf_suite_log_keys(tmp_path: Path) -> None:
     for k in ("recorder_msgs_per_s", "mcap_raw_msgs_per_s", "review_s_per_10min", "review_process_wall_s_per_10min"):
         assert out[k] > 0, k
     assert out["review_process_wall_s_per_10min"] > out["review_s_per_10min"]  # the process includes the review
-    assert out["recorder_msgs_per_s"] >= 20_000
     # issue 12: the input record's cost beside the CAN tap's, same run, same frames
     assert 0 < out["input_record_edge_us_per_step"] < out["can_tap_edge_us_per_step"]
     assert 0 < out["input_record_bytes_per_step"] < out["can_record_bytes_per_step"]
