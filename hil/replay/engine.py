@@ -469,6 +469,26 @@ def replay(
     )
 
 
+@contextlib.contextmanager
+def _no_cyclic_gc():
+    """Python's cyclic garbage collector off for the replay, on again after (and as it was).
+
+    A replay builds some 80 000 small objects that live until it ends (decoded frames, recorded
+    frames, the run record): each allocation burst triggers a collection that walks every live
+    object, so the collector's passes cost 15-25 % of the replay and grow with whatever else the
+    process holds (a perf run, a `replay --check` of many logs). Nothing a replay builds is
+    cyclic garbage; reference counting frees it all the same."""
+    import gc
+
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
 def replay_one(
     path: str | Path,
     scenario: str | None = None,
@@ -490,10 +510,11 @@ def replay_one(
     if out is not None and Path(out).exists() and Path(path).exists() and Path(out).resolve() == Path(path).resolve():
         raise UsageError(f"--out {out}: is the log being replayed; choose another file")
     t0 = time.perf_counter()
-    codec = CanCodec()
-    log = read_log(path, codec.frame_ids_sent_by("vehicle"))
-    settings = settings_for(log, scenario, controller, list(sets))
-    res = replay(log, settings, codec, keep_outputs=out is not None)
+    with _no_cyclic_gc():
+        codec = CanCodec()
+        log = read_log(path, codec.frame_ids_sent_by("vehicle"))
+        settings = settings_for(log, scenario, controller, list(sets))
+        res = replay(log, settings, codec, keep_outputs=out is not None)
     res.wall_s = time.perf_counter() - t0  # the whole replay: reading the log included
     if out is not None:
         from hil.replay.output import write_replay_mcap
