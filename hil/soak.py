@@ -593,6 +593,9 @@ class Soak:
                 "kernel_drops": drops,
                 "udp_sockets": len(socks),  # none found: its drops are unknown, so no shortfall is allowed for
                 "over": over,
+                # for a shortfall's diagnosis: the handle's counters and the loop's own events (stalls, receive errors)
+                "bus_handle": stats.get(side, {}).get("bus_handle", {}),
+                "loop_events": [e for e in stats.get(side, {}).get("events", []) if isinstance(e, str)][:20],
             }
             # a frame the kernel dropped never reached the process: short by at most its drops
             if not exp or over or short > drops:

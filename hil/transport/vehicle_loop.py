@@ -19,7 +19,7 @@ import dataclasses
 import select
 import time
 
-from drivers.bus import BusReceiveError
+from drivers.bus import BusHandle, BusReceiveError
 from hil.record import RunRecord
 from hil.transport.frames import FramePort
 from hil.vehicle_inputs import VehicleInputs
@@ -201,6 +201,8 @@ def run_vehicle(
         "sent": port.sent,
         "received": port.received,
         "bad_frames": port.bad.as_dict(),
+        # the bus handle's own counters (own-id frames dropped before decoding, receive errors, reopens)
+        "bus_handle": port.handle.stats() if isinstance(port.handle, BusHandle) else {},
         "latency_ms": latencies_ms,
         "events": events,
         "steps": k,
