@@ -36,7 +36,8 @@ from test_bus_rig import TRANSPORT, Pair, needs_bus, rig, rig_main, say_transpor
 
 N_FRAMES = 100_000
 RATE_PER_S = 4_500
-#: the run outlasts the fuzz (4 s in, N_FRAMES / RATE_PER_S = 22 s, longer when the sender falls behind on load)
+#: the run outlasts the fuzz (1 s after the vehicle's first setpoint, N_FRAMES / RATE_PER_S = 22 s, longer when
+#: the sender falls behind on load)
 FUZZ_RUN_S = 40.0
 KINDS = ("unknown_id", "bad_dlc", "out_of_range", "extended", "remote", "error")
 FORMAT_KINDS = ("extended", "remote", "error")  # FramePort counts these as "bad_format"
@@ -129,6 +130,18 @@ def rig_fuzz(params: dict, tmp: Path) -> dict:
     bus = None
     try:
         bus = open_bus(TRANSPORT, port=pair.port)
+        # Fuzz once the vehicle is stepping (its setpoints on the bus), not after a fixed time: a
+        # vehicle that hears nothing for 2.5 s while the world starts late on a loaded machine
+        # reopens its bus handle, and frames queued on the old socket, with its drop counter, are
+        # gone uncounted (seen in a fresh-clone make test: 4 564 frames short beyond the drops).
+        setpoints = {codec.frame_id(m) for m in codec.message_names() if m.startswith("THR_SETPOINT")}
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:
+            m = bus.recv(0.5)
+            if m is not None and m.arbitration_id in setpoints:
+                break
+        else:
+            raise RuntimeError("the vehicle never sent a setpoint: no run to fuzz")
         time.sleep(params["start_s"])
         t0 = time.monotonic()
         per_second: dict[int, int] = {}
@@ -227,7 +240,7 @@ def test_fuzz_realtime_scenario(record_property):
     r = rig(
         __file__,
         "fuzz",
-        {"n": N_FRAMES, "seed": 1, "rate": RATE_PER_S, "start_s": 4.0, "duration_s": FUZZ_RUN_S},
+        {"n": N_FRAMES, "seed": 1, "rate": RATE_PER_S, "start_s": 1.0, "duration_s": FUZZ_RUN_S},
         timeout=150,
     )
     report = {
@@ -259,9 +272,11 @@ def test_fuzz_realtime_scenario(record_property):
         for k, v in expected.items():
             assert counted.get(k, 0) <= v, (side, k, counted, expected)
         missing = sum(expected.values()) - sum(counted.values())
+        reopened = [e for e in (r["stats"][side].get("events") or []) if "reopening the bus handle" in e]
         assert 0 <= missing <= drops, (
             side,
             "bad frames not counted and not dropped by the kernel",
+            f"bus handle reopened (its old socket's queue and drops are lost): {reopened}",
             missing,
             drops,
             counted,
