@@ -41,8 +41,11 @@ DEFAULT_KEEP_ALIVE = 4
 #: VehicleSnapshot (config TOML + latest telemetry), a few kB; 256 KiB leaves room.
 DEFAULT_MAX_MESSAGE_BYTES = 256 * 1024
 #: Samples of a recovered kind (keys.KeyKind.recovered) each publisher keeps for subscribers that
-#: missed them: events come at most one per command (20 Hz), so 4096 cover a cut of over 3 minutes.
-RECOVERY_CACHE_SAMPLES = 4096
+#: missed them. During a cut the station's commands cannot reach the vehicle, so the events to
+#: recover are the vehicle's own (failsafe, node states, mode changes): a few a second at most, and
+#: 1024 cover minutes of cut. (The cache fills within a minute of 20 Hz commands: a bounded memory
+#: cost, ~0.3 MiB, that the soak's RSS judge sees only during its warm-up.)
+RECOVERY_CACHE_SAMPLES = 1024
 #: Period (s) of the sequence-number heartbeat by which a subscriber notices samples it missed.
 RECOVERY_HEARTBEAT_S = 0.5
 #: Reconnection retry period for connecting roles (ms): a restored tether is rejoined this fast.
