@@ -365,7 +365,10 @@ def test_run_sigterm_ends_world_and_vehicle(record_property):
     r = rig(__file__, "run_sigterm", {"sig": "SIGTERM", "after_s": 4.0}, timeout=60)
     print(r)
     assert len(r["children"]) == 2, r
-    assert r["rc"] is not None and r["parent_s"] < 5.0, r
+    from hil.transport.bus_run import STOP_GRACE_S
+
+    # the parent ends within its children's grace (they write their records first) plus 1 s
+    assert r["rc"] is not None and r["parent_s"] < STOP_GRACE_S + 1.0, r
     assert r["children_alive_1s_after"] == [], r
 
 

@@ -15,6 +15,9 @@ from drivers import netns
 from drivers.bus import free_udp_port, resolve_kind
 from hil.errors import SnorkelError
 
+#: Seconds world and vehicle have, together, to end on SIGTERM (they write their records) before SIGKILL.
+STOP_GRACE_S = 5.0
+
 
 def snorkel_command() -> list[str]:
     """The `snorkel-hil` entry point next to this interpreter (so `ps` shows the command)."""
@@ -123,13 +126,17 @@ def run_over_bus(
         record.load_half(tmp / "vehicle.npz", "control")
         stats = {s: json.loads((tmp / f"{s}.json").read_text()) for s in procs}
     finally:
-        for p in procs.values():
-            if p.poll() is None:
-                p.terminate()
-                try:
-                    p.wait(5)
-                except subprocess.TimeoutExpired:
-                    p.kill()
+        # every child told at once, then STOP_GRACE_S for all of them together (not one after another)
+        live = [p for p in procs.values() if p.poll() is None]
+        for p in live:
+            p.terminate()
+        deadline = time.monotonic() + STOP_GRACE_S
+        for p in live:
+            try:
+                p.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
         shutil.rmtree(tmp, ignore_errors=True)
     wall = time.perf_counter() - t0
     w = stats.get("world", {})
