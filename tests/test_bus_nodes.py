@@ -53,7 +53,26 @@ def rig_kill_node(params: dict, tmp: Path) -> dict:
         vehicle_args=["--health-json", str(tmp / "health.json")],
     )
     try:
-        time.sleep(params["kill_after_s"])
+        if "kill_after_sync_s" in params:
+            # from the world's first SYNC on the bus, not from start-up, whose length is the machine's load
+            from drivers.bus import open_bus
+            from drivers.can_codec import CanCodec
+
+            sync = CanCodec().frame_id("SYNC")
+            bus = open_bus(TRANSPORT, port=pair.port)
+            try:
+                deadline = time.monotonic() + 60.0
+                while time.monotonic() < deadline:
+                    m = bus.recv(0.5)
+                    if m is not None and m.arbitration_id == sync:
+                        break
+                else:
+                    raise RuntimeError("no SYNC on the bus within 60 s: the run never started")
+            finally:
+                bus.shutdown()
+            time.sleep(params["kill_after_sync_s"])
+        else:
+            time.sleep(params["kill_after_s"])
         cmdline = Path(f"/proc/{node.pid}/cmdline").read_bytes().split(b"\0")
         alive_before = node.poll() is None
         t_kill = time.monotonic()
@@ -131,18 +150,17 @@ def test_external_nodes_lockstep_parity(name, nodes, record_property):
 @pytest.mark.hil
 @needs_bus
 def test_killed_node_is_lost_in_realtime(record_property):
-    say_transport(record_property, "kill -9 `snorkel-hil node gyro` at 7 s, realtime")
-    # 7 s: start-up (three processes, numba's kernels loaded by world and vehicle) may take up to
-    # 4.5 s on a loaded machine and the board must still be heard for 2.5 s of scenario time
-    r = rig(__file__, "kill_node", {"clock": "realtime", "duration_s": 12.0, "kill_after_s": 7.0}, timeout=90)
+    say_transport(record_property, "kill -9 `snorkel-hil node gyro` 3.5 s after the first SYNC, realtime")
+    # timed from the first SYNC: start-up (three processes, numba's kernels loaded by world and
+    # vehicle) took from 1 to over 4.5 s with the machine's load, which a fixed 7 s could not absorb
+    r = rig(__file__, "kill_node", {"clock": "realtime", "duration_s": 12.0, "kill_after_sync_s": 3.5}, timeout=90)
     assert r["alive_before"] and r["node_rc"] == -signal.SIGKILL
     i = r["cmdline"].index("node")  # ps shows `snorkel-hil node gyro ...`
     assert r["cmdline"][i + 1] == "gyro" and r["cmdline"][i - 1].endswith(("snorkel-hil", "drivers.cli")), r["cmdline"]
     assert r["rc"] == {"vehicle": 0, "world": 0}, r["stderr"]
     h = r["health"]
     assert len(h) == 120
-    # the kill comes 7 s of wall time after start-up began; start-up (imports, numba's cache load,
-    # the first SYNC) takes 1-4.5 s by machine load, so the kill falls at 2.5-6 s of scenario time
+    # the kill falls at ~3.5 s of scenario time (a real-time run: scenario time is wall time)
     ok_before = [x for x in h if x["t"] < 2.5]
     assert ok_before and all(x["states"]["gyro"] == "ok" for x in ok_before), "the external board was heard"
     lost = [x["t"] for x in h if x["states"]["gyro"] == "lost"]
