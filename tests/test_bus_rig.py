@@ -336,7 +336,11 @@ def test_processes_end_cleanly_on_signal(sig, clock, record_property):
     print(json.dumps({k: v for k, v in r.items() if k != "stderr"}))
     assert all(r["running_before"].values()), r
     assert r["rc"] == {"vehicle": 0, "world": 0}, r["stderr"]
-    assert r["ended_s"] < 3.0, r
+    from hil.transport.bus_run import STOP_GRACE_S
+
+    # within the grace a parent gives them before SIGKILL (they write their records first; 3.2 s seen
+    # under load in a fresh-clone make test, where the bound was 3.0 s)
+    assert r["ended_s"] < STOP_GRACE_S, r
     assert all(r["stats_written"].values()), r
     if TRANSPORT == "udp":
         assert r["bound_before"] == 2 and r["bound_after"] == 0, r
