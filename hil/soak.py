@@ -76,6 +76,9 @@ SPIN_DOWN_STEPS, SPUN_DOWN_RAD_S = 6, 3.14
 #: A missing event published within this long after a cut's start and before the scripted station
 #: sees the vehicle again after its restore (+ this margin) is reported as one a cut held (s).
 LINK_MARGIN_S = 1.0
+#: Words of the vehicle loop's events (hil/transport/vehicle_loop.py) that mean queued frames went
+#: uncounted or were drained: reported beside a bad-frame shortfall.
+LOSSY_LOOP_EVENTS = ("reopening the bus handle", "receive error", "stalled")
 #: Base scenario: its references and plant; the soak copies it with its own duration.
 BASE_SCENARIO = "paper-5.1-square"
 
@@ -593,9 +596,14 @@ class Soak:
                 "kernel_drops": drops,
                 "udp_sockets": len(socks),  # none found: its drops are unknown, so no shortfall is allowed for
                 "over": over,
-                # for a shortfall's diagnosis: the handle's counters and the loop's own events (stalls, receive errors)
+                # for a shortfall's diagnosis: the handle's counters and the loop's own events that lose
+                # queued frames (a reopen of the bus handle, a receive error, a stall's drain)
                 "bus_handle": stats.get(side, {}).get("bus_handle", {}),
-                "loop_events": [e for e in stats.get(side, {}).get("events", []) if isinstance(e, str)][:20],
+                "loop_events": [
+                    e
+                    for e in stats.get(side, {}).get("events", [])
+                    if isinstance(e, str) and any(w in e for w in LOSSY_LOOP_EVENTS)
+                ],
             }
             # a frame the kernel dropped never reached the process: short by at most its drops
             if not exp or over or short > drops:

@@ -32,7 +32,17 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_bus_rig import TRANSPORT, Pair, needs_bus, rig, rig_main, say_transport, short_scenario, udp_sockets  # noqa: E402
+from test_bus_rig import (  # noqa: E402
+    TRANSPORT,
+    Pair,
+    needs_bus,
+    rig,
+    rig_main,
+    say_transport,
+    short_scenario,
+    udp_sockets,
+    wait_for_frame,
+)
 
 N_FRAMES = 100_000
 RATE_PER_S = 4_500
@@ -135,13 +145,7 @@ def rig_fuzz(params: dict, tmp: Path) -> dict:
         # reopens its bus handle, and frames queued on the old socket, with its drop counter, are
         # gone uncounted (seen in a fresh-clone make test: 4 564 frames short beyond the drops).
         setpoints = {codec.frame_id(m) for m in codec.message_names() if m.startswith("THR_SETPOINT")}
-        deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline:
-            m = bus.recv(0.5)
-            if m is not None and m.arbitration_id in setpoints:
-                break
-        else:
-            raise RuntimeError("the vehicle never sent a setpoint: no run to fuzz")
+        wait_for_frame(bus, setpoints, what="setpoint of the vehicle (no run to fuzz)")
         time.sleep(params["start_s"])
         t0 = time.monotonic()
         per_second: dict[int, int] = {}

@@ -20,7 +20,19 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_bus_rig import ENV, ROOT, TRANSPORT, Pair, needs_bus, rig, rig_main, say_transport, short_scenario, snorkel  # noqa: E402
+from test_bus_rig import (  # noqa: E402
+    ENV,
+    ROOT,
+    TRANSPORT,
+    Pair,
+    needs_bus,
+    rig,
+    rig_main,
+    say_transport,
+    short_scenario,
+    snorkel,
+    wait_for_frame,
+)
 
 from drivers.bus import free_udp_port  # noqa: E402
 from hil.runner import run_scenario  # noqa: E402
@@ -61,13 +73,7 @@ def rig_kill_node(params: dict, tmp: Path) -> dict:
             sync = CanCodec().frame_id("SYNC")
             bus = open_bus(TRANSPORT, port=pair.port)
             try:
-                deadline = time.monotonic() + 60.0
-                while time.monotonic() < deadline:
-                    m = bus.recv(0.5)
-                    if m is not None and m.arbitration_id == sync:
-                        break
-                else:
-                    raise RuntimeError("no SYNC on the bus within 60 s: the run never started")
+                wait_for_frame(bus, {sync}, what="SYNC (the run never started)")
             finally:
                 bus.shutdown()
             time.sleep(params["kill_after_sync_s"])

@@ -233,6 +233,18 @@ def rig_signal(params: dict, tmp: Path) -> dict:
         pair.stop()
 
 
+def wait_for_frame(bus, ids, timeout_s: float = 60.0, what: str = "frame") -> None:
+    """Read ``bus`` until a frame whose id is in ``ids`` comes (RuntimeError naming ``what`` after
+    ``timeout_s``): a rig's step timed from the run itself, not from start-up, whose length is the
+    machine's load."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        m = bus.recv(0.5)
+        if m is not None and m.arbitration_id in ids:
+            return
+    raise RuntimeError(f"no {what} on the bus within {timeout_s:g} s")
+
+
 def rig_run_sigterm(params: dict, tmp: Path) -> dict:
     """`snorkel-hil run --transport realtime` gets SIGTERM: do its world and vehicle end too?"""
     scen = short_scenario("paper-5.1-square", tmp, 20.0)
