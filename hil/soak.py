@@ -31,7 +31,9 @@ Checks (each a verdict in the report; exit 0 only if all hold):
   more than was sent, and in all short of it by no more than the datagrams the kernel dropped on
   their bus sockets (/proc/net/udp ``drops``, read while they run: under load a udp bus drops).
 - ``resources``: after ``warmup_s`` (a third of the run, at most 5 min: by then the vehicle's
-  history of 4096 command replies, drivers/link/commands.py, is full) each bench process's RSS
+  history of 4096 command replies, drivers/link/commands.py, is full; until then it grows
+  ~0.3 MiB/min at 20 Hz, and its events cache of drivers/link/telemetry.py fills in under a
+  minute) each bench process's RSS
   grows at most ``RSS_SLOPE_MIB_PER_MIN`` (least squares; its max-min span is reported);
   open fds and threads grow at most ``FDS_GROWTH`` / ``THREADS_GROWTH`` (median of the last third
   of the samples minus that of the first: a cut's reconnect or a burst of commands opens and
@@ -587,7 +589,8 @@ class Soak:
             counted = {k: got.get(k, 0) for k in exp}
             short = sum(exp.values()) - sum(counted.values())
             socks = getattr(self, "udp_socks", {}).get(side, [])
-            drops = sum(x["drops"] for x in socks)
+            # sockets a reopen of the bus handle closed are no longer in /proc: the handle kept their drops
+            drops = sum(x["drops"] for x in socks) + stats.get(side, {}).get("bus_handle", {}).get("closed_kernel_drops", 0)
             over = {k: (counted[k], n) for k, n in exp.items() if counted[k] > n}
             res[side] = {
                 "expected": exp,

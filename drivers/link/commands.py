@@ -29,7 +29,8 @@ Handler = Callable[[Command], "tuple[bool, str]"]
 
 #: The largest command payload accepted (bytes); the biggest real one is ~100 B.
 MAX_COMMAND_BYTES = 1024
-#: How many replies are kept for retried ids.
+#: How many replies are kept for retried ids (as their wire bytes, ~0.2 kB each with the key;
+#: a kept upb message costs ~1 kB, which made this history a soak's largest by-design growth).
 REPLY_HISTORY = 4096
 
 REPLY_ENCODING = zenoh.Encoding.APPLICATION_PROTOBUF.with_schema(CommandReply.DESCRIPTOR.full_name)
@@ -78,7 +79,7 @@ class CommandServer:
         self._history = history
         self._clock_ns = clock_ns
         self._lock = threading.Lock()
-        self._replies: OrderedDict[str, CommandReply] = OrderedDict()
+        self._replies: OrderedDict[str, bytes] = OrderedDict()
         self._failure: BaseException | None = None
         self.stats = CommandStats()
         self.key = keys.key(vehicle_id, "cmd")
@@ -107,8 +108,7 @@ class CommandServer:
             first = self._replies.get(cmd.id)
             if first is not None:
                 self.stats.duplicates += 1
-                dup = CommandReply()
-                dup.CopyFrom(first)
+                dup = CommandReply.FromString(first)
                 dup.duplicate = True
                 return dup
             kind = command_kind(cmd)
@@ -136,7 +136,7 @@ class CommandServer:
         return CommandReply(id=cmd_id, applied=False, reason=reason, vehicle_time_ns=now)
 
     def _remember(self, cmd_id: str, reply: CommandReply) -> None:
-        self._replies[cmd_id] = reply
+        self._replies[cmd_id] = reply.SerializeToString()
         while len(self._replies) > self._history:
             self._replies.popitem(last=False)
 
