@@ -23,6 +23,7 @@ is the same rule as a callable for code that reads a raw bus.
 
 from __future__ import annotations
 
+import collections
 import functools
 import os
 import re
@@ -167,6 +168,20 @@ def _udp_bus_class():
                 if self._can_protocol is not can.CanProtocol.CAN_FD and msg.is_fd:
                     continue
                 return msg, False
+
+        def kernel_drops(self) -> int:
+            """Datagrams the kernel dropped on this bus's socket (its receive queue was full): the
+            ``drops`` column of /proc/self/net/udp for the socket's inode; 0 once it is closed."""
+            try:
+                inode = str(os.fstat(self._multicast._socket.fileno()).st_ino)
+                with open("/proc/self/net/udp") as f:
+                    for line in f.read().splitlines()[1:]:
+                        c = line.split()
+                        if len(c) >= 13 and c[9] == inode:
+                            return int(c[12])
+            except (OSError, ValueError):
+                pass
+            return 0
 
     return SnorkelUdpBus
 
@@ -349,6 +364,8 @@ class BusHandle:
         self.not_can = 0
         self.on_not_can = None  # called once per NotCanDatagram (FramePort counts it as a bad frame)
         self._dropped_before = 0  # own frames the udp bus dropped before unpacking (bus handles since closed)
+        self.closed_kernel_drops = 0  # datagrams the kernel dropped on bus sockets a reopen closed
+        self._pending: collections.deque[can.Message] = collections.deque()  # queued when a reopen closed a bus
         self.bus: can.BusABC = self._open()
 
     def _open(self) -> can.BusABC:
@@ -391,7 +408,7 @@ class BusHandle:
         while True:
             left = None if deadline is None else max(0.0, deadline - time.monotonic())
             try:
-                msg = self.bus.recv(left)
+                msg = self._pending.popleft() if self._pending else self.bus.recv(left)
             except NotCanDatagram:
                 # one bad datagram, not a bus failure: count it, keep the socket (and what is queued in it)
                 self.not_can += 1
@@ -415,7 +432,14 @@ class BusHandle:
                 return None
 
     def reopen(self) -> None:
-        """Shut the bus down and open it again with the same parameters."""
+        """Shut the bus down and open it again with the same parameters.
+
+        Nothing the old bus had queued is lost: its frames are read first (``recv`` returns them
+        before the new bus's), its bad datagrams counted, and the kernel's drops on its socket
+        kept in ``closed_kernel_drops``.  A frame sent in the few milliseconds between the old
+        socket's close and the new one's join is lost, as it would be to a node off the bus."""
+        self._take_queued()
+        self.closed_kernel_drops += getattr(self.bus, "kernel_drops", lambda: 0)()
         try:
             self.bus.shutdown()
         except Exception:  # noqa: BLE001 - the old handle is being discarded anyway
@@ -423,6 +447,22 @@ class BusHandle:
         self._dropped_before += getattr(self.bus, "dropped", 0)
         self.bus = self._open()
         self.reopens += 1
+
+    def _take_queued(self, limit: int = 100_000) -> None:
+        """Move what the bus has queued now into ``_pending`` (a bus that fails stops it)."""
+        for _ in range(limit):
+            try:
+                msg = self.bus.recv(0)
+            except NotCanDatagram:
+                self.not_can += 1
+                if self.on_not_can is not None:
+                    self.on_not_can()
+                continue
+            except (can.CanError, OSError):
+                return
+            if msg is None:
+                return
+            self._pending.append(msg)
 
     def shutdown(self) -> None:
         self.bus.shutdown()
@@ -441,4 +481,5 @@ class BusHandle:
             "receive_errors": self.receive_errors,
             "reopens": self.reopens,
             "not_can": self.not_can,
+            "closed_kernel_drops": self.closed_kernel_drops,
         }

@@ -137,3 +137,60 @@ def test_fast_send_writes_exactly_what_python_can_packs():
                 bus.send_data_frame(fid, data)
                 want = pack_message(can.Message(arbitration_id=fid, data=data, is_extended_id=False, is_fd=False))
                 assert bus._multicast.out[-1] == want, (hex(fid), data)
+
+
+REOPEN_SCRIPT = textwrap.dedent("""
+    import json, socket, sys, time
+    from drivers.bus import BusHandle, udp_group
+    from drivers.can_codec import CanCodec
+    from hil.transport.frames import FramePort
+
+    port = int(sys.argv[1])
+    codec = CanCodec()
+    rx = FramePort(BusHandle("udp", port=port), codec)
+    sock = rx.handle.bus._multicast._socket
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)    # small: a burst overflows it
+    tx = BusHandle("udp", port=port)
+    junk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    time.sleep(0.1)
+    for i in range(3):
+        tx.send_frame(codec.frame_id("SYNC"), codec.encode("SYNC", {"step": i, "frames_in_step": 0, "period_ms": 100}))
+    junk.sendto(b"not a CAN frame", (udp_group(), port))
+    time.sleep(0.05)
+    queued = rx.handle.bus.kernel_drops()
+    for i in range(400):                                           # overflow the 4 kB queue
+        tx.send_frame(codec.frame_id("SYNC"), codec.encode("SYNC", {"step": 100, "frames_in_step": 0, "period_ms": 100}))
+    time.sleep(0.05)
+    drops = rx.handle.bus.kernel_drops()
+    rx.handle.reopen()
+    steps = []
+    while (r := rx.recv(0.2)) is not None:
+        steps.append(int(r[1]["step"]))
+    print(json.dumps({"steps_first": steps[:3], "received": len(steps), "drops_before_close": drops,
+                      "drops_while_queued": queued, "bad": rx.bad.as_dict(), "bus": rx.handle.stats()}))
+""")
+
+
+@needs_netns
+def test_a_reopen_loses_nothing_the_old_socket_had_queued_and_keeps_its_kernel_drops(tmp_path):
+    """What a reopen (the vehicle's 'bus silent' rule, a receive error) used to discard: the old
+    socket's queued frames and bad datagrams, and its kernel drop counter with it."""
+    script = tmp_path / "s.py"
+    script.write_text(REOPEN_SCRIPT)
+    r = subprocess.run(
+        netns.private_netns_command([sys.executable, str(script), str(free_udp_port())]),
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=60,
+        cwd=ROOT,
+    )
+    assert r.returncode == 0, r.stderr
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    assert res["steps_first"] == [0, 1, 2], res  # in order, ahead of anything the new socket heard
+    assert res["bad"]["not_can"] == 1 and res["bus"]["not_can"] == 1
+    assert res["drops_while_queued"] == 0 and res["drops_before_close"] > 0, res
+    assert res["bus"]["closed_kernel_drops"] == res["drops_before_close"]
+    # every one of the 403 frames was either delivered or a counted kernel drop
+    assert res["received"] + res["drops_before_close"] == 403, res
+    assert res["bus"]["reopens"] == 1
