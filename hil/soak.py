@@ -590,7 +590,8 @@ class Soak:
             short = sum(exp.values()) - sum(counted.values())
             socks = getattr(self, "udp_socks", {}).get(side, [])
             # sockets a reopen of the bus handle closed are no longer in /proc: the handle kept their drops
-            drops = sum(x["drops"] for x in socks) + stats.get(side, {}).get("bus_handle", {}).get("closed_kernel_drops", 0)
+            closed = stats.get(side, {}).get("bus_handle", {}).get("closed_kernel_drops", 0)
+            drops = sum(x["drops"] for x in socks) + closed
             over = {k: (counted[k], n) for k, n in exp.items() if counted[k] > n}
             res[side] = {
                 "expected": exp,

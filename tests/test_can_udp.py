@@ -158,8 +158,9 @@ REOPEN_SCRIPT = textwrap.dedent("""
     junk.sendto(b"not a CAN frame", (udp_group(), port))
     time.sleep(0.05)
     queued = rx.handle.bus.kernel_drops()
+    late = codec.encode("SYNC", {"step": 100, "frames_in_step": 0, "period_ms": 100})
     for i in range(400):                                           # overflow the 4 kB queue
-        tx.send_frame(codec.frame_id("SYNC"), codec.encode("SYNC", {"step": 100, "frames_in_step": 0, "period_ms": 100}))
+        tx.send_frame(codec.frame_id("SYNC"), late)
     time.sleep(0.05)
     drops = rx.handle.bus.kernel_drops()
     rx.handle.reopen()
