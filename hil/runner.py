@@ -218,6 +218,8 @@ def result_json(bench: Bench, record: RunRecord, info: dict, measured: bool = Fa
         out["bus_frames"] = info["bus_frames"]
         if info.get("phases_s"):
             out["phases_s"] = info["phases_s"]  # start-up to the first SYNC, stepping, shutdown (wall s)
+        if info.get("timing") and info["transport"].startswith("realtime"):
+            out["timing"] = info["timing"]  # the vehicle's steps that real time made differ from lockstep
     return out
 
 

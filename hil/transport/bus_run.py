@@ -149,6 +149,7 @@ def run_over_bus(
         "wall_s": wall,
         "phases_s": phases,
         "bus_frames": sum(st["sent"] for st in stats.values()),
+        "timing": stats.get("vehicle", {}).get("timing", {}),
         "stats": stats,
         "processes": [{"name": s, "pid": p.pid, "exit_code": p.returncode} for s, p in procs.items()],
     }

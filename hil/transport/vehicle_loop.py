@@ -75,6 +75,9 @@ def run_vehicle(
     complete_at = 0.0
     latencies_ms: list[float] = []
     events: list[str] = []
+    # what made this run differ from lockstep (real time only): steps run on the timer before all
+    # their frames came, SYNCs for a step already run, jumps to a SYNC ahead, stalls of this process
+    timing = {"timer_steps": 0, "late_syncs": 0, "resyncs": 0, "stalls": 0}
     last_rx = time.monotonic()
     last_step_wall = time.monotonic()
     last_hb = 0.0
@@ -110,6 +113,7 @@ def run_vehicle(
         elif started and stalled > max(0.5, 5 * period):
             # this process did not run (SIGSTOP, starved): what queued meanwhile is stale; drop it
             # (bad frames among it are still counted) and act on the next SYNC
+            timing["stalls"] += 1
             if rec is not None:
                 rec.stall(k)
             dropped = _drain(port)
@@ -143,6 +147,7 @@ def run_vehicle(
                     # vehicle one step ahead of the world at every late SYNC, for good, until the
                     # delayed-data check marked every sensor `fault` (issue 9, a loaded machine).
                     need, count = None, 0
+                    timing["late_syncs"] += 1
                     if rec is not None:
                         rec.late_sync(k)
                 if clock == "realtime" and sync_k > k and last_cs is not None:
@@ -152,6 +157,7 @@ def run_vehicle(
                     events.append(
                         f"resynchronised from step {k} to SYNC step {sync_k}: {sync_k - k} steps without control"
                     )
+                    timing["resyncs"] += 1
                     if rec is not None:
                         rec.resync(k, min(sync_k, n_steps))
                     k = min(sync_k, n_steps)
@@ -182,8 +188,10 @@ def run_vehicle(
         else:
             health_now_s = clk()
             out = vehicle.step(k * period, health_now_s=health_now_s)
+        on_timer = need is None or count < need
+        timing["timer_steps"] += on_timer
         if rec is not None:
-            rec.step(k, need is None or count < need, health_now_s, applied)
+            rec.step(k, on_timer, health_now_s, applied)
         for i, m in enumerate(SETPOINTS):
             port.send(m, {"thrust_setpoint_N": out.setpoints_N[i], "step": k & 0xFFFF})
         port.send("HEARTBEAT_VEHICLE", {"state": 5.0})
@@ -205,6 +213,7 @@ def run_vehicle(
         "bus_handle": port.handle.stats() if isinstance(port.handle, BusHandle) else {},
         "latency_ms": latencies_ms,
         "events": events,
+        "timing": timing,
         "steps": k,
         "kernel_warm_up_s": warm_s,
     }
