@@ -130,7 +130,13 @@ def rig_late_syncs(params: dict, tmp: Path) -> dict:
         rcs = pair.wait(params["duration_s"] + 30)
         done.set()
         th.join(2)
-        return {"rc": rcs, "t_end": t_end, "lead": lead, "stderr": {s: pair.stderr(s) for s in pair.procs}}
+        return {
+            "rc": rcs,
+            "t_end": t_end,
+            "lead": lead,
+            "stderr": {s: pair.stderr(s) for s in pair.procs},
+            "stats": {s: pair.stats(s) for s in pair.procs},
+        }
     finally:
         done.set()
         bus.shutdown()
@@ -219,6 +225,8 @@ def test_sigstop_vehicle_notices_gap_and_resumes(record_property):
     record_property("vehicle_events", json.dumps(ev))
     assert any("stalled" in e for e in ev), ev
     assert r["stats"]["vehicle"]["steps"] == 240
+    # run --json's `timing` (docs/can.md) counts what the events say: one stall at least
+    assert r["stats"]["vehicle"]["timing"]["stalls"] == sum("stalled" in e for e in ev) >= 1
 
 
 @pytest.mark.hil
@@ -235,6 +243,9 @@ def test_vehicle_stays_on_the_worlds_step_when_syncs_come_late(record_property):
     record_property("setpoint_step_minus_sync_step", json.dumps({"start": start, "end": sorted(set(after))}))
     print("setpoint step - SYNC step: start", start, "end", sorted(set(after)))
     assert after, "setpoints after the late SYNCs"
+    timing = r["stats"]["vehicle"]["timing"]
+    record_property("timing", json.dumps(timing))
+    assert timing["late_syncs"] >= 1 and timing["timer_steps"] >= timing["late_syncs"], timing
     # the same lead as at the start (a timer step before a late SYNC leads by one for a moment: median)
     assert after[len(after) // 2] == start, (start, sorted(set(after)))
 
