@@ -63,6 +63,23 @@ def test_recv_or_report_survives_a_receive_error():
     assert port.events == ["receive error: receive error on udp bus (error 1): simulated; bus reopened"]
 
 
+def run_in_private_netns(tmp_path: Path, script_text: str) -> dict:
+    """Run ``script_text`` with a free udp port as argv[1] in a private network namespace; its last
+    stdout line, as JSON."""
+    script = tmp_path / "s.py"
+    script.write_text(script_text)
+    r = subprocess.run(
+        netns.private_netns_command([sys.executable, str(script), str(free_udp_port())]),
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=60,
+        cwd=ROOT,
+    )
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
 SCRIPT = textwrap.dedent("""
     import json, socket, sys, time
     from drivers.bus import BusHandle, udp_group
@@ -96,18 +113,7 @@ SCRIPT = textwrap.dedent("""
 
 @needs_netns
 def test_udp_drops_own_before_unpack_and_counts_non_can(tmp_path):
-    script = tmp_path / "s.py"
-    script.write_text(SCRIPT)
-    r = subprocess.run(
-        netns.private_netns_command([sys.executable, str(script), str(free_udp_port())]),
-        capture_output=True,
-        text=True,
-        env=ENV,
-        timeout=60,
-        cwd=ROOT,
-    )
-    assert r.returncode == 0, r.stderr
-    res = json.loads(r.stdout.strip().splitlines()[-1])
+    res = run_in_private_netns(tmp_path, SCRIPT)
     assert res["cls"] == "UdpMulticastBus" and res["transport"] == "udp"  # python-can's interface underneath
     assert res["got"] == ["SYNC"], res  # the frame queued behind the junk
     assert res["bad"]["not_can"] == 6 and res["bus"]["not_can"] == 6
@@ -176,18 +182,7 @@ REOPEN_SCRIPT = textwrap.dedent("""
 def test_a_reopen_loses_nothing_the_old_socket_had_queued_and_keeps_its_kernel_drops(tmp_path):
     """What a reopen (the vehicle's 'bus silent' rule, a receive error) used to discard: the old
     socket's queued frames and bad datagrams, and its kernel drop counter with it."""
-    script = tmp_path / "s.py"
-    script.write_text(REOPEN_SCRIPT)
-    r = subprocess.run(
-        netns.private_netns_command([sys.executable, str(script), str(free_udp_port())]),
-        capture_output=True,
-        text=True,
-        env=ENV,
-        timeout=60,
-        cwd=ROOT,
-    )
-    assert r.returncode == 0, r.stderr
-    res = json.loads(r.stdout.strip().splitlines()[-1])
+    res = run_in_private_netns(tmp_path, REOPEN_SCRIPT)
     assert res["steps_first"] == [0, 1, 2], res  # in order, ahead of anything the new socket heard
     assert res["bad"]["not_can"] == 1 and res["bus"]["not_can"] == 1
     assert res["drops_while_queued"] == 0 and res["drops_before_close"] > 0, res
