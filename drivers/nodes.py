@@ -129,6 +129,10 @@ class EmulatedNode:
     _last: dict[str, Frame] = field(default_factory=dict)
     #: fault confinement (drivers/can_errors.py); None: frames go out as shaped (no error model)
     can: CanController | None = None
+    #: what the board's firmware makes of a faulted (biased, noisy) value before it sends it:
+    #: ``fit(message, signals) -> signals`` inside what its frame can carry (the world builds it
+    #: from the DBC: hil/world.py ``board_output``); None: sent as shaped
+    fit: Callable[[str, dict[str, float]], dict[str, float]] | None = None
     _step: int = 0
 
     def _wire(self, t_s: float, frames: list[Frame]) -> list[Frame]:
@@ -163,6 +167,8 @@ class EmulatedNode:
                     )
                     for k, v in sig.items()
                 }
+                if self.fit is not None:
+                    sig = self.fit(name, sig)
             if not f.stuck:
                 self._last[name] = (name, sig)
             out.append((name, sig))

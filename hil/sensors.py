@@ -76,6 +76,9 @@ class GyroModel:
 class HmrModel:
     """HMR3000 heading, pitch, roll (rad): white noise; heading in [0, 2 pi)."""
 
+    #: signals the compass wraps (its firmware reports heading modulo a turn), whatever is added to them
+    WRAPPED = (("HMR3000_ATTITUDE", "heading_rad"),)
+
     def __init__(self, cfg: SensorsConfig, noise: Noise):
         self.noise = noise
         self.sigma = cfg.hmr3000.noise_std_deg * DEG

@@ -31,6 +31,36 @@ THRUSTER_NODES = tuple(f"thruster_{n}" for n in NAMES)
 SENSOR_NODES = ("gyro", "hmr3000", "pressure", "dvl")
 
 
+def board_output(codec: CanCodec, wrapped=HmrModel.WRAPPED):
+    """``fit(message, signals)`` for EmulatedNode: what a board sends of a faulted value (a bias or
+    extra noise, drivers/nodes.py). An angle the sensor wraps (the compass heading) is wrapped into
+    its DBC range; any other value is saturated at the ends of its DBC range, as a board's firmware
+    holds a reading at full scale. A healthy board's values are in range by its model; without this
+    a bias on a heading near 2 pi was a frame the world could not encode, and the world stopped."""
+    ranges: dict[str, dict[str, tuple[float, float, bool]]] = {}
+
+    def limits(message: str) -> dict[str, tuple[float, float, bool]]:
+        lim = ranges.get(message)
+        if lim is None:
+            lim = ranges[message] = {
+                sig: (*codec.signal_range(message, sig), (message, sig) in wrapped)
+                for sig in codec.signal_names(message)
+            }
+        return lim
+
+    def fit(message: str, signals: dict[str, float]) -> dict[str, float]:
+        lim = limits(message)
+        out = {}
+        for k, v in signals.items():
+            lo, hi, wraps = lim[k]
+            if wraps:
+                v = lo + (v - lo) % (hi - lo)
+            out[k] = hi if v > hi else lo if v < lo else v
+        return out
+
+    return fit
+
+
 @dataclass(frozen=True, slots=True)
 class TruthSample:
     """True state at a control instant (float64, simulated time)."""
@@ -107,8 +137,10 @@ class World:
         v_bus = thrusters.model.bus_voltage_V
         npw = thrusters.limits.thrust_per_watt_N_per_W
 
-        def current(t: float) -> float:  # thruster current [A] from thrust [N], the DBC's 12.75 A range
-            return min(abs(t) / npw / v_bus, 12.75)
+        i_max = codec.signal_range(f"THR_STATUS_{NAMES[0].upper()}", "current_A")[1]
+
+        def current(t: float) -> float:  # thruster current [A] from thrust [N], within the DBC's range
+            return min(abs(t) / npw / v_bus, i_max)
 
         self.thruster_nodes = [
             ThrusterNode(
@@ -126,8 +158,10 @@ class World:
         self.thrust_N = (0.0, 0.0, 0.0, 0.0)
         self.nodes = {**self.sensor_nodes, **{n.name: n for n in self.thruster_nodes}}
         self._beating = (*self.sensor_nodes.values(), *self.thruster_nodes)  # heartbeat order
+        fit = board_output(codec)
         for node in self.nodes.values():  # CAN fault confinement per board (drivers/can_errors.py)
             node.can = controller_for(node.name, codec)
+            node.fit = fit
         self.faults = FaultSchedule(scenario.faults)
         #: the frames each board sends itself (a receive fault counts the others' frames: docs/can.md)
         self._own_frames = {n: frozenset(codec.messages_sent_by(n)) for n in self.nodes}

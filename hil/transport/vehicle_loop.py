@@ -90,6 +90,9 @@ def run_vehicle(
     # kernel loaded at that step stalls the loop (0.2-0.8 s: missed steps, a telemetry gap). Before
     # the boot-up heartbeat, so it loads while the world starts.
     warm_s = warm_up("afsm")
+    # the bus was not read while the kernel loaded (seconds when it compiles: an empty cache after
+    # an edit): that is not a silent bus, so the silence clock starts now (it reopened at step 0)
+    last_rx = last_step_wall = time.monotonic()
     clk = (lambda: k * period) if clock == "lockstep" else (lambda: time.monotonic() - t0)
     rec = input_record
     if rec is not None and link is not None:
