@@ -28,6 +28,48 @@ def snorkel_command() -> list[str]:
     return [found] if found else [sys.executable, "-m", "drivers.cli"]
 
 
+def _start(argv: list[str], tmp: Path, name: str) -> subprocess.Popen:
+    """Start one child, its stderr in ``tmp/<name>.stderr`` (a pipe nobody reads while the parent
+    waits would fill and block it)."""
+    with open(tmp / f"{name}.stderr", "w") as err:
+        return subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=err)
+
+
+def _last_line(tmp: Path, name: str) -> str:
+    try:
+        lines = (tmp / f"{name}.stderr").read_text(errors="replace").strip().splitlines()
+    except OSError:
+        return ""
+    return lines[-1] if lines else ""
+
+
+#: How often the parent looks at its children while they run (s).
+POLL_S = 0.05
+
+
+def _wait_all(procs: dict[str, subprocess.Popen], limit_s: float) -> list[str]:
+    """Wait until every child has ended, or one has failed, or ``limit_s`` has passed (then all are
+    killed); returns the children that failed, in the order they did.  A child that fails ends the
+    run at once: its peer would otherwise wait (lockstep) or step on its own timer (real time,
+    up to 1.5 x the scenario) for nothing, and the cause would be reported only then."""
+    deadline = time.monotonic() + limit_s
+    failed: list[str] = []
+    while True:
+        for side, p in procs.items():
+            if side not in failed and p.poll() not in (None, 0):
+                failed.append(side)
+        if failed or all(p.poll() is not None for p in procs.values()):
+            return failed
+        if time.monotonic() > deadline:
+            for side, p in procs.items():
+                if p.poll() is None:
+                    p.kill()
+                    p.wait()
+                    failed.append(side)
+            return failed
+        time.sleep(POLL_S)
+
+
 def bench_args(bench) -> list[str]:
     sc = bench.scenario
     args = [str(bench.scenario_path) if bench.scenario_path else sc.name]
@@ -79,47 +121,42 @@ def run_over_bus(
     procs = {}
     try:
         for n in external_nodes:
-            procs[f"node-{n}"] = subprocess.Popen(
+            procs[f"node-{n}"] = _start(
                 cmd
                 + ["node", n]
                 + base
                 + ["--bus", kind]
                 + (["--port", str(port)] if port else [])
                 + ["--bench-port", bench_port, "--stats", str(tmp / f"node-{n}.json")],
-                stdout=subprocess.DEVNULL,
-                stderr=subprocess.PIPE,
-                text=True,
+                tmp,
+                f"node-{n}",
             )
         for side in ("vehicle", "world"):
             extra = (extra_world or []) if side == "world" else (extra_vehicle or [])
-            procs[side] = subprocess.Popen(
+            procs[side] = _start(
                 cmd
                 + [side]
                 + common
                 + extra
                 + ["--record", str(tmp / f"{side}.npz"), "--stats", str(tmp / f"{side}.json")],
-                stdout=subprocess.DEVNULL,
-                stderr=subprocess.PIPE,
-                text=True,
+                tmp,
+                side,
             )
         if keep is not None:
             keep.extend(procs.values())
         if callable(bench):
             bench = bench()
         limit = bench.scenario.duration_s * (1.5 if transport == "realtime" else 1.0) + 60
-        errs = {}
-        for side, p in procs.items():
-            try:
-                _, err = p.communicate(timeout=limit)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                _, err = p.communicate()
-            errs[side] = err.strip()
-        bad = {s: (p.returncode, errs[s]) for s, p in procs.items() if p.returncode != 0}
-        if bad:
+        failed = _wait_all(procs, limit)
+        if failed:
             raise SnorkelError(
                 "bus run failed: "
-                + "; ".join(f"{s} exited {rc}: {e.splitlines()[-1] if e else ''}" for s, (rc, e) in bad.items())
+                + "; ".join(f"{s} exited {procs[s].returncode}: {_last_line(tmp, s)}" for s in failed)
+                + (
+                    ""
+                    if set(failed) == set(procs)
+                    else f" (stopped the others: {', '.join(sorted(set(procs) - set(failed)))})"
+                )
             )
         record = bench.make_record()
         record.load_half(tmp / "world.npz", "truth")
