@@ -303,6 +303,7 @@ class RecordedBusRun:
 
             runner = threading.Thread(target=bus, name="bench-bus")
             runner.start()
+            self._runner = runner
             if self.recording:
                 # the recorder says "truth" once the vehicle is present and the truth subscribed (the
                 # world starts stepping then): what runs during the run starts on a vehicle that is up
@@ -312,6 +313,7 @@ class RecordedBusRun:
             else:
                 during(self.procs, runner)
         finally:
+            self.stop_bus()
             if self.recording:
                 end = None
                 if "run" in result:
@@ -331,6 +333,21 @@ class RecordedBusRun:
                     if part.exists():
                         _say(f"note: {part} is not joined into {self.log} (the log is incomplete)")
         return result.get("run", (None, None))
+
+    def stop_bus(self) -> None:
+        """If world and vehicle still run, stop them and wait for the bus thread: for leaving run()
+        early (Ctrl-C, SIGTERM, an error in ``during``, which calls it before it waits for the
+        thread). Without it a SIGTERM of a soak left its process waiting for that thread for as
+        long as the scenario."""
+        from hil.transport.bus_run import STOP_GRACE_S
+
+        runner = getattr(self, "_runner", None)
+        if runner is None or not runner.is_alive():
+            return
+        for p in self.procs:
+            if p.poll() is None:
+                p.terminate()
+        runner.join(STOP_GRACE_S + 5.0)
 
     def station_security(self) -> Any:
         """The LinkSecurity of a station session of this run (the TUI's), None without secrets."""

@@ -241,6 +241,9 @@ class Soak:
             self._play(runner)
             # the kernel's drops on the bus sockets of world and vehicle, while they still run
             self.udp_socks = {n: udp_sockets(p.pid) for n, p in zip(names, procs)}
+        except BaseException:  # Ctrl-C / SIGTERM: the bench stops now, not at the scenario's end
+            self.rb.stop_bus()
+            raise
         finally:
             self.station.close()  # waits for every outcome
             runner.join()

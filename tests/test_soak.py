@@ -13,13 +13,17 @@ docs/reliability.md ("Soak").
 from __future__ import annotations
 
 import json
+import signal
+import subprocess
 import sys
+import time
 from pathlib import Path
 
+import psutil
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_bus_rig import needs_bus  # noqa: E402
+from test_bus_rig import ENV, ROOT, needs_bus, snorkel  # noqa: E402
 from test_log_run import cli  # noqa: E402
 
 MINUTES = 3
@@ -111,3 +115,50 @@ def test_resources_stay_within_bounds_after_warm_up_and_nothing_is_left(soak):
     assert r["problems"] == []
     assert set(r["processes"]) >= {"vehicle", "world", "tether", "recorder"}
     assert soak[1]["checks"]["processes"]["left"] == []
+
+
+@needs_bus
+def test_a_sigterm_stops_the_soak_and_everything_it_started_and_is_not_a_pass(tmp_path):
+    """Stopped mid-run (an operator's Ctrl-C, CI's timeout): world, vehicle, tether and recorder
+    end within the bench's stop grace, and the exit is not 0: there is no verdict. (Before, the
+    soak waited for its world and vehicle to end on their own, for as long as the scenario.)"""
+    p = subprocess.Popen(
+        snorkel()
+        + [
+            "soak",
+            "--minutes",
+            "3",
+            "--seed",
+            "8",
+            "--log",
+            str(tmp_path / "s.mcap"),
+            "--secrets",
+            str(tmp_path / "k"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+        cwd=ROOT,
+    )
+    try:
+        proc = psutil.Process(p.pid)
+        deadline = time.monotonic() + 90
+        names: set[str] = set()
+        while time.monotonic() < deadline and not {"world", "vehicle", "tether", "record"} <= names:
+            time.sleep(0.5)
+            kids = proc.children(recursive=True)
+            names = {c.cmdline()[2] for c in kids if len(c.cmdline()) > 2 and "snorkel-hil" in c.cmdline()[1]}
+        assert {"world", "vehicle", "tether", "record"} <= names, names
+        time.sleep(5.0)  # the schedule under way
+        kids = proc.children(recursive=True)
+        p.send_signal(signal.SIGTERM)
+        out, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+    assert p.returncode == 1, err[-2000:]
+    assert "before its verdict: not a pass" in err, err[-2000:]
+    left = [k.pid for k in kids if k.is_running() and k.status() != psutil.STATUS_ZOMBIE]
+    assert left == []

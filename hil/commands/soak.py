@@ -14,6 +14,7 @@ import argparse
 import datetime as dt
 import json
 import sys
+import time
 from pathlib import Path
 
 from drivers.cli_args import number
@@ -75,6 +76,15 @@ def run(args: argparse.Namespace) -> int:
         else Path("logs") / (dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ") + "-soak.mcap")
     )
     log.parent.mkdir(parents=True, exist_ok=True)
-    rep = Soak(args.minutes, args.seed, log=log, secrets=secrets, warmup_s=args.warmup_s).run()
+    t0 = time.monotonic()
+    try:
+        rep = Soak(args.minutes, args.seed, log=log, secrets=secrets, warmup_s=args.warmup_s).run()
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM: everything it started is stopped; no verdict is no pass
+        print(
+            f"snorkel-hil soak: stopped after {time.monotonic() - t0:.0f} s of {args.minutes * 60:.0f}, "
+            f"before its verdict: not a pass (the log so far: {log})",
+            file=sys.stderr,
+        )
+        return 1
     print(json.dumps(rep, indent=2) if args.json else _summary(rep))
     return 0 if rep["ok"] else 1
