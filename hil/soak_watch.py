@@ -62,20 +62,23 @@ class ProcSeries:
 
 
 def read_proc(pid: int) -> tuple[int, int, int] | None:
-    """(RSS bytes, open fds, threads) of ``pid`` from /proc, or None once it is gone."""
+    """(RSS bytes, open fds, threads) of ``pid`` from /proc, or None once it is gone or has exited
+    (a zombie not yet reaped has a status without VmRSS: counted as 0 MiB, its sample pulled the
+    RSS slope of a 30-minute soak down)."""
     try:
         with open(f"/proc/{pid}/status") as f:
             status = f.read()
         fds = len(os.listdir(f"/proc/{pid}/fd"))
     except (FileNotFoundError, ProcessLookupError):
         return None
-    rss = threads = 0
+    rss: int | None = None
+    threads = 0
     for line in status.splitlines():
         if line.startswith("VmRSS:"):
             rss = int(line.split()[1]) * 1024
         elif line.startswith("Threads:"):
             threads = int(line.split()[1])
-    return rss, fds, threads
+    return None if rss is None else (rss, fds, threads)
 
 
 class ProcSampler:

@@ -4,15 +4,17 @@ says so, and passes the same run without the break.  Fast and in-process: no ben
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 from types import SimpleNamespace
 
 from drivers import proto
 from drivers.recorder import Recorder
 from hil import soak as S
-from hil.soak_watch import ProcSeries, growth
+from hil.soak_watch import ProcSeries, growth, read_proc
 
 VID = "soak-checks"
 PERIOD = 0.1
@@ -80,6 +82,21 @@ def test_growth_reports_the_slope_and_spans_after_the_warm_up():
     assert g["rss_mib_span"] == 16.0 and g["fds_span"] == 1 and g["threads_span"] == 0
     assert g["fds_growth"] == 0.0 and g["threads_growth"] == 0.0
     assert growth(s, after_s=1e9) == {"samples": 0}
+
+
+def test_an_exited_process_not_yet_reaped_gives_no_sample():
+    """A zombie's /proc status has no VmRSS: sampled as 0 MiB it pulled a soak's RSS slope down."""
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    try:
+        deadline = time.monotonic() + 10
+        while Path(f"/proc/{p.pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z":
+            assert time.monotonic() < deadline
+            time.sleep(0.02)
+        assert read_proc(p.pid) is None
+    finally:
+        p.wait()
+    me = read_proc(os.getpid())
+    assert me is not None and me[0] > 10 * 2**20 and me[1] > 0 and me[2] >= 1
 
 
 def test_a_burst_of_threads_is_not_growth_but_threads_that_stay_are():
