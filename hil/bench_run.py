@@ -172,7 +172,10 @@ class RecordedBusRun:
         extra_vehicle: Iterable[str] = (),
         secrets: Any = None,
         extra_tether: Iterable[str] = (),
+        end_on_failure: bool = False,
     ) -> None:
+        """``end_on_failure``: a world or vehicle that fails ends the run (a soak); by default the
+        others run on, as on a bench whose operator restarts a crashed vehicle (restart_process)."""
         from drivers.link.loopback import free_port, unique_vehicle_id
 
         self.bench = bench
@@ -193,6 +196,7 @@ class RecordedBusRun:
         self.telemetry_hz = telemetry_hz or 1.0 / bench.ctrl.control_period_s
         self.extra_vehicle = list(extra_vehicle)
         self.extra_tether = list(extra_tether)  # e.g. ["--control", PORT]: a test cuts the tether
+        self.end_on_failure = end_on_failure
         self.counts: dict[str, int] = {}
         self.tether: Any = None
         self.recorder: subprocess.Popen | None = None  # `snorkel-hil record`, while the log is being written
@@ -296,7 +300,13 @@ class RecordedBusRun:
             def bus() -> None:
                 try:
                     result["run"] = run_over_bus(
-                        bench, self.transport, self.kind, extra_vehicle=extra, extra_world=extra_world, keep=self.procs
+                        bench,
+                        self.transport,
+                        self.kind,
+                        extra_vehicle=extra,
+                        extra_world=extra_world,
+                        keep=self.procs,
+                        end_on_failure=self.end_on_failure,
                     )
                 except BaseException as err:  # noqa: BLE001 - re-raised below
                     result["error"] = err

@@ -195,6 +195,7 @@ class Soak:
             headless=False,  # a station takes part: disarmed at start, failsafe on link loss
             secrets=self.secrets,
             extra_tether=["--control", str(self.control_port)],
+            end_on_failure=True,  # no one restarts a crashed world or vehicle here: the soak has failed
         )
         self.kind = kind
         self.sampler = ProcSampler(self.sample_s)

@@ -38,3 +38,12 @@ def test_children_past_the_limit_are_killed_and_reported():
     procs = _procs(vehicle="sleep 60", world="sleep 60")
     assert sorted(_wait_all(procs, limit_s=0.3)) == ["vehicle", "world"]
     assert all(p.returncode is not None and p.returncode < 0 for p in procs.values())
+
+
+def test_on_a_bench_that_restarts_a_crashed_vehicle_the_world_is_waited_for_not_stopped():
+    """end_on_failure=False (the operator bench, hil/bench_run.py restart_process): a killed vehicle
+    does not end the run; the world runs on until it ends, and the vehicle is reported failed."""
+    procs = _procs(vehicle="exit 9", world="sleep 0.8")
+    t0 = time.monotonic()
+    assert _wait_all(procs, limit_s=30.0, end_on_failure=False) == ["vehicle"]
+    assert time.monotonic() - t0 >= 0.7 and procs["world"].returncode == 0

@@ -47,18 +47,19 @@ def _last_line(tmp: Path, name: str) -> str:
 POLL_S = 0.05
 
 
-def _wait_all(procs: dict[str, subprocess.Popen], limit_s: float) -> list[str]:
-    """Wait until every child has ended, or one has failed, or ``limit_s`` has passed (then all are
-    killed); returns the children that failed, in the order they did.  A child that fails ends the
-    run at once: its peer would otherwise wait (lockstep) or step on its own timer (real time,
-    up to 1.5 x the scenario) for nothing, and the cause would be reported only then."""
+def _wait_all(procs: dict[str, subprocess.Popen], limit_s: float, end_on_failure: bool = True) -> list[str]:
+    """Wait until every child has ended, or (``end_on_failure``) one has failed, or ``limit_s`` has
+    passed (then all are killed); returns the children that failed, in the order they did.  A
+    child that fails ends the run at once: its peer would otherwise wait (lockstep) or step on its
+    own timer (real time, up to 1.5 x the scenario) for nothing, and the cause would be reported
+    only then."""
     deadline = time.monotonic() + limit_s
     failed: list[str] = []
     while True:
         for side, p in procs.items():
             if side not in failed and p.poll() not in (None, 0):
                 failed.append(side)
-        if failed or all(p.poll() is not None for p in procs.values()):
+        if (failed and end_on_failure) or all(p.poll() is not None for p in procs.values()):
             return failed
         if time.monotonic() > deadline:
             for side, p in procs.items():
@@ -89,6 +90,7 @@ def run_over_bus(
     extra_vehicle: list[str] | None = None,
     child_args: list[str] | None = None,
     external_nodes: list[str] | tuple[str, ...] = (),
+    end_on_failure: bool = True,
 ):
     """Returns (RunRecord, info) like run_inproc. For a udp bus the calling process must be in a
     private network namespace; the CLI re-executes itself into one first.
@@ -97,7 +99,9 @@ def run_over_bus(
     scenario/controller/seed/plant arguments of the two processes: then they are started first and
     the bench is loaded while they start up (`run` does this: ~0.3 s less wall); info["bench"] is it.
     `external_nodes`: these sensor boards run as `snorkel-hil node NAME` processes of their own
-    (hil/transport/external_nodes.py), started before the world."""
+    (hil/transport/external_nodes.py), started before the world.  `end_on_failure`: a child that
+    fails ends the run and the others are stopped (`run`, a soak); False on a bench whose operator
+    may restart a crashed vehicle while the world runs on (hil/bench_run.py restart_process)."""
     kind = resolve_kind(bus)
     if kind == "udp" and not netns.in_private_netns():
         if argv is not None:
@@ -147,7 +151,7 @@ def run_over_bus(
         if callable(bench):
             bench = bench()
         limit = bench.scenario.duration_s * (1.5 if transport == "realtime" else 1.0) + 60
-        failed = _wait_all(procs, limit)
+        failed = _wait_all(procs, limit, end_on_failure)
         if failed:
             raise SnorkelError(
                 "bus run failed: "
