@@ -7,7 +7,6 @@ processes and namespaces it starts.
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import subprocess
@@ -171,20 +170,10 @@ SENDER = textwrap.dedent("""
 
 @needs_netns
 def test_two_processes_exchange_frames_in_a_private_namespace(tmp_path):
-    script = tmp_path / "sender.py"
-    script.write_text(SENDER)
-    port = free_udp_port()
+    from test_can_udp import run_in_private_netns
+
     before = _net_ns_inodes()
-    r = subprocess.run(
-        netns.private_netns_command([sys.executable, str(script), str(port)]),
-        capture_output=True,
-        text=True,
-        env=ENV,
-        timeout=60,
-        cwd=ROOT,
-    )
-    assert r.returncode == 0, r.stderr
-    res = json.loads(r.stdout.strip().splitlines()[-1])
+    res = run_in_private_netns(tmp_path, SENDER)
     assert res["transport"] == "udp"
     assert res["vehicle_got"] == ["PRESSURE_DEPTH", "SYNC", "HEARTBEAT_WORLD", "bad"]
     assert res["world_own"] is None and res["world_dropped"] == 4  # the world dropped its own 4 frames
