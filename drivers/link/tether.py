@@ -350,6 +350,7 @@ class _UdpRelay:
     def __init__(self, tether: Tether) -> None:
         self.tether = tether
         self.front: asyncio.DatagramTransport | None = None
+        self.closed = False
         self.backs: dict[Any, asyncio.DatagramTransport | asyncio.Future[Any]] = {}
         self.last_release = {"up": 0.0, "down": 0.0}
 
@@ -368,6 +369,7 @@ class _UdpRelay:
         return transport.get_extra_info("sockname")[1]
 
     def close(self) -> None:
+        self.closed = True  # datagrams still held by the delay model are dropped, not sent on closed sockets
         if self.front is not None:
             self.front.close()
         self.forget()
@@ -394,7 +396,9 @@ class _UdpRelay:
     def _deliver(self, data: bytes, addr: Any, direction: str) -> None:
         t = self.tether
         assert t._open is not None
-        if not t._open.is_set():
+        if not t._open.is_set() or self.closed:
+            # a cut, or the relay closed while the datagram waited out its latency (a tether
+            # stopped mid-traffic failed on the closed socket: 'NoneType' has no 'sendto')
             t.stats.datagrams_dropped += 1
             return
         if direction == "down":
