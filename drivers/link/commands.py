@@ -29,7 +29,7 @@ Handler = Callable[[Command], "tuple[bool, str]"]
 
 #: The largest command payload accepted (bytes); the biggest real one is ~100 B.
 MAX_COMMAND_BYTES = 1024
-#: How many replies are kept for retried ids (as their wire bytes, ~0.2 kB each with the key;
+#: How many replies are kept for retried ids (as their wire bytes, ~0.3 kB each with the key;
 #: a kept upb message costs ~1 kB, which made this history a soak's largest by-design growth).
 REPLY_HISTORY = 4096
 
