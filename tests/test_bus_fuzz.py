@@ -194,13 +194,24 @@ def rig_garbage(params: dict, tmp: Path) -> dict:
     """udp only: datagrams on the bus's group/port that are not python-can frames at all."""
     import socket
 
-    from drivers.bus import udp_group
+    from drivers.bus import open_bus, udp_group
+    from drivers.can_codec import CanCodec
 
+    codec = CanCodec()
     scen = short_scenario("paper-5.1-square", tmp, params["duration_s"], name="garbage-realtime")
     pair = Pair(scen, "yaw=afsm", "realtime", tmp)
     rng = random.Random(3)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    bus = None
     try:
+        # once both are on the bus (the vehicle's setpoints answer the world's SYNCs), not after a
+        # fixed time: under load start-up took longer than 3 s, and datagrams sent before a socket
+        # joined the group reached nobody (161 and 177 of 200 counted in a fresh-clone make test)
+        bus = open_bus(TRANSPORT, port=pair.port)
+        setpoints = {codec.frame_id(m) for m in codec.message_names() if m.startswith("THR_SETPOINT")}
+        wait_for_frame(bus, setpoints, what="setpoint of the vehicle (no run to send garbage into)")
+        bus.shutdown()
+        bus = None
         time.sleep(params["start_s"])
         for _ in range(params["n"]):
             sock.sendto(rng.randbytes(rng.randint(1, 64)), (udp_group(), pair.port))
@@ -215,6 +226,8 @@ def rig_garbage(params: dict, tmp: Path) -> dict:
             "stderr": {s: pair.stderr(s) for s in pair.procs},
         }
     finally:
+        if bus is not None:
+            bus.shutdown()
         sock.close()
         pair.stop()
 
@@ -298,7 +311,7 @@ def test_non_can_datagrams_do_not_crash(record_property):
     both processes survive and run all steps; each one is a bad frame of kind "not_can" (counted,
     less what the kernel dropped), not a receive error: no reopen, the socket and its queue are kept."""
     say_transport(record_property, "200 garbage datagrams")
-    r = rig(__file__, "garbage", {"n": 200, "rate": 50, "start_s": 3.0, "duration_s": 15.0}, timeout=90)
+    r = rig(__file__, "garbage", {"n": 200, "rate": 50, "start_s": 1.0, "duration_s": 15.0}, timeout=90)
     bus = {s: r["stats"][s].get("bus", {}) for s in r["stats"]}
     print(json.dumps(bus))
     record_property("bus_stats", json.dumps(bus))
