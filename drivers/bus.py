@@ -170,20 +170,31 @@ def _udp_bus_class():
                 return msg, False
 
         def kernel_drops(self) -> int:
-            """Datagrams the kernel dropped on this bus's socket (its receive queue was full): the
-            ``drops`` column of /proc/self/net/udp for the socket's inode; 0 once it is closed."""
+            """Datagrams the kernel dropped on this bus's socket (its receive queue was full): its
+            row of :func:`udp_socket_table`; 0 once it is closed."""
             try:
                 inode = str(os.fstat(self._multicast._socket.fileno()).st_ino)
-                with open("/proc/self/net/udp") as f:
-                    for line in f.read().splitlines()[1:]:
-                        c = line.split()
-                        if len(c) >= 13 and c[9] == inode:
-                            return int(c[12])
             except (OSError, ValueError):
-                pass
-            return 0
+                return 0
+            return next((row["drops"] for row in udp_socket_table() if row["inode"] == inode), 0)
 
     return SnorkelUdpBus
+
+
+def udp_socket_table() -> list[dict[str, Any]]:
+    """This network namespace's UDP sockets from /proc/self/net/udp: ``local`` (hex addr:port),
+    ``rx_queue`` (bytes), ``inode`` (str), ``drops`` (datagrams the kernel dropped on it)."""
+    try:
+        with open("/proc/self/net/udp") as f:
+            lines = f.read().splitlines()[1:]
+    except OSError:
+        return []
+    rows = []
+    for line in lines:
+        c = line.split()
+        if len(c) >= 13:
+            rows.append({"local": c[1], "rx_queue": int(c[4].split(":")[1], 16), "inode": c[9], "drops": int(c[12])})
+    return rows
 
 
 def default_bus_kind() -> str:

@@ -197,6 +197,7 @@ class RecordedBusRun:
         self.extra_vehicle = list(extra_vehicle)
         self.extra_tether = list(extra_tether)  # e.g. ["--control", PORT]: a test cuts the tether
         self.end_on_failure = end_on_failure
+        self._runner: threading.Thread | None = None  # the thread that runs world and vehicle (run())
         self.counts: dict[str, int] = {}
         self.tether: Any = None
         self.recorder: subprocess.Popen | None = None  # `snorkel-hil record`, while the log is being written
@@ -351,7 +352,7 @@ class RecordedBusRun:
         long as the scenario."""
         from hil.transport.bus_run import STOP_GRACE_S
 
-        runner = getattr(self, "_runner", None)
+        runner = self._runner
         if runner is None or not runner.is_alive():
             return
         for p in self.procs:

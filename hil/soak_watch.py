@@ -130,13 +130,9 @@ def udp_sockets(pid: int) -> list[dict[str, Any]]:
                 inodes.add(link[8:-1])
     except OSError:
         return []
-    out = []
-    with open("/proc/self/net/udp") as f:
-        for line in f.read().splitlines()[1:]:
-            c = line.split()
-            if len(c) >= 13 and c[9] in inodes:
-                out.append({"local": c[1], "rx_queue": int(c[4].split(":")[1], 16), "inode": c[9], "drops": int(c[12])})
-    return out
+    from drivers.bus import udp_socket_table
+
+    return [row for row in udp_socket_table() if row["inode"] in inodes]
 
 
 def _slope_per_min(ts: list[float], ys: list[float]) -> float:

@@ -173,10 +173,9 @@ def udp_sockets(pid: int) -> list[dict]:
 
 def udp_ports_bound(port: int) -> int:
     """How many sockets of this namespace are bound to `port`."""
-    hexport = f"{port:04X}"
-    return sum(
-        1 for line in Path("/proc/self/net/udp").read_text().splitlines()[1:] if line.split()[1].endswith(":" + hexport)
-    )
+    from drivers.bus import udp_socket_table
+
+    return sum(1 for row in udp_socket_table() if row["local"].endswith(f":{port:04X}"))
 
 
 def short_scenario(

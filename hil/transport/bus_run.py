@@ -153,14 +153,11 @@ def run_over_bus(
         limit = bench.scenario.duration_s * (1.5 if transport == "realtime" else 1.0) + 60
         failed = _wait_all(procs, limit, end_on_failure)
         if failed:
+            running = sorted(s for s, p in procs.items() if p.poll() is None)  # stopped by the finally below
             raise SnorkelError(
                 "bus run failed: "
                 + "; ".join(f"{s} exited {procs[s].returncode}: {_last_line(tmp, s)}" for s in failed)
-                + (
-                    ""
-                    if set(failed) == set(procs)
-                    else f" (stopped the others: {', '.join(sorted(set(procs) - set(failed)))})"
-                )
+                + (f" (stopping the others: {', '.join(running)})" if running else "")
             )
         record = bench.make_record()
         record.load_half(tmp / "world.npz", "truth")
