@@ -54,8 +54,9 @@ async def reply_on_screen(pilot, app: StationApp, prefix: str, timeout_s: float 
     log = app.query_one(EventLog)
     await until(pilot, lambda: any(t.startswith(prefix) for t in events(app)), timeout_s, f"reply {prefix}")
     text = [t for t in events(app) if t.startswith(prefix)][-1]
+    # the rows on screen, not the last few written: a fault's reply is followed at once by node events
     await until(
-        pilot, lambda: log.newest_visible() and any(text in s.text for s in log.lines[-3:]), 2, f"{prefix} visible"
+        pilot, lambda: log.newest_visible() and any(text in row for row in log.visible_text()), 2, f"{prefix} visible"
     )
     return text
 

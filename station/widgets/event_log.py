@@ -45,6 +45,11 @@ class EventLog(RichLog):
         """Is the newest written line inside the visible rows?"""
         return self.scroll_offset.y + self.scrollable_content_region.height >= len(self.lines)
 
+    def visible_text(self) -> list[str]:
+        """The text of the written lines inside the visible rows, top to bottom."""
+        top = int(self.scroll_offset.y)
+        return [s.text for s in self.lines[top : top + self.scrollable_content_region.height]]
+
     def watch_seq(self, seq: int) -> None:
         follow = self.following
         for e in self._pending:
