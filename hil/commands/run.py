@@ -49,6 +49,7 @@ def _run_bus(args: argparse.Namespace) -> int:
         argv=sys.argv[1:],
         child_args=child,
         external_nodes=[n for n in args.external_nodes.split(",") if n],
+        launch="fork",  # this process is single-threaded here: the sides start from its imports
     )
     from hil.runner import result_json
 

@@ -28,11 +28,20 @@ def snorkel_command() -> list[str]:
     return [found] if found else [sys.executable, "-m", "drivers.cli"]
 
 
-def _start(argv: list[str], tmp: Path, name: str) -> subprocess.Popen:
-    """Start one child, its stderr in ``tmp/<name>.stderr`` (a pipe nobody reads while the parent
-    waits would fill and block it)."""
+#: How the children start: "exec" a fresh `snorkel-hil SIDE ...` process, or "fork" this one
+#: after loading what they need once (hil/transport/fork_launch.py: single-threaded parents only).
+LAUNCHES = ("exec", "fork")
+
+
+def _start(args: list[str], tmp: Path, name: str, launch: str = "exec"):
+    """Start `snorkel-hil ARGS` (a Popen, or a ForkedChild with the same interface), its stderr in
+    ``tmp/<name>.stderr`` (a pipe nobody reads while the parent waits would fill and block it)."""
+    if launch == "fork":
+        from hil.transport.fork_launch import ForkedChild
+
+        return ForkedChild(args, tmp / f"{name}.stderr")
     with open(tmp / f"{name}.stderr", "w") as err:
-        return subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=err)
+        return subprocess.Popen(snorkel_command() + args, stdout=subprocess.DEVNULL, stderr=err)
 
 
 def _last_line(tmp: Path, name: str) -> str:
@@ -91,6 +100,7 @@ def run_over_bus(
     child_args: list[str] | None = None,
     external_nodes: list[str] | tuple[str, ...] = (),
     end_on_failure: bool = True,
+    launch: str = "exec",
 ):
     """Returns (RunRecord, info) like run_inproc. For a udp bus the calling process must be in a
     private network namespace; the CLI re-executes itself into one first.
@@ -101,7 +111,11 @@ def run_over_bus(
     `external_nodes`: these sensor boards run as `snorkel-hil node NAME` processes of their own
     (hil/transport/external_nodes.py), started before the world.  `end_on_failure`: a child that
     fails ends the run and the others are stopped (`run`, a soak); False on a bench whose operator
-    may restart a crashed vehicle while the world runs on (hil/bench_run.py restart_process)."""
+    may restart a crashed vehicle while the world runs on (hil/bench_run.py restart_process).
+    `launch`: one of LAUNCHES; "fork" loads what the children need here first, inside the
+    start-up phase (phases_s["start_s"])."""
+    if launch not in LAUNCHES:
+        raise ValueError(f"launch {launch!r}: expected one of {LAUNCHES}")
     kind = resolve_kind(bus)
     if kind == "udp" and not netns.in_private_netns():
         if argv is not None:
@@ -121,30 +135,30 @@ def run_over_bus(
     if external_nodes:
         bench_port = str(free_udp_port())
         extra_world = (extra_world or []) + ["--external-nodes", ",".join(external_nodes), "--bench-port", bench_port]
-    cmd = snorkel_command()
     procs = {}
     try:
+        if launch == "fork":
+            from hil.transport.fork_launch import preload_children
+
+            preload_children()
         for n in external_nodes:
             procs[f"node-{n}"] = _start(
-                cmd
-                + ["node", n]
+                ["node", n]
                 + base
                 + ["--bus", kind]
                 + (["--port", str(port)] if port else [])
                 + ["--bench-port", bench_port, "--stats", str(tmp / f"node-{n}.json")],
                 tmp,
                 f"node-{n}",
+                launch,
             )
         for side in ("vehicle", "world"):
             extra = (extra_world or []) if side == "world" else (extra_vehicle or [])
             procs[side] = _start(
-                cmd
-                + [side]
-                + common
-                + extra
-                + ["--record", str(tmp / f"{side}.npz"), "--stats", str(tmp / f"{side}.json")],
+                [side] + common + extra + ["--record", str(tmp / f"{side}.npz"), "--stats", str(tmp / f"{side}.json")],
                 tmp,
                 side,
+                launch,
             )
         if keep is not None:
             keep.extend(procs.values())
