@@ -55,7 +55,10 @@ sub2 = TelemetrySubscriber(
     s, vid, "control", lambda m: ctl.append({d.dof: (d.controller, d.reference_velocity) for d in m.dofs})
 )
 cli = CommandClient(s, vid)
-time.sleep(1.0)
+# the vehicle's first mode sample (its start-up under load can take longer than the 3 s above)
+deadline = time.monotonic() + 20.0
+while not got and time.monotonic() < deadline:
+    time.sleep(0.05)
 out = {"mode_before_arm": got[-1] if got else None}
 out["arm"] = reply(C.Command(arm=C.Arm()))
 out["select"] = reply(C.Command(select_controller=C.SelectController(dof="yaw", controller="afsm")))
