@@ -10,7 +10,8 @@ arguments, as the exec'd process would (docs/performance.md, "Fork launch").
 Fork only where the parent is single-threaded (a fork copies only the calling thread: a lock
 another thread held would stay held in the child): the `run` command is, at the moment it
 launches.  The operator bench (Zenoh, Textual threads) and the soak exec their children.  In
-`ps` a forked side shows its parent's command line (`snorkel-hil run ...`).
+`ps` a forked side shows its parent's command line (`snorkel-hil run ...`) and its own name
+(`snorkel-world`, `snorkel-vehicle`, `snorkel-node-NA`: ``ps -o comm``, ``top``; 15 bytes at most).
 """
 
 from __future__ import annotations
@@ -42,6 +43,22 @@ def preload_children() -> None:
     kernel.warm_up()
 
 
+#: prctl(2) option that sets the calling thread's name (/proc/PID/comm), linux/prctl.h
+PR_SET_NAME = 15
+
+
+def process_name(argv: list[str]) -> bytes:
+    """The name a forked side goes by in ``ps -o comm`` and ``top``: ``snorkel-<side>[-<node>]``,
+    cut to the 15 bytes the kernel keeps."""
+    return "-".join(["snorkel", *argv[:2]] if argv[0] == "node" else ["snorkel", argv[0]]).encode()[:15]
+
+
+def _name_this_process(name: bytes) -> None:
+    import ctypes
+
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_NAME, ctypes.c_char_p(name), 0, 0, 0)
+
+
 def _child_main(argv: list[str], stderr_path: str) -> None:
     """In the fork: stdout to /dev/null, stderr to ``stderr_path``, the signals as a fresh
     process has them, then the command (its exit code is the process's)."""
@@ -54,6 +71,7 @@ def _child_main(argv: list[str], stderr_path: str) -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # drivers.cli.main installs its own
     signal.signal(signal.SIGINT, signal.default_int_handler)
     sys.argv = [sys.argv[0], *argv]
+    _name_this_process(process_name(argv))
     from drivers.cli import main
 
     sys.exit(main(argv))
