@@ -117,6 +117,23 @@ def test_resources_stay_within_bounds_after_warm_up_and_nothing_is_left(soak):
     assert soak[1]["checks"]["processes"]["left"] == []
 
 
+def _cmdline(p) -> list[str]:
+    """A process's command line; [] for one that ended or is a zombie (a short-lived helper such as
+    `ip` or `unshare` may be either by the time it is read)."""
+    try:
+        return p.cmdline()
+    except psutil.Error:
+        return []
+
+
+def _alive(p) -> bool:
+    """Still running and not a zombie (one that ends while it is looked at is not alive)."""
+    try:
+        return p.is_running() and p.status() != psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return False
+
+
 @needs_bus
 def test_a_sigterm_stops_the_soak_and_everything_it_started_and_is_not_a_pass(tmp_path):
     """Stopped mid-run (an operator's Ctrl-C, CI's timeout): world, vehicle, tether and recorder
@@ -147,8 +164,7 @@ def test_a_sigterm_stops_the_soak_and_everything_it_started_and_is_not_a_pass(tm
         names: set[str] = set()
         while time.monotonic() < deadline and not {"world", "vehicle", "tether", "record"} <= names:
             time.sleep(0.5)
-            kids = proc.children(recursive=True)
-            names = {c.cmdline()[2] for c in kids if len(c.cmdline()) > 2 and "snorkel-hil" in c.cmdline()[1]}
+            names = {c[2] for c in map(_cmdline, proc.children(recursive=True)) if len(c) > 2 and "snorkel-hil" in c[1]}
         assert {"world", "vehicle", "tether", "record"} <= names, names
         time.sleep(5.0)  # the schedule under way
         kids = proc.children(recursive=True)
@@ -160,5 +176,5 @@ def test_a_sigterm_stops_the_soak_and_everything_it_started_and_is_not_a_pass(tm
             p.communicate()
     assert p.returncode == 1, err[-2000:]
     assert "before its verdict: not a pass" in err, err[-2000:]
-    left = [k.pid for k in kids if k.is_running() and k.status() != psutil.STATUS_ZOMBIE]
+    left = [k.pid for k in kids if _alive(k)]
     assert left == []
