@@ -114,7 +114,10 @@ class Terminal:
         self.stream = pyte.ByteStream(self.screen)
         self.raw = bytearray()
 
-    def pump(self, seconds: float) -> None:
+    def pump(self, seconds: float, until=None) -> bool:
+        """Feed the app's output to the screen for ``seconds``; with ``until``, stop as soon as
+        ``until(text)`` holds after a chunk (a line the app showed and scrolled away within the
+        same 0.1 s is seen); returns whether it did."""
         import os
         import select
         import time
@@ -126,11 +129,14 @@ class Terminal:
                 try:
                     chunk = os.read(self.master, 65536)
                 except OSError:  # EIO: the terminal's last writer is gone
-                    return
+                    return False
                 if not chunk:
-                    return
+                    return False
                 self.raw.extend(chunk)
                 self.stream.feed(chunk)
+                if until is not None and until(self.text()):
+                    return True
+        return False
 
     def text(self) -> str:
         return "\n".join(self.screen.display)
@@ -143,7 +149,8 @@ class Terminal:
             if time.monotonic() - t0 > timeout_s:
                 raise AssertionError(f"timed out after {timeout_s}s waiting for {what}; screen:\n{self.text()}")
             assert self.proc.poll() is None, f"bench exited {self.proc.returncode}:\n{self.text()}"
-            self.pump(0.1)
+            if self.pump(0.1, until=predicate):
+                break
         return time.monotonic() - t0
 
     def press(self, keys: bytes) -> None:
@@ -218,7 +225,11 @@ def test_bench_tui_operator_walkthrough_on_a_terminal(tmp_path) -> None:
         procs()
 
         term.press(b"a")
-        term.wait(lambda t: "<- arm: applied" in t and "ARMED " in t, 5, "the arm's reply and ARMED")
+        # the reply first, then the mode: a burst of node events may scroll the reply out of the
+        # event panel's rows before the mode's telemetry arrives (seen under load: every node
+        # stale -> ok at once); the mode panel keeps showing the mode
+        term.wait(lambda t: "<- arm: applied" in t, 5, "the arm's reply")
+        term.wait(lambda t: "ARMED " in t, 5, "ARMED")
 
         term.press(b"f")
         term.wait(lambda t: "Inject a fault" in t and "silence" in t, 3, "the fault dialog with its default")
@@ -231,11 +242,8 @@ def test_bench_tui_operator_walkthrough_on_a_terminal(tmp_path) -> None:
         marks["back_s"] = term.wait(lambda t: node_state(t, "gyro", ids["gyro"]) == "ok", 10, "gyro ok again")
 
         term.press(b"x")
-        term.wait(
-            lambda t: "<- emergency_stop: applied" in t and "DISARMED  emergency stop" in t,
-            5,
-            "the e-stop's reply and DISARMED",
-        )
+        term.wait(lambda t: "<- emergency_stop: applied" in t, 5, "the e-stop's reply")
+        term.wait(lambda t: "DISARMED  emergency stop" in t, 5, "DISARMED by the e-stop")
         procs()
         names = sorted(c.split("snorkel-hil", 1)[-1].split()[0] for c in seen.values() if "snorkel-hil" in c)
         assert {"tether", "world", "vehicle"} <= set(names), seen
