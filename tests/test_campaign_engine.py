@@ -263,6 +263,22 @@ def test_embedded_cluster_listens_on_loopback_only():
     assert not any(fields[3] == "127.0.0.1:8787" for fields in mine)  # no default dashboard port
 
 
+def _gc_and_switch():
+    import gc
+
+    return gc.get_freeze_count(), sys.getswitchinterval()
+
+
+def test_embedded_workers_are_tuned_for_runs_after_their_warm_up():
+    """docs/campaigns.md "Per-run overhead": start-up's objects out of the cyclic GC, a longer GIL
+    switch interval on the worker (not in the client's process)."""
+    with K.open_cluster(None, workers=1) as c:
+        [(frozen, interval)] = c.client.run(_gc_and_switch).values()
+    assert frozen > 50_000  # Dask, numba and the configs: ~150 000 here
+    assert interval == pytest.approx(K.WORKER_SWITCH_INTERVAL_S)
+    assert sys.getswitchinterval() == pytest.approx(0.005)  # the client keeps Python's default
+
+
 def test_tls_cluster_with_its_own_certificate_from_the_bench_ca_runs_cases(tmp_path):
     """The docs' how-to: `python -m hil.campaign.cluster --secrets DIR` prints the TLS options of
     `dask scheduler` and `dask worker`; the cluster's certificate is its own (not the vehicle's),

@@ -166,15 +166,30 @@ def verify_workers(client, mine: dict[str, str]) -> int:
     return len(theirs)
 
 
+#: Seconds a worker's run thread may hold the GIL before it must hand it over (Python's default
+#: is 0.005): the worker's event loop (heartbeats, results) waits up to this long instead of
+#: interrupting a run every 5 ms.
+WORKER_SWITCH_INTERVAL_S = 0.05
+
+
 def _warm() -> None:
     """Import what every run needs once per worker, and load the compiled kernels from numba's
-    cache (~0.4 s): part of start-up, not of the first run."""
+    cache (~0.4 s): part of start-up, not of the first run.  Then tune the worker for runs:
+    freeze the ~150 000 objects alive after start-up (Dask, numba, the configs) out of the
+    cyclic GC, which would otherwise walk them all at each full collection a run's allocations
+    set off, and lengthen the GIL switch interval (WORKER_SWITCH_INTERVAL_S).  Measured in
+    docs/campaigns.md ("Per-run overhead")."""
+    import gc
+
     import hil.runner  # noqa: F401
     from hil import config as C
     from hil.kernel import warm_up
 
     C.load_vehicle(), C.load_controllers()
     warm_up()
+    gc.collect()
+    gc.freeze()
+    sys.setswitchinterval(WORKER_SWITCH_INTERVAL_S)
 
 
 @contextlib.contextmanager
