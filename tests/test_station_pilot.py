@@ -91,121 +91,131 @@ async def operator_session(rig: SilRig, tmp_path) -> dict:
     app = rig.app(tmp_path)
     seen: dict = {}
     async with app.run_test(size=(160, 48)) as pilot:
-        m = app.model
-        await until(
-            pilot,
-            lambda: (
-                m.link_up()
-                and m.mode is not None
-                and m.control is not None
-                and m.nodes is not None
-                and m.description is not None
-            ),
-            15,
-            "link up and the vehicle described",
-        )
-        assert m.mode.mode == "disarmed" and not app.query_one(LinkBanner).display
-        # the DOF panels are the vehicle's DOFs, in its order (its snapshot), not a station list
-        await until(pilot, lambda: [p.dof for p in app.query("DofPanel")] == list(m.description.dofs), 2, "panels")
-        # the RTT comes from the late-joiner query every second, before any command was sent
-        await until(pilot, lambda: not math.isnan(m.rtt_ms), 3, "RTT from the config query")
-        # node table: the DBC's ids, ages >= 0 on the vehicle's one clock
-        ids = {r.name: r.node_id for r in m.node_rows()}
-        assert ids == {n.name: n.node_id for n in m.description.nodes}
-        assert sorted(ids.values()) == list(range(1, 9))
-        assert all(r.heartbeat_age_s >= 0.0 for r in m.node_rows())
-        # disarmed: references hold (zero error, nothing integrates) and no SAT anywhere
-        await pilot.pause(1.0)
-        assert all(abs(d.position_error) < 1e-9 and not d.saturated for d in m.control.dofs)
-        assert not any(t.saturated for t in m.thrusters.thrusters)
-        # ... and the screen says so, in the vehicle's words (its snapshot)
-        assert m.description.while_disarmed and all(
-            m.description.while_disarmed in str(p.border_subtitle) for p in app.query("DofPanel")
-        )
-
-        await pilot.press("a")
-        await until(pilot, lambda: m.mode.mode == "armed", 3, "armed in telemetry")
-        seen["arm"] = await reply_on_screen(pilot, app, "<- arm")
-        await pilot.pause(0.2)
-        assert not any(m.description.while_disarmed in str(p.border_subtitle) for p in app.query("DofPanel"))
-
-        await pilot.press("3", "c")
-        await pick(pilot, "afsm")
-        await until(pilot, lambda: dof(app, "yaw").controller == "afsm", 3, "yaw on afsm in telemetry")
-        await pilot.pause(0.2)
-        assert "AFSM" in str(app.query_one("#dof-yaw").border_subtitle)
-
-        # a Table 10 preset named by the vehicle (yaw 50 deg square about 70 deg): the vehicle's filtered
-        # reference leaves its start towards 20 or 120 deg
-        await pilot.press("p")
-        await pick(pilot, "paper-5.2-square")
-        seen["preset"] = await reply_on_screen(pilot, app, "<- set_reference")
-        start = dof(app, "yaw").reference_position
-        await until(
-            pilot,
-            lambda: abs(dof(app, "yaw").reference_position - start) > math.radians(10),
-            8,
-            "yaw reference of the preset in telemetry",
-        )
-
-        # the fault dialog offers exactly the world's kinds; its default (silence on the first node) goes
-        # through the vehicle to the world: applied, and the node table shows ok -> stale/lost -> ok
-        await pilot.press("f")
-        await until(pilot, lambda: isinstance(app.screen, FaultScreen), 2, "fault dialog")
-        from drivers.nodes import FAULT_KINDS
-
-        assert [k for k, _ in app.screen.kinds] == list(FAULT_KINDS)
-        node = app.screen.nodes[0]
-        await pilot.press("enter")
-        seen["fault"] = await reply_on_screen(pilot, app, "<- inject_fault")
-        assert "applied" in seen["fault"] and "REJECTED" not in seen["fault"], seen["fault"]
-        state = lambda: next(r.state for r in m.node_rows() if r.name == node)  # noqa: E731
-        seen["fault_seen_s"] = await until(pilot, lambda: state() in ("stale", "lost"), 3, f"{node} stale/lost")
-        seen["fault_back_s"] = await until(pilot, lambda: state() == "ok", 10, f"{node} ok again")
-        assert any(f"node {node}: ok -> " in t for t in events(app))
-        assert any(f"inject_fault silence on {node}" in t for t in events(app))  # the vehicle's event
-
-        # e-stop: one key; the real vehicle disarms and zeroes thrust; references hold again
-        await pilot.press("x")
-        await until(pilot, lambda: m.mode.mode == "disarmed", 3, "disarmed after e-stop")
-        assert m.mode.reason == "emergency stop"
-        seen["estop"] = await reply_on_screen(pilot, app, "<- emergency_stop")
-        await until(
-            pilot,
-            lambda: (
-                all(t.thrust_setpoint_N == 0.0 for t in m.thrusters.thrusters)
-                and all(d.tau_applied == 0.0 and not d.saturated for d in m.control.dofs)
-            ),
-            3,
-            "thrust zero",
-        )
-        await pilot.pause(0.5)
-        assert all(abs(d.position_error) < 1e-9 for d in m.control.dofs)
-        await pilot.press("a")
-        await until(pilot, lambda: m.mode.mode == "armed", 3, "armed again")
-
-        # cut the tether: LINK LOST within 1 s; the vehicle misses the station and goes to failsafe
-        rig.tether.cut()
-        seen["banner_s"] = await until(pilot, lambda: app.query_one(LinkBanner).display, 3, "LINK LOST banner")
-        assert "LINK LOST" in str(app.query_one(LinkBanner).render())
-        await pilot.pause(2.0)
-        rig.tether.restore()
-        await until(pilot, lambda: not app.query_one(LinkBanner).display, 8, "link back")
-        await until(pilot, lambda: m.mode.mode == "failsafe", 4, "failsafe after the cut")
-
-        # arm is refused in failsafe; re-arm asks first, "n" sends nothing
-        await pilot.press("a")
-        seen["arm_failsafe"] = await reply_on_screen(pilot, app, "<- arm: REJECTED")
-        await pilot.press("r")
-        await until(pilot, lambda: isinstance(app.screen, ConfirmScreen), 2, "confirmation")
-        await pilot.press("n")
-        await pilot.pause(0.3)
-        assert m.mode.mode == "failsafe"
-        await pilot.press("r")
-        await until(pilot, lambda: isinstance(app.screen, ConfirmScreen), 2, "confirmation")
-        await pilot.press("y")
-        await until(pilot, lambda: m.mode.mode == "armed", 3, "re-armed")
+        try:
+            await _operator_session(rig, app, pilot, seen)
+        except AssertionError as err:  # what the session had reached, and what the operator saw then
+            raise AssertionError(
+                f"{err}\nseen so far: {seen}\nlast events: {events(app)[-10:]}"
+                f"\nevent rows on screen: {app.query_one(EventLog).visible_text()}"
+            ) from err
     return seen
+
+
+async def _operator_session(rig: SilRig, app: StationApp, pilot, seen: dict) -> None:
+    m = app.model
+    await until(
+        pilot,
+        lambda: (
+            m.link_up()
+            and m.mode is not None
+            and m.control is not None
+            and m.nodes is not None
+            and m.description is not None
+        ),
+        15,
+        "link up and the vehicle described",
+    )
+    assert m.mode.mode == "disarmed" and not app.query_one(LinkBanner).display
+    # the DOF panels are the vehicle's DOFs, in its order (its snapshot), not a station list
+    await until(pilot, lambda: [p.dof for p in app.query("DofPanel")] == list(m.description.dofs), 2, "panels")
+    # the RTT comes from the late-joiner query every second, before any command was sent
+    await until(pilot, lambda: not math.isnan(m.rtt_ms), 3, "RTT from the config query")
+    # node table: the DBC's ids, ages >= 0 on the vehicle's one clock
+    ids = {r.name: r.node_id for r in m.node_rows()}
+    assert ids == {n.name: n.node_id for n in m.description.nodes}
+    assert sorted(ids.values()) == list(range(1, 9))
+    assert all(r.heartbeat_age_s >= 0.0 for r in m.node_rows())
+    # disarmed: references hold (zero error, nothing integrates) and no SAT anywhere
+    await pilot.pause(1.0)
+    assert all(abs(d.position_error) < 1e-9 and not d.saturated for d in m.control.dofs)
+    assert not any(t.saturated for t in m.thrusters.thrusters)
+    # ... and the screen says so, in the vehicle's words (its snapshot)
+    assert m.description.while_disarmed and all(
+        m.description.while_disarmed in str(p.border_subtitle) for p in app.query("DofPanel")
+    )
+
+    await pilot.press("a")
+    await until(pilot, lambda: m.mode.mode == "armed", 3, "armed in telemetry")
+    seen["arm"] = await reply_on_screen(pilot, app, "<- arm")
+    await pilot.pause(0.2)
+    assert not any(m.description.while_disarmed in str(p.border_subtitle) for p in app.query("DofPanel"))
+
+    await pilot.press("3", "c")
+    await pick(pilot, "afsm")
+    await until(pilot, lambda: dof(app, "yaw").controller == "afsm", 3, "yaw on afsm in telemetry")
+    await pilot.pause(0.2)
+    assert "AFSM" in str(app.query_one("#dof-yaw").border_subtitle)
+
+    # a Table 10 preset named by the vehicle (yaw 50 deg square about 70 deg): the vehicle's filtered
+    # reference leaves its start towards 20 or 120 deg
+    await pilot.press("p")
+    await pick(pilot, "paper-5.2-square")
+    seen["preset"] = await reply_on_screen(pilot, app, "<- set_reference")
+    start = dof(app, "yaw").reference_position
+    await until(
+        pilot,
+        lambda: abs(dof(app, "yaw").reference_position - start) > math.radians(10),
+        8,
+        "yaw reference of the preset in telemetry",
+    )
+
+    # the fault dialog offers exactly the world's kinds; its default (silence on the first node) goes
+    # through the vehicle to the world: applied, and the node table shows ok -> stale/lost -> ok
+    await pilot.press("f")
+    await until(pilot, lambda: isinstance(app.screen, FaultScreen), 2, "fault dialog")
+    from drivers.nodes import FAULT_KINDS
+
+    assert [k for k, _ in app.screen.kinds] == list(FAULT_KINDS)
+    node = app.screen.nodes[0]
+    await pilot.press("enter")
+    seen["fault"] = await reply_on_screen(pilot, app, "<- inject_fault")
+    assert "applied" in seen["fault"] and "REJECTED" not in seen["fault"], seen["fault"]
+    state = lambda: next(r.state for r in m.node_rows() if r.name == node)  # noqa: E731
+    seen["fault_seen_s"] = await until(pilot, lambda: state() in ("stale", "lost"), 3, f"{node} stale/lost")
+    seen["fault_back_s"] = await until(pilot, lambda: state() == "ok", 10, f"{node} ok again")
+    assert any(f"node {node}: ok -> " in t for t in events(app))
+    assert any(f"inject_fault silence on {node}" in t for t in events(app))  # the vehicle's event
+
+    # e-stop: one key; the real vehicle disarms and zeroes thrust; references hold again
+    await pilot.press("x")
+    await until(pilot, lambda: m.mode.mode == "disarmed", 3, "disarmed after e-stop")
+    assert m.mode.reason == "emergency stop"
+    seen["estop"] = await reply_on_screen(pilot, app, "<- emergency_stop")
+    await until(
+        pilot,
+        lambda: (
+            all(t.thrust_setpoint_N == 0.0 for t in m.thrusters.thrusters)
+            and all(d.tau_applied == 0.0 and not d.saturated for d in m.control.dofs)
+        ),
+        3,
+        "thrust zero",
+    )
+    await pilot.pause(0.5)
+    assert all(abs(d.position_error) < 1e-9 for d in m.control.dofs)
+    await pilot.press("a")
+    await until(pilot, lambda: m.mode.mode == "armed", 3, "armed again")
+
+    # cut the tether: LINK LOST within 1 s; the vehicle misses the station and goes to failsafe
+    rig.tether.cut()
+    seen["banner_s"] = await until(pilot, lambda: app.query_one(LinkBanner).display, 3, "LINK LOST banner")
+    assert "LINK LOST" in str(app.query_one(LinkBanner).render())
+    await pilot.pause(2.0)
+    rig.tether.restore()
+    await until(pilot, lambda: not app.query_one(LinkBanner).display, 8, "link back")
+    await until(pilot, lambda: m.mode.mode == "failsafe", 4, "failsafe after the cut")
+
+    # arm is refused in failsafe; re-arm asks first, "n" sends nothing
+    await pilot.press("a")
+    seen["arm_failsafe"] = await reply_on_screen(pilot, app, "<- arm: REJECTED")
+    await pilot.press("r")
+    await until(pilot, lambda: isinstance(app.screen, ConfirmScreen), 2, "confirmation")
+    await pilot.press("n")
+    await pilot.pause(0.3)
+    assert m.mode.mode == "failsafe"
+    await pilot.press("r")
+    await until(pilot, lambda: isinstance(app.screen, ConfirmScreen), 2, "confirmation")
+    await pilot.press("y")
+    await until(pilot, lambda: m.mode.mode == "armed", 3, "re-armed")
 
 
 def test_operator_session_against_the_sil_vehicle_shows_every_reply(tmp_path) -> None:
