@@ -206,10 +206,15 @@ def rig_main(rigs: dict) -> None:
 
 # ------------------------------------------------------------------ rigs of this file
 def rig_signal(params: dict, tmp: Path) -> dict:
-    """World + vehicle in `clock`; after `after_s` send `sig` to both; how they end, and the bus after."""
+    """World + vehicle in `clock`; `after_s` after both are on the bus, send `sig` to both; how they
+    end, and the bus after.  (From start-up instead, a loaded machine's start-up could outlast
+    `after_s`: both were stopped before their bus was open, with nothing to write.)"""
     scen = short_scenario("paper-5.1-square", tmp, params["duration_s"])
     pair = Pair(scen, "afsm", params["clock"], tmp)
     try:
+        deadline = time.monotonic() + 60.0
+        while pair.port and udp_ports_bound(pair.port) < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
         time.sleep(params["after_s"])
         running = {s: p.poll() is None for s, p in pair.procs.items()}
         bound_before = udp_ports_bound(pair.port) if pair.port else None
