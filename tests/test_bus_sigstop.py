@@ -29,7 +29,10 @@ from drivers.nodes import FAULT_TIMEOUT  # noqa: E402
 from hil.config import load_thrusters  # noqa: E402
 
 NAMES = ("PORT", "STBD", "VFWD", "VAFT")
-JITTER_S = 0.005  # real-time scheduling of the world's and vehicle's loops, as seen by a third listener
+#: real-time scheduling of the world's and vehicle's loops, as seen by a third listener: ~0.4 ms on an
+#: idle machine, 27 ms once under a fresh-clone make test's load (bound 5 ms then); well under the
+#: status period (0.1 s), so a watchdog one period late still fails the test
+JITTER_S = 0.04
 
 
 def rig_sigstop(params: dict, tmp: Path) -> dict:
@@ -206,7 +209,7 @@ def test_sigstop_thrusters_zero_within_timeout(record_property):
     zero from the first sub-step past setpoint_timeout_s after the last setpoint, and the status
     frame of that period (the next one on the bus, at most 100 ms later) reports it. In real time the
     world sends each period's frames when its wall-clock period is due, so the bus adds the loops'
-    scheduling jitter (JITTER_S; measured here: 0.4004 s for all four)."""
+    scheduling jitter (JITTER_S; measured here idle: 0.4004 s for all four)."""
     say_transport(record_property)
     r = sigstop_run()
     assert max(r["zero_after"].values()) <= load_thrusters().model.setpoint_timeout_s + 0.1 + JITTER_S, r["zero_after"]
