@@ -83,7 +83,6 @@ def _run_sil(budget_s: float) -> dict[str, Any]:
         out = measure_station(vid, endpoint, max(3.0, budget_s - 8.0 - STATION_SETUP_S))
     finally:
         stop_process(proc)
-    out["tui_telemetry_rate_hz"] = 50.0
     out["tui_vehicle"] = "sil-50hz"
     return out
 
@@ -125,7 +124,6 @@ def _run_real(budget_s: float) -> dict[str, Any]:
         out = measure_station(vid, endpoint, max(3.0, left - STATION_SETUP_S - 8.0), link_wait_s=max(10.0, left / 3))
     finally:
         stop_processes(procs, runner)
-    out["tui_telemetry_rate_hz"] = 50.0
     out["tui_vehicle"] = "real-50hz"
     return out
 

@@ -179,6 +179,8 @@ class LinkClient:
         self._run_log = run_log  # the bench's RecorderQueue: every command and reply goes into the run's log
         self.failure: BaseException | None = None
         self.received = 0
+        #: telemetry samples received, by kind ("control", "mode", ...)
+        self.received_by_kind: dict[str, int] = {}
         self._snapshot_seen = False
         self._described = False
 
@@ -246,6 +248,7 @@ class LinkClient:
             item = (kind, msg, rx)
             with self._lock:
                 self.received += 1
+                self.received_by_kind[kind] = self.received_by_kind.get(kind, 0) + 1
                 if kind == "control":
                     if len(self._controls) < MAX_CONTROL_PER_BATCH:
                         self._controls.append(item)

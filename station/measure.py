@@ -10,7 +10,9 @@ given seconds (set-up excluded) and returns, all from inside this process:
   at ``plot_hz``, measured as ``tui_plot_hz``; the thrusters table rebuilt at ``table_hz`` when its
   text changed, ``tui_table_hz``);
 - ``tui_cpu_fraction``: this process's CPU time (UI thread, link thread, Zenoh threads) over wall
-  time; 1.0 = one core.
+  time; 1.0 = one core;
+- ``tui_telemetry_rate_hz``: control telemetry samples the station received per second in the
+  window (the vehicle publishes one per control step it is asked to: 50 Hz in the suite).
 """
 
 from __future__ import annotations
@@ -54,9 +56,10 @@ async def measure(vid: str, link: LinkConfig, seconds: float, warmup_budget_s: f
         plots = app.query("BraillePlot")
         table = app.query_one("ThrustersTable")
         p0, tb0 = sum(p.renders for p in plots), table.renders
-        r0, c0, w0 = app.redraws, time.process_time(), time.monotonic()
+        controls = app.client.received_by_kind if app.client is not None else {}
+        r0, c0, w0, n0 = app.redraws, time.process_time(), time.monotonic(), controls.get("control", 0)
         await pilot.pause(seconds)
-        r1, c1, w1 = app.redraws, time.process_time(), time.monotonic()
+        r1, c1, w1, n1 = app.redraws, time.process_time(), time.monotonic(), controls.get("control", 0)
         p1, tb1 = sum(p.renders for p in plots), table.renders
         received = app.client.received if app.client is not None else 0
     wall = w1 - w0
@@ -68,4 +71,5 @@ async def measure(vid: str, link: LinkConfig, seconds: float, warmup_budget_s: f
         "tui_table_hz": (tb1 - tb0) / wall,
         "tui_measured_s": wall,
         "tui_telemetry_samples": received,
+        "tui_telemetry_rate_hz": (n1 - n0) / wall,
     }
