@@ -12,6 +12,7 @@ docs/reliability.md ("Soak").
 
 from __future__ import annotations
 
+import contextlib
 import json
 import signal
 import subprocess
@@ -126,6 +127,13 @@ def _cmdline(p) -> list[str]:
         return []
 
 
+def _descendants(pid: int) -> list:
+    try:
+        return psutil.Process(pid).children(recursive=True)
+    except psutil.Error:
+        return []
+
+
 def _alive(p) -> bool:
     """Still running and not a zombie (one that ends while it is looked at is not alive)."""
     try:
@@ -171,9 +179,13 @@ def test_a_sigterm_stops_the_soak_and_everything_it_started_and_is_not_a_pass(tm
         p.send_signal(signal.SIGTERM)
         out, err = p.communicate(timeout=60)
     finally:
-        if p.poll() is None:
+        if p.poll() is None:  # the test failed before its own SIGTERM: the soak's whole tree goes
+            tree = _descendants(p.pid)
             p.kill()
             p.communicate()
+            for k in tree:
+                with contextlib.suppress(psutil.Error):
+                    k.kill()
     assert p.returncode == 1, err[-2000:]
     assert "before its verdict: not a pass" in err, err[-2000:]
     left = [k.pid for k in kids if _alive(k)]
