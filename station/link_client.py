@@ -178,7 +178,6 @@ class LinkClient:
         self._recording: _Recording | None = None
         self._run_log = run_log  # the bench's RecorderQueue: every command and reply goes into the run's log
         self.failure: BaseException | None = None
-        self.received = 0
         #: telemetry samples received, by kind ("control", "mode", ...)
         self.received_by_kind: dict[str, int] = {}
         self._snapshot_seen = False
@@ -238,6 +237,11 @@ class LinkClient:
             if self._session is not None:
                 _quietly(self._session.close)
 
+    @property
+    def received(self) -> int:
+        """Telemetry samples received, every kind."""
+        return sum(self.received_by_kind.values())
+
     # ---- telemetry ---------------------------------------------------------------------------------
 
     def _receiver(self, kind: str) -> Callable[[PbMessage], None]:
@@ -247,7 +251,6 @@ class LinkClient:
             rx = time.monotonic()
             item = (kind, msg, rx)
             with self._lock:
-                self.received += 1
                 self.received_by_kind[kind] = self.received_by_kind.get(kind, 0) + 1
                 if kind == "control":
                     if len(self._controls) < MAX_CONTROL_PER_BATCH:

@@ -1,8 +1,8 @@
 """Start `snorkel-hil SIDE ...` (world, vehicle, node) as a fork of this process.
 
 A `snorkel-hil` process spends ~1.1 s of CPU before its first step (numba's import and the
-refresh of its registries when the first cached kernel loads, the pydantic models, cantools'
-DBC parse, python-can) and a bus run starts two or more of them.  `run` pays that once instead:
+refresh of its registries when the first cached kernel loads, the pydantic models, the DBC
+codec, python-can) and a bus run starts two or more of them.  `run` pays that once instead:
 ``preload_children`` imports what the sides run, loads the kernels and builds the DBC codec in
 the parent, and ``ForkedChild`` forks it and runs the same ``drivers.cli.main`` with the side's
 arguments, as the exec'd process would (docs/performance.md, "Fork launch").
@@ -113,6 +113,3 @@ class ForkedChild:
 
     def kill(self) -> None:
         self._proc.kill()
-
-    def send_signal(self, sig: int) -> None:
-        os.kill(self.pid, sig)
