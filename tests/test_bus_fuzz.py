@@ -149,11 +149,14 @@ def rig_fuzz(params: dict, tmp: Path) -> dict:
         time.sleep(params["start_s"])
         t0 = time.monotonic()
         per_second: dict[int, int] = {}
-        for i, (_kind, msg) in enumerate(frames):
-            due = t0 + i / params["rate"]
+        due = t0
+        for _kind, msg in frames:
             now = time.monotonic()
             if due > now:
                 time.sleep(due - now)
+            # no catching up after this sender was descheduled: never above the rate (a fresh-clone
+            # make test under load sent 7 738 in one second catching up on a schedule fixed at t0)
+            due = max(due, now) + 1.0 / params["rate"]
             bus.send(msg)
             sec = int(time.monotonic() - t0)
             per_second[sec] = per_second.get(sec, 0) + 1
