@@ -90,7 +90,8 @@ def test_lossy_udp_tether_view_correct_and_vehicle_in_control():
     lat = np.array(o["lossy_latency_ms"])
     print(
         f"lossy: {loss:.1%} of control samples lost, latency p50 {np.median(lat):.0f} ms "
-        f"p99 {np.percentile(lat, 99):.0f} ms, tether dropped {o['tether']['datagrams_dropped']} datagrams"
+        f"p99 {np.percentile(lat, 99):.0f} ms, tether dropped {o['tether']['datagrams_dropped']} datagrams; "
+        f"station joined at step {o['step_at_join']}, command at step {o['step_at_cmd']} of {o['n_steps']}"
     )
     assert o["tether"]["datagrams_dropped"] > 0
     assert loss < 0.2
@@ -103,5 +104,8 @@ def test_lossy_udp_tether_view_correct_and_vehicle_in_control():
     p, s = np.array(o["setpoint_port"]), np.array(o["setpoint_stbd"])
     win = slice(steps[0], steps[-1] + 1)
     assert not ((p[win] == 0.0) & (s[win] == 0.0)).any()
+    # the retried command (7 tries of 1.5 s) went out with the whole retry budget of the run still ahead
+    left_s = (o["n_steps"] - o["step_at_cmd"]) * o["period"]
+    assert left_s > 7 * 1.5, f"station joined at step {o['step_at_join']}: only {left_s:.1f} s of the run left"
     assert o["cmd_under_loss"][0], o["cmd_under_loss"]
     assert o["record_steps"] == o["n_steps"] and o["record_t_ok"]

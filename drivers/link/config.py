@@ -51,6 +51,11 @@ RECOVERY_HEARTBEAT_S = 0.5
 #: Reconnection retry period for connecting roles (ms): a restored tether is rejoined this fast.
 RETRY_INIT_MS = 100
 RETRY_MAX_MS = 500
+#: How long a connecting role waits for the other end's handshake before it tries again (ms).
+#: Zenoh's 10 s default made a station that started before the vehicle, over a UDP tether, wait
+#: 10 s to join (its first handshake went to a port nobody listened on yet, and UDP says nothing);
+#: 3 s still fits a handshake's two round trips over a tether with a second of latency.
+OPEN_TIMEOUT_MS = 3000
 
 _ENDPOINT_PROTOCOLS = ("tcp", "udp", "tls", "quic")
 
@@ -150,6 +155,7 @@ def build_config(lc: LinkConfig) -> zenoh.Config:
             "connect/retry",
             {"period_init_ms": RETRY_INIT_MS, "period_max_ms": RETRY_MAX_MS, "period_increase_factor": 2},
         )
+        ins("transport/unicast/open_timeout", OPEN_TIMEOUT_MS)
     ins("scouting/multicast/enabled", False)
     ins("scouting/gossip/enabled", False)
     ins("transport/shared_memory/enabled", False)  # sessions may live on different machines

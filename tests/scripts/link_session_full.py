@@ -38,7 +38,7 @@ from hil.transport.bus_run import run_over_bus  # noqa: E402
 
 MODE = sys.argv[1] if len(sys.argv) > 1 else "clean"
 PERIOD = 0.02
-DURATION = 26.0 if MODE == "clean" else 20.0
+DURATION = 26.0
 proto = "udp" if MODE == "lossy" else "tcp"
 
 import socket  # noqa: E402
@@ -88,12 +88,14 @@ def go():
         res["error"] = repr(err)
 
 
+t0 = time.monotonic()
 th = threading.Thread(target=go)
 th.start()
 out: dict = {"mode": MODE, "n_steps": n_steps, "period": PERIOD}
 s = open_session(LinkConfig("station", vid, connect=(tether.endpoint,)))
 vehicle_seen = PresenceWatcher(s, vid, "vehicle")
 assert vehicle_seen.wait(True, 20), "vehicle never appeared"
+out["vehicle_seen_s"] = time.monotonic() - t0
 tok = declare_presence(s, vid, "station")
 lock = threading.Lock()
 ctl, modes, bus, events = [], [], [], []
@@ -118,6 +120,8 @@ subs = [
 ]
 cli = CommandClient(s, vid)
 assert wait_for(lambda: len(ctl) > 10, 15), "no control telemetry"
+out["step_at_join"] = ctl[0][1]
+out["first_control_s"] = time.monotonic() - t0
 
 
 def send(timeout=3.0, retries=1, **kw):
@@ -189,7 +193,9 @@ else:
     time.sleep(1.0)
     tether.set_impairment(Impairment(latency_ms=100.0, loss=0.05))
     t_imp = time.time_ns()
-    time.sleep(8.0)
+    time.sleep(4.0)
+    with lock:
+        out["step_at_cmd"] = ctl[-1][1]
     out["cmd_under_loss"] = send(
         timeout=1.5, retries=6, set_reference=C.SetReference(dof="yaw", shape="sine", amplitude=0.1, frequency_hz=0.1)
     )
