@@ -6,8 +6,8 @@ of real runs, and check what `log recover` makes of what they left.
 Each kill is one real-time bench run (hil.bench_run.RecordedBusRun, what `bench --headless` runs:
 tether, `snorkel-hil record`, world and vehicle as processes, TLS link with secrets made for the
 campaign, udp bus in a private network namespace) on a scenario longer than the window.  A seeded
-random moment in ``[0, window_s]`` after the world starts stepping, one process that holds a log
-writer gets SIGKILL:
+random moment in ``[0, window_s]`` after the run's witness (below) first saw it (its first telemetry
+message, its first CAN frame), one process that holds a log writer gets SIGKILL:
 
 - ``recorder``: `snorkel-hil record`, the station's recorder, which writes the run's log;
 - ``vehicle``: the vehicle process, whose CAN tap (hil.run_log.CanTap) writes ``<stem>.can.mcap``.
@@ -31,7 +31,7 @@ on the recovered file, which must pass.  From the recovered file:
   from the first recorded one in the recorder's log; the CAN tap's MCAP sequence numbers (CAN frames and
   the vehicle's input records share one numbering) contiguous from 1 in the CAN log.
 
-A kill counts only when its target was running at the kill and the world had started stepping;
+A kill counts only when its target was running at the kill and the witness had seen the run;
 after each run no process it started may be left (checked in /proc).  Exit 0 only if every kill
 held.  ``tests/test_crash_recorder.py`` runs a short campaign; docs/reliability.md the 100-kill one.
 """
@@ -52,6 +52,8 @@ from typing import Any
 TARGETS = ("recorder", "vehicle")
 #: The issue's bound: a recovered log holds every message up to this long before the kill.
 MAX_LOSS_S = 1.0
+#: How long a run may take to reach its witness (s) before the kill is given up as not made.
+WITNESS_WAIT_S = 20.0
 # the CAN tap numbers its CAN frames and the vehicle's input records (docs/replay.md) in one sequence
 _TAP_NUMBERED = ("snorkel.CanFrame", "snorkel.VehicleInput")
 
@@ -60,7 +62,7 @@ _TAP_NUMBERED = ("snorkel.CanFrame", "snorkel.VehicleInput")
 class Kill:
     index: int
     target: str
-    after_s: float  # the kill's moment after the world started stepping
+    after_s: float  # the kill's moment after the witness first saw the run
     file: str = ""  # the damaged file (removed unless kept)
     vehicle_id: str = ""  # the run's link vehicle id (its processes carry it on their command lines)
     recovered: bool = False  # `log recover` exit 0 and the recovered file passes `log check`
@@ -302,7 +304,7 @@ def analyse(
 
 
 def kill_one(bench: Any, bus: str, secrets: Any, kill: Kill, work: Path) -> str | None:
-    """One real-time bench run with ``kill.target`` SIGKILLed ``kill.after_s`` after the world starts.
+    """One real-time bench run with ``kill.target`` SIGKILLed ``kill.after_s`` after its witness first saw it.
     Fills ``kill``; returns why the kill could not be made (None: it was made)."""
     from drivers.link.loopback import unique_vehicle_id
     from hil.bench_run import RecordedBusRun, bench_process, stop_processes
@@ -323,6 +325,15 @@ def kill_one(bench: Any, bus: str, secrets: Any, kill: Kill, work: Path) -> str 
                 return
             if kill.target == "recorder":
                 witness.append(Witness(rb.vid, rb.tether_ep, rb.station_security()))
+            # the moment counts from when the witness first saw the run (under load its session
+            # can take seconds to join: a kill before that would have nothing to be judged against)
+            seen = (lambda: witness[0].seen) if witness else (lambda: on_bus.arrivals)
+            deadline = time.monotonic() + WITNESS_WAIT_S
+            while not seen() and runner.is_alive() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            if not seen():
+                made["skip"] = f"the witness saw nothing of the run within {WITNESS_WAIT_S:g} s"
+                return
             time.sleep(kill.after_s)
             proc = rb.recorder if kill.target == "recorder" else bench_process(procs, "vehicle")
             if proc is None or proc.poll() is not None or not runner.is_alive():
