@@ -403,13 +403,21 @@ class TruthLink:
     station side; it never connects to the vehicle)."""
 
     def __init__(self, vehicle_id: str, connect: str, wait_s: float = 0.0, security: Any = None) -> None:
+        import zenoh
+
         from drivers.link.config import LinkConfig, open_session
         from drivers.link.telemetry import encoding_for
 
         # security: BenchSecrets.world(); the recorder's truth endpoint accepts the world user only
         self.session = open_session(LinkConfig("station", vehicle_id, connect=(connect,), security=security))
         kind = keys.kind("truth")
-        self.pub = self.session.declare_publisher(keys.key(vehicle_id, "truth"), encoding=encoding_for(kind))
+        # BLOCK, not Zenoh's default DROP (which drops a sample when the session's queue is still full
+        # after 1 ms): a world on a loaded machine lost 31 of a lockstep run's 1600 truth samples. The
+        # truth never leaves this machine's loopback, and the world waits rather than lose ground truth
+        # (Zenoh closes the link after 5 s blocked, so a stalled recorder cannot hold the world for ever).
+        self.pub = self.session.declare_publisher(
+            keys.key(vehicle_id, "truth"), encoding=encoding_for(kind), congestion_control=zenoh.CongestionControl.BLOCK
+        )
         self.published = 0
         if wait_s > 0:
             deadline = time.monotonic() + wait_s
