@@ -111,17 +111,53 @@ def test_missing_or_bad_folder_raises_log_error(tmp_path) -> None:
         Recorder(tmp_path / "plainfile" / "x.mcap")
 
 
+def _open_as_nobody(path: str) -> str:
+    """Open a Recorder at `path` in a forked child that dropped root for `nobody`; its error text."""
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: only the open, then _exit (no pytest teardown in the child)
+        try:
+            os.close(r)
+            os.setgroups([])
+            os.setgid(65534)
+            os.setuid(65534)
+            try:
+                Recorder(path)
+                msg = "opened"
+            except LogError as e:
+                msg = str(e)
+            os.write(w, msg.encode())
+        finally:
+            os._exit(0)
+    os.close(w)
+    with os.fdopen(r, "rb") as f:
+        out = f.read().decode()
+    os.waitpid(pid, 0)
+    return out
+
+
 def test_unwritable_folder_raises_log_error(tmp_path) -> None:
-    ro = tmp_path / "ro"
-    ro.mkdir()
-    ro.chmod(0o500)
-    try:
-        if os.access(ro, os.W_OK):  # root ignores the mode bits
-            pytest.skip("running as root: cannot make a folder unwritable")
-        with pytest.raises(LogError, match="permission denied"):
-            Recorder(ro / "x.mcap")
-    finally:
-        ro.chmod(0o700)
+    """A folder the recorder may not write names the cause. Root ignores mode bits, so as root
+    (CI here) the open runs in a forked child that became `nobody`, in a folder it may enter."""
+    if os.geteuid() != 0:
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(0o500)
+        try:
+            with pytest.raises(LogError, match="permission denied"):
+                Recorder(ro / "x.mcap")
+        finally:
+            ro.chmod(0o700)
+        return
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as top:  # under /tmp, not the root-only pytest basetemp
+        os.chmod(top, 0o755)
+        ro = os.path.join(top, "ro")
+        os.mkdir(ro)
+        os.chmod(ro, 0o555)
+        out = _open_as_nobody(os.path.join(ro, "x.mcap"))
+    assert "permission denied" in out and "x.mcap" in out, out
 
 
 @pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")
