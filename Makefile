@@ -29,23 +29,26 @@ bench: $(STAMP)
 test: $(STAMP)
 	@$(BIN)/python -c "from drivers.bus import vcan_available as v; print('HIL bus for this run:', 'vcan (SocketCAN vcan0)' if v() else 'udp_multicast in a private network namespace (no vcan here)')"
 	@# The 3-minute soak waits on the wall clock and is meant to hold under load (tests/conftest.py):
-	@# it starts first, in a pytest process of its own, and runs beside the lint and the CPU-bound
-	@# pass 1 (one worker per core); its output follows pass 1. A lint failure skips pass 1 but
-	@# still waits for the soak, so that nothing it started is left running.
+	@# it starts first, in a pytest process of its own, and runs beside the lint, the CPU-bound
+	@# pass 1 (one worker per core) and the start of pass 2 (wall-clock tests, a file per worker);
+	@# its output follows pass 2. A failure skips the passes after it but still waits for the
+	@# soak, so that nothing it started is left running.
 	@mkdir -p logs; t=$$(mktemp -d); \
 	$(BIN)/python -m pytest -q -p no:cacheprovider --basetemp=$$t/soak -m soak > logs/make-test-soak.txt 2>&1 & soak=$$!; \
-	echo "the soak started beside lint and pass 1 (its output: logs/make-test-soak.txt)"; \
-	lint=0; \
-	$(BIN)/ruff check drivers hil station tests && \
-	$(BIN)/ruff format --check drivers hil station tests && \
-	$(BIN)/mypy || lint=1; \
-	cpu=1; if [ $$lint -eq 0 ]; then \
+	echo "the soak started beside lint, pass 1 and pass 2 (its output: logs/make-test-soak.txt)"; \
+	ok=1; \
+	{ $(BIN)/ruff check drivers hil station tests && \
+	  $(BIN)/ruff format --check drivers hil station tests && \
+	  $(BIN)/mypy; } || { ok=0; echo "lint failed: passes 1 and 2 skipped"; }; \
+	if [ $$ok -eq 1 ]; then \
 	  echo "pass 1: CPU-bound tests (-n 2)"; \
-	  $(BIN)/python -m pytest -q -n 2 --dist worksteal -m 'not realtime and not soak'; cpu=$$?; \
-	else echo "lint failed: pass 1 skipped; waiting for the soak to end"; fi; \
-	wait $$soak; s=$$?; echo "--- the soak:"; cat logs/make-test-soak.txt; rm -rf $$t; \
-	test $$lint -eq 0 && test $$cpu -eq 0 && test $$s -eq 0
-	$(BIN)/python -m pytest -q -n 3 --dist loadfile -m realtime    # pass 2: wall-clock tests, a file per worker
+	  $(BIN)/python -m pytest -q -n 2 --dist worksteal -m 'not realtime and not soak' || \
+	    { ok=0; echo "pass 1 failed: pass 2 skipped"; }; fi; \
+	if [ $$ok -eq 1 ]; then \
+	  echo "pass 2: wall-clock tests (-n 3, a file per worker)"; \
+	  $(BIN)/python -m pytest -q -n 3 --dist loadfile -m realtime || ok=0; fi; \
+	echo "waiting for the soak to end"; wait $$soak; s=$$?; echo "--- the soak:"; cat logs/make-test-soak.txt; rm -rf $$t; \
+	test $$ok -eq 1 && test $$s -eq 0
 
 perf: $(STAMP)
 	$(BIN)/snorkel-hil perf

@@ -10,10 +10,10 @@
    most of the time, so three files at once share two cores without starving each other.
 A file is a real-time test by being listed here or by ``pytestmark = pytest.mark.realtime``.
 The soak (tests/test_soak.py, ~3.3 min of wall clock, ~15 % of one core) has a marker of its own,
-``soak``: it runs beside pass 1, in a pytest process of its own (Makefile), not in pass 2. Of all
-the wall-clock tests it is the one meant to hold under load (that is what a soak is for: its
-bounds are the vehicle's, e.g. failsafe within failsafe_s + lease + 1 s), and beside pass 1 it
-costs no wall clock of its own.
+``soak``: it runs beside pass 1 and the start of pass 2, in a pytest process of its own
+(Makefile), not in pass 2. Of all the wall-clock tests it is the one meant to hold under load
+(that is what a soak is for: its bounds are the vehicle's, e.g. failsafe within failsafe_s +
+lease + 1 s), and beside the passes it costs no wall clock of its own.
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ LONG_FIRST = (
 
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "realtime: asserts on wall-clock timing; the second pass of make test")
-    config.addinivalue_line("markers", "soak: the 3-minute soak; beside the first pass of make test")
+    config.addinivalue_line("markers", "soak: the 3-minute soak; beside the passes of make test")
 
 
 @pytest.hookimpl(tryfirst=True)  # before `-m realtime` / `-m "not realtime"` selects on the marker
