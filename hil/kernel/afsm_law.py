@@ -61,12 +61,15 @@ def zeta(spec, x0, x1, x2, x3):
     xi = (x0, x1, x2, x3)
     n_sets = int(spec[0])
     n_rules = 1
+    most = 1
     pos = 1
     for _j in range(n_sets):
         nc = int(spec[pos + 4])
         n_rules *= nc
+        most = max(most, nc)
         pos += 5 + nc
     z = np.empty(n_rules)
+    mu = np.empty(most)  # one set's memberships, each exp computed once (not once per rule)
     z[0] = 1.0
     size = 1
     pos = 1
@@ -74,13 +77,14 @@ def zeta(spec, x0, x1, x2, x3):
         i, lo, hi, k, nc = int(spec[pos]), spec[pos + 1], spec[pos + 2], spec[pos + 3], int(spec[pos + 4])
         x = xi[i]
         x = lo if x < lo else (hi if x > hi else x)
+        for m in range(nc):
+            d = x - spec[pos + 5 + m]
+            mu[m] = math.exp(k * d * d)
         # outer product in C order (this set fastest): rule (a, m) = z[a] * mu_m, in place from the end
         for a in range(size - 1, -1, -1):
             za = z[a]
             for m in range(nc - 1, -1, -1):
-                d = x - spec[pos + 5 + m]
-                mu = math.exp(k * d * d)
-                z[a * nc + m] = mu if j == 0 else za * mu
+                z[a * nc + m] = mu[m] if j == 0 else za * mu[m]
         size *= nc
         pos += 5 + nc
     total = _pairwise_sum(z, n_rules)
