@@ -15,8 +15,14 @@ $(STAMP): pyproject.toml
 	@# compile the numba kernels into their cache once, as part of the build, rather than in every
 	@# process that starts before the cache exists (docs/performance.md, jit_compile_s)
 	$(BIN)/python -c "import hil.kernel as k; print(f'numba kernels compiled and cached in {k.warm_up():.1f} s')"
-	@# bytecode only of the modules the bench imports (pip --no-compile: half the install time)
-	$(BIN)/python -c "import hil.bench_run, hil.world, hil.vehicle_link, hil.campaign.engine, station.app, distributed, rerun, hypothesis"
+	@# bytecode of the project's own modules, and of the libraries' modules the bench imports (pip
+	@# --no-compile: half the install time). Without it a host that sets PYTHONDONTWRITEBYTECODE
+	@# compiles them again in every process: 0.07 s of each lockstep run's start-up, 0.8 s of a
+	@# campaign's first results.parquet (pyarrow imports pandas)
+	$(BIN)/python -m compileall -q drivers hil station
+	$(BIN)/python -c "import hil.bench_run, hil.world, hil.vehicle_link, hil.campaign.engine, station.app, distributed, rerun, hypothesis, can.interfaces.udp_multicast, pyarrow.parquet, pandas"
+	@# the DBC parsed once into its cache (drivers/dbc_description.py), not by the first run
+	$(BIN)/python -c "from drivers.can_codec import CanCodec; CanCodec()"
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -1,6 +1,7 @@
 """`perf --suite campaign`: 200 inproc runs of a 20 s scenario (configs/campaigns/scenarios/
 square-yaw-20s.toml, pi, seeds 1..200) three ways in the same perf run:
-    baseline   plain sequential calls in one process (Bench.load, run_inproc, result_json)
+    baseline   plain sequential calls in one process (Bench.load with the case's controllers,
+               run_inproc, result_json)
     1 worker   the whole campaign (run_campaign: futures, journal, parquet, junit, report) on an
                embedded cluster of 1 worker process
     2 workers  the same on 2 worker processes
@@ -43,9 +44,12 @@ def _campaign(seeds: range) -> Campaign:
 
 
 def _one(case: Case) -> dict:
+    """The case's run as a plain call: its scenario, plant, seed and controllers (as a task runs it,
+    hil/campaign/case.py), without the engine around it."""
     from hil.runner import Bench, result_json, run_inproc
 
     bench = Bench.load(case.scenario, None, case.plant, case.seed)
+    bench.controllers = case.controllers(bench.scenario.test_dof)
     record, info = run_inproc(bench)
     return result_json(bench, record, info)
 
