@@ -20,8 +20,10 @@ $(STAMP): pyproject.toml
 	@# compiles them again in every process: 0.07 s of each lockstep run's start-up, 0.8 s of a
 	@# campaign's first results.parquet (pyarrow imports pandas)
 	$(BIN)/python -m compileall -q drivers hil station
-	$(BIN)/python -c "import hil.bench_run, hil.world, hil.vehicle_link, hil.campaign.engine, station.app, distributed, rerun, hypothesis, can.interfaces.udp_multicast, pyarrow.parquet, pandas"
-	@# the DBC parsed once into its cache (drivers/dbc_description.py), not by the first run
+	$(BIN)/python -c "import hil.bench_run, hil.world, hil.vehicle_link, hil.campaign.engine, station.app, distributed, rerun, hypothesis, can.interfaces.udp_multicast"
+	@# a parquet write, for what pyarrow imports to write one (pandas, where installed); and the DBC
+	@# parsed once into its cache (drivers/dbc_description.py), not by the first run
+	$(BIN)/python -c "import io, pyarrow as pa, pyarrow.parquet as pq; pq.write_table(pa.table({'a': [1]}), io.BytesIO())"
 	$(BIN)/python -c "from drivers.can_codec import CanCodec; CanCodec()"
 	touch $(STAMP)
 
