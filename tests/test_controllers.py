@@ -154,3 +154,31 @@ def test_reference_shape_functions_equal_shape_value_for_every_shape():
         spec = ReferenceSpec(shape=shape, kind="position", amplitude=0.7, offset=-0.2, frequency_hz=0.013, start_s=2.5)
         fn = shape_function(spec)
         assert [fn(float(t)) for t in ts] == [shape_value(spec, float(t)) for t in ts], shape
+
+
+@pytest.mark.parametrize("dof", DOFS)
+def test_afsm_aw_compiled_step_agrees_with_its_clear_update_within_1e_12(dof):
+    """AfsmAwController.step (hedge in Python, eq. 7 + limit + eq. 12a-c in the compiled kernel)
+    against its update() (law() and adapt(), numpy) one step at a time, from the same state, over a
+    sequence that saturates the demand (a small tau_max, and none at all) and drives theta to its bounds."""
+    fast, clear = make("afsm-aw", dof, ctx=CTX), make("afsm-aw", dof, ctx=CTX)
+    rng = np.random.default_rng(11)
+    limited = 0
+    for k in range(1500):
+        scale = (0.05, 1.0, 50.0)[k // 500]
+        e, de, a_d = (float(v) for v in rng.normal(0.0, scale, 3))
+        xi = tuple(float(v) for v in rng.normal(0.0, 0.5, 4))
+        tau_max_si = (0.0, 0.5, 10.0, 1e6)[k % 4]
+        clear._state = fast._state.copy()
+        clear.delta_x, clear.delta_v = fast.delta_x, fast.delta_v
+        a = fast.step(e, de, a_d, xi, tau_max_si, CFG.control_period_s)
+        b = clear.update(DofSample(e=e, de=de, a_d=a_d, xi=xi, tau_max_si=tau_max_si, dt_s=CFG.control_period_s))
+        assert _close([a.tau, a.s, a.f_hat, a.g_hat], [b.tau, b.s, b.f_hat, b.g_hat]), k
+        assert _close([a.theta_f_norm, a.theta_g_norm], [b.theta_f_norm, b.theta_g_norm]), k
+        assert _close(
+            [a.extra["hedge_position"], a.extra["hedge_velocity"]],
+            [b.extra["hedge_position"], b.extra["hedge_velocity"]],
+        ), k
+        assert _close(fast.theta_f, clear.theta_f) and _close(fast.theta_g, clear.theta_g), k
+        limited += tau_max_si > 0.0 and abs(b.tau) >= tau_max_si / fast.si_per_unit * (1 - 1e-12)
+    assert limited > 200  # the limit was exercised (beside tau_max = 0), not only the free law

@@ -1,6 +1,7 @@
 """Compiled vs plain on every paper experiment: the kernels compiled by numba and the same source
 as plain Python (NUMBA_DISABLE_JIT=1, in a child process) give every metric within 1e-12 relative
-(absolute floor 1e-15), AFSM on each experiment's test DOF (it runs both kernels: plant and AFSM).
+(absolute floor 1e-15), AFSM and AFSM-AW on each experiment's test DOF (they run every kernel: the plant,
+AFSM's and AFSM-AW's).
 All 20 runs of `paper`: `python -m hil.kernel.oracle --all` (docs/performance.md)."""
 
 from __future__ import annotations
@@ -15,10 +16,11 @@ def test_this_process_runs_the_compiled_kernels():
 
 
 def test_compiled_and_plain_python_kernels_agree_on_every_paper_experiment():
-    compiled, plain = paper_metrics(None), plain_metrics(None)
-    assert sorted(compiled) == sorted(f"{e}/afsm" for e in EXPERIMENTS)
+    laws = ("afsm", "afsm-aw")
+    compiled, plain = paper_metrics(laws), plain_metrics(laws)
+    assert sorted(compiled) == sorted(f"{e}/{c}" for e in EXPERIMENTS for c in laws)
     rows = differences(compiled, plain)
-    assert len(rows) >= 5 * 3 * 6
+    assert len(rows) >= 2 * 5 * 3 * 6
     bad = [r for r in rows if not agree(r[1], r[2])]
     assert not bad, bad[:5]
 

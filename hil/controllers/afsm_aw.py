@@ -27,7 +27,8 @@ import math
 
 from hil.config import Dof
 from hil.controllers.afsm import AfsmController
-from hil.controllers.base import DofController, DofOutput, DofSample, sat
+from hil.controllers.base import DofOutput, DofSample, sat
+from hil.kernel.afsm_law import afsm_aw_step
 
 
 class AfsmAwController(AfsmController):
@@ -42,9 +43,28 @@ class AfsmAwController(AfsmController):
     def on_activate(self) -> None:
         self.delta_x = self.delta_v = 0.0
 
-    step = DofController.step  # through update() below (AfsmController.step is afsm's own law)
+    def step(
+        self, e: float, de: float, a_d: float, xi: tuple[float, float, float, float], tau_max_si: float, dt_s: float
+    ) -> DofOutput:
+        """update() with eq. 7, the limit and eq. 12a-c in one call of the compiled kernel
+        (hil/kernel/afsm_law.py afsm_aw_step); the hedge in Python. tests/test_controllers.py holds
+        it to update() within 1e-12."""
+        e = e - self.delta_x
+        de = de - self.delta_v
+        k = self.k_hedge
+        pull = -2.0 * k * self.delta_v - k * k * self.delta_x
+        x0, x1, x2, x3 = xi
+        tau_sat, tau, s, f_hat, g_hat, norm_f, norm_g, self._state = afsm_aw_step(
+            e, de, a_d + pull, x0, x1, x2, x3, self._consts, self._state, dt_s, tau_max_si / self.si_per_unit
+        )
+        nu_h = g_hat * (tau_sat - tau)
+        self.delta_v += dt_s * (nu_h + pull)
+        self.delta_x += dt_s * self.delta_v
+        extra = {"hedge_position": self.delta_x, "hedge_velocity": self.delta_v}
+        return DofOutput(tau_sat, s, f_hat, g_hat, norm_f, norm_g, extra)
 
     def update(self, x: DofSample) -> DofOutput:
+        """The clear version: law() and adapt() (numpy, hil/adaptation.py) around the hedge."""
         # errors against the hedged reference (x_d + delta_x, v_d + delta_v, a_d + delta_a)
         e = x.e - self.delta_x
         de = x.de - self.delta_v

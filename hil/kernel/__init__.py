@@ -42,9 +42,11 @@ def warm_up(*kernels: str) -> float:
         integrate((1.0,) * len(PARAMS), (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0), (0.0,) * 4, (0.0,) * 4, 0.01, 1, 0.0)
     if "afsm" in kernels:
         from hil.fuzzy import FuzzyBasis, GaussianSet
-        from hil.kernel.afsm_law import afsm_step, pack_constants, pack_state
+        from hil.kernel.afsm_law import afsm_aw_step, afsm_step, pack_constants, pack_state
 
         basis = FuzzyBasis((GaussianSet("surge", (-1.0, 0.0, 1.0), 0.5),))
         consts = pack_constants((1.0, 1.0, 1.0, 1.0, 1.0, 10.0, 10.0, 0.1), basis, basis)
-        afsm_step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, consts, pack_state(np.zeros(3), 0.0, np.ones(3), 3.0), 0.1)
+        state = pack_state(np.zeros(3), 0.0, np.ones(3), 3.0)
+        afsm_step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, consts, state, 0.1)
+        afsm_aw_step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, consts, state, 0.1, 1.0)  # afsm-aw's kernel
     return time.perf_counter() - t0

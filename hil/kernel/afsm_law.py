@@ -195,36 +195,58 @@ def pack_state(theta_f: np.ndarray, n2f: float, theta_g: np.ndarray, n2g: float)
 
 
 @njit(cache=True)
+def _law(e, de, a_d, x0, x1, x2, x3, consts, state):
+    """eq. 7 with the fuzzy estimates of eq. 10-11: (tau, s, f_hat, g_hat, zeta_f, zeta_g)."""
+    lam, eta, b = consts[0], consts[1], consts[2]
+    nf, ng, lf = int(consts[8]), int(consts[9]), int(consts[10])
+    basis_f = consts[HEAD : HEAD + lf]
+    basis_g = consts[HEAD + lf :]
+    s = de + lam * e
+    zf = zeta(basis_f, x0, x1, x2, x3)
+    zg = zeta(basis_g, x0, x1, x2, x3)
+    f_hat = _dot(state[2 : 2 + nf], zf)  # eq. 11
+    g_hat = _dot(state[2 + nf : 2 + nf + ng], zg)  # eq. 11, >= eps > 0 by the projection
+    bs = b * s
+    sat = 1.0 if bs > 1.0 else (-1.0 if bs < -1.0 else bs)
+    tau = (-f_hat + a_d - lam * de - eta * sat) / g_hat  # eq. 7
+    return tau, s, f_hat, g_hat, zf, zg
+
+
+@njit(cache=True)
+def _adapted(consts, state, s, zf, zg, tau, dt):
+    """One Euler step of eq. 12a-c with the demand ``tau`` they see: the new state (a new array)."""
+    r1, r2, m_f, m_g, eps = consts[3], consts[4], consts[5], consts[6], consts[7]
+    nf, ng = int(consts[8]), int(consts[9])
+    out = np.empty_like(state)
+    out[0] = _advance_f(state[2 : 2 + nf], state[0], s, zf, r1, m_f, dt, out[2 : 2 + nf])  # 12a
+    out[1] = _advance_g(
+        state[2 + nf : 2 + nf + ng], state[1], s, zg, tau, r2, m_g, eps, dt, out[2 + nf : 2 + nf + ng]
+    )  # 12b-c
+    return out
+
+
+@njit(cache=True)
 def afsm_step(e, de, a_d, x0, x1, x2, x3, consts, state, dt):
     """One control period of one DOF: (tau, s, f_hat, g_hat, |theta_f'|, |theta_g'|, new state) for the
     errors e = x - x_d, de = v - v_d and the reference acceleration a_d (SI), xi = (x0..x3), step dt (s).
 
     consts from pack_constants, state from pack_state (not modified: the new state is a new array).
     """
-    lam, eta, b, r1, r2, m_f, m_g, eps = (
-        consts[0],
-        consts[1],
-        consts[2],
-        consts[3],
-        consts[4],
-        consts[5],
-        consts[6],
-        consts[7],
-    )
-    nf, ng, lf = int(consts[8]), int(consts[9]), int(consts[10])
-    basis_f = consts[HEAD : HEAD + lf]
-    basis_g = consts[HEAD + lf :]
-    theta_f = state[2 : 2 + nf]
-    theta_g = state[2 + nf : 2 + nf + ng]
-    s = de + lam * e
-    zf = zeta(basis_f, x0, x1, x2, x3)
-    zg = zeta(basis_g, x0, x1, x2, x3)
-    f_hat = _dot(theta_f, zf)  # eq. 11
-    g_hat = _dot(theta_g, zg)  # eq. 11, >= eps > 0 by the projection
-    bs = b * s
-    sat = 1.0 if bs > 1.0 else (-1.0 if bs < -1.0 else bs)
-    tau = (-f_hat + a_d - lam * de - eta * sat) / g_hat  # eq. 7
-    out = np.empty_like(state)
-    out[0] = _advance_f(theta_f, state[0], s, zf, r1, m_f, dt, out[2 : 2 + nf])  # 12a
-    out[1] = _advance_g(theta_g, state[1], s, zg, tau, r2, m_g, eps, dt, out[2 + nf : 2 + nf + ng])  # 12b-c
+    tau, s, f_hat, g_hat, zf, zg = _law(e, de, a_d, x0, x1, x2, x3, consts, state)
+    out = _adapted(consts, state, s, zf, zg, tau, dt)
     return tau, s, f_hat, g_hat, math.sqrt(out[0]), math.sqrt(out[1]), out
+
+
+@njit(cache=True)
+def afsm_aw_step(e, de, a_d, x0, x1, x2, x3, consts, state, dt, tau_max):
+    """afsm_step for `afsm-aw` (hil/controllers/afsm_aw.py): the errors and a_d are the hedged ones, the
+    demand is limited to +-tau_max (the law's own unit; 0 when tau_max <= 0) and the adaptation sees the
+    limited demand. Returns (tau_sat, tau, s, f_hat, g_hat, |theta_f'|, |theta_g'|, new state)."""
+    tau, s, f_hat, g_hat, zf, zg = _law(e, de, a_d, x0, x1, x2, x3, consts, state)
+    if tau_max > 0.0:
+        r = tau / tau_max
+        tau_sat = (1.0 if r > 1.0 else (-1.0 if r < -1.0 else r)) * tau_max
+    else:
+        tau_sat = 0.0
+    out = _adapted(consts, state, s, zf, zg, tau_sat, dt)
+    return tau_sat, tau, s, f_hat, g_hat, math.sqrt(out[0]), math.sqrt(out[1]), out
