@@ -15,7 +15,9 @@ Exit codes, the same for every command (README, "Exit codes"):
 
 - 0: success;
 - 1: runtime error: the command ran and failed (a bus, link or file it could not
-  open or write, a damaged log, a lockstep timeout, an internal error);
+  open or write, a damaged log, a lockstep timeout, an internal error); also, without a
+  message, when the reader of its stdout went away (`snorkel-hil log info LOG | head -1`), as
+  Unix tools end on a closed pipe;
 - 2: usage error: the command line is wrong (unknown command or option, an option
   value of the wrong type or range, a scenario/controller/plant name that does not
   resolve); argparse's own errors exit 2 too;
@@ -27,6 +29,8 @@ from __future__ import annotations
 import argparse
 import importlib
 import math
+import os
+import select
 import signal
 import sys
 from collections.abc import Sequence
@@ -112,10 +116,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, _term)
     try:
         reject_non_finite(sub, args)  # NaN / inf in any float option: usage error, nothing run
-        return int(module.run(args) or EXIT_OK)
+        code = int(module.run(args) or EXIT_OK)
+        sys.stdout.flush()  # here, so that a closed pipe is met below and not at the interpreter's exit
+        return code
     except KeyboardInterrupt:
         return EXIT_OK if terminated else EXIT_INTERRUPTED  # asked to stop (SIGTERM): a clean end
     except Exception as err:  # process edge: one line, non-zero exit
+        if isinstance(err, BrokenPipeError) and _stdout_reader_gone():
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # nothing more to flush at exit
+            return EXIT_RUNTIME
         if args.debug:
             raise
         if isinstance(err, UsageError):
@@ -124,6 +133,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         kind = "error" if isinstance(err, SnorkelError) else f"internal error ({type(err).__name__})"
         print(f"snorkel-hil {cmd}: {kind}: {err}", file=sys.stderr)
         return EXIT_RUNTIME
+
+
+def _stdout_reader_gone() -> bool:
+    """stdout is a pipe whose reading end was closed (POLLERR on the writing end): the broken pipe was
+    the output's, not a socket's or a child's inside the command."""
+    try:
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(events & select.POLLERR for _, events in poller.poll(0))
+    except (OSError, ValueError):
+        return False
 
 
 if __name__ == "__main__":  # pragma: no cover

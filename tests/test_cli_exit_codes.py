@@ -77,3 +77,22 @@ def test_help_exits_0(capsys):
 def test_a_successful_run_exits_0(capsys):
     assert main(["run", "paper-5.1-square", "--seed", "3", "--json"]) == EXIT_OK
     assert '"seed": 3' in capsys.readouterr().out
+
+
+def test_a_closed_stdout_pipe_ends_the_command_quietly_with_1():
+    """`snorkel-hil ... | head -1`: the reader goes away before the output is written; the command ends
+    as Unix tools do on a closed pipe (exit 1, nothing on stderr), not with an "internal error"."""
+    import os
+    import subprocess
+    import sys
+
+    argv = [sys.executable, "-m", "drivers.cli", "run", "paper-5.1-square", "--seed", "3", "--json"]
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # the reader is gone before the command writes
+    try:
+        gone = subprocess.run(argv, stdout=write_end, stderr=subprocess.PIPE, text=True, timeout=120)
+    finally:
+        os.close(write_end)
+    assert (gone.returncode, gone.stderr) == (EXIT_RUNTIME, ""), gone.stderr
+    kept = subprocess.run(argv, capture_output=True, text=True, timeout=120)  # the same with a reader
+    assert kept.returncode == EXIT_OK and '"seed": 3' in kept.stdout, kept.stderr
