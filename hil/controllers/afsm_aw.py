@@ -43,43 +43,44 @@ class AfsmAwController(AfsmController):
     def on_activate(self) -> None:
         self.delta_x = self.delta_v = 0.0
 
+    def _hedged(self, e: float, de: float, a_d: float) -> tuple[float, float, float, float]:
+        """Errors against the hedged reference (x_d + delta_x, v_d + delta_v), its feedforward
+        a_d + pull, and pull = -2 k delta_v - k^2 delta_x (module docstring, 2.)."""
+        k = self.k_hedge
+        pull = -2.0 * k * self.delta_v - k * k * self.delta_x
+        return e - self.delta_x, de - self.delta_v, a_d + pull, pull
+
+    def _advance_hedge(self, g_hat: float, tau: float, tau_sat: float, pull: float, dt_s: float) -> dict[str, float]:
+        """Hedge dynamics, semi-implicit Euler at the control period; the hedge states as DofOutput.extra."""
+        nu_h = g_hat * (tau_sat - tau)
+        self.delta_v += dt_s * (nu_h + pull)
+        self.delta_x += dt_s * self.delta_v
+        return {"hedge_position": self.delta_x, "hedge_velocity": self.delta_v}
+
     def step(
         self, e: float, de: float, a_d: float, xi: tuple[float, float, float, float], tau_max_si: float, dt_s: float
     ) -> DofOutput:
         """update() with eq. 7, the limit and eq. 12a-c in one call of the compiled kernel
         (hil/kernel/afsm_law.py afsm_aw_step); the hedge in Python. tests/test_controllers.py holds
         it to update() within 1e-12."""
-        e = e - self.delta_x
-        de = de - self.delta_v
-        k = self.k_hedge
-        pull = -2.0 * k * self.delta_v - k * k * self.delta_x
+        e, de, a_d, pull = self._hedged(e, de, a_d)
         x0, x1, x2, x3 = xi
         tau_sat, tau, s, f_hat, g_hat, norm_f, norm_g, self._state = afsm_aw_step(
-            e, de, a_d + pull, x0, x1, x2, x3, self._consts, self._state, dt_s, tau_max_si / self.si_per_unit
+            e, de, a_d, x0, x1, x2, x3, self._consts, self._state, dt_s, tau_max_si / self.si_per_unit
         )
-        nu_h = g_hat * (tau_sat - tau)
-        self.delta_v += dt_s * (nu_h + pull)
-        self.delta_x += dt_s * self.delta_v
-        extra = {"hedge_position": self.delta_x, "hedge_velocity": self.delta_v}
+        extra = self._advance_hedge(g_hat, tau, tau_sat, pull, dt_s)
         return DofOutput(tau_sat, s, f_hat, g_hat, norm_f, norm_g, extra)
 
     def update(self, x: DofSample) -> DofOutput:
         """The clear version: law() and adapt() (numpy, hil/adaptation.py) around the hedge."""
-        # errors against the hedged reference (x_d + delta_x, v_d + delta_v, a_d + delta_a)
-        e = x.e - self.delta_x
-        de = x.de - self.delta_v
-        k = self.k_hedge
-        pull = -2.0 * k * self.delta_v - k * k * self.delta_x
-        hedged = DofSample(e=e, de=de, a_d=x.a_d + pull, xi=x.xi, tau_max_si=x.tau_max_si, dt_s=x.dt_s)
+        e, de, a_d, pull = self._hedged(x.e, x.de, x.a_d)
+        hedged = DofSample(e=e, de=de, a_d=a_d, xi=x.xi, tau_max_si=x.tau_max_si, dt_s=x.dt_s)
         s = de + self.lam * e
         tau, f_hat, g_hat, zf, zg = self.law(hedged, s)
         tau_max = x.tau_max_si / self.si_per_unit
         tau_sat = sat(tau / tau_max) * tau_max if tau_max > 0.0 else 0.0
         self.adapt(s, tau_sat, zf, zg, x.dt_s)
-        # hedge dynamics (semi-implicit Euler at the control period)
-        nu_h = g_hat * (tau_sat - tau)
-        self.delta_v += x.dt_s * (nu_h + pull)
-        self.delta_x += x.dt_s * self.delta_v
+        extra = self._advance_hedge(g_hat, tau, tau_sat, pull, x.dt_s)
         return DofOutput(
             tau=tau_sat,
             s=s,
@@ -87,5 +88,5 @@ class AfsmAwController(AfsmController):
             g_hat=g_hat,
             theta_f_norm=math.sqrt(float(self.theta_f @ self.theta_f)),
             theta_g_norm=math.sqrt(float(self.theta_g @ self.theta_g)),
-            extra={"hedge_position": self.delta_x, "hedge_velocity": self.delta_v},
+            extra=extra,
         )
