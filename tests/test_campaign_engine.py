@@ -423,3 +423,61 @@ def test_sigterm_or_ctrl_c_writes_summary_junit_and_report_of_the_runs_done_and_
     assert done["done"] == 12 and done["resumed"] == summary["done"] and "incomplete" not in done
     assert json.loads((out / "summary.json").read_text())["incomplete"] is False
     assert pq.read_table(out / "results.parquet").num_rows == 12
+
+
+# ------------------------------------------------------------ short runs, several to a task
+from hypothesis import given  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from hil.campaign.engine import TASK_TARGET_S, ChunkSizer, RunTimedOut, _map  # noqa: E402
+
+
+@given(
+    workers=st.integers(1, 8),
+    n=st.integers(1, 500),
+    per_item_s=st.floats(1e-4, 5.0),
+)
+def test_chunk_sizes_cover_every_item_once_fill_the_target_and_leave_the_tail_balanced(workers, n, per_item_s):
+    sizer = ChunkSizer(workers)
+    assert sizer.size(n) == 1  # nothing measured yet
+    remaining, sizes = n, []
+    while remaining:
+        k = sizer.size(remaining)
+        assert 1 <= k <= remaining
+        assert k == 1 or k * per_item_s <= TASK_TARGET_S + 1e-9  # no task over the target unless one item is
+        assert k == 1 or k <= remaining // (2 * workers)  # two tasks per worker left for the rest
+        sizes.append(k)
+        sizer.observe(k, k * per_item_s)
+        remaining -= k
+    assert sum(sizes) == n
+    if per_item_s >= TASK_TARGET_S:
+        assert set(sizes) == {1}  # a run as long as the target is a task of its own
+
+
+def _sleepy_double(x: int, hang_on: int) -> int:
+    """A 20 ms item; item `hang_on` blocks for good (a stuck C call would, too)."""
+    time.sleep(3600 if x == hang_on else 0.02)
+    return 2 * x
+
+
+def test_short_items_go_several_to_a_task_and_a_hang_inside_one_is_named_alone_while_the_rest_complete():
+    import cloudpickle
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the workers cannot import tests/
+    try:
+        got: dict[int, list] = {}
+        n, hang_on = 40, 30
+        with K.open_cluster(None, workers=1) as c:
+            stats = _map(
+                c, _sleepy_double, list(range(n)), lambda i, r: got.setdefault(i, []).append(r), hang_on,
+                deadlines_s=[1.0] * n,
+            )  # fmt: skip
+    finally:
+        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+    assert sorted(got) == list(range(n)) and all(len(v) == 1 for v in got.values())  # each once
+    assert all(got[i] == [2 * i] for i in range(n) if i != hang_on)
+    (err,) = got[hang_on]
+    assert isinstance(err, RunTimedOut) and str(err).startswith("timed out after 1 s (no result after ")
+    assert "worker was restarted" in str(err)
+    assert stats.largest_task > 1 and stats.tasks < n  # several to a task ...
+    assert stats.rerun_alone > 1  # ... and the hung one's task was split to find it

@@ -12,6 +12,7 @@ A run that raises or times out returns a row with `error` set: a failed case, ne
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import os
@@ -44,7 +45,7 @@ def case_timeout_s(case: Case) -> float:
     return case.timeout_s if case.timeout_s is not None else TIMEOUT_BASE_S + _duration_s(case.scenario_ref)
 
 
-def _profile_file(case: Case, directory: str) -> str:
+def _profile_file(case: Case, directory: str | None) -> str:
     """The plant reference for this case: a name/path, or a sampled profile written as TOML."""
     if case.profile is None:
         return case.plant_ref
@@ -67,7 +68,11 @@ def flatten(result: dict) -> dict:
 def _inproc(case: Case, timeout_s: float, log_path: str | None) -> dict:
     from hil.runner import Bench, result_json, run_inproc
 
-    with tempfile.TemporaryDirectory(prefix="snorkel-case-") as d:
+    # a folder only for a sampled profile's TOML: a run of a named plant writes nothing, so a
+    # worker ended mid-run (a hung run's restart) leaves nothing behind
+    sampled = case.profile is not None
+    folder = tempfile.TemporaryDirectory(prefix="snorkel-case-") if sampled else contextlib.nullcontext()
+    with folder as d:
         plant = _profile_file(case, d)
         bench = Bench.load(case.scenario_ref, None, plant, case.seed)
         bench.controllers = case.controllers(bench.scenario.test_dof)

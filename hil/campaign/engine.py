@@ -1,5 +1,6 @@
-"""The one way the bench runs many runs: one Dask future per case (hil.campaign.case.run_case),
-rows journalled as they finish, then verdicts, summary.json, junit.xml, report.md and the MCAP
+"""The one way the bench runs many runs: Dask futures of one or more cases each
+(hil.campaign.case.run_case; short runs go several to a task, engine.TASK_TARGET_S), rows journalled
+as their task finishes, then verdicts, summary.json, junit.xml, report.md and the MCAP
 of every failing case. `workers=0` runs the same function in this process, one case after
 another (for debugging and as the benchmark's baseline)."""
 
@@ -43,11 +44,65 @@ def _error_row(case: Case, err: BaseException, wall_s: float) -> dict:
     }
 
 
-POLL_S = 1.0  # how often the client asks the scheduler which runs are executing, and for how long
+POLL_S = 1.0  # how often the client asks the scheduler which tasks are executing, and for how long
+
+#: Seconds of computing a task should hold. Every Dask task costs the scheduler, the worker and
+#: the client a few milliseconds of messages and transitions whatever it computes (3-5 ms here:
+#: `dask_empty_task_ms`), so runs shorter than this go several to a task, as Dask advises
+#: ("make your chunks large enough that operations on those chunks take up 100ms or so",
+#: docs.dask.org array best practices); a run this long or longer is a task of its own.
+TASK_TARGET_S = 0.25
 
 
 class RunTimedOut(SnorkelError):
     """A run gave no result within its deadline (hung on its worker); the case failed."""
+
+
+def _run_chunk(fn: Callable, items: list, *args) -> tuple[list, float]:
+    """On the worker: fn(item, *args) for each item, and the seconds they took together. An item
+    that raises gives its exception as its result; the others still run."""
+    t0 = time.perf_counter()
+    out: list = []
+    for it in items:
+        try:
+            out.append(fn(it, *args))
+        except Exception as err:  # noqa: BLE001 -- that item's result, as its own task would give
+            out.append(err)
+    return out, time.perf_counter() - t0
+
+
+@dataclass
+class ChunkSizer:
+    """How many items the next task takes: as many as fill TASK_TARGET_S at the seconds per item
+    measured so far on the workers (one until a first task has come back), but never more than
+    leaves two tasks per worker for what remains, so that the workers finish together."""
+
+    workers: int
+    target_s: float = TASK_TARGET_S
+    items_done: int = 0
+    seconds: float = 0.0
+
+    def observe(self, n_items: int, seconds: float) -> None:
+        self.items_done += n_items
+        self.seconds += seconds
+
+    def size(self, remaining: int) -> int:
+        if remaining <= 0:
+            return 0
+        if self.items_done == 0 or self.seconds <= 0.0:
+            return 1
+        fill = int(self.target_s / (self.seconds / self.items_done))
+        balance = remaining // (2 * max(1, self.workers))
+        return max(1, min(fill, balance, remaining))
+
+
+@dataclass
+class MapStats:
+    """How _map cut the items into Dask tasks."""
+
+    tasks: int = 0
+    largest_task: int = 0  # items in the largest task
+    rerun_alone: int = 0  # items of tasks of several that hung or were lost, run again one per task
 
 
 def _map(
@@ -57,33 +112,67 @@ def _map(
     on_done: Callable[[int, object], None],
     *args,
     deadlines_s: list[float] | None = None,
-) -> None:
-    """fn(item, *args) for every item, one task each, on_done(index, result) as each finishes.
+) -> MapStats:
+    """fn(item, *args) for every item, on_done(index, result) as each finishes.
 
-    On a cluster, the tasks are submitted in one batch (client.map) and their results gathered
-    in batches as they finish. `deadlines_s[i]`: item i executing longer than that on its worker
-    is cancelled, on_done gets a RunTimedOut, and that worker is restarted (its thread is stuck:
-    Python cannot stop it; a worker without a nanny cannot be restarted, and says so). Ctrl-C /
+    On a cluster, items go to Dask in tasks of one or more (ChunkSizer), two tasks per worker
+    kept in flight, results gathered in batches as tasks finish. `deadlines_s[i]`: a task
+    executing longer than the sum of its items' deadlines on its worker is cancelled and that
+    worker restarted (its thread is stuck: Python cannot stop it; a worker without a nanny cannot
+    be restarted, and says so); a task of one item gives that item a RunTimedOut, a task of
+    several puts its items back to run one per task, so that the hung one is named and the others
+    complete. A task of several lost with its worker is run again the same way. Ctrl-C /
     SIGTERM (KeyboardInterrupt) cancels every task not yet done and re-raises."""
+    stats = MapStats()
     if cluster is None:
         for i, it in enumerate(items):
             on_done(i, fn(it, *args))
-        return
+        return stats
     if not items:
-        return
+        return stats
     import queue
+    from collections import deque
 
     client = cluster.client
     name = getattr(fn, "__name__", "task")
     token = time.time_ns()
-    futs = client.map(
-        fn, items, *([a] * len(items) for a in args), key=[f"{name}-{i}-{token}" for i in range(len(items))], pure=False
-    )
-    index = {f.key: i for i, f in enumerate(futs)}
-    pending = {f.key: f for f in futs}
+    sizer = ChunkSizer(max(1, cluster.workers))
+    todo: deque[int] = deque(range(len(items)))  # indices not yet submitted
+    alone: deque[int] = deque()  # indices from a task of several that hung or was lost: one per task
+    pending: dict = {}  # key -> future
+    members: dict = {}  # key -> indices of its items
+    task_deadline: dict = {}  # key -> seconds
     finished: queue.SimpleQueue = queue.SimpleQueue()
-    for f in futs:
+    in_flight = 2 * max(1, cluster.workers)
+    seq = [0]
+
+    def submit(idx: list[int]) -> None:
+        key = f"{name}-{idx[0]}x{len(idx)}-{token}-{seq[0]}"
+        seq[0] += 1
+        f = client.submit(_run_chunk, fn, [items[i] for i in idx], *args, key=key, pure=False)
+        stats.tasks += 1
+        stats.largest_task = max(stats.largest_task, len(idx))
+        pending[key], members[key] = f, idx
+        if deadlines_s:
+            task_deadline[key] = sum(deadlines_s[i] for i in idx)
         f.add_done_callback(finished.put)
+
+    def top_up() -> None:
+        while len(pending) < in_flight and (alone or todo):
+            if alone:
+                submit([alone.popleft()])
+            else:
+                n = sizer.size(len(todo))
+                submit([todo.popleft() for _ in range(n)])
+
+    def retry_alone_or_fail(key: str, err: BaseException) -> None:
+        idx = members.pop(key)
+        task_deadline.pop(key, None)
+        if len(idx) > 1:
+            alone.extend(idx)
+            stats.rerun_alone += len(idx)
+        else:
+            on_done(idx[0], err)
 
     def executing_s(dask_scheduler=None):
         """On the scheduler: {key: (worker, seconds executing)} from the workers' heartbeats,
@@ -100,6 +189,7 @@ def _map(
 
     last_poll = time.monotonic()
     try:
+        top_up()
         while pending:
             batch = []
             try:
@@ -124,40 +214,54 @@ def _map(
                         except Exception as err:  # noqa: BLE001
                             results.append(err)
             for f, res in zip(ok, results):
-                on_done(index[f.key], res)
+                if isinstance(res, BaseException):
+                    retry_alone_or_fail(f.key, res)
+                    continue
+                outs, seconds = res
+                idx = members.pop(f.key)
+                task_deadline.pop(f.key, None)
+                sizer.observe(len(idx), seconds)
+                for i, out in zip(idx, outs):
+                    on_done(i, out)
             for f in batch:
                 if f.status != "finished":
                     try:
                         err = f.exception()
                     except Exception as e:  # noqa: BLE001 -- cancelled, lost: the case failed
                         err = e
-                    on_done(index[f.key], err)
+                    retry_alone_or_fail(f.key, err)
                 f.release()
             if deadlines_s and pending and time.monotonic() - last_poll >= POLL_S:
                 last_poll = time.monotonic()
-                _expire(client, client.run_on_scheduler(executing_s), pending, index, deadlines_s, on_done)
+                executing = client.run_on_scheduler(executing_s)
+                for key, err in _expire(client, executing, pending, task_deadline):
+                    if len(members[key]) == 1:
+                        i = members[key][0]
+                        err = RunTimedOut(f"timed out after {deadlines_s[i]:g} s ({err})")
+                    retry_alone_or_fail(key, err)
+            top_up()
     except BaseException:
         client.cancel(list(pending.values()))
         raise
+    return stats
 
 
-def _expire(client, executing: dict, pending: dict, index: dict, deadlines_s: list[float], on_done) -> None:
-    """Fail and cancel every pending task executing past its deadline; restart its worker."""
+def _expire(client, executing: dict, pending: dict, deadline_s: dict) -> list[tuple[str, RunTimedOut]]:
+    """Cancel every pending task executing past its deadline and restart its worker; the keys
+    expired, each with what was seen (seconds executing, worker, whether it was restarted)."""
     stuck: dict[str, list] = {}
     for key, (worker, elapsed) in executing.items():
-        if key in pending and elapsed > deadlines_s[index[key]]:
+        if key in pending and elapsed > deadline_s[key]:
             stuck.setdefault(worker, []).append((key, elapsed))
+    expired = []
     for worker, keys in stuck.items():
         futs = [pending.pop(k) for k, _ in keys]
         client.cancel(futs)  # first, or the restart would run them again elsewhere
         note = _restart_stuck_worker(client, worker)
         for (key, elapsed), f in zip(keys, futs):
-            limit = deadlines_s[index[key]]  # the deadline the client waited for
-            on_done(
-                index[key],
-                RunTimedOut(f"timed out after {limit:g} s (no result after {elapsed:.1f} s on {worker}; {note})"),
-            )
+            expired.append((key, RunTimedOut(f"no result after {elapsed:.1f} s on {worker}; {note}")))
             f.release()
+    return expired
 
 
 #: Seconds a stuck worker's nanny has to bring a new worker process up.

@@ -1,17 +1,22 @@
 """`perf --suite campaign`: 200 inproc runs of a 20 s scenario (configs/campaigns/scenarios/
-square-yaw-20s.toml, pi, seeds 1..200) three ways in the same perf run:
+square-yaw-20s.toml, pi, seeds 1..200) four ways in the same perf run:
     baseline   plain sequential calls in one process (Bench.load with the case's controllers,
                run_inproc, result_json)
     1 worker   the whole campaign (run_campaign: futures, journal, parquet, junit, report) on an
                embedded cluster of 1 worker process
     2 workers  the same on 2 worker processes
-in 4 rounds of 50 runs, the three ways in turn.
+    2 plain    the same runs split in two halves over two plain processes (concurrent.futures,
+               started and warmed before the timing, no Dask): what these cores give two
+               processes at that moment, the baseline of the 2-worker speedup
+in 4 rounds of 50 runs, the four ways in turn.
 campaign_overhead_fraction = t_1worker / t_baseline - 1 (target <= 0.05); campaign_speedup_2_workers
-= t_baseline / t_2workers (target >= 1.8 on 2 cores); campaign_start_s: embedded cluster start-up
+= t_baseline / t_2workers (target >= 1.8 on 2 cores), beside campaign_speedup_2_workers_baseline =
+t_baseline / t_2plain; campaign_start_s: embedded cluster start-up
 (scheduler, workers, code check, imports), not counted in the run times.
 dask_empty_task_ms: Dask's own floor on the same 1-worker cluster, per task: 200 tasks that
-return their argument, submitted and gathered as the campaign does (the round trip a run pays
-whatever it computes); dask_floor_fraction = that floor / the baseline's mean run.
+return their argument, mapped in one batch and gathered (what a task pays whatever it computes);
+dask_floor_fraction = that floor / the baseline's mean run: the overhead one task per run would
+cost at least, which is why runs this short go several to a task (engine.TASK_TARGET_S).
 
 Issue 13's `paper` figure (also here): paper_wall_s, the 20 runs of `paper` (hil.paper.cases:
 5 experiments x 4 controllers, 160 s scenarios) through the engine on a fresh embedded cluster of
@@ -72,25 +77,60 @@ def _on_cluster(campaign: Campaign, cluster, out: Path) -> float:
     return wall
 
 
+def _plain_pair(pool, campaign: Campaign) -> float:
+    """Wall seconds for the campaign's runs split in two halves over two plain processes."""
+    cases = list(campaign.cases)
+    t0 = time.perf_counter()
+    halves = [pool.submit(_sequential, cases[0::2]), pool.submit(_sequential, cases[1::2])]
+    for h in halves:
+        h.result()
+    return time.perf_counter() - t0
+
+
+def _sequential(cases: list[Case]) -> float:
+    t0 = time.perf_counter()
+    for c in cases:
+        _one(c)
+    return time.perf_counter() - t0
+
+
+def _warm_process() -> None:
+    _one(_campaign(range(1, 2)).cases[0])
+
+
 def run(n: int = N_RUNS, rounds: int = 4) -> dict[str, float]:
-    """The three ways take turns on n / rounds runs each, so a change of load from other
-    processes during the benchmark falls on all three alike."""
+    """The four ways take turns on n / rounds runs each, so a change of load from other
+    processes (or of this VM's speed) during the benchmark falls on all of them alike."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
     from hil.campaign.cluster import open_cluster
 
     _one(_campaign(range(1, 2)).cases[0])  # imports and caches, as the workers' warm-up does
-    t = {"base": 0.0, "one": 0.0, "two": 0.0}
+    t = {"base": 0.0, "one": 0.0, "two": 0.0, "pair": 0.0}
     t0 = time.perf_counter()
     with open_cluster(None, 1) as one:
         start1 = time.perf_counter() - t0
         t0 = time.perf_counter()
-        with open_cluster(None, 2) as two, tempfile.TemporaryDirectory(prefix="snorkel-perf-campaign-") as d:
+        with (
+            open_cluster(None, 2) as two,
+            tempfile.TemporaryDirectory(prefix="snorkel-perf-campaign-") as d,
+            ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn"), initializer=_warm_process) as pool,
+        ):
             start2 = time.perf_counter() - t0
+            # the client's first campaign imports what writes its results (pyarrow, ~0.5 s), as
+            # the baseline's first call imports the runner: once per process, before the timing
+            warm = _campaign(range(n + 1, n + 3))
+            _on_cluster(warm, one, Path(d) / "warm-one")
+            _on_cluster(warm, two, Path(d) / "warm-two")
+            _plain_pair(pool, warm)  # both plain processes started and warm
             per = n // rounds
             for r in range(rounds):
                 chunk = _campaign(range(1 + r * per, 1 + (r + 1) * per))
                 t["base"] += _baseline(chunk)
                 t["one"] += _on_cluster(chunk, one, Path(d) / f"one-{r}")
                 t["two"] += _on_cluster(chunk, two, Path(d) / f"two-{r}")
+                t["pair"] += _plain_pair(pool, chunk)
             floor_s = _floor(one)
     runs = per * rounds
     return {
@@ -98,11 +138,13 @@ def run(n: int = N_RUNS, rounds: int = 4) -> dict[str, float]:
         "campaign_baseline_s": t["base"],
         "campaign_1_worker_s": t["one"],
         "campaign_2_workers_s": t["two"],
+        "campaign_2_plain_processes_s": t["pair"],
         "campaign_runs_per_s_baseline": runs / t["base"],
         "campaign_runs_per_s_1_worker": runs / t["one"],
         "campaign_runs_per_s": runs / t["two"],
         "campaign_overhead_fraction": t["one"] / t["base"] - 1.0,
         "campaign_speedup_2_workers": t["base"] / t["two"],
+        "campaign_speedup_2_workers_baseline": t["base"] / t["pair"],
         "campaign_start_s": start2,
         "campaign_start_s_1_worker": start1,
         "dask_empty_task_ms": 1e3 * floor_s,
@@ -112,12 +154,15 @@ def run(n: int = N_RUNS, rounds: int = 4) -> dict[str, float]:
 
 
 def _floor(cluster, n: int = 200) -> float:
-    """Seconds per empty task on `cluster`, through the engine's own submit/gather loop."""
-    from hil.campaign.engine import _map
-
+    """Seconds per empty task on `cluster`: n tasks that return their argument, mapped in one
+    batch and gathered, one item per task (what each task of a campaign pays whatever it runs)."""
+    client = cluster.client
     t0 = time.perf_counter()
-    _map(cluster, _identity, list(range(n)), lambda i, r: None)
-    return (time.perf_counter() - t0) / n
+    futs = client.map(_identity, list(range(n)), pure=False)
+    client.gather(futs)
+    wall = time.perf_counter() - t0
+    client.cancel(futs)
+    return wall / n
 
 
 def _identity(x):
