@@ -8,7 +8,7 @@
 - Section 5.3's remedy and the 5.2 saturation cases: from the `reference-remedy` campaign's
   results.parquet (configs/campaigns/reference-remedy.toml);
 - the 5.3 buoyancy sweep: 5.3 on `tank` with net_buoyancy_N stepped, run through the campaign
-  engine (hil.campaign.engine.run_cases, one task per run) here;
+  engine (hil.campaign.engine.run_cases) here;
 - the 5.3 chattering: time series of seed 1's runs (in-process, the same Bench as the
   campaign's inproc case), the AFSM demand split into the terms of eq. 7.
 

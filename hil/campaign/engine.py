@@ -47,11 +47,14 @@ def _error_row(case: Case, err: BaseException, wall_s: float) -> dict:
 POLL_S = 1.0  # how often the client asks the scheduler which tasks are executing, and for how long
 
 #: Seconds of computing a task should hold. Every Dask task costs the scheduler, the worker and
-#: the client a few milliseconds of messages and transitions whatever it computes (3-5 ms here:
-#: `dask_empty_task_ms`), so runs shorter than this go several to a task, as Dask advises
-#: ("make your chunks large enough that operations on those chunks take up 100ms or so",
-#: docs.dask.org array best practices); a run this long or longer is a task of its own.
-TASK_TARGET_S = 0.25
+#: the client a few milliseconds of messages and transitions whatever it computes (3 ms here:
+#: `dask_empty_task_ms`, and ~5 ms of the client process's CPU), so runs shorter than this go
+#: several to a task, as Dask advises ("make your chunks large enough that operations on those
+#: chunks take up 100ms or so", docs.dask.org array best practices): a 20 s inproc run (~30 ms)
+#: about ten to a task, a 160 s paper run (~150 ms) three; a run this long or longer (every
+#: lockstep run) is a task of its own. It is also how long a finished run's row may wait in its
+#: task before it reaches the journal.
+TASK_TARGET_S = 0.5
 
 
 class RunTimedOut(SnorkelError):
