@@ -27,7 +27,9 @@ run_1000 (`perf --suite campaign-1000`, opt-in: ~5 min here): issue 13's 1000-ru
 the paper's 20 runs x seeds 1..50 on tank with findings="paper" (`paper-seeds` at 50 seeds), the
 whole campaign (run_campaign) on an embedded cluster of 2 workers, start-up included;
 campaign_1000_wall_s_baseline_estimate: every 10th of its cases run one after another in this
-process, times 10."""
+process, times 10; campaign_1000_wall_s_2_plain_processes_estimate: the same cases split in two
+halves over two plain processes (as the campaign suite's ceiling), times 10: what these two cores
+gave at that moment, without Dask or the campaign's outputs."""
 
 from __future__ import annotations
 
@@ -193,13 +195,20 @@ def run_1000() -> dict[str, float]:
         plants=("tank",),
         findings="paper",
     )
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
     campaign = expand(spec)
     assert len(campaign.cases) == 1000
     _one(campaign.cases[0])
+    sample = Campaign(spec, None, campaign.cases[::10])
     t0 = time.perf_counter()
-    for c in campaign.cases[::10]:
+    for c in sample.cases:
         _one(c)
     base = 10 * (time.perf_counter() - t0)
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn"), initializer=_warm_process) as pool:
+        _plain_pair(pool, _campaign(range(1, 3)))  # both started and warm
+        pair = 10 * _plain_pair(pool, sample)
     with tempfile.TemporaryDirectory(prefix="snorkel-perf-campaign-1000-") as d:
         t0 = time.perf_counter()
         res = run_campaign(campaign, Path(d) / "out", workers=2)
@@ -210,5 +219,6 @@ def run_1000() -> dict[str, float]:
         "campaign_1000_runs": 1000,
         "campaign_1000_wall_s": wall,
         "campaign_1000_wall_s_baseline_estimate": base,
+        "campaign_1000_wall_s_2_plain_processes_estimate": pair,
         "campaign_1000_speedup": base / wall,
     }
