@@ -1,14 +1,15 @@
 """`perf --suite campaign`: 200 inproc runs of a 20 s scenario (configs/campaigns/scenarios/
 square-yaw-20s.toml, pi, seeds 1..200) four ways in the same perf run:
-    baseline   plain sequential calls in one process (Bench.load with the case's controllers,
-               run_inproc, result_json)
+    baseline   plain sequential calls in one plain process (Bench.load with the case's
+               controllers, run_inproc, result_json), one of the two below, not the benchmark's
+               own process (which hosts the clusters' schedulers and clients)
     1 worker   the whole campaign (run_campaign: futures, journal, parquet, junit, report) on an
                embedded cluster of 1 worker process
     2 workers  the same on 2 worker processes
     2 plain    the same runs split in two halves over two plain processes (concurrent.futures,
                started and warmed before the timing, no Dask): what these cores give two
                processes at that moment, the baseline of the 2-worker speedup
-in 4 rounds of 50 runs, the four ways in turn.
+Each way runs the 200 as one campaign, twice: in this order, then in the reverse (figures summed).
 campaign_overhead_fraction = t_1worker / t_baseline - 1 (target <= 0.05); campaign_speedup_2_workers
 = t_baseline / t_2workers (target >= 1.8 on 2 cores), beside campaign_speedup_2_workers_baseline =
 t_baseline / t_2plain; campaign_start_s: embedded cluster start-up
@@ -61,10 +62,12 @@ def _one(case: Case) -> dict:
     return result_json(bench, record, info)
 
 
-def _baseline(campaign: Campaign) -> float:
+def _baseline(pool, campaign: Campaign) -> float:
+    """Wall seconds for the campaign's runs one after another in one plain process of `pool`,
+    not in this one: this process hosts both clusters' schedulers and clients, whose event loops
+    took the GIL from a baseline run here (1-22 % slower than in a plain process, measured)."""
     t0 = time.perf_counter()
-    for c in campaign.cases:
-        _one(c)
+    pool.submit(_sequential, list(campaign.cases)).result()
     return time.perf_counter() - t0
 
 
@@ -100,9 +103,11 @@ def _warm_process() -> None:
     _one(_campaign(range(1, 2)).cases[0])
 
 
-def run(n: int = N_RUNS, rounds: int = 4) -> dict[str, float]:
-    """The four ways take turns on n / rounds runs each, so a change of load from other
-    processes (or of this VM's speed) during the benchmark falls on all of them alike."""
+def run(n: int = N_RUNS, passes: int = 2) -> dict[str, float]:
+    """Each way runs the n runs as one campaign (as a user runs 200 cases), in `passes` passes
+    of alternating order (base, 1 worker, 2 workers, 2 plain; then the reverse), so that a drift
+    of load from other processes, or of this VM's speed, during the benchmark falls on all four
+    alike; each figure sums its passes."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -126,15 +131,18 @@ def run(n: int = N_RUNS, rounds: int = 4) -> dict[str, float]:
             _on_cluster(warm, one, Path(d) / "warm-one")
             _on_cluster(warm, two, Path(d) / "warm-two")
             _plain_pair(pool, warm)  # both plain processes started and warm
-            per = n // rounds
-            for r in range(rounds):
-                chunk = _campaign(range(1 + r * per, 1 + (r + 1) * per))
-                t["base"] += _baseline(chunk)
-                t["one"] += _on_cluster(chunk, one, Path(d) / f"one-{r}")
-                t["two"] += _on_cluster(chunk, two, Path(d) / f"two-{r}")
-                t["pair"] += _plain_pair(pool, chunk)
+            campaign = _campaign(range(1, n + 1))
+            ways = {
+                "base": lambda k: _baseline(pool, campaign),
+                "one": lambda k: _on_cluster(campaign, one, Path(d) / f"one-{k}"),
+                "two": lambda k: _on_cluster(campaign, two, Path(d) / f"two-{k}"),
+                "pair": lambda k: _plain_pair(pool, campaign),
+            }
+            for k in range(passes):
+                for way in list(ways) if k % 2 == 0 else list(ways)[::-1]:
+                    t[way] += ways[way](k)
             floor_s = _floor(one)
-    runs = per * rounds
+    runs = n * passes
     return {
         "campaign_runs": runs,
         "campaign_baseline_s": t["base"],
