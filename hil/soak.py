@@ -50,6 +50,7 @@ Checks (each a verdict in the report; exit 0 only if all hold):
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -173,44 +174,43 @@ class Soak:
         if kind == "udp" and not netns.in_private_netns():
             raise SnorkelError("soak: a udp bus needs the private network namespace (run it as `snorkel-hil soak`)")
         tmp = Path(tempfile.mkdtemp(prefix="snorkel-soak-"))
-        bench = Bench.load(str(soak_scenario(tmp, self.duration_s)), None, None, self.seed)
-        self.period_s = bench.ctrl.control_period_s
-        self.schedule = soak_schedule.build(
-            self.duration_s,
-            self.seed,
-            dofs=tuple(bench.controllers),
-            controllers=tuple(CONTROLLERS),
-            presets=PRESET_SCENARIOS,
-            failsafe_s=self.failsafe_s,
-            lease_s=self.lease_s,
-        )
-        self.control_port = free_port()
-        self.vid = unique_vehicle_id("soak")
-        self.rb = RecordedBusRun(
-            bench,
-            "realtime",
-            kind,
-            self.log,
-            vehicle_id=self.vid,
-            headless=False,  # a station takes part: disarmed at start, failsafe on link loss
-            secrets=self.secrets,
-            extra_tether=["--control", str(self.control_port)],
-            end_on_failure=True,  # no one restarts a crashed world or vehicle here: the soak has failed
-        )
-        self.kind = kind
-        self.sampler = ProcSampler(self.sample_s)
-        self.sampler.add("soak", os.getpid())
-        t0 = time.monotonic()
-        record, info = self.rb.run(self._during)
-        self.wall_s = time.monotonic() - t0
-        self.sampler.close()
-        self.info = info or {}
-        time.sleep(0.5)
-        report = self._report()
-        import shutil
-
-        shutil.rmtree(tmp, ignore_errors=True)
-        return report
+        try:  # the soak scenario's folder goes whatever happens (a failed or interrupted soak too)
+            bench = Bench.load(str(soak_scenario(tmp, self.duration_s)), None, None, self.seed)
+            self.period_s = bench.ctrl.control_period_s
+            self.schedule = soak_schedule.build(
+                self.duration_s,
+                self.seed,
+                dofs=tuple(bench.controllers),
+                controllers=tuple(CONTROLLERS),
+                presets=PRESET_SCENARIOS,
+                failsafe_s=self.failsafe_s,
+                lease_s=self.lease_s,
+            )
+            self.control_port = free_port()
+            self.vid = unique_vehicle_id("soak")
+            self.rb = RecordedBusRun(
+                bench,
+                "realtime",
+                kind,
+                self.log,
+                vehicle_id=self.vid,
+                headless=False,  # a station takes part: disarmed at start, failsafe on link loss
+                secrets=self.secrets,
+                extra_tether=["--control", str(self.control_port)],
+                end_on_failure=True,  # no one restarts a crashed world or vehicle here: the soak has failed
+            )
+            self.kind = kind
+            self.sampler = ProcSampler(self.sample_s)
+            self.sampler.add("soak", os.getpid())
+            t0 = time.monotonic()
+            record, info = self.rb.run(self._during)
+            self.wall_s = time.monotonic() - t0
+            self.sampler.close()
+            self.info = info or {}
+            time.sleep(0.5)
+            return self._report()
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
 
     def _during(self, procs: list, runner: threading.Thread) -> None:
         from drivers.can_codec import CanCodec

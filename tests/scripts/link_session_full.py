@@ -9,7 +9,9 @@ station joined through an in-process tether; run inside `unshare --net` (tests/t
 Prints one line `RESULT <json>` with the raw measurements; the test judges them.
 """
 
+import atexit
 import json
+import shutil
 import sys
 import tempfile
 import threading
@@ -48,6 +50,7 @@ veh_ep = f"{proto}/127.0.0.1:{free_port(socket.SOCK_DGRAM if proto == 'udp' else
 # the world's bench-side fault session reaches the vehicle on its own tcp endpoint (not via the tether)
 fault_ep = f"tcp/127.0.0.1:{free_port()}"
 tmp = Path(tempfile.mkdtemp(prefix="snorkel-full-"))
+atexit.register(shutil.rmtree, tmp, True)  # the scenario file goes with the script, whatever its end
 text = (
     (CONFIG_DIR / "scenarios" / "sine-yaw-demo.toml")
     .read_text()

@@ -1,7 +1,9 @@
 """netns + veth mode: world + vehicle + tether in this (private) namespace, the station in its own,
 joined by a veth pair with the tether in the path (hil/link_netns.py). Run inside `unshare --net`."""
 
+import atexit
 import json
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -21,6 +23,7 @@ HERE = Path(__file__).resolve().parent
 vid = unique_vehicle_id("veth")
 veh_ep = f"tcp/127.0.0.1:{free_port()}"
 tmp = Path(tempfile.mkdtemp(prefix="snorkel-veth-"))
+atexit.register(shutil.rmtree, tmp, True)  # the scenario file goes with the script, whatever its end
 scen = tmp / "veth-run.toml"
 scen.write_text(
     (CONFIG_DIR / "scenarios" / "sine-yaw-demo.toml")
