@@ -452,7 +452,7 @@ def test_kill_9_of_a_real_run_keeps_all_but_the_last_second(tmp_path: Path) -> N
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
-        env=ENV,
+        env={**ENV, "TMPDIR": str(tmp_path)},  # the killed run's scratch folder goes with tmp_path
         cwd=ROOT,
         start_new_session=True,
     )
