@@ -16,9 +16,11 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from hil.campaign import cluster as K
-from hil.campaign.engine import run_campaign, run_cases
+from hil.campaign.engine import TASK_TARGET_S, ChunkSizer, RunTimedOut, _map, run_campaign, run_cases
 from hil.campaign.spec import load_campaign
 from hil.errors import SnorkelError
 
@@ -426,10 +428,6 @@ def test_sigterm_or_ctrl_c_writes_summary_junit_and_report_of_the_runs_done_and_
 
 
 # ------------------------------------------------------------ short runs, several to a task
-from hypothesis import given  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
-
-from hil.campaign.engine import TASK_TARGET_S, ChunkSizer, RunTimedOut, _map  # noqa: E402
 
 
 @given(

@@ -144,20 +144,15 @@ def _map(
     alone: deque[int] = deque()  # indices from a task of several that hung or was lost: one per task
     pending: dict = {}  # key -> future
     members: dict = {}  # key -> indices of its items
-    task_deadline: dict = {}  # key -> seconds
     finished: queue.SimpleQueue = queue.SimpleQueue()
     in_flight = 2 * max(1, cluster.workers)
-    seq = [0]
 
     def submit(idx: list[int]) -> None:
-        key = f"{name}-{idx[0]}x{len(idx)}-{token}-{seq[0]}"
-        seq[0] += 1
+        key = f"{name}-{idx[0]}x{len(idx)}-{token}-{stats.tasks}"
         f = client.submit(_run_chunk, fn, [items[i] for i in idx], *args, key=key, pure=False)
         stats.tasks += 1
         stats.largest_task = max(stats.largest_task, len(idx))
         pending[key], members[key] = f, idx
-        if deadlines_s:
-            task_deadline[key] = sum(deadlines_s[i] for i in idx)
         f.add_done_callback(finished.put)
 
     def top_up() -> None:
@@ -170,7 +165,6 @@ def _map(
 
     def retry_alone_or_fail(key: str, err: BaseException) -> None:
         idx = members.pop(key)
-        task_deadline.pop(key, None)
         if len(idx) > 1:
             alone.extend(idx)
             stats.rerun_alone += len(idx)
@@ -222,7 +216,6 @@ def _map(
                     continue
                 outs, seconds = res
                 idx = members.pop(f.key)
-                task_deadline.pop(f.key, None)
                 sizer.observe(len(idx), seconds)
                 for i, out in zip(idx, outs):
                     on_done(i, out)
@@ -237,7 +230,8 @@ def _map(
             if deadlines_s and pending and time.monotonic() - last_poll >= POLL_S:
                 last_poll = time.monotonic()
                 executing = client.run_on_scheduler(executing_s)
-                for key, err in _expire(client, executing, pending, task_deadline):
+                deadline_s = {k: sum(deadlines_s[i] for i in members[k]) for k in pending}
+                for key, err in _expire(client, executing, pending, deadline_s):
                     if len(members[key]) == 1:
                         i = members[key][0]
                         err = RunTimedOut(f"timed out after {deadlines_s[i]:g} s ({err})")

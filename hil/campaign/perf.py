@@ -27,8 +27,8 @@ runs one after another in this process (`paper --workers 0`).
 run_1000 (`perf --suite campaign-1000`, opt-in: ~5 min here): issue 13's 1000-run inproc campaign,
 the paper's 20 runs x seeds 1..50 on tank with findings="paper" (`paper-seeds` at 50 seeds), the
 whole campaign (run_campaign) on an embedded cluster of 2 workers, start-up included;
-campaign_1000_wall_s_baseline_estimate: every 10th of its cases run one after another in this
-process, times 10; campaign_1000_wall_s_2_plain_processes_estimate: the same cases split in two
+campaign_1000_wall_s_baseline_estimate: every 10th of its cases run one after another in a
+plain process, times 10; campaign_1000_wall_s_2_plain_processes_estimate: the same cases split in two
 halves over two plain processes (as the campaign suite's ceiling), times 10: what these two cores
 gave at that moment, without Dask or the campaign's outputs."""
 
@@ -62,15 +62,6 @@ def _one(case: Case) -> dict:
     return result_json(bench, record, info)
 
 
-def _baseline(pool, campaign: Campaign) -> float:
-    """Wall seconds for the campaign's runs one after another in one plain process of `pool`,
-    not in this one: this process hosts both clusters' schedulers and clients, whose event loops
-    took the GIL from a baseline run here (1-22 % slower than in a plain process, measured)."""
-    t0 = time.perf_counter()
-    pool.submit(_sequential, list(campaign.cases)).result()
-    return time.perf_counter() - t0
-
-
 def _on_cluster(campaign: Campaign, cluster, out: Path) -> float:
     from hil.campaign.engine import run_campaign
 
@@ -82,13 +73,15 @@ def _on_cluster(campaign: Campaign, cluster, out: Path) -> float:
     return wall
 
 
-def _plain_pair(pool, campaign: Campaign) -> float:
-    """Wall seconds for the campaign's runs split in two halves over two plain processes."""
+def _plain(pool, campaign: Campaign, processes: int) -> float:
+    """Wall seconds for the campaign's runs split over `processes` plain processes of `pool`, one
+    after another in each. Not in this process: it hosts both clusters' schedulers and clients,
+    whose event loops took the GIL from a baseline run here (1-22 % slower than in a plain
+    process, measured)."""
     cases = list(campaign.cases)
     t0 = time.perf_counter()
-    halves = [pool.submit(_sequential, cases[0::2]), pool.submit(_sequential, cases[1::2])]
-    for h in halves:
-        h.result()
+    for part in [pool.submit(_sequential, cases[i::processes]) for i in range(processes)]:
+        part.result()
     return time.perf_counter() - t0
 
 
@@ -130,13 +123,13 @@ def run(n: int = N_RUNS, passes: int = 2) -> dict[str, float]:
             warm = _campaign(range(n + 1, n + 3))
             _on_cluster(warm, one, Path(d) / "warm-one")
             _on_cluster(warm, two, Path(d) / "warm-two")
-            _plain_pair(pool, warm)  # both plain processes started and warm
+            _plain(pool, warm, 2)  # both plain processes started and warm
             campaign = _campaign(range(1, n + 1))
             ways = {
-                "base": lambda k: _baseline(pool, campaign),
+                "base": lambda k: _plain(pool, campaign, 1),
                 "one": lambda k: _on_cluster(campaign, one, Path(d) / f"one-{k}"),
                 "two": lambda k: _on_cluster(campaign, two, Path(d) / f"two-{k}"),
-                "pair": lambda k: _plain_pair(pool, campaign),
+                "pair": lambda k: _plain(pool, campaign, 2),
             }
             for k in range(passes):
                 for way in list(ways) if k % 2 == 0 else list(ways)[::-1]:
@@ -208,15 +201,11 @@ def run_1000() -> dict[str, float]:
 
     campaign = expand(spec)
     assert len(campaign.cases) == 1000
-    _one(campaign.cases[0])
     sample = Campaign(spec, None, campaign.cases[::10])
-    t0 = time.perf_counter()
-    for c in sample.cases:
-        _one(c)
-    base = 10 * (time.perf_counter() - t0)
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn"), initializer=_warm_process) as pool:
-        _plain_pair(pool, _campaign(range(1, 3)))  # both started and warm
-        pair = 10 * _plain_pair(pool, sample)
+        _plain(pool, _campaign(range(1, 3)), 2)  # both started and warm
+        base = 10 * _plain(pool, sample, 1)
+        pair = 10 * _plain(pool, sample, 2)
     with tempfile.TemporaryDirectory(prefix="snorkel-perf-campaign-1000-") as d:
         t0 = time.perf_counter()
         res = run_campaign(campaign, Path(d) / "out", workers=2)
