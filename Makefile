@@ -10,21 +10,25 @@ STAMP := $(VENV)/.installed
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet --no-compile -e '.[test]'
-	@# compile the numba kernels into their cache once, as part of the build, rather than in every
-	@# process that starts before the cache exists (docs/performance.md, jit_compile_s)
-	$(BIN)/python -c "import hil.kernel as k; print(f'numba kernels compiled and cached in {k.warm_up():.1f} s')"
-	@# bytecode of the project's own modules, and of the libraries' modules the bench imports (pip
-	@# --no-compile: half the install time). Without it a host that sets PYTHONDONTWRITEBYTECODE
+	@# uv resolves, downloads and unpacks the wheels in parallel: 6 s for the ~90 packages from a
+	@# cold cache where pip took 28 s of one core (fresh clone, 2 cores); like pip --no-compile it
+	@# writes no bytecode, which the lines below write for what the bench imports
+	$(BIN)/pip install --quiet uv
+	$(BIN)/uv pip install --python $(BIN)/python --quiet -e '.[test]'
+	@# The numba kernels compile into their cache once, as part of the build, rather than in every
+	@# process that starts before the cache exists (docs/performance.md, jit_compile_s); on one
+	@# core while the other writes the bytecode of the project's own modules and of the libraries'
+	@# modules the bench imports. Without that bytecode a host that sets PYTHONDONTWRITEBYTECODE
 	@# compiles them again in every process: 0.07 s of each lockstep run's start-up, 0.8 s of a
-	@# campaign's first results.parquet (pyarrow imports pandas)
-	$(BIN)/python -m compileall -q drivers hil station
-	$(BIN)/python -c "import hil.bench_run, hil.world, hil.vehicle_link, hil.campaign.engine, station.app, distributed, rerun, hypothesis, can.interfaces.udp_multicast"
-	@# a parquet write, for what pyarrow imports to write one (pandas, where installed); and the DBC
-	@# parsed once into its cache (drivers/dbc_description.py), not by the first run
-	$(BIN)/python -c "import io, pyarrow as pa, pyarrow.parquet as pq; pq.write_table(pa.table({'a': [1]}), io.BytesIO())"
-	$(BIN)/python -c "from drivers.can_codec import CanCodec; CanCodec()"
+	@# campaign's first results.parquet (pyarrow imports pandas). Then a parquet write, for what
+	@# pyarrow imports to write one (pandas, where installed), and the DBC parsed once into its
+	@# cache (drivers/dbc_description.py), not by the first run.
+	@$(BIN)/python -c "import hil.kernel as k; print(f'numba kernels compiled and cached in {k.warm_up():.1f} s')" & kernels=$$!; \
+	$(BIN)/python -m compileall -q drivers hil station && \
+	$(BIN)/python -c "import hil.bench_run, hil.world, hil.vehicle_link, hil.campaign.engine, station.app, distributed, rerun, hypothesis, can.interfaces.udp_multicast" && \
+	$(BIN)/python -c "import io, pyarrow as pa, pyarrow.parquet as pq; pq.write_table(pa.table({'a': [1]}), io.BytesIO())" && \
+	$(BIN)/python -c "from drivers.can_codec import CanCodec; CanCodec()"; s=$$?; \
+	wait $$kernels && test $$s -eq 0
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -45,13 +49,15 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q -p no:cacheprovider --basetemp=$$t/soak -m soak > logs/make-test-soak.txt 2>&1 & soak=$$!; \
 	echo "the soak started beside lint, pass 1 and pass 2 (its output: logs/make-test-soak.txt)"; \
 	ok=1; \
+	echo "lint and type check beside pass 1 (their output follows it)"; \
 	{ $(BIN)/ruff check drivers hil station tests && \
 	  $(BIN)/ruff format --check drivers hil station tests && \
-	  $(BIN)/mypy; } || { ok=0; echo "lint failed: passes 1 and 2 skipped"; }; \
-	if [ $$ok -eq 1 ]; then \
-	  echo "pass 1: CPU-bound tests (-n 2)"; \
-	  $(BIN)/python -m pytest -q -n 2 --dist worksteal -m 'not realtime and not soak' || \
-	    { ok=0; echo "pass 1 failed: pass 2 skipped"; }; fi; \
+	  $(BIN)/mypy; } > logs/make-test-lint.txt 2>&1 & lint=$$!; \
+	echo "pass 1: CPU-bound tests (-n 2)"; \
+	$(BIN)/python -m pytest -q -n 2 --dist worksteal -m 'not realtime and not soak' || \
+	  { ok=0; echo "pass 1 failed: pass 2 skipped"; }; \
+	wait $$lint || { ok=0; echo "lint failed: pass 2 skipped"; }; \
+	echo "--- lint and type check:"; cat logs/make-test-lint.txt; \
 	if [ $$ok -eq 1 ]; then \
 	  echo "pass 2: wall-clock tests (-n 3, a file per worker)"; \
 	  $(BIN)/python -m pytest -q -n 3 --dist loadfile -m realtime || ok=0; fi; \
