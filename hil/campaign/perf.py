@@ -9,11 +9,17 @@ square-yaw-20s.toml, pi, seeds 1..200) four ways in the same perf run:
     2 plain    the same runs split in two halves over two plain processes (concurrent.futures,
                started and warmed before the timing, no Dask): what these cores give two
                processes at that moment, the baseline of the 2-worker speedup
-Each way runs the 200 as one campaign, twice: in this order, then in the reverse (figures summed).
-campaign_overhead_fraction = t_1worker / t_baseline - 1 (target <= 0.05); campaign_speedup_2_workers
-= t_baseline / t_2workers (target >= 1.8 on 2 cores), beside campaign_speedup_2_workers_baseline =
-t_baseline / t_2plain; campaign_start_s: embedded cluster start-up
-(scheduler, workers, code check, imports), not counted in the run times.
+Each way runs the 200 as one campaign, once per pass, in PASSES passes whose orders form a Latin
+square (each way takes each place once). Per pass p: overhead_p = t_1worker / t_baseline - 1,
+speedup_p = t_baseline / t_2workers, ceiling_p = t_baseline / t_2plain. campaign_overhead_fraction
+is the median of overhead_p (target <= 0.05), campaign_speedup_2_workers the median of speedup_p
+(target >= 1.8 on 2 cores), beside campaign_speedup_2_workers_baseline, the median of ceiling_p;
+`_min` and `_max` of each are its passes' extremes, the benchmark's own resolution on this VM at
+that moment. Why medians of paired passes and not a sum: this VM's speed jumps between levels
+(the same 40 runs in one plain process took 1.11, 1.33 or 1.5-1.6 s, from one block to the next,
+2026-12-25), so one slow block in one way moved a summed figure by more than its target.
+campaign_start_s: embedded cluster start-up (scheduler, workers, code check, imports), not
+counted in the run times.
 dask_empty_task_ms: Dask's own floor on the same 1-worker cluster, per task: 200 tasks that
 return their argument, mapped in one batch and gathered (what a task pays whatever it computes);
 dask_floor_fraction = that floor / the baseline's mean run: the overhead one task per run would
@@ -41,6 +47,8 @@ from pathlib import Path
 from hil.campaign.spec import CAMPAIGN_DIR, Campaign, CampaignFile, Case
 
 N_RUNS = 200
+PASSES = 4
+WAYS = ("base", "one", "two", "pair")
 SCENARIO = CAMPAIGN_DIR / "scenarios" / "square-yaw-20s.toml"
 
 
@@ -96,18 +104,28 @@ def _warm_process() -> None:
     _one(_campaign(range(1, 2)).cases[0])
 
 
-def run(n: int = N_RUNS, passes: int = 2) -> dict[str, float]:
-    """Each way runs the n runs as one campaign (as a user runs 200 cases), in `passes` passes
-    of alternating order (base, 1 worker, 2 workers, 2 plain; then the reverse), so that a drift
-    of load from other processes, or of this VM's speed, during the benchmark falls on all four
-    alike; each figure sums its passes."""
+def pass_orders(passes: int) -> list[tuple[str, ...]]:
+    """The order of the ways in each pass: a cyclic Latin square (pass k starts at way k mod 4),
+    so that over every 4 passes each way runs once in each place."""
+    return [WAYS[k % len(WAYS) :] + WAYS[: k % len(WAYS)] for k in range(passes)]
+
+
+def _median(xs: list[float]) -> float:
+    import statistics
+
+    return float(statistics.median(xs))
+
+
+def run(n: int = N_RUNS, passes: int = PASSES) -> dict[str, float]:
+    """Each way runs the n runs as one campaign (as a user runs 200 cases) once per pass, in the
+    orders of pass_orders; the figures are medians over the passes of each pass's ratio."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
     from hil.campaign.cluster import open_cluster
 
     _one(_campaign(range(1, 2)).cases[0])  # imports and caches, as the workers' warm-up does
-    t = {"base": 0.0, "one": 0.0, "two": 0.0, "pair": 0.0}
+    t: dict[str, list[float]] = {w: [] for w in WAYS}
     t0 = time.perf_counter()
     with open_cluster(None, 1) as one:
         start1 = time.perf_counter() - t0
@@ -131,27 +149,36 @@ def run(n: int = N_RUNS, passes: int = 2) -> dict[str, float]:
                 "two": lambda k: _on_cluster(campaign, two, Path(d) / f"two-{k}"),
                 "pair": lambda k: _plain(pool, campaign, 2),
             }
-            for k in range(passes):
-                for way in list(ways) if k % 2 == 0 else list(ways)[::-1]:
-                    t[way] += ways[way](k)
+            for k, order in enumerate(pass_orders(passes)):
+                for way in order:
+                    t[way].append(ways[way](k))
             floor_s = _floor(one)
     runs = n * passes
+    total = {w: sum(v) for w, v in t.items()}
+    overhead = [o / b - 1.0 for o, b in zip(t["one"], t["base"])]
+    speedup = [b / w for b, w in zip(t["base"], t["two"])]
+    ceiling = [b / p for b, p in zip(t["base"], t["pair"])]
     return {
         "campaign_runs": runs,
-        "campaign_baseline_s": t["base"],
-        "campaign_1_worker_s": t["one"],
-        "campaign_2_workers_s": t["two"],
-        "campaign_2_plain_processes_s": t["pair"],
-        "campaign_runs_per_s_baseline": runs / t["base"],
-        "campaign_runs_per_s_1_worker": runs / t["one"],
-        "campaign_runs_per_s": runs / t["two"],
-        "campaign_overhead_fraction": t["one"] / t["base"] - 1.0,
-        "campaign_speedup_2_workers": t["base"] / t["two"],
-        "campaign_speedup_2_workers_baseline": t["base"] / t["pair"],
+        "campaign_passes": passes,
+        "campaign_baseline_s": total["base"],
+        "campaign_1_worker_s": total["one"],
+        "campaign_2_workers_s": total["two"],
+        "campaign_2_plain_processes_s": total["pair"],
+        "campaign_runs_per_s_baseline": runs / total["base"],
+        "campaign_runs_per_s_1_worker": runs / total["one"],
+        "campaign_runs_per_s": runs / total["two"],
+        "campaign_overhead_fraction": _median(overhead),
+        "campaign_overhead_fraction_min": min(overhead),
+        "campaign_overhead_fraction_max": max(overhead),
+        "campaign_speedup_2_workers": _median(speedup),
+        "campaign_speedup_2_workers_min": min(speedup),
+        "campaign_speedup_2_workers_max": max(speedup),
+        "campaign_speedup_2_workers_baseline": _median(ceiling),
         "campaign_start_s": start2,
         "campaign_start_s_1_worker": start1,
         "dask_empty_task_ms": 1e3 * floor_s,
-        "dask_floor_fraction": floor_s / (t["base"] / runs),
+        "dask_floor_fraction": floor_s / (total["base"] / runs),
         **paper_figures(),
     }
 
