@@ -1,7 +1,8 @@
 """Where a campaign runs: a Dask distributed client (docs/campaigns.md).
 
 - no address: an embedded LocalCluster, worker processes with one thread each, scheduler and
-  workers on 127.0.0.1 with random ports, no dashboard (nothing listens beyond loopback);
+  workers on 127.0.0.1 with random ports, no dashboard (nothing listens beyond loopback); the
+  workers fork from a forkserver that has loaded the bench once (start_forkserver);
 - an address: an existing `dask scheduler`. Dask's comm carries pickles, so whoever reaches the
   scheduler runs code: plain tcp:// is refused unless the host is a loopback address; any other
   host needs tls:// with the bench CA's certificates (drivers.link.security, `secrets/`);
@@ -192,6 +193,28 @@ def _warm() -> None:
     sys.setswitchinterval(WORKER_SWITCH_INTERVAL_S)
 
 
+#: What the forkserver imports before the first worker forks from it: Dask's worker, and the
+#: bench with its compiled kernels loaded (hil/campaign/forkserver_preload.py).
+FORKSERVER_PRELOAD = ("distributed", "hil.campaign.forkserver_preload")
+
+
+def start_forkserver() -> None:
+    """Start, once per process, the forkserver the embedded cluster's workers fork from (Dask's
+    `multiprocessing-method: forkserver`), preloaded with FORKSERVER_PRELOAD. A worker spawned
+    afresh imports Dask, the bench and numba's kernels on its own: ~1.5 s for a cluster here,
+    paid again by every cluster this process opens and by every restart of a stuck worker. A
+    fork of the preloaded server starts in ~0.1 s; the server's own loading (~1.3 s of one core)
+    is paid once per process, and runs in the background from this call on: a command calls it
+    early, so that the loading overlaps its own imports. Dask sets a preload list of its own the
+    first time it asks for the context (distributed.utils.get_mp_context); by then this server
+    is running, so that list would only apply to a server started again after this one died."""
+    import multiprocessing
+    import multiprocessing.forkserver
+
+    multiprocessing.get_context("forkserver").set_forkserver_preload(list(FORKSERVER_PRELOAD))
+    multiprocessing.forkserver.ensure_running()
+
+
 @contextlib.contextmanager
 def open_cluster(
     scheduler: str | None = None,
@@ -217,12 +240,14 @@ def open_cluster(
         "distributed.admin.system-monitor.interval": "2s",
         "distributed.worker.memory.monitor-interval": "1s",
         "distributed.worker.profile.enabled": False,
+        "distributed.worker.multiprocessing-method": "forkserver",  # start_forkserver
     }
     with dask.config.set(tuned):
         if scheduler is None:
             n = workers or os.cpu_count() or 1
             if n < 1:
                 raise ClusterError(f"--workers: expected >= 1, got {n}")
+            start_forkserver()
             # dashboard off; the scheduler's remaining HTTP routes (health, metrics) on a random
             # loopback port rather than Dask's default 8787
             cluster = LocalCluster(

@@ -25,10 +25,16 @@ return their argument, mapped in one batch and gathered (what a task pays whatev
 dask_floor_fraction = that floor / the baseline's mean run: the overhead one task per run would
 cost at least, which is why runs this short go several to a task (engine.TASK_TARGET_S).
 
-Issue 13's `paper` figure (also here): paper_wall_s, the 20 runs of `paper` (hil.paper.cases:
-5 experiments x 4 controllers, 160 s scenarios) through the engine on a fresh embedded cluster of
-2 workers, cluster start-up included, as `paper` runs them; paper_wall_s_baseline, the same 20
-runs one after another in this process (`paper --workers 0`).
+campaign_start_s is the first cluster this process opens (2 workers), as a `campaign` or `paper`
+command pays it: the forkserver's loading (hil.campaign.cluster.start_forkserver) and the workers'
+start; campaign_start_s_forked_1_worker, the next cluster's, whose worker forks from the loaded
+server (what a second cluster in one process, or a stuck worker's restart, costs).
+
+Issue 13's `paper` figure (also here): paper_wall_s, the wall `snorkel-hil paper --json` reports
+for its 20 runs (hil.paper.cases: 5 experiments x 4 controllers, 160 s scenarios) through the
+engine on its embedded cluster of 2 workers, in a fresh process, forkserver and cluster start-up
+included; paper_wall_s_baseline, `paper --workers 0` (the 20 runs one after another in its own
+process); paper_process_wall_s(_baseline), each whole process.
 
 run_1000 (`perf --suite campaign-1000`, opt-in: ~5 min here): issue 13's 1000-run inproc campaign,
 the paper's 20 runs x seeds 1..50 on tank with findings="paper" (`paper-seeds` at 50 seeds), the
@@ -40,6 +46,8 @@ gave at that moment, without Dask or the campaign's outputs."""
 
 from __future__ import annotations
 
+import json
+import subprocess
 import tempfile
 import time
 from pathlib import Path
@@ -127,15 +135,15 @@ def run(n: int = N_RUNS, passes: int = PASSES) -> dict[str, float]:
     _one(_campaign(range(1, 2)).cases[0])  # imports and caches, as the workers' warm-up does
     t: dict[str, list[float]] = {w: [] for w in WAYS}
     t0 = time.perf_counter()
-    with open_cluster(None, 1) as one:
-        start1 = time.perf_counter() - t0
+    with open_cluster(None, 2) as two:  # this process's first: the forkserver's loading included
+        start2 = time.perf_counter() - t0
         t0 = time.perf_counter()
         with (
-            open_cluster(None, 2) as two,
+            open_cluster(None, 1) as one,  # forked from the loaded forkserver
             tempfile.TemporaryDirectory(prefix="snorkel-perf-campaign-") as d,
             ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn"), initializer=_warm_process) as pool,
         ):
-            start2 = time.perf_counter() - t0
+            start1 = time.perf_counter() - t0
             # the client's first campaign imports what writes its results (pyarrow, ~0.5 s), as
             # the baseline's first call imports the runner: once per process, before the timing
             warm = _campaign(range(n + 1, n + 3))
@@ -176,7 +184,7 @@ def run(n: int = N_RUNS, passes: int = PASSES) -> dict[str, float]:
         "campaign_speedup_2_workers_max": max(speedup),
         "campaign_speedup_2_workers_baseline": _median(ceiling),
         "campaign_start_s": start2,
-        "campaign_start_s_1_worker": start1,
+        "campaign_start_s_forked_1_worker": start1,
         "dask_empty_task_ms": 1e3 * floor_s,
         "dask_floor_fraction": floor_s / (total["base"] / runs),
         **paper_figures(),
@@ -200,14 +208,23 @@ def _identity(x):
 
 
 def paper_figures() -> dict[str, float]:
-    from hil import paper
+    """`snorkel-hil paper --json` as a user runs it, each in a fresh process: on its embedded
+    cluster of 2 workers (its forkserver's loading and the cluster's start included), and with
+    --workers 0 (the 20 runs one after another in its own process, the baseline). paper_wall_s is
+    the wall the command reports (from its start to its table), paper_process_wall_s the whole
+    process (interpreter start and exit included)."""
+    from hil.transport.bus_run import snorkel_command
 
-    t0 = time.perf_counter()
-    paper.run_rows(paper.cases(), workers=0)
-    base = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    paper.run_rows(paper.cases(), workers=2)
-    return {"paper_wall_s": time.perf_counter() - t0, "paper_wall_s_baseline": base}
+    out: dict[str, float] = {}
+    for key, extra in (("paper_wall_s_baseline", ["--workers", "0"]), ("paper_wall_s", [])):
+        t0 = time.perf_counter()
+        p = subprocess.run(snorkel_command() + ["paper", "--json", *extra], capture_output=True, text=True, timeout=300)
+        process_s = time.perf_counter() - t0
+        if p.returncode != 0:
+            raise RuntimeError(f"perf campaign: `paper {' '.join(extra)}` exited {p.returncode}: {p.stderr[-500:]}")
+        out[key] = float(json.loads(p.stdout)["wall_s"])
+        out[key.replace("paper_wall_s", "paper_process_wall_s")] = process_s
+    return out
 
 
 def run_1000() -> dict[str, float]:

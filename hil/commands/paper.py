@@ -53,9 +53,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    t0 = time.perf_counter()
+    if args.scheduler is None and args.workers != 0:  # the embedded cluster's: loads while we do
+        from hil.campaign.cluster import start_forkserver
+
+        start_forkserver()
     from hil import paper
 
-    t0 = time.perf_counter()
     single_seed = args.seed
     if single_seed is None:  # each scenario's own seed: one number if they share it (the paper's do: 1)
         from hil.config import load_scenario
