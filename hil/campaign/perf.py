@@ -18,17 +18,16 @@ is the median of overhead_p (target <= 0.05), campaign_speedup_2_workers the med
 that moment. Why medians of paired passes and not a sum: this VM's speed jumps between levels
 (the same 40 runs in one plain process took 1.11, 1.33 or 1.5-1.6 s, from one block to the next,
 2026-12-25), so one slow block in one way moved a summed figure by more than its target.
-campaign_start_s: embedded cluster start-up (scheduler, workers, code check, imports), not
-counted in the run times.
 dask_empty_task_ms: Dask's own floor on the same 1-worker cluster, per task: 200 tasks that
 return their argument, mapped in one batch and gathered (what a task pays whatever it computes);
 dask_floor_fraction = that floor / the baseline's mean run: the overhead one task per run would
 cost at least, which is why runs this short go several to a task (engine.TASK_TARGET_S).
 
-campaign_start_s is the first cluster this process opens (2 workers), as a `campaign` or `paper`
-command pays it: the forkserver's loading (hil.campaign.cluster.start_forkserver) and the workers'
-start; campaign_start_s_forked_1_worker, the next cluster's, whose worker forks from the loaded
-server (what a second cluster in one process, or a stuck worker's restart, costs).
+campaign_start_s: the start-up of the first cluster this process opens (2 workers: scheduler,
+workers, code check, imports), as a `campaign` or `paper` command pays it, the forkserver's
+loading included (hil.campaign.cluster.start_forkserver); campaign_start_s_forked_1_worker, the
+next cluster's, whose worker forks from the loaded server (what a second cluster in one process,
+or a stuck worker's restart, costs). Neither is counted in the run times.
 
 Issue 13's `paper` figure (also here): paper_wall_s, the wall `snorkel-hil paper --json` reports
 for its 20 runs (hil.paper.cases: 5 experiments x 4 controllers, 160 s scenarios) through the

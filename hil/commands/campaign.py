@@ -52,11 +52,11 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--workers: expected >= 0, got {args.workers}")
     if args.workers == 0 and args.scheduler:
         raise UsageError("--workers 0 runs in this process: it takes no --scheduler")
+    out = Path(args.out) if args.out else default_out(campaign.name, args.resume)
     if args.scheduler is None and args.workers != 0:  # the embedded cluster's: loads while we go on
         from hil.campaign.cluster import start_forkserver
 
         start_forkserver()
-    out = Path(args.out) if args.out else default_out(campaign.name, args.resume)
     progress = None if args.json else (lambda line: print(line, file=sys.stderr, flush=True))
     res = run_campaign(campaign, out, args.scheduler, args.workers, args.resume, progress=progress)
     if args.json:
