@@ -207,7 +207,10 @@ def start_forkserver() -> None:
     is paid once per process, and runs in the background from this call on: a command calls it
     early, so that the loading overlaps its own imports. Dask sets a preload list of its own the
     first time it asks for the context (distributed.utils.get_mp_context); by then this server
-    is running, so that list would only apply to a server started again after this one died."""
+    is running, so that list would only apply to a server started again after this one died.
+    A forked worker starts in the working directory and environment this process had when the
+    server started (a spawned one took them when it was spawned); the server lives as long as
+    this process."""
     import multiprocessing
     import multiprocessing.forkserver
 
