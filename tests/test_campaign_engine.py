@@ -281,6 +281,31 @@ def test_embedded_workers_are_tuned_for_runs_after_their_warm_up():
     assert sys.getswitchinterval() == pytest.approx(0.005)  # the client keeps Python's default
 
 
+def _origin():
+    import os
+    import sys
+
+    return os.getppid(), "hil.campaign.forkserver_preload" in sys.modules, "hil.kernel.plant_rk4" in sys.modules
+
+
+def test_embedded_workers_fork_from_one_preloaded_forkserver_for_every_cluster_of_a_process():
+    """docs/campaigns.md "Workers fork from a preloaded forkserver": every worker of every
+    embedded cluster this process opens is a child of the same server (not of this process, which
+    hosts the nannies) and holds the preload module, which nothing but the server imports."""
+    import os
+
+    parents = set()
+    for n in (1, 2):
+        with K.open_cluster(None, workers=n) as c:
+            origin = list(c.client.run(_origin).values())
+        assert len(origin) == n
+        for ppid, preloaded, kernels in origin:
+            assert ppid != os.getpid()
+            assert preloaded and kernels
+            parents.add(ppid)
+    assert len(parents) == 1  # one server: the second cluster forked from the one the first loaded
+
+
 def test_tls_cluster_with_its_own_certificate_from_the_bench_ca_runs_cases(tmp_path):
     """The docs' how-to: `python -m hil.campaign.cluster --secrets DIR` prints the TLS options of
     `dask scheduler` and `dask worker`; the cluster's certificate is its own (not the vehicle's),
