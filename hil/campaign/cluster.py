@@ -173,21 +173,28 @@ def verify_workers(client, mine: dict[str, str]) -> int:
 WORKER_SWITCH_INTERVAL_S = 0.05
 
 
-def _warm() -> None:
-    """Import what every run needs once per worker, and load the compiled kernels from numba's
-    cache (~0.4 s): part of start-up, not of the first run.  Then tune the worker for runs:
-    freeze the ~150 000 objects alive after start-up (Dask, numba, the configs) out of the
-    cyclic GC, which would otherwise walk them all at each full collection a run's allocations
-    set off, and lengthen the GIL switch interval (WORKER_SWITCH_INTERVAL_S).  Measured in
-    docs/campaigns.md ("Per-run overhead")."""
-    import gc
-
-    import hil.runner  # noqa: F401
+def load_for_runs() -> None:
+    """Import what every run needs and load the compiled kernels from numba's cache (~0.4 s):
+    what the forkserver does once (hil/campaign/forkserver_preload.py) and every worker's warm-up
+    again (instant on a worker forked from a loaded server)."""
+    import hil.campaign.case  # noqa: F401 -- run_case, the task
+    import hil.runner  # noqa: F401 -- Bench, run_inproc and all they import
     from hil import config as C
     from hil.kernel import warm_up
 
     C.load_vehicle(), C.load_controllers()
     warm_up()
+
+
+def _warm() -> None:
+    """Load what every run needs once per worker (load_for_runs): part of start-up, not of the
+    first run.  Then tune the worker for runs: freeze the ~150 000 objects alive after start-up
+    (Dask, numba, the configs) out of the cyclic GC, which would otherwise walk them all at each
+    full collection a run's allocations set off, and lengthen the GIL switch interval
+    (WORKER_SWITCH_INTERVAL_S).  Measured in docs/campaigns.md ("Per-run overhead")."""
+    import gc
+
+    load_for_runs()
     gc.collect()
     gc.freeze()
     sys.setswitchinterval(WORKER_SWITCH_INTERVAL_S)

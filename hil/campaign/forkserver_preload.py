@@ -13,12 +13,8 @@ reports it as any other (a bad configs/vehicle.toml is one `error:` line naming 
 from __future__ import annotations
 
 try:
-    import hil.runner  # noqa: F401 -- Bench, run_inproc and all they import
-    from hil import config as C
-    from hil.campaign import case  # noqa: F401 -- run_case, the task
-    from hil.kernel import warm_up
+    from hil.campaign.cluster import load_for_runs
 
-    C.load_vehicle(), C.load_controllers()
-    warm_up()
+    load_for_runs()
 except Exception:  # noqa: BLE001, S110 -- raised again, to the client, by each worker's _warm (above)
     pass

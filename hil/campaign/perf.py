@@ -50,6 +50,7 @@ import subprocess
 import tempfile
 import time
 from pathlib import Path
+from statistics import median
 
 from hil.campaign.spec import CAMPAIGN_DIR, Campaign, CampaignFile, Case
 
@@ -117,12 +118,6 @@ def pass_orders(passes: int) -> list[tuple[str, ...]]:
     return [WAYS[k % len(WAYS) :] + WAYS[: k % len(WAYS)] for k in range(passes)]
 
 
-def _median(xs: list[float]) -> float:
-    import statistics
-
-    return float(statistics.median(xs))
-
-
 def run(n: int = N_RUNS, passes: int = PASSES) -> dict[str, float]:
     """Each way runs the n runs as one campaign (as a user runs 200 cases) once per pass, in the
     orders of pass_orders; the figures are medians over the passes of each pass's ratio."""
@@ -131,7 +126,7 @@ def run(n: int = N_RUNS, passes: int = PASSES) -> dict[str, float]:
 
     from hil.campaign.cluster import open_cluster
 
-    _one(_campaign(range(1, 2)).cases[0])  # imports and caches, as the workers' warm-up does
+    _warm_process()  # imports and caches here too, as in the pool's processes and on the workers
     t: dict[str, list[float]] = {w: [] for w in WAYS}
     t0 = time.perf_counter()
     with open_cluster(None, 2) as two:  # this process's first: the forkserver's loading included
@@ -175,13 +170,13 @@ def run(n: int = N_RUNS, passes: int = PASSES) -> dict[str, float]:
         "campaign_runs_per_s_baseline": runs / total["base"],
         "campaign_runs_per_s_1_worker": runs / total["one"],
         "campaign_runs_per_s": runs / total["two"],
-        "campaign_overhead_fraction": _median(overhead),
+        "campaign_overhead_fraction": median(overhead),
         "campaign_overhead_fraction_min": min(overhead),
         "campaign_overhead_fraction_max": max(overhead),
-        "campaign_speedup_2_workers": _median(speedup),
+        "campaign_speedup_2_workers": median(speedup),
         "campaign_speedup_2_workers_min": min(speedup),
         "campaign_speedup_2_workers_max": max(speedup),
-        "campaign_speedup_2_workers_baseline": _median(ceiling),
+        "campaign_speedup_2_workers_baseline": median(ceiling),
         "campaign_start_s": start2,
         "campaign_start_s_forked_1_worker": start1,
         "dask_empty_task_ms": 1e3 * floor_s,
