@@ -59,8 +59,8 @@ test: $(STAMP)
 	wait $$lint || { ok=0; echo "lint failed: pass 2 skipped"; }; \
 	echo "--- lint and type check:"; cat logs/make-test-lint.txt; \
 	if [ $$ok -eq 1 ]; then \
-	  echo "pass 2: wall-clock tests (-n 3, a file per worker)"; \
-	  $(BIN)/python -m pytest -q -n 3 --dist loadfile -m realtime || ok=0; fi; \
+	  echo "pass 2: wall-clock tests (-n 3, a file per worker, longest first)"; \
+	  $(BIN)/python -m pytest -q -n 3 --dist loadfile --no-loadscope-reorder -m realtime || ok=0; fi; \
 	echo "waiting for the soak to end"; wait $$soak; s=$$?; echo "--- the soak:"; cat logs/make-test-soak.txt; rm -rf $$t; \
 	test $$ok -eq 1 && test $$s -eq 0
 

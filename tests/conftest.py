@@ -48,9 +48,13 @@ REALTIME_FILES = {
 
 SOAK_FILE = "test_soak.py"
 
-#: The longest files of pass 1 (each 20-100 s of a worker), handed out first so that the pass does
-#: not end on one of them while the other worker idles (with ``--dist worksteal``, Makefile).
+#: The longest files of each pass, longest first (pass 1's 15-70 s of a worker, pass 2's 25-90 s),
+#: handed out first so that a pass does not end on one of them while the other workers idle: pass 1
+#: with ``--dist worksteal``, pass 2 with ``--dist loadfile --no-loadscope-reorder`` (Makefile;
+#: without that flag xdist hands out pass 2's files by their number of tests, which put its 55 s
+#: file last: 227 s against 211 s for this order, simulated from one run's durations, 2026-12-25).
 LONG_FIRST = (
+    # pass 1
     "test_campaign_engine.py",
     "test_replay.py",
     "test_bus_parity.py",
@@ -58,6 +62,19 @@ LONG_FIRST = (
     "test_damaged_logs.py",
     "test_robustness.py",
     "test_can_codec.py",
+    # pass 2
+    "test_log_run.py",
+    "test_bus_fuzz.py",
+    "test_vehicle_link_full.py",
+    "test_bus_sigstop.py",
+    "test_bus_nodes.py",
+    "test_crash_recorder.py",
+    "test_bus_rig.py",
+    "test_bus_realtime.py",
+    "test_bench_secure.py",
+    "test_vehicle_link.py",
+    "test_link_veth.py",
+    "test_station_bench.py",
 )
 
 
