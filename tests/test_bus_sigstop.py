@@ -146,7 +146,52 @@ def rig_late_syncs(params: dict, tmp: Path) -> dict:
         pair.stop()
 
 
-RIGS = {"sigstop": rig_sigstop, "late_syncs": rig_late_syncs}
+def rig_repeated_stops(params: dict, tmp: Path) -> dict:
+    """SIGSTOPs of the *vehicle*, each longer than its stall threshold, each sent the moment a third
+    listener hears the vehicle's first setpoint of a step: while the vehicle is still sending and
+    recording that step, outside its receive's wait, where a stall once went unseen."""
+    from drivers.bus import open_bus
+    from drivers.can_codec import CanCodec
+
+    codec = CanCodec()
+    scen = short_scenario("paper-5.1-square", tmp, params["duration_s"], name="repeated-stops-realtime")
+    pair = Pair(scen, "yaw=pi", "realtime", tmp)
+    bus = open_bus(TRANSPORT, port=pair.port)
+    done, heard = threading.Event(), threading.Event()
+    sp_id = codec.frame_id("THR_SETPOINT_PORT")
+
+    def listen():
+        while not done.is_set():
+            m = bus.recv(0.1)
+            if m is not None and m.arbitration_id == sp_id and not m.is_extended_id:
+                heard.set()
+
+    th = threading.Thread(target=listen, daemon=True)
+    th.start()
+    vehicle = pair.procs["vehicle"]
+    stops = 0
+    try:
+        heard.wait(20)
+        time.sleep(1.0)
+        for _ in range(params["stops"]):
+            heard.clear()
+            if not heard.wait(2.0):
+                break
+            vehicle.send_signal(signal.SIGSTOP)
+            time.sleep(params["stopped_s"])
+            vehicle.send_signal(signal.SIGCONT)
+            stops += 1
+            time.sleep(params["gap_s"])
+        rcs = pair.wait(params["duration_s"] + 30)
+        return {"rc": rcs, "stops": stops, "stats": {s: pair.stats(s) for s in pair.procs}}
+    finally:
+        done.set()
+        th.join(2)
+        bus.shutdown()
+        pair.stop()
+
+
+RIGS = {"sigstop": rig_sigstop, "late_syncs": rig_late_syncs, "repeated_stops": rig_repeated_stops}
 
 
 _RUN: dict = {}
@@ -251,6 +296,22 @@ def test_vehicle_stays_on_the_worlds_step_when_syncs_come_late(record_property):
     assert timing["late_syncs"] >= 1 and timing["timer_steps"] >= timing["late_syncs"], timing
     # the same lead as at the start (a timer step before a late SYNC leads by one for a moment: median)
     assert after[len(after) // 2] == start, (start, sorted(set(after)))
+
+
+@pytest.mark.hil
+@needs_bus
+def test_every_stop_of_the_vehicle_past_the_stall_threshold_is_a_stall_and_a_resync(record_property):
+    """Each stop (0.7 s, past the loop's 0.5 s threshold) lands while the vehicle sends a step's
+    setpoints; each must be seen (stale frames dropped, a resync to the world's step), not run off as
+    a burst of the queued steps on stale data."""
+    say_transport(record_property, "8 SIGSTOPs of the vehicle mid-step, realtime")
+    r = rig(__file__, "repeated_stops", {"duration_s": 20.0, "stops": 8, "stopped_s": 0.7, "gap_s": 0.8}, timeout=120)
+    assert r["rc"] == {"vehicle": 0, "world": 0}, r["stats"]
+    timing = r["stats"]["vehicle"]["timing"]
+    record_property("timing", json.dumps(timing))
+    assert r["stops"] == 8, r
+    assert timing["stalls"] >= 8 and timing["resyncs"] >= 8, (timing, r["stats"]["vehicle"]["events"])
+    assert r["stats"]["vehicle"]["steps"] == 200  # every step of the run, the resynced ones recorded
 
 
 if __name__ == "__main__":

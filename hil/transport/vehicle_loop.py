@@ -93,6 +93,11 @@ def run_vehicle(
     # the bus was not read while the kernel loaded (seconds when it compiles: an empty cache after
     # an edit): that is not a silent bus, so the silence clock starts now (it reopened at step 0)
     last_rx = last_step_wall = time.monotonic()
+    # when this loop last ran: the end of its last receive, or of its own slow work (a drain, a
+    # reopen). A stall is measured from it, so a stop anywhere in the loop shows, not only one
+    # inside the receive's wait (a SIGSTOP while it stepped or sent once went unseen: the loop
+    # then ran the queued stale steps in a burst, a loaded make test found)
+    ran = last_rx
     clk = (lambda: k * period) if clock == "lockstep" else (lambda: time.monotonic() - t0)
     rec = input_record
     if rec is not None and link is not None:
@@ -103,14 +108,15 @@ def run_vehicle(
             port.send("HEARTBEAT_VEHICLE", {"state": 5.0})
             last_hb = now
         wait = 0.05 if not started else (period if clock == "lockstep" else 0.005)
-        t_wait = time.monotonic()
         try:
             r = port.recv(wait)
         except BusReceiveError as err:
             events.append(f"receive error: {err}")
+            ran = time.monotonic()  # the handle has been reopened: time the loop spent itself
             continue
         now = time.monotonic()
-        stalled = now - t_wait - wait
+        stalled = now - ran - wait
+        ran = now
         if started and stalled > max(0.5, 5 * period) and clock == "lockstep":
             events.append(f"vehicle loop stalled for {stalled:.1f} s at step {k} (lockstep: the world waited)")
         elif started and stalled > max(0.5, 5 * period):
@@ -127,13 +133,14 @@ def run_vehicle(
                 f"dropped {dropped} stale frames, resynchronising to the next SYNC"
             )
             need, count = None, 0
-            last_rx = last_step_wall = time.monotonic()
+            last_rx = last_step_wall = ran = time.monotonic()
             continue
         if r is None:
             if now - last_rx > silent_s:
                 events.append(f"bus silent for {now - last_rx:.1f} s at step {k}: reopening the bus handle")
                 port.handle.reopen()
                 last_rx = now
+                ran = time.monotonic()
             timer_due = clock == "realtime" and started and now - last_step_wall > 1.5 * period
             if not timer_due:
                 continue
