@@ -53,7 +53,7 @@ def test_realtime_run_with_faults_cut_failsafe_and_rearm_replays_exact(session) 
     # the wall-clock inputs were there: timer steps and a stall (SIGSTOP), its resync, and the
     # link's changes (attach, arm, switch, failsafe, re-arm at least)
     held = r["input_record"]
-    assert held["timer_steps"] >= 1 and held["stalls"] >= 1 and held["resyncs"] >= 1, held
+    assert held["timer_steps"] >= 1 and held["stalls"] >= 1 and held["resyncs"] >= 1, (held, o["timeline_s"])
     assert held["sync_steps"] + held["timer_steps"] < r["steps"]  # the resync passed over steps without control
     assert held["applied"] >= 5, held
 

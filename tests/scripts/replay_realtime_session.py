@@ -63,9 +63,17 @@ duration_s = 1.5
 """
 
 
+#: The run's length (s). The session's steps take ~11 s of it on an idle machine, more on a loaded one
+#: (presence, replies, mode changes): at 16 s (fault-thruster's own) a loaded make test once paused
+#: the vehicle too late for its stall and resync to show before the run ended.
+DURATION_S = 22.0
+
+
 def scenario_file(folder: Path) -> Path:
     text = (CONFIG_DIR / "scenarios" / "fault-thruster.toml").read_text()
-    text = text[: text.index("[[faults]]")] + FAULTS
+    head = text[: text.index("[[faults]]")]
+    assert head.count("duration_s = 16.0") == 1, "fault-thruster.toml's duration line changed"
+    text = head.replace("duration_s = 16.0", f"duration_s = {DURATION_S}") + FAULTS
     p = folder / "replay-rt.toml"
     p.write_text(text.replace('name = "fault-thruster"', 'name = "replay-rt"'))
     return p
@@ -111,6 +119,12 @@ def operator_session(rb: RecordedBusRun, tether_control: int) -> None:
         modes: list[str] = []
         sub = TelemetrySubscriber(s, vid, "mode", lambda m: modes.append(m.mode))
         assert PresenceWatcher(s, vid, "vehicle").wait(True, 20), "vehicle never appeared"
+        t_up = time.monotonic()
+        timeline = out["timeline_s"] = {}  # s after the vehicle appeared, for a failure's message
+
+        def mark(what: str) -> None:
+            timeline[what] = round(time.monotonic() - t_up, 2)
+
         tok = declare_presence(s, vid, "station")
         cli = CommandClient(s, vid)
 
@@ -124,10 +138,12 @@ def operator_session(rb: RecordedBusRun, tether_control: int) -> None:
         deadline = time.monotonic() + 10
         while not modes and time.monotonic() < deadline:
             time.sleep(0.05)
+        mark("arm")
         out["arm"] = send(arm=C.Arm())
         time.sleep(1.0)
         out["switch"] = send(select_controller=C.SelectController(dof="yaw", controller="afsm"))
         time.sleep(1.0)
+        mark("cut")
         out["cut"] = control("127.0.0.1", tether_control, "cut")
         time.sleep(2.5)
         out["restore"] = control("127.0.0.1", tether_control, "restore")
@@ -136,13 +152,17 @@ def operator_session(rb: RecordedBusRun, tether_control: int) -> None:
         while len(modes) <= seen + 2 and time.monotonic() < deadline:
             time.sleep(0.05)
         out["mode_after_restore"] = modes[-1] if modes else None
+        mark("rearm")
         out["rearm"] = send(rearm=C.Rearm())
         send_bad_frames(rb.procs)
         out["bad_frames_sent"] = BAD_FRAMES
         time.sleep(1.0)
+        mark("world paused")
         pause(rb.procs, "world", 0.4)
         time.sleep(1.0)
+        mark("vehicle paused")
         pause(rb.procs, "vehicle", 0.8)
+        mark("vehicle resumed")
         del sub, tok
     finally:
         s.close()
