@@ -63,9 +63,9 @@ duration_s = 1.5
 """
 
 
-#: The run's length (s). The session's steps take ~11 s of it on an idle machine, more on a loaded one
-#: (presence, replies, mode changes): at 16 s (fault-thruster's own) a loaded make test once paused
-#: the vehicle too late for its stall and resync to show before the run ended.
+#: The run's length (s). On an idle machine the vehicle's stop comes ~8 s after it appears (timeline_s),
+#: later on a loaded one (presence, replies, mode changes take longer): fault-thruster's own 16 s left
+#: too little room for the stop's stall and resync to fall inside the run.
 DURATION_S = 22.0
 
 
