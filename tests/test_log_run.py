@@ -328,6 +328,24 @@ def test_lockstep_log_holds_every_channel_and_its_metrics(lockstep_log) -> None:
 
 @pytest.mark.hil
 @needs_bus
+def test_a_bus_run_log_says_how_much_of_the_vehicles_telemetry_it_holds(lockstep_log) -> None:
+    from drivers import logread
+    from hil.run_log import telemetry_received
+
+    log, _ = lockstep_log
+    telemetry = telemetry_received(logread.info(log))
+    assert telemetry is not None and {"control", "state", "thrusters", "nodes", "mode", "bus"} <= set(telemetry)
+    for kind in ("control", "state", "thrusters", "nodes", "mode"):
+        assert telemetry[kind][1] == N, (kind, telemetry[kind])  # published once a control step
+    assert all(0 < in_log <= published for in_log, published in telemetry.values()), telemetry
+    p = cli("log", "info", str(log))
+    line = next(ln for ln in p.stdout.splitlines() if ln.strip().startswith("telemetry"))
+    complete = all(a == b for a, b in telemetry.values())
+    assert ("every sample the vehicle published is in the log" in line) == complete, line
+
+
+@pytest.mark.hil
+@needs_bus
 def test_inproc_and_bus_logs_carry_the_same_messages(inproc_log, lockstep_log) -> None:
     """One reader serves all transports: same channels, same fields set, same values."""
     a, b = read_mcap(inproc_log[0])["by_kind"], read_mcap(lockstep_log[0])["by_kind"]

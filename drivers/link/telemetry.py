@@ -42,6 +42,9 @@ class TelemetryPublisher:
         self._session = session
         self._vehicle_id = vehicle_id
         self._pubs: dict[str, zenoh.Publisher | zx.AdvancedPublisher] = {}
+        #: samples handed to Zenoh per kind. Telemetry is best effort (Zenoh's DROP: a full queue
+        #: drops rather than stall the control loop), so a log compares what it holds with this
+        self.published: dict[str, int] = {}
 
     def put(self, kind_name: str, msg: Message) -> None:
         kind = keys.kind(kind_name)
@@ -65,6 +68,7 @@ class TelemetryPublisher:
                 pub = self._session.declare_publisher(key, encoding=encoding_for(kind))
             self._pubs[kind_name] = pub
         pub.put(msg.SerializeToString())
+        self.published[kind_name] = self.published.get(kind_name, 0) + 1
 
     def close(self) -> None:
         for pub in self._pubs.values():

@@ -280,6 +280,7 @@ def run_side(args, side: str) -> int:
                     tap.close()
             if link is not None:
                 stats["link_events"] = stats_events
+                stats["telemetry_published"] = dict(link.pub.published)
             cols = record.control_cols
         stats["transport"] = handle.transport
         stats["bus"] = handle.stats()
