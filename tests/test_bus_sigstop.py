@@ -305,13 +305,18 @@ def test_every_stop_of_the_vehicle_past_the_stall_threshold_is_a_stall_and_a_res
     setpoints; each must be seen (stale frames dropped, a resync to the world's step), not run off as
     a burst of the queued steps on stale data."""
     say_transport(record_property, "8 SIGSTOPs of the vehicle mid-step, realtime")
-    r = rig(__file__, "repeated_stops", {"duration_s": 15.0, "stops": 8, "stopped_s": 0.7, "gap_s": 0.6}, timeout=120)
+    duration_s = 17.0  # the eight stops end ~12 s into the run, more on a loaded machine
+    params = {"duration_s": duration_s, "stops": 8, "stopped_s": 0.7, "gap_s": 0.6}
+    r = rig(__file__, "repeated_stops", params, timeout=120)
     assert r["rc"] == {"vehicle": 0, "world": 0}, r["stats"]
     timing = r["stats"]["vehicle"]["timing"]
     record_property("timing", json.dumps(timing))
     assert r["stops"] == 8, r
     assert timing["stalls"] >= 8 and timing["resyncs"] >= 8, (timing, r["stats"]["vehicle"]["events"])
-    assert r["stats"]["vehicle"]["steps"] == 150  # every step of the run, the resynced ones recorded
+    from hil.config import load_controllers
+
+    steps = round(duration_s / load_controllers().control_period_s)
+    assert r["stats"]["vehicle"]["steps"] == steps  # every step of the run, the resynced ones recorded
 
 
 if __name__ == "__main__":
