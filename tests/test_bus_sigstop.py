@@ -301,9 +301,11 @@ def test_vehicle_stays_on_the_worlds_step_when_syncs_come_late(record_property):
 @pytest.mark.hil
 @needs_bus
 def test_every_stop_of_the_vehicle_past_the_stall_threshold_is_a_stall_and_a_resync(record_property):
-    """Each stop (0.7 s, past the loop's 0.5 s threshold) lands while the vehicle sends a step's
-    setpoints; each must be seen (stale frames dropped, a resync to the world's step), not run off as
-    a burst of the queued steps on stale data."""
+    """Each stop (0.7 s, past the loop's 0.5 s threshold) is sent the moment the vehicle's first
+    setpoint of a step is heard, so that it often lands while the vehicle still sends and records
+    that step, outside its receive; every stop must be seen (stale frames dropped, a resync to the
+    world's step), not run off as a burst of the queued steps on stale data (before the fix: 6 and
+    7 of 8 seen in two of three runs)."""
     say_transport(record_property, "8 SIGSTOPs of the vehicle mid-step, realtime")
     duration_s = 17.0  # the eight stops end ~12 s into the run, more on a loaded machine
     params = {"duration_s": duration_s, "stops": 8, "stopped_s": 0.7, "gap_s": 0.6}
