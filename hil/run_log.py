@@ -241,7 +241,7 @@ def run_end(info: dict, steps: int) -> dict[str, str]:
     if bad is not None:  # what the vehicle counted as bad, per kind (replay compares its own count)
         out["vehicle_bad_frames"] = json.dumps({k: int(n) for k, n in bad.items() if n}, sort_keys=True)
     published = vehicle.get("telemetry_published")
-    if published is not None:  # beside the recorder's own count (metadata `recorded`): what did not arrive
+    if published is not None:  # beside the log's own counts, what did not arrive (telemetry_received)
         out["telemetry_published"] = json.dumps({k: int(n) for k, n in published.items()}, sort_keys=True)
     return out
 
