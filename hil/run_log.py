@@ -241,28 +241,9 @@ def run_end(info: dict, steps: int) -> dict[str, str]:
     if bad is not None:  # what the vehicle counted as bad, per kind (replay compares its own count)
         out["vehicle_bad_frames"] = json.dumps({k: int(n) for k, n in bad.items() if n}, sort_keys=True)
     published = vehicle.get("telemetry_published")
-    if published is not None:  # beside the log's own counts, what did not arrive (telemetry_received)
+    if published is not None:  # beside the log's own counts, what did not arrive (hil/log_telemetry.py)
         out["telemetry_published"] = json.dumps({k: int(n) for k, n in published.items()}, sort_keys=True)
     return out
-
-
-def telemetry_received(inf: Any) -> dict[str, tuple[int, int]] | None:
-    """{kind: (messages in the log, samples the vehicle published)} for each telemetry kind of a bus
-    run's log (``inf``: drivers.logread.info), from ``run_end``'s ``telemetry_published``; None
-    for a log without it (in-process runs, older logs). The vehicle's telemetry is best effort
-    (a tether cut, a starved recorder: Zenoh drops a sample rather than stall the vehicle), so a
-    log may hold fewer; this says how many fewer, per kind."""
-    raw = inf.metadata.get("run_end", {}).get("telemetry_published")
-    if raw is None:
-        return None
-    try:
-        published = {str(k): int(v) for k, v in json.loads(raw).items()}
-    except (ValueError, TypeError, AttributeError) as err:
-        raise LogError(
-            f"{inf.path}: run_end telemetry_published is not a JSON object of counts: {raw!r} ({err})"
-        ) from err
-    in_log = {c.topic.rsplit("/", 1)[-1]: c.message_count for c in inf.channels}
-    return {k: (in_log.get(k, 0), n) for k, n in sorted(published.items())}
 
 
 def attach_paths(bench: Any) -> list[dict[str, str]]:

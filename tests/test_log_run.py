@@ -330,7 +330,7 @@ def test_lockstep_log_holds_every_channel_and_its_metrics(lockstep_log) -> None:
 @needs_bus
 def test_a_bus_run_log_says_how_much_of_the_vehicles_telemetry_it_holds(lockstep_log) -> None:
     from drivers import logread
-    from hil.run_log import telemetry_received
+    from hil.log_telemetry import telemetry_received
 
     log, _ = lockstep_log
     telemetry = telemetry_received(logread.info(log))

@@ -57,24 +57,12 @@ def _print_channels(channels: list[Any]) -> None:
         print(f"  {c.topic:<{width}}  {c.message_count:>9}  {c.schema_name}")
 
 
-def _telemetry_line(telemetry: dict[str, tuple[int, int]]) -> str:
-    """What of the vehicle's published telemetry the log holds, per kind."""
-    short = {k: (a, b) for k, (a, b) in telemetry.items() if a < b}
-    if not short:
-        return f"every sample the vehicle published is in the log ({sum(b for _, b in telemetry.values())})"
-    missing = ", ".join(f"{k} {b - a} of {b}" for k, (a, b) in short.items())
-    return (
-        f"MISSING {missing} (published by the vehicle, never reached the recorder: telemetry is best "
-        "effort, dropped rather than stall the vehicle)"
-    )
-
-
 def run(args: argparse.Namespace) -> int:
     from drivers import logread
 
     cmd = args.log_command
     if cmd == "info":
-        from hil.run_log import telemetry_received
+        from hil.log_telemetry import summary_line, telemetry_received
 
         inf = logread.info(args.log)
         telemetry = telemetry_received(inf)
@@ -90,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"  messages  {inf.message_count} on {len(inf.channels)} channels")
         _print_channels(inf.channels)
         if telemetry is not None:
-            print(f"  telemetry {_telemetry_line(telemetry)}")
+            print(f"  telemetry {summary_line(telemetry)}")
         for name, kv in inf.metadata.items():
             print(f"  metadata {name}: " + ", ".join(f"{k}={v}" for k, v in kv.items()))
         for a in inf.attachments:
