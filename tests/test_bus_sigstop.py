@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_bus_rig import TRANSPORT, Pair, needs_bus, rig, rig_main, say_transport, short_scenario  # noqa: E402
 
 from drivers.nodes import FAULT_TIMEOUT  # noqa: E402
-from hil.config import load_thrusters  # noqa: E402
+from hil.config import load_controllers, load_thrusters  # noqa: E402
 
 NAMES = ("PORT", "STBD", "VFWD", "VAFT")
 #: real-time scheduling of the world's and vehicle's loops, as seen by a third listener: ~0.4 ms on an
@@ -148,8 +148,8 @@ def rig_late_syncs(params: dict, tmp: Path) -> dict:
 
 def rig_repeated_stops(params: dict, tmp: Path) -> dict:
     """SIGSTOPs of the *vehicle*, each longer than its stall threshold, each sent the moment a third
-    listener hears the vehicle's first setpoint of a step: while the vehicle is still sending and
-    recording that step, outside its receive's wait, where a stall once went unseen."""
+    listener hears the vehicle's first setpoint of a step: often while the vehicle still sends and
+    records that step, outside its receive's wait, where a stall once went unseen."""
     from drivers.bus import open_bus
     from drivers.can_codec import CanCodec
 
@@ -315,8 +315,6 @@ def test_every_stop_of_the_vehicle_past_the_stall_threshold_is_a_stall_and_a_res
     record_property("timing", json.dumps(timing))
     assert r["stops"] == 8, r
     assert timing["stalls"] >= 8 and timing["resyncs"] >= 8, (timing, r["stats"]["vehicle"]["events"])
-    from hil.config import load_controllers
-
     steps = round(duration_s / load_controllers().control_period_s)
     assert r["stats"]["vehicle"]["steps"] == steps  # every step of the run, the resynced ones recorded
 
