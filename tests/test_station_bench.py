@@ -25,7 +25,14 @@ def run_bench_session() -> dict:
 @pytest.mark.skipif(shutil.which("unshare") is None, reason="needs unshare (util-linux) for a private namespace")
 def test_station_against_world_vehicle_tether_processes() -> None:
     out = run_bench_session()
-    print(json.dumps({k: out.get(k) for k in ("steps", "banner_after_s", "link_back_after_s", "rtt_ms_final")}))
+    print(
+        json.dumps(
+            {
+                k: out.get(k)
+                for k in ("steps", "banner_after_s", "banner_timeline_s", "link_back_after_s", "rtt_ms_final")
+            }
+        )
+    )
     assert out["ok"], (
         out.get("error", "") + "\n" + out.get("traceback", "") + "\n" + "\n".join(out.get("events_tail", []))
     )
@@ -41,7 +48,7 @@ def test_station_against_world_vehicle_tether_processes() -> None:
     assert "DISARMED" in out["mode_panel_after_estop"]
     assert out["thrust_after_estop"] == [0.0] * 4 and out["tau_applied_after_estop"] == [0.0] * 3
     assert out["cut"]["cut"] is True and out["restore"]["cut"] is False
-    assert out["banner_after_s"] < 1.0
+    assert out["banner_after_s"] < 1.0, out["banner_timeline_s"]
     assert "LINK LOST" in out["banner_text"]
     assert out["mode_after_restore"][0] == "failsafe"
     assert "REJECTED" in out["arm_in_failsafe"] and out["mode_after_rejected_arm"] == "failsafe"

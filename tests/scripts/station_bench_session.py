@@ -33,6 +33,7 @@ from drivers.link.loopback import free_port, unique_vehicle_id  # noqa: E402
 from hil.runner import Bench  # noqa: E402
 from hil.transport.bus_run import run_over_bus, snorkel_command  # noqa: E402
 from station.app import StationApp  # noqa: E402
+from station.model import TELEMETRY_STALE_S  # noqa: E402
 from station.widgets.banner import LinkBanner  # noqa: E402
 from station.widgets.dialogs import ConfirmScreen, PickScreen  # noqa: E402
 
@@ -148,10 +149,37 @@ async def session(vid: str, tether_ep: str, ctl_port: int, log_dir: Path) -> Non
         await until(pilot, lambda: m.mode.mode == "armed", 5, "armed again")
 
         # cut the tether: banner within 1 s
+        redraws: list[float] = []
+        app.on_redraw = lambda _app: redraws.append(time.monotonic())
+        presence_lost: list[float] = []
+        real_presence = m.presence
+
+        def presence(present: bool) -> None:
+            if not present and not presence_lost:
+                presence_lost.append(time.monotonic())
+            real_presence(present)
+
+        m.presence = presence  # type: ignore[method-assign]
+        t_before_cut = time.monotonic()
         out["cut"] = tether_ctl(ctl_port, "cut")
         t_cut = time.monotonic()
         await until(pilot, lambda: app.query_one(LinkBanner).display, 3, "LINK LOST banner")
-        out["banner_after_s"] = time.monotonic() - t_cut
+        t_banner = time.monotonic()
+        out["banner_after_s"] = t_banner - t_cut
+        app.on_redraw = None
+        m.presence = real_presence  # type: ignore[method-assign]
+        # where a late banner's time went: the cut's round trip, the last telemetry's arrival (the
+        # station's receive clock), staleness (+TELEMETRY_STALE_S) or presence lost, and the redraws
+        gaps = [b - a for a, b in zip(redraws, redraws[1:])]
+        out["banner_timeline_s"] = {
+            "cut_call": round(t_cut - t_before_cut, 3),
+            "last_telemetry_rx": round(m.last_rx_s - t_cut, 3),
+            "stale_at": round(m.last_rx_s + TELEMETRY_STALE_S - t_cut, 3),
+            "presence_lost": round(presence_lost[0] - t_cut, 3) if presence_lost else None,
+            "redraws": len(redraws),
+            "redraw_gap_max": round(max(gaps), 3) if gaps else None,
+            "last_redraw": round(redraws[-1] - t_cut, 3) if redraws else None,
+        }
         out["banner_text"] = str(app.query_one(LinkBanner).render())
         await pilot.pause(2.5)  # the vehicle misses the station: lease 0.5 s + failsafe 1 s
         out["restore"] = tether_ctl(ctl_port, "restore")
