@@ -43,26 +43,31 @@ test: $(STAMP)
 	@# The 3-minute soak waits on the wall clock and is meant to hold under load (tests/conftest.py):
 	@# it starts first, in a pytest process of its own, and runs beside the lint, the CPU-bound
 	@# pass 1 (one worker per core) and the start of pass 2 (wall-clock tests, a file per worker);
-	@# its output follows pass 2. A failure skips the passes after it but still waits for the
-	@# soak, so that nothing it started is left running.
+	@# its output follows pass 2. The in-process tests (conftest.py INPROCESS_FILES: no process,
+	@# socket or wall clock) run in one more pytest process at SCHED_IDLE beside everything, on
+	@# the CPU the passes leave idle. A failure skips the passes after it but still waits for the
+	@# soak and the in-process tests, so that nothing they started is left running.
 	@mkdir -p logs; t=$$(mktemp -d); \
 	$(BIN)/python -m pytest -q -p no:cacheprovider --basetemp=$$t/soak -m soak > logs/make-test-soak.txt 2>&1 & soak=$$!; \
 	echo "the soak started beside lint, pass 1 and pass 2 (its output: logs/make-test-soak.txt)"; \
+	SNORKEL_TEST_SCHED_IDLE=1 $(BIN)/python -m pytest -q -p no:cacheprovider --basetemp=$$t/inproc -m inprocess > logs/make-test-inprocess.txt 2>&1 & inproc=$$!; \
+	echo "the in-process tests started at SCHED_IDLE beside the passes (their output: logs/make-test-inprocess.txt)"; \
 	ok=1; \
 	echo "lint and type check beside pass 1 (their output follows it)"; \
 	{ $(BIN)/ruff check drivers hil station tests && \
 	  $(BIN)/ruff format --check drivers hil station tests && \
 	  $(BIN)/mypy; } > logs/make-test-lint.txt 2>&1 & lint=$$!; \
 	echo "pass 1: CPU-bound tests (-n 2)"; \
-	$(BIN)/python -m pytest -q -n 2 --dist worksteal -m 'not realtime and not soak' || \
+	$(BIN)/python -m pytest -q -n 2 --dist worksteal -m 'not realtime and not soak and not inprocess' || \
 	  { ok=0; echo "pass 1 failed: pass 2 skipped"; }; \
 	wait $$lint || { ok=0; echo "lint failed: pass 2 skipped"; }; \
 	echo "--- lint and type check:"; cat logs/make-test-lint.txt; \
 	if [ $$ok -eq 1 ]; then \
 	  echo "pass 2: wall-clock tests (-n 3, a file per worker, longest first)"; \
 	  $(BIN)/python -m pytest -q -n 3 --dist loadfile --no-loadscope-reorder -m realtime || ok=0; fi; \
+	echo "waiting for the in-process tests to end"; wait $$inproc; i=$$?; echo "--- the in-process tests:"; cat logs/make-test-inprocess.txt; \
 	echo "waiting for the soak to end"; wait $$soak; s=$$?; echo "--- the soak:"; cat logs/make-test-soak.txt; rm -rf $$t; \
-	test $$ok -eq 1 && test $$s -eq 0
+	test $$ok -eq 1 && test $$i -eq 0 && test $$s -eq 0
 
 perf: $(STAMP)
 	$(BIN)/snorkel-hil perf

@@ -7,8 +7,6 @@ Findings are never tuned to pass: if one fails here on a seed, that is a result 
 from __future__ import annotations
 
 import math
-import os
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
@@ -71,8 +69,7 @@ def _bounded_job(job: tuple[str, str]) -> tuple[str, str, dict]:
 @pytest.mark.slow
 def test_every_controller_is_bounded_on_every_scenario():
     jobs = [(s, c) for s in scenario_names() for c in CONTROLLERS]
-    with ProcessPoolExecutor(min(2, os.cpu_count() or 1)) as ex:
-        results = list(ex.map(_bounded_job, jobs))
+    results = [_bounded_job(j) for j in jobs]  # in this process (tests/conftest.py INPROCESS_FILES)
     bad = []
     for scenario, ctl, r in results:
         assert r["steps"] == r["n_steps"], (scenario, ctl)
