@@ -30,7 +30,7 @@ Checks (each a verdict in the report; exit 0 only if all hold):
 - ``bad_frames``: world and vehicle counted every malformed frame meant for them, per kind never
   more than was sent, and in all short of it by no more than the datagrams the kernel dropped on
   their bus sockets (/proc/net/udp ``drops``, read while they run: under load a udp bus drops).
-- ``resources``: after ``warmup_s`` (a third of the run, at most 5 min: by then the vehicle's
+- ``resources``: after ``warmup_s`` (a third of the run, at least 1 min, at most 5 min: by then the vehicle's
   history of 4096 command replies, drivers/link/commands.py, is full; until then it grows
   ~0.3 MiB/min at 20 Hz, and its events cache of drivers/link/telemetry.py fills in under a
   minute) each bench process's RSS
@@ -69,6 +69,19 @@ FAILSAFE_SLACK_S = 1.0
 RSS_SLOPE_MIB_PER_MIN = 3.0
 FDS_GROWTH = 4
 THREADS_GROWTH = 4
+#: The default warm-up before the resource figures are judged: a third of the run, but no less than
+#: the minute the vehicle's events cache takes to fill (at 20 Hz commands it grows the vehicle's RSS
+#: at 2.3-3.4 MiB/min until then: a 1-minute soak, judged after 20 s, failed on it with no leak) and
+#: no more than 5 min (the command-reply history is full after 3.4 min).
+WARMUP_MIN_S, WARMUP_MAX_S = 60.0, 300.0
+#: The shortest soak: the default warm-up and at least as long again judged after it (min).
+MIN_MINUTES = 2.0
+
+
+def default_warmup_s(duration_s: float) -> float:
+    return min(WARMUP_MAX_S, max(WARMUP_MIN_S, duration_s / 3))
+
+
 #: A thrust setpoint this small is zero (the DBC's 0.01 N quantum).
 ZERO_N = 0.006
 #: World side: a stopped propeller, SPIN_DOWN_STEPS control steps after the stop, turns slower than
@@ -148,7 +161,7 @@ class Soak:
         self.log = log
         self.secrets = secrets
         self.duration_s = minutes * 60.0
-        self.warmup_s = warmup_s if warmup_s is not None else min(300.0, self.duration_s / 3)
+        self.warmup_s = warmup_s if warmup_s is not None else default_warmup_s(self.duration_s)
         self.sample_s = sample_s
         self.lease_s = 0.5  # drivers.link.config DEFAULT_LEASE_MS, the vehicle's link lease
         self.failsafe_s = 1.0  # `snorkel-hil vehicle --failsafe-s` default

@@ -4,6 +4,7 @@ failsafe as the soak's checks need it."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 
@@ -84,3 +85,13 @@ def test_disarm_windows_keep_clear_of_cuts():
 def test_a_soak_too_short_or_not_finite_is_refused(bad):
     with pytest.raises(ValueError, match="soak duration"):
         build(bad)
+
+
+def test_the_default_warm_up_is_a_third_of_the_run_held_between_one_and_five_minutes():
+    from hil.soak import MIN_MINUTES, WARMUP_MIN_S, Soak, default_warmup_s
+
+    assert [default_warmup_s(m * 60.0) for m in (2, 3, 6, 9, 15, 30, 1440)] == [60, 60, 120, 180, 300, 300, 300]
+    # the shortest soak the command takes is judged for as long as its warm-up, after it
+    assert MIN_MINUTES * 60.0 - default_warmup_s(MIN_MINUTES * 60.0) >= WARMUP_MIN_S
+    assert Soak(3, 7, log=Path("unused.mcap")).warmup_s == 60.0  # make test's soak
+    assert Soak(3, 7, log=Path("unused.mcap"), warmup_s=10.0).warmup_s == 10.0  # --warmup-s as given

@@ -19,21 +19,23 @@ from pathlib import Path
 
 from drivers.cli_args import number
 from hil.commands.common import seed_arg
+from hil.soak import MIN_MINUTES
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--minutes",
-        type=number(0.5, 1440.0),
+        type=number(MIN_MINUTES, 1440.0),
         default=30.0,
-        help="length of the soak in minutes (0.5 .. 1440, default 30)",
+        help=f"length of the soak in minutes ({MIN_MINUTES:g} .. 1440, default 30: the resources are judged after "
+        "a warm-up of a third of it, at least 1 min)",
     )
     p.add_argument("--seed", type=seed_arg, default=1, help="seed of the schedule and the run, an integer >= 0")
     p.add_argument(
         "--warmup-s",
         type=number(0.0, 3600.0),
         default=None,
-        help="resource figures are judged after this warm-up (s; default a third of the run, at most 300)",
+        help="resource figures are judged after this warm-up (s; default a third of the run, 60 .. 300)",
     )
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--log", default=None, metavar="PATH", help="MCAP path (default logs/<UTC>-soak.mcap)")
