@@ -40,5 +40,5 @@ def summary_line(telemetry: dict[str, tuple[int, int]]) -> str:
     missing = ", ".join(f"{k} {b - a} of {b}" for k, (a, b) in short.items())
     return (
         f"MISSING {missing} (published by the vehicle, never reached the recorder: telemetry is best "
-        "effort, dropped rather than stall the vehicle)"
+        "effort, so a tether cut or a recorder short of CPU loses samples rather than stall the vehicle)"
     )
