@@ -26,6 +26,9 @@ def test_the_longest_first_order_names_each_file_once() -> None:
 
 def test_no_file_is_both_in_process_and_real_time_or_the_soak() -> None:
     assert not INPROCESS_FILES & {*REALTIME_FILES, SOAK_FILE}
+    # a file may also be real-time by its own pytestmark: then it would run in pass 2 and beside it
+    marked = sorted(n for n in INPROCESS_FILES if "mark.realtime" in (HERE / n).read_text())
+    assert not marked, f"in-process files marked real-time: {marked}"
 
 
 def test_the_guard_refuses_a_child_process_and_a_socket_in_an_in_process_test(request, _inprocess_guard) -> None:
