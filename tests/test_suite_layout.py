@@ -3,7 +3,7 @@ fall out of the pass it belongs to, or out of the longest-first order of its pas
 
 from __future__ import annotations
 
-import re
+import importlib
 import socket
 import subprocess
 import sys
@@ -27,9 +27,14 @@ def test_the_longest_first_order_names_each_file_once() -> None:
 
 def test_no_file_is_both_in_process_and_real_time_or_the_soak() -> None:
     assert not INPROCESS_FILES & {*REALTIME_FILES, SOAK_FILE}
+
     # a file may also be real-time by its own pytestmark: then it would run in pass 2 and beside it
-    own_mark = re.compile(r"^pytestmark\b.*\brealtime\b", re.MULTILINE)
-    marked = sorted(n for n in INPROCESS_FILES if own_mark.search((HERE / n).read_text()))
+    def marks(name: str) -> list:
+        m = getattr(importlib.import_module(name.removesuffix(".py")), "pytestmark", [])
+        return m if isinstance(m, list) else [m]
+
+    marked = sorted(n for n in INPROCESS_FILES if any(m.name == "realtime" for m in marks(n)))
+    assert any(m.name == "realtime" for m in marks("test_replay_realtime.py"))  # how such a file says it
     assert not marked, f"in-process files marked real-time: {marked}"
 
 
