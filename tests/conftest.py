@@ -95,7 +95,13 @@ SCHED_IDLE_ENV = "SNORKEL_TEST_SCHED_IDLE"
 
 def pytest_configure(config: pytest.Config) -> None:
     if os.environ.get(SCHED_IDLE_ENV) == "1":
-        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))  # inherited by every thread it starts
+        try:
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))  # inherited by every thread it starts
+        except OSError as err:
+            raise pytest.UsageError(
+                f"{SCHED_IDLE_ENV}=1: this process cannot run at SCHED_IDLE here ({err}); the in-process "
+                "tests would then compete with the real-time ones (Makefile). Run them without it."
+            ) from err
     config.addinivalue_line("markers", "realtime: asserts on wall-clock timing; the second pass of make test")
     config.addinivalue_line("markers", "soak: the 3-minute soak; beside the passes of make test")
     config.addinivalue_line("markers", "inprocess: no process, socket or wall clock; at SCHED_IDLE beside the passes")
