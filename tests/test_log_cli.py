@@ -6,6 +6,8 @@ import json
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from drivers import logread
 from drivers.cli import main
@@ -61,6 +63,35 @@ def test_merge_two_sides_by_log_time(tmp_path: Path) -> None:
     (tmp_path / "cut.mcap").write_bytes(data[: len(data) // 2])
     with pytest.raises(LogError, match="cut.mcap: damaged.*log recover"):
         logread.merge(a, tmp_path / "cut.mcap", tmp_path / "bad.mcap")
+
+
+@settings(max_examples=40, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    a_times=st.lists(st.integers(0, 60), min_size=1, max_size=60),
+    b_times=st.lists(st.integers(0, 60), min_size=1, max_size=60),
+    a_sorted=st.booleans(),
+)
+def test_merge_in_file_order_writes_the_file_the_log_time_ordered_read_writes(
+    tmp_path_factory, a_times: list[int], b_times: list[int], a_sorted: bool
+) -> None:
+    """The merge reads each log in file order and merges the two streams as they are; a log whose
+    file order is not its log-time order (``a_sorted`` False, most draws) is merged through mcap's
+    ordered read. Either way the file is the one the ordered read writes, byte for byte, and its
+    messages are in log-time order. Equal log times (drawn often) keep their order in the file."""
+    from drivers.logread.joining import _OutOfLogTimeOrder, merge_logs
+
+    d = tmp_path_factory.mktemp("merge")
+    a = _log(d / "a.mcap", "snorkel/v1/telemetry", [T0 + t for t in (sorted(a_times) if a_sorted else a_times)])
+    b = _log(d / "b.mcap", "snorkel/v1/can", [T0 + t for t in sorted(b_times)])
+    inf = logread.merge(a, b, d / "merged.mcap")
+    merge_logs(a, b, d / "ordered.mcap", file_order=False)
+    assert (d / "merged.mcap").read_bytes() == (d / "ordered.mcap").read_bytes()
+    times = [m.log_time_ns for m in logread.iter_messages(d / "merged.mcap")]
+    assert times == sorted(times) and inf.message_count == len(a_times) + len(b_times)
+    in_order = a_sorted or a_times == sorted(a_times)
+    if not in_order:
+        with pytest.raises(_OutOfLogTimeOrder):
+            merge_logs(a, b, d / "file-order.mcap", file_order=True)
 
 
 def test_cli_info_check_recover_merge(tmp_path: Path, capsys) -> None:
