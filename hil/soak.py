@@ -75,7 +75,7 @@ THREADS_GROWTH = 4
 #: no more than 5 min (the command-reply history is full after 3.4 min).
 WARMUP_MIN_S, WARMUP_MAX_S = 60.0, 300.0
 #: The shortest soak: the default warm-up and at least as long again judged after it (min).
-MIN_MINUTES = 2.0
+MIN_MINUTES = 2 * WARMUP_MIN_S / 60.0
 
 
 def default_warmup_s(duration_s: float) -> float:

@@ -177,8 +177,10 @@ def _inprocess_guard(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyP
         yield None
         return
     import _posixsubprocess
-    import os
     import socket
+    import subprocess
+
+    import zenoh
 
     seen: list[str] = []
 
@@ -189,8 +191,6 @@ def _inprocess_guard(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyP
 
         return call
 
-    import subprocess
-
     child = refuse("a child process (subprocess / multiprocessing)")
     monkeypatch.setattr(_posixsubprocess, "fork_exec", child)  # multiprocessing's spawn and forkserver
     monkeypatch.setattr(subprocess, "_fork_exec", child)  # subprocess's own reference to it
@@ -199,11 +199,6 @@ def _inprocess_guard(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyP
             monkeypatch.setattr(os, name, refuse(f"os.{name}"))
     for name in ("bind", "connect", "connect_ex", "sendto"):
         monkeypatch.setattr(socket.socket, name, refuse(f"socket.{name}"))
-    try:
-        import zenoh
-
-        monkeypatch.setattr(zenoh, "open", refuse("a Zenoh session"))
-    except ImportError:
-        pass
+    monkeypatch.setattr(zenoh, "open", refuse("a Zenoh session"))
     yield seen
     assert not seen, f"{request.node.nodeid}: {seen[0]}: move its file out of INPROCESS_FILES"

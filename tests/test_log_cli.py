@@ -81,15 +81,15 @@ def test_merge_in_file_order_writes_the_file_the_log_time_ordered_read_writes(
     from drivers.logread.joining import _OutOfLogTimeOrder, merge_logs
 
     d = tmp_path_factory.mktemp("merge")
-    a = _log(d / "a.mcap", "snorkel/v1/telemetry", [T0 + t for t in (sorted(a_times) if a_sorted else a_times)])
+    written = sorted(a_times) if a_sorted else a_times  # a's messages in the order of its file
+    a = _log(d / "a.mcap", "snorkel/v1/telemetry", [T0 + t for t in written])
     b = _log(d / "b.mcap", "snorkel/v1/can", [T0 + t for t in sorted(b_times)])
     inf = logread.merge(a, b, d / "merged.mcap")
     merge_logs(a, b, d / "ordered.mcap", file_order=False)
     assert (d / "merged.mcap").read_bytes() == (d / "ordered.mcap").read_bytes()
     times = [m.log_time_ns for m in logread.iter_messages(d / "merged.mcap")]
     assert times == sorted(times) and inf.message_count == len(a_times) + len(b_times)
-    in_order = a_sorted or a_times == sorted(a_times)
-    if not in_order:
+    if written != sorted(written):
         with pytest.raises(_OutOfLogTimeOrder):
             merge_logs(a, b, d / "file-order.mcap", file_order=True)
 
