@@ -38,6 +38,7 @@ from importlib import metadata
 from types import ModuleType
 
 from drivers.errors import SnorkelError, UsageError
+from drivers.startup import loading
 
 EXIT_OK, EXIT_RUNTIME, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 COMMAND_GROUP = "snorkel_hil.commands"
@@ -94,9 +95,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if cmd is None:
         build_parser(found).print_help()
         return EXIT_OK if not argv or argv[0] in ("-h", "--help") else EXIT_USAGE
-    for hook in metadata.entry_points(group=STARTUP_GROUP):
-        hook.load()(cmd, argv)
-    module = _load(found[cmd])
+    with loading():  # the command's imports, with the cyclic collector paused (drivers/startup.py)
+        for hook in metadata.entry_points(group=STARTUP_GROUP):
+            hook.load()(cmd, argv)
+        module = _load(found[cmd])
     sub = argparse.ArgumentParser(prog=f"snorkel-hil {cmd}", description=summary(module))
     sub.add_argument("--debug", action="store_true", help="show tracebacks")
     module.add_arguments(sub)

@@ -18,8 +18,8 @@ def test_fork_launch_is_refused_from_a_process_with_other_threads(tmp_path) -> N
     stop = threading.Event()
     t = threading.Thread(target=stop.wait)
     t.start()
-    try:
-        with pytest.raises(SnorkelError, match="2 threads"):
+    try:  # the count the message names: this thread and ours, and any an earlier test in this worker left
+        with pytest.raises(SnorkelError, match=f"with {threading.active_count()} threads"):
             ForkedChild(["world", "paper-5.1-square"], tmp_path / "world.stderr")
     finally:
         stop.set()

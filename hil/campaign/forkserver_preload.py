@@ -12,9 +12,12 @@ reports it as any other (a bad configs/vehicle.toml is one `error:` line naming 
 
 from __future__ import annotations
 
-try:
-    from hil.campaign.cluster import load_for_runs
+from drivers.startup import loading
 
-    load_for_runs()
+try:
+    with loading():  # the cyclic collector paused, then what was loaded frozen for every fork
+        from hil.campaign.cluster import load_for_runs
+
+        load_for_runs()
 except Exception:  # noqa: BLE001, S110 -- raised again, to the client, by each worker's _warm (above)
     pass

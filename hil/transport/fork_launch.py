@@ -24,23 +24,26 @@ import sys
 import threading
 from pathlib import Path
 
+from drivers.startup import loading
 from hil.errors import SnorkelError
 
 
 def preload_children() -> None:
     """Import, load and build in this process what world, vehicle and nodes need before their
-    first step, so that each fork starts with it."""
-    import can.interfaces.udp_multicast  # noqa: F401 - the udp bus the sides open
+    first step, so that each fork starts with it.  The collector is paused meanwhile and what
+    was loaded frozen out of its view (drivers/startup.py): the forks then never walk it either."""
+    with loading():
+        import can.interfaces.udp_multicast  # noqa: F401 - the udp bus the sides open
 
-    import hil.commands.procs  # noqa: F401
-    import hil.transport.external_nodes  # noqa: F401
-    import hil.transport.vehicle_loop  # noqa: F401
-    import hil.transport.world_loop  # noqa: F401
-    from drivers.can_codec import CanCodec
-    from hil import kernel
+        import hil.commands.procs  # noqa: F401
+        import hil.transport.external_nodes  # noqa: F401
+        import hil.transport.vehicle_loop  # noqa: F401
+        import hil.transport.world_loop  # noqa: F401
+        from drivers.can_codec import CanCodec
+        from hil import kernel
 
-    CanCodec()  # parsed once, kept in the module's cache
-    kernel.warm_up()
+        CanCodec()  # parsed once, kept in the module's cache
+        kernel.warm_up()
 
 
 #: prctl(2) option that sets the calling thread's name (/proc/PID/comm), linux/prctl.h
