@@ -10,6 +10,13 @@ paused while a process loads; at the end, what loading left alive is frozen out 
 (``gc.freeze``: moved to a generation it never walks, Python's own advice for a parent that
 forks: https://docs.python.org/3/library/gc.html#gc.freeze) and the collector runs again,
 for the objects the command itself makes.
+
+What loading left as garbage is frozen with the rest and stays until the process ends: no
+collection runs before the freeze, since one would cost about what the pause saves (0.05-0.1 s).
+Measured on `run`'s fork preload: ~57 000 of its ~185 000 objects, with no difference in the
+process's RSS (0.3 MiB); where the kernels compile instead of loading from numba's cache (the
+first run after an install that did not compile them, or a cache miss), the compiler's garbage
+too: ~25 MiB more peak RSS in that one process.
 """
 
 from __future__ import annotations

@@ -160,6 +160,7 @@ INPROCESS_FILES = {
     "test_robustness.py",
     "test_sensor_noise.py",
     "test_soak_schedule.py",
+    "test_startup.py",
     "test_station_model.py",
     "test_suite_layout.py",
 }
