@@ -5,7 +5,7 @@ Loading makes objects that live as long as the process: modules, classes, functi
 configs' models. Each of its allocations counts towards the collector's next pass, and every
 pass walks the young objects again, then the older ones, though none of them is garbage: on a
 `snorkel-hil run` that was 0.07-0.16 s of its 0.5-0.6 s of loading before the first SYNC
-(docs/performance.md, "Start-up: the collector paused while loading"). So the collector is
+(docs/performance.md, "2026-12-25, fifth session: the collector paused while a process loads"). So the collector is
 paused while a process loads; at the end, what loading left alive is frozen out of its view
 (``gc.freeze``: moved to a generation it never walks, Python's own advice for a parent that
 forks: https://docs.python.org/3/library/gc.html#gc.freeze) and the collector runs again,

@@ -181,12 +181,11 @@ def _inprocess_guard(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyP
     import socket
     import subprocess
 
-    import matplotlib.font_manager  # noqa: F401
-    import zenoh
-
     # matplotlib's first import on a machine builds its font cache (~/.cache/matplotlib) by running
     # fc-list, a child process: that is the machine's set-up, done here before the guard, not
     # something the plotting under test does (a fresh machine's in-process pass failed on it).
+    import matplotlib.font_manager  # noqa: F401
+    import zenoh
 
     seen: list[str] = []
 
