@@ -1,14 +1,30 @@
-PY ?= python3
+# The interpreter the venv is made from (docs/performance.md, "The interpreter"): the distribution's
+# own CPython, /usr/bin/python3, where it is 3.10 or newer and can make a venv. Distributions build
+# it with profile-guided and link-time optimisation; pyenv's default build of the same CPython
+# (no --enable-optimizations, every call inside libpython through the PLT) ran a paper run ~19 %
+# slower on these cores, the bench's work being interpreter work. Where there is no such
+# /usr/bin/python3, python3 from PATH; the install says which it took. PY=... chooses any other.
+SYSTEM_PY := /usr/bin/python3
+PY ?= $(shell $(SYSTEM_PY) -c 'import sys, venv, ensurepip; sys.exit(sys.version_info < (3, 10))' >/dev/null 2>&1 && echo $(SYSTEM_PY) || echo python3)
 # Python writes the bytecode of what it imports (some hosts set this variable, which would make
 # every process of the bench and the tests compile its modules again)
 unexport PYTHONDONTWRITEBYTECODE
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+INTERPRETER := $(VENV)/.interpreter
 
-.PHONY: bench test install perf clean proto
+.PHONY: bench test install perf clean proto FORCE
 
-$(STAMP): pyproject.toml
+# A venv made from another interpreter than PY (PY= changed, or a venv from before this rule) is
+# made again from PY; the file changes only then, so an unchanged venv is not reinstalled.
+$(INTERPRETER): FORCE
+	@want="$$(command -v $(PY))" || { echo "make: PY=$(PY) is not an interpreter on this machine" >&2; exit 2; }; \
+	if [ "$$(cat $@ 2>/dev/null)" != "$$want" ]; then \
+	  rm -rf $(VENV) && mkdir -p $(VENV) && echo "$$want" > $@; fi
+
+$(STAMP): pyproject.toml $(INTERPRETER)
+	@echo "the venv's interpreter: $$(cat $(INTERPRETER)), Python $$($(PY) -c 'import platform; print(platform.python_version())')$(if $(filter $(SYSTEM_PY),$(PY)),, (not $(SYSTEM_PY): docs/performance.md, \"The interpreter\"))"
 	$(PY) -m venv $(VENV)
 	@# uv resolves, downloads and unpacks the wheels in parallel: 6 s for the ~90 packages from a
 	@# cold cache where pip took 28 s of one core (fresh clone, 2 cores); like pip --no-compile it

@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import platform
+import sys
 from pathlib import Path
 
 import pytest
@@ -44,6 +46,16 @@ def test_all_suites_ok_exit_0_with_their_figures_and_outcome(fake_suites, monkey
     out = json.loads(capsys.readouterr().out)
     assert out["fake_rate_per_s"] == 200.0 and out["suites"]["good"]["status"] == "ok"
     assert 0.0 < out["good_suite_wall_s"] < 30.0
+
+
+def test_perf_names_the_interpreter_it_measured_on(fake_suites, monkeypatch, capsys):
+    monkeypatch.setattr(perf, "SUITES", {"good": fake_suites["good"]})
+    assert perf.run(_args()) == 0
+    it = json.loads(capsys.readouterr().out)["interpreter"]
+    assert it["executable"] == os.path.realpath(sys._base_executable)  # the venv's base CPython
+    assert it["version"] == platform.python_version() and it["build"] and it["compiler"]
+    assert perf.run(_args(json_=False)) == 0
+    assert f"{it['executable']} (Python {it['version']}" in capsys.readouterr().out
 
 
 def test_a_suite_reporting_an_earlier_suites_key_fails_and_overwrites_nothing(fake_suites, monkeypatch, capsys):

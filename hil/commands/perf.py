@@ -193,8 +193,21 @@ def _stop_group(p: subprocess.Popen) -> None:
         time.sleep(0.01)
 
 
+def interpreter() -> dict[str, str]:
+    """Which CPython measured: its build decides a figure as much as the code does (the Makefile's
+    choice of interpreter, docs/performance.md "The interpreter")."""
+    import platform
+
+    return {
+        "executable": os.path.realpath(getattr(sys, "_base_executable", sys.executable)),
+        "version": platform.python_version(),
+        "build": " ".join(platform.python_build()),
+        "compiler": platform.python_compiler(),
+    }
+
+
 def run_suites(names: list[str]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
+    out: dict[str, Any] = {"interpreter": interpreter()}
     suites: dict[str, Any] = {}
     for name in names:
         figures, outcome = run_suite(name)
@@ -272,6 +285,9 @@ def run(args: argparse.Namespace) -> int:
                 print(f"{k:<40} {_fmt(a):>12} {_fmt(b):>12} {_fmt(r):>11}")
     else:
         for k, v in out.items():
+            if k == "interpreter":
+                print(f"{k:<40} {v['executable']} (Python {v['version']}, {v['build']})")
+                continue
             if k == "suites":
                 continue
             if isinstance(v, float):
