@@ -309,26 +309,31 @@ def arrays_from_log(path: str | os.PathLike[str], measured: bool = False) -> dic
 
 def metrics_from_log(path: str | os.PathLike[str], measured: bool = False) -> dict[str, Any]:
     """The `snorkel-hil run --json` object of the run recorded in ``path``, recomputed from the log."""
-    from hil.metrics import dof_metrics
+    from hil.metrics import dof_metrics, no_norms
 
     a = arrays_from_log(path, measured=measured)
     run = a["run"]
-    dofs = {
-        d: dof_metrics(
-            a["t"],
-            a["x_d"][d],
-            a["v_d"][d],
-            a["x"][d],
-            a["v"][d],
-            a["setpoints"],
-            a["thrust_max_N"],
-            d,
-            a["window_s"],
-            angular_position=(d == "yaw" and a["position_kind"][d] == "position"),
-            x_meas=a["x_meas"][d],
-        )
-        for d in DOFS
-    }
+    reason = no_norms(a["t"], a["window_s"])  # a run quit within its adaptation window: none
+    dofs = (
+        {}
+        if reason is not None
+        else {
+            d: dof_metrics(
+                a["t"],
+                a["x_d"][d],
+                a["v_d"][d],
+                a["x"][d],
+                a["v"][d],
+                a["setpoints"],
+                a["thrust_max_N"],
+                d,
+                a["window_s"],
+                angular_position=(d == "yaw" and a["position_kind"][d] == "position"),
+                x_meas=a["x_meas"][d],
+            )
+            for d in DOFS
+        }
+    )
     out: dict[str, Any] = {"scenario": run["scenario"], "controller": run["controller"]}
     if "controllers" in run:
         out["controllers"] = _parse_map("controllers", run["controllers"])
@@ -343,6 +348,8 @@ def metrics_from_log(path: str | os.PathLike[str], measured: bool = False) -> di
     out["sim_s"] = len(a["t"]) * a["period_s"]
     out["wall_s"] = _number(run, "wall_s", path) if "wall_s" in run else None
     out["dofs"] = dofs
+    if reason is not None:
+        out["no_metrics"] = reason
     if "bus_frames" in run and run["transport"] != "inproc":
         out["bus_frames"] = int(_number(run, "bus_frames", path))
     return out

@@ -17,6 +17,19 @@ import numpy as np
 from hil.thrusters import DOF_THRUSTERS
 
 
+def no_norms(t_s: np.ndarray, window_s: float) -> str | None:
+    """Why a run has no error norms (None: it has them): none of its control periods (t_s, s) lies
+    at or after the adaptation window's end, which the norms are taken after (an operator who
+    quits the bench within the window's first window_s seconds)."""
+    if len(t_s) and t_s[-1] >= window_s - 1e-9:
+        return None
+    ran = f"its last control period at {t_s[-1]:.1f} s" if len(t_s) else "no control period"
+    return (
+        f"the run ended ({ran}) before its {window_s:g} s adaptation window did: "
+        "the error norms are taken after the window (Section 5)"
+    )
+
+
 def dof_metrics(
     t_s: np.ndarray,
     x_d: np.ndarray,
@@ -30,7 +43,11 @@ def dof_metrics(
     angular_position: bool = False,
     x_meas: np.ndarray | None = None,
 ) -> dict[str, float]:
-    """Metrics of one DOF. setpoints_N: (n, 4) limited setpoints; arrays sampled per control period."""
+    """Metrics of one DOF. setpoints_N: (n, 4) limited setpoints; arrays sampled per control period.
+    ValueError when no period lies after the window (no_norms says why)."""
+    reason = no_norms(t_s, window_s)
+    if reason is not None:
+        raise ValueError(f"no error norms: {reason}")
     m = t_s >= window_s - 1e-9
     ep = x_d[m] - x[m]
     if angular_position:

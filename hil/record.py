@@ -10,7 +10,7 @@ import numpy as np
 
 from hil.autopilot import ControlStep
 from hil.config import DOFS, Scenario
-from hil.metrics import dof_metrics
+from hil.metrics import dof_metrics, no_norms
 
 # column names, in the order add_truth / add_control append their values
 TRUTH_KEYS = (
@@ -121,8 +121,16 @@ class RunRecord:
         sp = np.stack([cols[f"setpoint{i}"] for i in range(4)], axis=1) if n else np.zeros((0, 4))
         return cols["t"], cols, sp
 
+    def no_norms(self) -> str | None:
+        """Why this record has no error norms (it ended within the adaptation window), or None."""
+        return no_norms(self.arrays()[0], self.scenario.adaptation_window_s)
+
     def metrics(self, measured: bool = False) -> dict[str, dict[str, float]]:
+        """Each DOF's error norms after the adaptation window; {} for a record that ended within
+        it (no_norms() says so)."""
         t, c, sp = self.arrays()
+        if no_norms(t, self.scenario.adaptation_window_s) is not None:
+            return {}
         out = {}
         for d in DOFS:
             xs, vs = (f"{d}.x_meas", f"{d}.v_meas") if measured else (f"{d}.x", f"{d}.v")

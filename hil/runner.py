@@ -214,6 +214,8 @@ def result_json(bench: Bench, record: RunRecord, info: dict, measured: bool = Fa
         "wall_s": info["wall_s"],
         "dofs": record.metrics(measured=measured),
     }
+    if not out["dofs"]:  # ended within the adaptation window: no norms, and why
+        out["no_metrics"] = record.no_norms()
     if info["transport"] != "inproc":
         out["bus_frames"] = info["bus_frames"]
         if info.get("phases_s"):

@@ -155,6 +155,7 @@ INPROCESS_FILES = {
     "test_log_telemetry.py",
     "test_plant.py",
     "test_plots.py",
+    "test_metrics_window.py",
     "test_record_columns.py",
     "test_reference_saturated.py",
     "test_robustness.py",

@@ -115,3 +115,32 @@ def test_cli_log_metrics_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert "position_error" in capsys.readouterr().out
     assert main(["log", "metrics", str(tmp_path / "nope.mcap")]) == 1
     assert "no such file" in capsys.readouterr().err
+
+
+def _strict_json(text: str):
+    def refuse(name: str):
+        raise ValueError(f"not JSON: {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_a_log_that_ends_within_its_adaptation_window_has_no_norms_and_says_why(tmp_path, capsys) -> None:
+    """An operator who quits the bench before the window ends (the norms are taken after it): the
+    metrics say so, with no NaN table, no numpy warnings and JSON that a strict parser reads."""
+    from drivers.recorder import Recorder
+
+    src = run_log(tmp_path, 5.0)
+    meta = logread.info(src.path).metadata
+    dst = tmp_path / "short.mcap"
+    with Recorder(dst, {**meta, "run": {**meta["run"], "adaptation_window_s": "40.0"}}) as rec:
+        for m in logread.iter_messages(src.path):
+            rec.write(m.topic, _static(m), m.log_time_ns, m.publish_time_ns)
+    got = metrics_from_log(dst)
+    assert got["dofs"] == {}
+    assert "4.9 s" in got["no_metrics"] and "40 s adaptation window" in got["no_metrics"]
+    assert main(["log", "metrics", str(dst), "--json"]) == 0
+    out, err = capsys.readouterr()
+    assert _strict_json(out)["no_metrics"] == got["no_metrics"] and "warning" not in err
+    assert main(["log", "metrics", str(dst)]) == 0
+    out, err = capsys.readouterr()
+    assert f"no error norms: {got['no_metrics']}" in out and "nan" not in out and "warning" not in err

@@ -77,6 +77,8 @@ def metrics_table(result: dict) -> str:
         f"seed={result['seed']}  sim={result['sim_s']:.0f}s  wall={result['wall_s']:.2f}s",
         f"{'dof':<6}" + "".join(f"{k:>20}" for k in keys),
     ]
+    if not result["dofs"]:
+        return lines[0] + f"\nno error norms: {result['no_metrics']}"
     for dof, m in result["dofs"].items():
         lines.append(f"{dof:<6}" + "".join(f"{m[k]:>20.5f}" for k in keys))
     return "\n".join(lines)
