@@ -62,6 +62,7 @@ def log(tmp_path_factory) -> Path:
 def test_intact_file_checks_ok(log: Path) -> None:
     rep = logread.check(log)
     assert rep.ok and rep.complete and rep.message_count == 4000 and rep.problems == []
+    assert rep.readable_bytes == rep.size_bytes == log.stat().st_size  # every byte, the closing magic too
     assert rep.last_good_log_time_ns == T0 + 3999 * 1_000_000
     assert rep.metadata == ["run"] and rep.attachments == ["configs/a.toml"]
 
@@ -79,7 +80,7 @@ def test_truncated_file_check_and_recover(log: Path, tmp_path: Path, fraction: f
     cut_path.write_bytes(data[:cut])
 
     rep = logread.check(cut_path)  # never raises on damage
-    assert not rep.complete and rep.problems
+    assert not rep.complete and rep.problems and rep.readable_bytes <= cut == rep.size_bytes
     expected_min = _messages_in_chunks_before(log, cut)
     assert rep.message_count >= expected_min
 

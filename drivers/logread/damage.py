@@ -78,7 +78,9 @@ class Scan:
                 for r in records:
                     if isinstance(r, Footer):
                         self.complete = f.read(MAGIC_SIZE) == MCAP_MAGIC
-                        if not self.complete:
+                        if self.complete:  # the closing magic is part of an intact file
+                            self.readable_bytes = pos + MAGIC_SIZE
+                        else:
                             self.problems.append(f"footer at byte {rec_pos} is not followed by the closing magic")
                         return
                     yield r

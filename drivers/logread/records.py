@@ -57,7 +57,7 @@ class CheckReport:
     path: str
     size_bytes: int
     complete: bool  # footer and closing magic found
-    readable_bytes: int  # end of the last intact record
+    readable_bytes: int  # end of the last intact record (of the closing magic, for a complete file)
     channels: list[ChannelInfo]
     message_count: int
     first_log_time_ns: int | None
