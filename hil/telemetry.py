@@ -30,6 +30,7 @@ def vehicle_messages(
         ctl.dofs.add(
             dof=d,
             controller=ch.active,
+            reference_kind=ch.reference.spec.kind,
             reference_position=r.x_d,
             reference_velocity=r.v_d,
             reference_acceleration=r.a_d,

@@ -352,8 +352,16 @@ class StationApp(App[None]):
                 self.send(proto.Command(set_reference=ref))
 
         d = self._described("reference")
-        if d is not None:
-            self.push_screen(ReferenceScreen(dof, dof_units(dof)[0], d.shapes), done)
+        if d is None:
+            return
+        kind = self.model.reference_kind_of(dof)
+        if kind not in ("position", "velocity"):  # no control telemetry yet (or an older vehicle)
+            self.model.log(
+                "error", "station", f"reference: the vehicle has not said what {dof}'s reference prescribes yet"
+            )
+            return
+        unit = dof_units(dof)[0 if kind == "position" else 1]
+        self.push_screen(ReferenceScreen(dof, kind, unit, d.shapes), done)
 
     def action_preset(self) -> None:
         d = self._described("preset")

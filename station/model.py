@@ -419,6 +419,13 @@ class VehicleModel:
     def controller_of(self, dof: str) -> str:
         return self.dof_view(dof, max_points=1).controller
 
+    def reference_kind_of(self, dof: str) -> str:
+        """What the DOF's reference prescribes, as the vehicle last said ("position" | "velocity"),
+        "" before any control telemetry: an operator's new reference is in that quantity."""
+        c = self.control
+        dc = next((d for d in c.dofs if d.dof == dof), None) if c is not None else None
+        return dc.reference_kind if dc is not None else ""
+
     def thruster_rows(self) -> tuple[ThrusterRow, ...]:
         if self.thrusters is None:
             return ()

@@ -13,6 +13,7 @@ import math
 
 import pytest
 from pilot_wait import wait_until
+from textual.widgets import Label
 
 from drivers.link.config import LinkConfig
 from drivers.link.impairment import Impairment
@@ -21,7 +22,7 @@ from drivers.link.tether import Tether
 from hil.vehicle_sil import SilVehicle
 from station.app import StationApp
 from station.widgets.banner import LinkBanner
-from station.widgets.dialogs import ConfirmScreen, FaultScreen, PickScreen
+from station.widgets.dialogs import ConfirmScreen, FaultScreen, PickScreen, ReferenceScreen
 from station.widgets.event_log import EventLog
 
 pytestmark = pytest.mark.timeout(120)
@@ -43,6 +44,16 @@ async def pick(pilot, option_id: str) -> None:
     ids = [c for c, _ in screen.choices]
     screen.query_one("#pick").highlighted = ids.index(option_id)
     await pilot.press("enter")
+
+
+async def reference_dialog_says(pilot, app: StationApp, title: str, amplitude_label: str) -> None:
+    """`e` opens the reference dialog of the selected DOF with this title and amplitude unit; Escape."""
+    await pilot.press("e")
+    await until(pilot, lambda: isinstance(app.screen, ReferenceScreen), 2, "reference dialog")
+    labels = [str(w.render()) for w in app.screen.query(Label)]
+    assert title in labels and amplitude_label in labels, labels
+    await pilot.press("escape")
+    await until(pilot, lambda: not isinstance(app.screen, ReferenceScreen), 2, "reference dialog closed")
 
 
 def events(app: StationApp) -> list[str]:
@@ -146,6 +157,11 @@ async def _operator_session(rig: SilRig, app: StationApp, pilot, seen: dict) -> 
     await pilot.pause(0.2)
     assert "AFSM" in str(app.query_one("#dof-yaw").border_subtitle)
 
+    # the reference dialog asks in what the vehicle says the DOF's reference prescribes (it keeps
+    # that kind): sine-yaw-demo's yaw reference is a rate, in deg/s
+    assert dof(app, "yaw").reference_kind == "velocity"
+    await reference_dialog_says(pilot, app, "Reference for yaw (velocity, deg/s)", "amplitude deg/s")
+
     # a Table 10 preset named by the vehicle (yaw 50 deg square about 70 deg): the vehicle's filtered
     # reference leaves its start towards 20 or 120 deg
     await pilot.press("p")
@@ -158,6 +174,9 @@ async def _operator_session(rig: SilRig, app: StationApp, pilot, seen: dict) -> 
         8,
         "yaw reference of the preset in telemetry",
     )
+    # ... a heading now, and the dialog follows the vehicle's word
+    assert dof(app, "yaw").reference_kind == "position"
+    await reference_dialog_says(pilot, app, "Reference for yaw (position, deg)", "amplitude deg")
 
     # the fault dialog offers exactly the world's kinds; its default (silence on the first node) goes
     # through the vehicle to the world: applied, and the node table shows ok -> stale/lost -> ok

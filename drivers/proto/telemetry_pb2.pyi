@@ -33,7 +33,7 @@ class VehicleState(_message.Message):
     def __init__(self, stamp_ns: _Optional[int] = ..., sim_time_s: _Optional[float] = ..., u_m_s: _Optional[float] = ..., v_m_s: _Optional[float] = ..., w_m_s: _Optional[float] = ..., r_rad_s: _Optional[float] = ..., depth_m: _Optional[float] = ..., heading_rad: _Optional[float] = ..., yaw_unwrapped_rad: _Optional[float] = ..., x_m: _Optional[float] = ..., y_m: _Optional[float] = ...) -> None: ...
 
 class DofControl(_message.Message):
-    __slots__ = ("dof", "controller", "reference_position", "reference_velocity", "reference_acceleration", "measured_position", "measured_velocity", "position_error", "velocity_error", "sliding_surface", "tau_demand", "tau_applied", "saturated", "f_hat", "g_hat", "theta_f_norm", "theta_g_norm")
+    __slots__ = ("dof", "controller", "reference_position", "reference_velocity", "reference_acceleration", "measured_position", "measured_velocity", "position_error", "velocity_error", "sliding_surface", "tau_demand", "tau_applied", "saturated", "f_hat", "g_hat", "theta_f_norm", "theta_g_norm", "reference_kind")
     DOF_FIELD_NUMBER: _ClassVar[int]
     CONTROLLER_FIELD_NUMBER: _ClassVar[int]
     REFERENCE_POSITION_FIELD_NUMBER: _ClassVar[int]
@@ -51,6 +51,7 @@ class DofControl(_message.Message):
     G_HAT_FIELD_NUMBER: _ClassVar[int]
     THETA_F_NORM_FIELD_NUMBER: _ClassVar[int]
     THETA_G_NORM_FIELD_NUMBER: _ClassVar[int]
+    REFERENCE_KIND_FIELD_NUMBER: _ClassVar[int]
     dof: str
     controller: str
     reference_position: float
@@ -68,7 +69,8 @@ class DofControl(_message.Message):
     g_hat: float
     theta_f_norm: float
     theta_g_norm: float
-    def __init__(self, dof: _Optional[str] = ..., controller: _Optional[str] = ..., reference_position: _Optional[float] = ..., reference_velocity: _Optional[float] = ..., reference_acceleration: _Optional[float] = ..., measured_position: _Optional[float] = ..., measured_velocity: _Optional[float] = ..., position_error: _Optional[float] = ..., velocity_error: _Optional[float] = ..., sliding_surface: _Optional[float] = ..., tau_demand: _Optional[float] = ..., tau_applied: _Optional[float] = ..., saturated: _Optional[bool] = ..., f_hat: _Optional[float] = ..., g_hat: _Optional[float] = ..., theta_f_norm: _Optional[float] = ..., theta_g_norm: _Optional[float] = ...) -> None: ...
+    reference_kind: str
+    def __init__(self, dof: _Optional[str] = ..., controller: _Optional[str] = ..., reference_position: _Optional[float] = ..., reference_velocity: _Optional[float] = ..., reference_acceleration: _Optional[float] = ..., measured_position: _Optional[float] = ..., measured_velocity: _Optional[float] = ..., position_error: _Optional[float] = ..., velocity_error: _Optional[float] = ..., sliding_surface: _Optional[float] = ..., tau_demand: _Optional[float] = ..., tau_applied: _Optional[float] = ..., saturated: _Optional[bool] = ..., f_hat: _Optional[float] = ..., g_hat: _Optional[float] = ..., theta_f_norm: _Optional[float] = ..., theta_g_norm: _Optional[float] = ..., reference_kind: _Optional[str] = ...) -> None: ...
 
 class Control(_message.Message):
     __slots__ = ("stamp_ns", "sim_time_s", "step", "dofs")

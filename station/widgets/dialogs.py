@@ -69,19 +69,22 @@ class PickScreen(ModalScreen["str | None"]):
 
 
 class ReferenceScreen(ModalScreen["proto.SetReference | None"]):
-    """Edit one DOF's reference: shape, amplitude, offset (display units: deg for yaw), frequency."""
+    """Edit one DOF's reference: shape, amplitude, offset (display units: deg for yaw), frequency.
+    ``kind``: what the DOF's reference prescribes, as the vehicle said in its telemetry ("position"
+    or "velocity"); the vehicle keeps it, so amplitude and offset are in that quantity (``unit``)."""
 
     BINDINGS = [Binding("escape", "cancel", "cancel")]
 
-    def __init__(self, dof: str, unit: str, shapes: tuple[str, ...] | list[str]) -> None:
+    def __init__(self, dof: str, kind: str, unit: str, shapes: tuple[str, ...] | list[str]) -> None:
         super().__init__(classes="dialog-screen")
         self.dof = dof
+        self.kind = kind
         self.unit = unit
         self.shapes = list(shapes)  # the vehicle's (its snapshot), never a station copy
 
     def compose(self) -> ComposeResult:
         with Vertical(classes="dialog"):
-            yield Label(f"Reference for {self.dof} (position, {self.unit})", classes="dialog-title")
+            yield Label(f"Reference for {self.dof} ({self.kind}, {self.unit})", classes="dialog-title")
             with Grid(classes="form"):
                 yield Label("shape")
                 yield Select(
