@@ -382,9 +382,13 @@ class VehicleModel:
             self.log_file,
         )
 
-    def dof_view(self, dof: str, max_points: int = 200) -> DofView:
+    def _dof_control(self, dof: str) -> proto.DofControl | None:
+        """The DOF's part of the newest control telemetry (None before any)."""
         c = self.control
-        dc = next((d for d in c.dofs if d.dof == dof), None) if c is not None else None
+        return next((d for d in c.dofs if d.dof == dof), None) if c is not None else None
+
+    def dof_view(self, dof: str, max_points: int = 200) -> DofView:
+        dc = self._dof_control(dof)
         if dc is None:
             return DofView(dof)
         tr = self._traces[dof]
@@ -422,8 +426,7 @@ class VehicleModel:
     def reference_kind_of(self, dof: str) -> str:
         """What the DOF's reference prescribes, as the vehicle last said ("position" | "velocity"),
         "" before any control telemetry: an operator's new reference is in that quantity."""
-        c = self.control
-        dc = next((d for d in c.dofs if d.dof == dof), None) if c is not None else None
+        dc = self._dof_control(dof)
         return dc.reference_kind if dc is not None else ""
 
     def thruster_rows(self) -> tuple[ThrusterRow, ...]:
